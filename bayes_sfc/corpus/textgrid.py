@@ -124,8 +124,9 @@ def read_textgrid(path: str | Path, *, phone_tier: str | None = None, word_tier:
         phones.append(Phone(lab, t0, t1))
     words = ()
     if iw is not None:
+        # punctuation-only labels ("." closing a sentence) are not words
         words = tuple(Word(lab.strip(), t0, t1) for t0, t1, lab in _intervals(tg, iw + 1)
-                      if t1 > t0 and lab.strip() and lab.strip() not in PAUSE_LABELS)
+                      if t1 > t0 and any(ch.isalnum() for ch in lab) and lab.strip() not in PAUSE_LABELS)
     syls = None
     if isy is not None:
         syls = tuple((t0, t1, lab) for t0, t1, lab in _intervals(tg, isy + 1)

@@ -1,0 +1,27 @@
+# Two entry points, each doing all set-up on a fresh machine:
+#   make demo   -- install into .venv and run `bayes-sfc demo` on the embedded corpus
+#   make test   -- install into .venv (with test extras) and run the whole test suite
+PYTHON ?= python3.12
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+STAMP   = $(VENV)/.installed
+
+.PHONY: demo test bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/bayes-sfc demo --out demo_out --force
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_extraction.py
+
+clean:
+	rm -rf $(VENV) demo_out .pytest_cache

@@ -1,0 +1,40 @@
+"""``bayes-sfc extract CORPUS --out FEATURES``."""
+
+from __future__ import annotations
+
+import argparse
+
+from .options import add_force, add_inventory, add_quiet
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("corpus", metavar="CORPUS", help="emodb:DIR | mfa-svg:DIR | synthetic[:SEED] | DIR with a manifest")
+    p.add_argument("--out", required=True, metavar="FEATURES", help="output feature-set folder")
+    p.add_argument("--phone-means", choices=("all", "neutral"), default="all",
+                   help="takes whose phone durations define the expected syllable duration (default all)")
+    add_inventory(p)
+    add_force(p)
+    add_quiet(p)
+
+
+def run(args) -> int:
+    import time
+    from pathlib import Path
+
+    from ..corpus.resolve import open_corpus
+    from ..errors import FeatureSetError
+    from ..features.acoustic import AcousticSettings
+    from ..features.extract import extract_features
+    from ..features.featureset import save_features
+    from ..features.summary import summary_text
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise FeatureSetError(out, "output exists; pass --force to replace it")
+    t0 = time.perf_counter()
+    corpus = open_corpus(args.corpus, progress=not args.quiet, inventory=args.inventory)
+    fs = extract_features(corpus, settings=AcousticSettings(phone_means=args.phone_means), progress=not args.quiet)
+    save_features(fs, out, force=args.force)
+    print(summary_text(fs))
+    print(f"wrote {out} in {time.perf_counter() - t0:.1f} s")
+    return 0

@@ -1,0 +1,168 @@
+"""Corpus → :class:`~bayes_sfc.features.featureset.FeatureSet` (acoustic features).
+
+Two passes over the audio: the first sets each actor's pitch range, the second
+measures pitch, energy and durations.  Registers (f0 and energy) come from the
+neutral takes.  See :mod:`bayes_sfc.features.acoustic` for the definitions.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from .. import SCHEMA_VERSION, __version__
+from ..corpus.audio import load_audio
+from ..corpus.model import Corpus, Utterance
+from ..errors import AudioError, InputError
+from ..io import sha256_file
+from .acoustic import AcousticSettings, measure_pitch, nucleus_energy, phone_means, rhythm_coefficients, stylise_f0
+from .featureset import FeatureSet
+from .ramps import RAMP_NAMES, RAMP_SCALE, ramps
+
+__all__ = ["extract_features", "pitch_ranges"]
+
+
+def _sound(utt: Utterance):
+    import parselmouth
+
+    y, sr = load_audio(utt.audio)
+    return y, sr, parselmouth.Sound(y, sampling_frequency=sr)
+
+
+def _bar(it, progress: bool, desc: str, total: int):
+    if not progress:
+        return it
+    from tqdm.auto import tqdm
+
+    return tqdm(it, desc=desc, total=total, unit="take")
+
+
+def pitch_ranges(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(), progress: bool = False
+                 ) -> dict[str, tuple[float, float]]:
+    """Per-actor pitch floor and ceiling (Hz) from a wide first pitch pass."""
+    voiced: dict[str, list[np.ndarray]] = defaultdict(list)
+    for u in _bar(corpus, progress, "pitch range", len(corpus)):
+        _, _, snd = _sound(u)
+        tr = measure_pitch(snd, floor=settings.first_pass_floor, ceiling=settings.first_pass_ceiling,
+                           time_step=settings.time_step)
+        if not tr.voiced.any():
+            raise AudioError(u.audio, "no voiced frame in the whole take: f0 cannot be measured "
+                                      "(silence, noise or whisper?)")
+        voiced[u.actor].append(tr.f0[tr.voiced])
+    out = {}
+    for actor, chunks in voiced.items():
+        f = np.concatenate(chunks)
+        if f.size < 10:
+            raise InputError(None, f"actor {actor!r}: fewer than 10 voiced frames in all takes; "
+                                   "cannot set a pitch range")
+        q25, q75 = np.percentile(f, [25, 75])
+        out[actor] = (float(max(40.0, settings.floor_factor * q25)), float(min(1000.0, settings.ceiling_factor * q75)))
+    return out
+
+
+def _provenance(corpus: Corpus) -> list[dict]:
+    files = []
+    seen = set()
+    for u in corpus:
+        for p in u.source_files:
+            p = Path(p)
+            if p in seen:
+                continue
+            seen.add(p)
+            files.append({"path": str(p), "sha256": sha256_file(p)})
+    return files
+
+
+def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(),
+                     progress: bool = False, hash_files: bool = True) -> FeatureSet:
+    """Measure melody, rhythm and energy of every syllable of every take.
+
+    Parameters
+    ----------
+    corpus : Corpus
+    settings : AcousticSettings
+    progress : bool
+        Show progress bars (tqdm).
+    hash_files : bool
+        Record the sha256 of every source file in the provenance.
+
+    Raises
+    ------
+    InputError
+        Empty corpus; an actor with (almost) no voiced frames; a take with no
+        voiced frame (:class:`~bayes_sfc.errors.AudioError` naming the file).
+    """
+    if len(corpus) == 0:
+        raise InputError(None, f"corpus {corpus.name!r} holds no utterances")
+    if settings.phone_means not in ("all", "neutral"):
+        raise ValueError("phone_means must be 'all' or 'neutral'")
+    ranges = pitch_ranges(corpus, settings=settings, progress=progress)
+    mean_src = [u for u in corpus if u.style == corpus.neutral_style] if settings.phone_means == "neutral" else list(corpus)
+    means = phone_means(mean_src or list(corpus))
+
+    tracks, energies = [], []
+    for u in _bar(corpus, progress, "features", len(corpus)):
+        y, sr, snd = _sound(u)
+        lo, hi = ranges[u.actor]
+        tr = measure_pitch(snd, floor=lo, ceiling=hi, time_step=settings.time_step)
+        if not tr.voiced.any():
+            raise AudioError(u.audio, "no voiced frame in the whole take: f0 cannot be measured "
+                                      "(silence, noise or whisper?)")
+        tracks.append(tr)
+        energies.append(np.array([nucleus_energy(y, sr, s.nucleus_phone.start, s.nucleus_phone.end)
+                                  for s in u.syllables]))
+
+    actors_meta = {}
+    for actor in corpus.actors:
+        idx = [k for k, u in enumerate(corpus) if u.actor == actor]
+        neu = [k for k in idx if corpus[k].style == corpus.neutral_style]
+        src = neu or idx
+        f = np.concatenate([tracks[k].f0[tracks[k].voiced] for k in src])
+        e = np.concatenate([energies[k] for k in src])
+        actors_meta[actor] = {"f0_ref_hz": float(np.median(f)), "energy_ref_db": float(np.nanmedian(e)),
+                              "pitch_floor_hz": ranges[actor][0], "pitch_ceiling_hz": ranges[actor][1],
+                              "register_from": "neutral" if neu else "all takes (no neutral take)",
+                              "n_takes": len(idx)}
+
+    cols = defaultdict(list)
+    utt_rows = []
+    for k, u in enumerate(corpus):
+        am = actors_meta[u.actor]
+        n = u.n_syllables
+        nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in u.syllables])
+        f0 = np.stack([stylise_f0(tracks[k], a, b, am["f0_ref_hz"], settings=settings) for a, b in nuc])
+        C, exp = rhythm_coefficients(u, means, r=settings.r, D=settings.D)
+        cols["utt"].append(np.full(n, k))
+        cols["syl"].append(np.arange(n))
+        cols["ramps"].append(ramps(n))
+        cols["f0"].append(f0)
+        cols["f0_mask"].append(np.isfinite(f0))
+        cols["C"].append(C)
+        cols["energy_db"].append(energies[k])
+        cols["energy"].append(energies[k] - am["energy_ref_db"])
+        cols["expected"].append(exp)
+        cols["duration"].append(np.array([s.duration for s in u.syllables]))
+        cols["pause_after"].append(np.array([s.pause_after for s in u.syllables]))
+        cols["nucleus"].append(nuc)
+        cols["bounds"].append(np.array([[s.start, s.end] for s in u.syllables]))
+        utt_rows.append({"id": u.id, "actor": u.actor, "style": u.style, "sentence": u.sentence, "take": u.take,
+                         "n_syllables": n, "audio": str(u.audio),
+                         "alignment": None if u.textgrid is None else str(u.textgrid),
+                         "motion": None if u.motion is None else str(u.motion),
+                         "syllables": [s.text for s in u.syllables], "inventory": u.inventory,
+                         "voiced_fraction": float(tracks[k].voiced.mean())})
+    arrays = {k: np.concatenate(v) for k, v in cols.items()}
+    arrays["utt"] = arrays["utt"].astype(np.int32)
+    arrays["syl"] = arrays["syl"].astype(np.int32)
+    meta = {
+        "corpus": corpus.name, "neutral_style": corpus.neutral_style, "package_version": __version__,
+        "schema_version": SCHEMA_VERSION, "settings": settings.as_dict(),
+        "ramps": {"names": list(RAMP_NAMES), "scale": RAMP_SCALE,
+                  "definition": "from_start=i/scale, to_end=(n-1-i)/scale, relative=(i+0.5)/n"},
+        "actors": actors_meta, "phone_means_s": means,
+        "f0_unit": "semitones re actor register (median neutral f0)",
+        "sources": _provenance(corpus) if hash_files else [],
+    }
+    return FeatureSet(arrays=arrays, utterances=utt_rows, meta=meta)

@@ -1,0 +1,208 @@
+"""A saved set of per-syllable features with provenance.
+
+On disk a feature set is a folder::
+
+    FEATURES/
+      features.json   schema version, parameters, provenance, utterance table
+      arrays.npz      per-syllable arrays (no pickled objects)
+
+``features.json`` records the sha256 of ``arrays.npz``; :func:`load_features`
+checks it, the schema version and the array shapes, and raises
+:class:`~bayes_sfc.errors.FeatureSetError` for anything corrupt or foreign.
+
+Per-syllable arrays (S syllables over all takes, rows grouped by utterance):
+
+==============  ========  ===============================================
+name            shape     meaning
+==============  ========  ===============================================
+``utt``         (S,)      index into the utterance table
+``syl``         (S,)      syllable index within its utterance (0-based)
+``ramps``       (S, 3)    generator inputs (:mod:`bayes_sfc.features.ramps`)
+``f0``          (S, 3)    semitones re register at 20/50/80 % of the nucleus
+``f0_mask``     (S, 3)    True where ``f0`` was measured (NaN elsewhere)
+``C``           (S,)      rhythm lengthening coefficient
+``energy``      (S,)      nucleus energy, dB re the actor's neutral median
+``energy_db``   (S,)      nucleus energy, dB (10·log10 mean square)
+``expected``    (S,)      Δ' expected duration, s
+``duration``    (S,)      syllable duration (no pause), s
+``pause_after`` (S,)      following pause, s
+``nucleus``     (S, 2)    nucleus start/end, s
+``bounds``      (S, 2)    syllable start/end, s
+==============  ========  ===============================================
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import SCHEMA_VERSION, __version__
+from ..errors import FeatureSetError, UnknownStyleError
+from ..io import atomic_dir, sha256_file
+
+__all__ = ["FeatureSet", "save_features", "load_features", "ARRAY_SPECS", "UTT_COLUMNS", "FEATURE_GROUPS"]
+
+KIND = "bayes_sfc.features"
+
+ARRAY_SPECS = {  # name -> (trailing shape, dtype kind)
+    "utt": ((), "i"), "syl": ((), "i"), "ramps": ((3,), "f"), "f0": ((3,), "f"), "f0_mask": ((3,), "b"),
+    "C": ((), "f"), "energy": ((), "f"), "energy_db": ((), "f"), "expected": ((), "f"),
+    "duration": ((), "f"), "pause_after": ((), "f"), "nucleus": ((2,), "f"), "bounds": ((2,), "f"),
+}
+UTT_COLUMNS = ("id", "actor", "style", "sentence", "take", "n_syllables", "audio", "alignment", "motion")
+
+#: feature groups the generators model: name -> (array, columns)
+FEATURE_GROUPS = {"melody": ("f0", 3), "rhythm": ("C", 1), "energy": ("energy", 1)}
+
+
+@dataclass
+class FeatureSet:
+    """Per-syllable features of a corpus plus its utterance table and provenance."""
+
+    arrays: dict[str, np.ndarray]
+    utterances: list[dict]
+    meta: dict = field(default_factory=dict)
+
+    # --- convenience ---------------------------------------------------------
+    def __len__(self) -> int:
+        return int(self.arrays["utt"].shape[0])
+
+    @property
+    def actors(self) -> tuple[str, ...]:
+        return tuple(sorted({u["actor"] for u in self.utterances}))
+
+    @property
+    def styles(self) -> tuple[str, ...]:
+        neutral = self.neutral_style
+        s = {u["style"] for u in self.utterances}
+        return ((neutral,) if neutral in s else ()) + tuple(sorted(s - {neutral}))
+
+    @property
+    def neutral_style(self) -> str:
+        return self.meta.get("neutral_style", "neutral")
+
+    @property
+    def registers(self) -> dict[str, float]:
+        """Register (Hz) per actor."""
+        return {a: v["f0_ref_hz"] for a, v in self.meta.get("actors", {}).items()}
+
+    def column(self, key: str) -> np.ndarray:
+        """An utterance-table column broadcast to syllables (e.g. ``"style"``)."""
+        col = np.array([u[key] for u in self.utterances], dtype=object)
+        return col[self.arrays["utt"]]
+
+    def rows(self, *, actor=None, style=None) -> np.ndarray:
+        """Boolean selector of syllables of one actor and/or style."""
+        if style is not None and style not in self.styles:
+            raise UnknownStyleError(None, f"unknown style {style!r}; known styles: {', '.join(self.styles)}")
+        sel = np.ones(len(self), bool)
+        if actor is not None:
+            sel &= self.column("actor") == actor
+        if style is not None:
+            sel &= self.column("style") == style
+        return sel
+
+    def utterance_slice(self, k: int) -> slice:
+        idx = np.flatnonzero(self.arrays["utt"] == k)
+        return slice(int(idx[0]), int(idx[-1]) + 1) if idx.size else slice(0, 0)
+
+    def pairs(self) -> list[tuple[int, int]]:
+        """(neutral, expressive) utterance indices of the same actor and sentence, same syllable count."""
+        neutral = {}
+        for k, u in sorted(enumerate(self.utterances), key=lambda ku: ku[1]["take"]):
+            if u["style"] == self.neutral_style:
+                neutral.setdefault((u["actor"], u["sentence"]), k)
+        out = []
+        for k, u in enumerate(self.utterances):
+            if u["style"] == self.neutral_style:
+                continue
+            j = neutral.get((u["actor"], u["sentence"]))
+            if j is not None and self.utterances[j]["n_syllables"] == u["n_syllables"]:
+                out.append((j, k))
+        return out
+
+    def to_dataset(self):
+        """The per-syllable arrays as an :class:`xarray.Dataset` with named dimensions."""
+        import xarray as xr
+
+        a = self.arrays
+        data = {}
+        for name, arr in a.items():
+            dims = ("syllable",) + {3: ("point",), 2: ("edge",)}.get(arr.shape[1], ()) if arr.ndim == 2 else ("syllable",)
+            if name == "ramps":
+                dims = ("syllable", "ramp")
+            data[name] = (dims, arr)
+        for key in ("actor", "style", "sentence", "take"):
+            data[key] = (("syllable",), self.column(key).astype(str))
+        return xr.Dataset(data, attrs={"schema_version": SCHEMA_VERSION})
+
+
+def _check_arrays(arrays: dict[str, np.ndarray], where) -> None:
+    n = None
+    for name, (shape, kind) in ARRAY_SPECS.items():
+        if name not in arrays:
+            raise FeatureSetError(where, f"array {name!r} is missing")
+        arr = arrays[name]
+        if arr.dtype.kind != kind and not (kind == "f" and arr.dtype.kind == "f"):
+            raise FeatureSetError(where, f"array {name!r} has dtype {arr.dtype}, expected kind {kind!r}")
+        if arr.shape[1:] != shape:
+            raise FeatureSetError(where, f"array {name!r} has shape {arr.shape}, expected (S,{shape})")
+        if n is None:
+            n = arr.shape[0]
+        elif arr.shape[0] != n:
+            raise FeatureSetError(where, f"array {name!r} has {arr.shape[0]} rows, expected {n}")
+
+
+def save_features(fs: FeatureSet, path: str | Path, *, force: bool = False) -> Path:
+    """Write ``fs`` to the folder ``path`` atomically (see module docstring)."""
+    path = Path(path)
+    _check_arrays(fs.arrays, path)
+    try:
+        with atomic_dir(path, force=force) as tmp:
+            buf = io.BytesIO()
+            np.savez_compressed(buf, **{k: np.asarray(v) for k, v in fs.arrays.items()})
+            (tmp / "arrays.npz").write_bytes(buf.getvalue())
+            doc = {"kind": KIND, "schema_version": SCHEMA_VERSION, "package_version": __version__,
+                   "arrays_sha256": sha256_file(tmp / "arrays.npz"), "n_syllables": len(fs),
+                   "utterances": fs.utterances, **{k: v for k, v in fs.meta.items() if k not in ("kind",)}}
+            (tmp / "features.json").write_text(json.dumps(doc, indent=1, sort_keys=True, ensure_ascii=False) + "\n",
+                                               encoding="utf-8")
+    except FileExistsError:
+        raise FeatureSetError(path, "output exists; pass force=True (--force) to replace it") from None
+    return path
+
+
+def load_features(path: str | Path) -> FeatureSet:
+    """Read and validate a feature set written by :func:`save_features`."""
+    path = Path(path)
+    man = path / "features.json"
+    npz = path / "arrays.npz"
+    if not path.is_dir():
+        raise FeatureSetError(path, "feature set folder not found")
+    if not man.is_file() or not npz.is_file():
+        raise FeatureSetError(path, "not a feature set (features.json or arrays.npz missing)")
+    try:
+        doc = json.loads(man.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise FeatureSetError(man, f"corrupt manifest ({e.__class__.__name__})") from None
+    if not isinstance(doc, dict) or doc.get("kind") != KIND:
+        raise FeatureSetError(man, "not a bayes_sfc feature set manifest")
+    if doc.get("schema_version") != SCHEMA_VERSION:
+        raise FeatureSetError(man, f"schema version {doc.get('schema_version')!r} is not the supported "
+                                   f"{SCHEMA_VERSION}")
+    if sha256_file(npz) != doc.get("arrays_sha256"):
+        raise FeatureSetError(npz, "arrays do not match the checksum in features.json (corrupt or edited)")
+    try:
+        with np.load(npz, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except Exception as e:
+        raise FeatureSetError(npz, f"unreadable arrays ({e.__class__.__name__})") from None
+    _check_arrays(arrays, npz)
+    utts = doc.pop("utterances", [])
+    for k in ("kind", "arrays_sha256", "n_syllables"):
+        doc.pop(k, None)
+    return FeatureSet(arrays=arrays, utterances=utts, meta=doc)
