@@ -52,6 +52,13 @@ def test_word_boundary_respected_and_vowelless_word_joined():
     assert [s.text for s in syls] == ["a", "pli"]
 
 
+def test_enclitic_joins_previous_word():
+    ph = _phones("ð ɛ ɹ z ɒː ɫ w ej z")
+    words = [Word("there", 0, .3), Word("'s", .3, .4), Word("always", .4, .9)]
+    syls, _ = syllabify(ph, get_inventory("en-ipa"), words=words)
+    assert [s.text for s in syls] == ["ðɛɹz", "ɒːɫ", "wejz"]
+
+
 def test_vowelless_stretch_dropped():
     syls, dropped = syllabify(_phones("p a _ s _ t i"), get_inventory("fr-ipa"))
     assert [s.text for s in syls] == ["pa", "ti"] and dropped == 1

@@ -52,6 +52,7 @@ def _word_chunks(stretch: list[Phone], words: Sequence[Word] | None, inv: Invent
     if not words:
         return [stretch]
     chunks: list[list[Phone]] = []
+    chunk_words: list[int | None] = []
     cur: list[Phone] = []
     cur_word = None
     for p in stretch:
@@ -59,17 +60,25 @@ def _word_chunks(stretch: list[Phone], words: Sequence[Word] | None, inv: Invent
         w = next((i for i, wd in enumerate(words) if wd.start - 1e-6 <= mid <= wd.end + 1e-6), None)
         if cur and w != cur_word:
             chunks.append(cur)
+            chunk_words.append(cur_word)
             cur = []
         cur.append(p)
         cur_word = w
     if cur:
         chunks.append(cur)
-    # join vowelless chunks to their right neighbour (or left, at the end)
+        chunk_words.append(cur_word)
+    # join vowelless chunks to their right neighbour (French l', j'), or to the
+    # left one for enclitics written with a leading apostrophe (English 's, 've)
+    # and at the end of a stretch
     merged: list[list[Phone]] = []
     pending: list[Phone] = []
-    for ch in chunks:
+    for ch, wi in zip(chunks, chunk_words):
         if not any(inv.is_vowel(p.label) for p in ch):
-            pending.extend(ch)
+            enclitic = wi is not None and words[wi].label.startswith(("'", "’"))
+            if enclitic and merged and not pending:
+                merged[-1].extend(ch)
+            else:
+                pending.extend(ch)
             continue
         merged.append(pending + ch)
         pending = []
