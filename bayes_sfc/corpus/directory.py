@@ -92,8 +92,8 @@ def read_directory_corpus(path: str | Path, *, inventory: str = "auto", neutral_
     utts = []
     it = rows
     if progress:
-        from tqdm.auto import tqdm
-        it = tqdm(rows, desc="reading corpus", unit="take")
+        from ..progress import bar
+        it = bar(rows, desc="reading corpus", unit="take")
     for k, row in enumerate(it, 1):
         for c in REQUIRED:
             if not str(row.get(c) or "").strip():

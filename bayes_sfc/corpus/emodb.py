@@ -572,8 +572,8 @@ def read_emodb(path: str | Path, *, progress: bool = False, strict: bool = True)
     wavs = _wavs(root)
     it = wavs
     if progress:
-        from tqdm.auto import tqdm
-        it = tqdm(wavs, desc="reading EmoDB", unit="take")
+        from ..progress import bar
+        it = bar(wavs, desc="reading EmoDB", unit="take")
     return Corpus([read_emodb_take(root, w, strict=strict) for w in it], name="emodb", neutral_style="neutral")
 
 

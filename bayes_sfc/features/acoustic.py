@@ -48,7 +48,7 @@ class AcousticSettings:
     """Parameters of the acoustic feature extraction (saved in provenance)."""
 
     time_step: float = 0.01
-    first_pass_floor: float = 60.0
+    first_pass_floor: float = 50.0
     first_pass_ceiling: float = 700.0
     floor_factor: float = 0.75
     ceiling_factor: float = 2.5

@@ -34,9 +34,9 @@ def _sound(utt: Utterance):
 def _bar(it, progress: bool, desc: str, total: int):
     if not progress:
         return it
-    from tqdm.auto import tqdm
+    from ..progress import bar
 
-    return tqdm(it, desc=desc, total=total, unit="take")
+    return bar(it, desc=desc, total=total, unit="take")
 
 
 def pitch_ranges(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(), progress: bool = False

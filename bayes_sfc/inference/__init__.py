@@ -1,0 +1,1 @@
+"""Inference helpers (SVI, NUTS, diagnostics), kept apart from the models."""

@@ -1,0 +1,83 @@
+"""Stochastic variational inference for the generators (the fast default)."""
+
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["SVIResult", "fit_svi"]
+
+
+class SVIResult(NamedTuple):
+    draws: dict            # site -> (S, ...) numpy
+    losses: np.ndarray     # ELBO loss per step
+    compile_s: float       # jit(svi.init) + first update
+    run_s: float
+    settings: dict
+
+
+def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.01, num_draws: int = 400,
+            guide: str = "normal", init_scale: float = 0.05, progress: bool = False) -> SVIResult:
+    """Fit ``model`` with an autoguide and return posterior draws.
+
+    Parameters
+    ----------
+    model : callable
+        numpyro model.
+    model_kwargs : dict
+        Passed to the model (arrays as jnp).
+    key : jax PRNG key
+    steps, lr : int, float
+        Adam steps (rounded up to whole chunks of 200, run by ``lax.scan``) and learning rate.
+    num_draws : int
+        Posterior draws kept from the guide.
+    guide : {"normal", "lowrank"}
+        ``AutoNormal`` (mean-field) or ``AutoLowRankMultivariateNormal``.
+    """
+    import jax
+    from numpyro.infer import SVI, Trace_ELBO, init_to_median
+    from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal
+    from numpyro.optim import Adam
+
+    if guide == "normal":
+        g = AutoNormal(model, init_scale=init_scale, init_loc_fn=init_to_median(num_samples=15))
+    elif guide == "lowrank":
+        g = AutoLowRankMultivariateNormal(model, init_scale=init_scale, init_loc_fn=init_to_median(num_samples=15))
+    else:
+        raise ValueError(f"unknown guide {guide!r}")
+    svi = SVI(model, g, Adam(lr), Trace_ELBO())
+    k_init, k_draw = jax.random.split(key)
+    chunk = min(200, max(1, steps))
+
+    def body(st, _):
+        return svi.update(st, **model_kwargs)
+
+    t0 = time.perf_counter()
+    state = jax.jit(lambda k: svi.init(k, **model_kwargs))(k_init)
+    run_chunk = jax.jit(lambda st: jax.lax.scan(body, st, None, length=chunk)).lower(state).compile()
+    compile_s = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    n_chunks = int(np.ceil(steps / chunk))
+    losses = np.empty(n_chunks * chunk)
+    bar = None
+    if progress:
+        from ..progress import bar as _bar
+        bar = _bar(total=n_chunks * chunk, desc="SVI", unit="step")
+    for c in range(n_chunks):
+        state, ls = run_chunk(state)
+        losses[c * chunk:(c + 1) * chunk] = np.asarray(ls)
+        if bar is not None:
+            bar.update(chunk)
+            bar.set_postfix(loss=f"{np.mean(losses[c * chunk:(c + 1) * chunk]):.1f}")
+    if bar is not None:
+        bar.close()
+    params = svi.get_params(state)
+    draws = g.sample_posterior(k_draw, params, sample_shape=(num_draws,))
+    draws = {k: np.asarray(v) for k, v in jax.device_get(draws).items()}
+    run_s = time.perf_counter() - t1
+    return SVIResult(draws=draws, losses=losses, compile_s=compile_s, run_s=run_s,
+                     settings={"method": "svi", "steps": steps, "lr": lr, "num_draws": num_draws,
+                               "guide": guide, "init_scale": init_scale})

@@ -1,0 +1,1 @@
+"""Models: Bayesian contour generators, GV posterior, deterministic baseline."""

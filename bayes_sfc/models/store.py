@@ -1,0 +1,177 @@
+"""The model store: a folder of npz arrays and a JSON manifest (no pickle).
+
+::
+
+    MODEL/
+      model.json        kind, schema version, package version, features (path, hash),
+                        actors, styles, groups, ramps, inference settings and diagnostics,
+                        and the sha256 of every array file
+      generators.npz    posterior draws (z, tau, sigma) and the scaler
+      gv.npz            GV posterior draws                          (if fitted)
+      baseline.npz      deterministic baseline weights and point GV  (if fitted)
+      diagnostics.nc    arviz/xarray DataTree (ELBO or NUTS stats, predictive contours)
+
+:func:`load_model` checks the kind, the schema version and every checksum, and
+raises :class:`~bayes_sfc.errors.ModelStoreError` (one line naming the file)
+for anything corrupt or foreign.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import SCHEMA_VERSION, __version__
+from ..errors import InputError
+from ..io import atomic_dir, sha256_file
+from .data import GroupSpec, Scaler
+from .generators import Dims, GeneratorConfig
+from .posterior import GeneratorPosterior
+
+__all__ = ["FittedModel", "ModelStoreError", "save_model", "load_model", "KIND"]
+
+KIND = "bayes_sfc.model"
+
+
+class ModelStoreError(InputError):
+    """A model folder that is missing, corrupt, foreign or of another schema version."""
+
+
+@dataclass
+class FittedModel:
+    """Everything ``bayes-sfc fit`` produces."""
+
+    generators: GeneratorPosterior
+    gv: object | None = None          # bayes_sfc.models.gv.GVPosterior
+    baseline: object | None = None    # bayes_sfc.models.baseline.BaselineModel
+    meta: dict = field(default_factory=dict)
+    diagnostics: object | None = None  # xarray.DataTree (not needed for prediction)
+
+    @property
+    def styles(self) -> tuple:
+        return self.generators.styles
+
+    @property
+    def actors(self) -> tuple:
+        return self.generators.actors
+
+
+def _npz_bytes(arrays: dict) -> bytes:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    return buf.getvalue()
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return x
+
+
+def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> Path:
+    """Write ``model`` to the folder ``path`` atomically."""
+    path = Path(path)
+    g = model.generators
+    files = {"generators.npz": {**{f"draw_{k}": v for k, v in g.draws.items()},
+                                "scaler_mean": g.scaler.mean, "scaler_sd": g.scaler.sd}}
+    if model.gv is not None:
+        from .gv import gv_to_arrays
+
+        files["gv.npz"] = gv_to_arrays(model.gv)
+    if model.baseline is not None:
+        from .baseline import baseline_to_arrays
+
+        files["baseline.npz"] = baseline_to_arrays(model.baseline)
+    try:
+        with atomic_dir(path, force=force) as tmp:
+            sums = {}
+            for name, arrays in files.items():
+                (tmp / name).write_bytes(_npz_bytes(arrays))
+                sums[name] = sha256_file(tmp / name)
+            if model.diagnostics is not None:
+                model.diagnostics.to_netcdf(tmp / "diagnostics.nc", engine="h5netcdf")
+            doc = {"kind": KIND, "schema_version": SCHEMA_VERSION, "package_version": __version__,
+                   "files": sums,
+                   "generators": {"config": g.config._asdict(), "dims": g.dims._asdict(),
+                                  "actors": list(g.actors), "styles": list(g.styles),
+                                  "groups": [s._asdict() for s in g.groups],
+                                  "group_keys": [list(k) for k in g.group_keys], "inference": g.inference},
+                   **model.meta}
+            (tmp / "model.json").write_text(json.dumps(_jsonable(doc), indent=1, sort_keys=True) + "\n",
+                                            encoding="utf-8")
+    except FileExistsError:
+        raise ModelStoreError(path, "output exists; pass --force to replace it") from None
+    return path
+
+
+def _load_npz(path: Path, expected: str) -> dict:
+    if not path.is_file():
+        raise ModelStoreError(path, "array file listed in model.json is missing")
+    if sha256_file(path) != expected:
+        raise ModelStoreError(path, "array file does not match its checksum in model.json (corrupt or edited)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as e:
+        raise ModelStoreError(path, f"unreadable arrays ({e.__class__.__name__})") from None
+
+
+def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
+    """Read and validate a model folder written by :func:`save_model`."""
+    path = Path(path)
+    man = path / "model.json"
+    if not path.is_dir():
+        raise ModelStoreError(path, "model folder not found")
+    if not man.is_file():
+        raise ModelStoreError(path, "not a bayes_sfc model (model.json missing)")
+    try:
+        doc = json.loads(man.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ModelStoreError(man, f"corrupt manifest ({e.__class__.__name__})") from None
+    if not isinstance(doc, dict) or doc.get("kind") != KIND:
+        raise ModelStoreError(man, "not a bayes_sfc model manifest")
+    if doc.get("schema_version") != SCHEMA_VERSION:
+        raise ModelStoreError(man, f"schema version {doc.get('schema_version')!r} is not the supported {SCHEMA_VERSION}")
+    try:
+        gdoc = doc["generators"]
+        files = doc["files"]
+        arr = _load_npz(path / "generators.npz", files["generators.npz"])
+        draws = {k[len("draw_"):]: v for k, v in arr.items() if k.startswith("draw_")}
+        post = GeneratorPosterior(
+            config=GeneratorConfig(**gdoc["config"]), dims=Dims(**gdoc["dims"]), draws=draws,
+            actors=tuple(gdoc["actors"]), styles=tuple(gdoc["styles"]),
+            groups=tuple(GroupSpec(**s) for s in gdoc["groups"]),
+            group_keys=tuple(tuple(k) for k in gdoc["group_keys"]),
+            scaler=Scaler(mean=arr["scaler_mean"], sd=arr["scaler_sd"]), inference=gdoc.get("inference", {}))
+        if "z" not in draws or draws["z"].ndim != 2 or "sigma" not in draws:
+            raise ModelStoreError(path / "generators.npz", "posterior draws are missing or malformed")
+        gv = baseline = None
+        if "gv.npz" in files:
+            from .gv import gv_from_arrays
+
+            gv = gv_from_arrays(_load_npz(path / "gv.npz", files["gv.npz"]))
+        if "baseline.npz" in files:
+            from .baseline import baseline_from_arrays
+
+            baseline = baseline_from_arrays(_load_npz(path / "baseline.npz", files["baseline.npz"]))
+    except ModelStoreError:
+        raise
+    except (KeyError, TypeError, ValueError) as e:
+        raise ModelStoreError(man, f"manifest lacks or mangles a field ({e.__class__.__name__}: {e})") from None
+    meta = {k: v for k, v in doc.items() if k not in ("kind", "schema_version", "files", "generators")}
+    tree = None
+    if diagnostics and (path / "diagnostics.nc").is_file():
+        import xarray as xr
+
+        tree = xr.open_datatree(path / "diagnostics.nc", engine="h5netcdf")
+    return FittedModel(generators=post, gv=gv, baseline=baseline, meta=meta, diagnostics=tree)
