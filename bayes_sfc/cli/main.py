@@ -16,6 +16,7 @@ from .. import __version__
 COMMANDS = {
     "extract": ("bayes_sfc.cli.extract", "measure per-syllable prosodic features of a corpus"),
     "demo": ("bayes_sfc.cli.demo", "run the whole pipeline on the embedded corpus"),
+    "report": ("bayes_sfc.cli.report", "regenerate a report (features, generators) in reports/"),
 }
 
 
