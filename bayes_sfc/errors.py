@@ -19,6 +19,7 @@ __all__ = [
     "ManifestError",
     "FeatureSetError",
     "UnknownStyleError",
+    "OutputError",
 ]
 
 
@@ -78,3 +79,7 @@ class FeatureSetError(InputError):
 
 class UnknownStyleError(InputError):
     """A style (attitude) name that the corpus or model does not know."""
+
+
+class OutputError(InputError):
+    """An output that cannot be written (existing folder without --force, disk full, permissions)."""

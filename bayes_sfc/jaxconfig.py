@@ -9,7 +9,11 @@
   set ``BAYES_SFC_JAX_CACHE=0`` to turn it off.
 - 64-bit floats stay off (SPEC §6: 1.6× slower for no accuracy gain).
 
-Call :func:`configure` before the first ``import jax`` (the inference modules do).
+Call :func:`configure` before the first ``import jax``; importing
+:mod:`bayes_sfc.models` or :mod:`bayes_sfc.inference` does it.  If JAX was
+imported by someone else first, the XLA flag cannot take effect any more: results
+are then still reproducible run to run, but their last bits may differ from a run
+where the flag was applied (:func:`settings` records which was the case).
 """
 
 from __future__ import annotations
@@ -24,10 +28,21 @@ def cache_root() -> Path:
     return Path(os.environ.get("BAYES_SFC_CACHE", Path.home() / ".cache" / "bayes_sfc"))
 
 
+_STATE: dict = {}
+
+
+def settings() -> dict:
+    """What :func:`configure` could apply (saved in model manifests)."""
+    return dict(_STATE)
+
+
 def configure() -> None:
     global _DONE
     if _DONE:
         return
+    import sys
+
+    _STATE["jax_imported_before"] = "jax" in sys.modules
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_backend_optimization_level" not in flags:
         os.environ["XLA_FLAGS"] = (flags + " --xla_backend_optimization_level=1").strip()
@@ -39,6 +54,8 @@ def configure() -> None:
             d.mkdir(parents=True, exist_ok=True)
             jax.config.update("jax_compilation_cache_dir", str(d))
             jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+            _STATE["compilation_cache"] = str(d)
         except OSError:
             pass
+    _STATE["xla_flags"] = os.environ.get("XLA_FLAGS", "")
     _DONE = True

@@ -72,3 +72,87 @@ def style_f0_by_length(fs: FeatureSet, *, lengths=None, max_panels: int = 12):
     fig.colorbar(sm, ax=axes, shrink=0.8, label="syllables in sentence")
     fig.suptitle(f"mean stylised f0 by style and sentence length — {fs.meta.get('corpus', '')}")
     return fig
+
+
+def posterior_bands(post, *, n_syllables: int, actor: str | None, key, styles=None, group: str = "melody",
+                    prob: float = 0.9, num_draws: int = 200):
+    """Posterior mean and central ``prob`` band of one feature group for each style, one panel per style."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from .models.posterior import POINT_COORDS, predict_contours
+
+    styles = list(styles or post.styles)
+    ncol = min(4, len(styles))
+    nrow = int(np.ceil(len(styles) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 2.8 * nrow), sharex=True, sharey=True, squeeze=False)
+    lo_q, hi_q = (1 - prob) / 2, (1 + prob) / 2
+    for i, (ax, s) in enumerate(zip(axes.flat, styles)):
+        import jax
+
+        ds = predict_contours(post, n_syllables, actor=actor, style=s, key=jax.random.fold_in(key, i),
+                              num_draws=num_draws)
+        v = ds[group].values
+        if v.ndim == 3:     # (draw, syllable, point) -> time-ordered points
+            x = (np.arange(n_syllables)[:, None] + np.asarray(POINT_COORDS)[None]).ravel()
+            v = v.reshape(v.shape[0], -1)
+        else:
+            x = np.arange(n_syllables) + 0.5
+        lo, hi = np.quantile(v, [lo_q, hi_q], axis=0)
+        ax.fill_between(x, lo, hi, color="C0", alpha=0.3, lw=0, label=f"{int(prob * 100)} % band")
+        ax.plot(x, v.mean(0), color="C0", lw=1.5, label="posterior mean")
+        ax.set_title(s, fontsize=10)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(styles):]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle(f"{group}: posterior of the generators, {n_syllables} syllables, actor {actor or '(new)'}")
+    fig.tight_layout()
+    return fig
+
+
+def variants_figure(model, inp, rendered, *, style: str, actor: str | None, seed: int, band_draws: int = 200):
+    """Variants' f0 over the posterior band and the neutral contour (stylised points and tracks)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import jax
+    import matplotlib.pyplot as plt
+
+    from .features.acoustic import measure_pitch
+    from .models.posterior import POINT_COORDS, predict_contours
+    from .synthesis.psola import sound
+
+    n = inp.utt.n_syllables
+    x = (np.arange(n)[:, None] + np.asarray(POINT_COORDS)[None]).ravel()
+    ds = predict_contours(model.generators, n, actor=actor, style=style, key=jax.random.PRNGKey(seed),
+                          num_draws=band_draws)
+    v = ds["melody"].values.reshape(band_draws, -1)
+    lo, hi = np.quantile(v, [0.05, 0.95], axis=0)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5))
+    a1.fill_between(x, lo, hi, color="0.8", lw=0, label="posterior 90 % band (before GV)")
+    a1.plot(x, inp.f0_st.ravel(), "k--", lw=1.2, label="neutral input")
+    cmap = plt.get_cmap("tab10")
+    for j, (var, timing, meas, y) in enumerate(rendered):
+        c = cmap(j % 10)
+        a1.plot(x, var.contours["melody"].ravel(), "-", color=c, lw=1.2, label=f"variant {var.index} target")
+        a1.plot(x, meas["f0_st"].ravel(), "o", color=c, ms=3)
+        tr = measure_pitch(sound(y, inp.sr), floor=inp.pitch_range[0], ceiling=inp.pitch_range[1])
+        f = np.where(tr.voiced, 12 * np.log2(np.maximum(tr.f0, 1e-9) / inp.register_hz), np.nan)
+        a2.plot(tr.times, f, ".", color=c, ms=2)
+    tr0 = measure_pitch(sound(inp.samples, inp.sr), floor=inp.pitch_range[0], ceiling=inp.pitch_range[1])
+    f0 = np.where(tr0.voiced, 12 * np.log2(np.maximum(tr0.f0, 1e-9) / inp.register_hz), np.nan)
+    a2.plot(tr0.times, f0, ".", color="k", ms=2, label="neutral input")
+    a1.set_xlabel("syllable (20/50/80 % of each nucleus)")
+    a1.set_ylabel("f0 (st re input register)")
+    a1.set_title(f"{style}: {len(rendered)} variants (lines: targets after GV; dots: measured on the output)")
+    a1.legend(fontsize=7, ncol=3)
+    a1.grid(alpha=0.3)
+    a2.set_xlabel("time (s)")
+    a2.set_ylabel("f0 (st re input register)")
+    a2.set_title("Praat pitch of the outputs (colours as above) and of the neutral input (black)")
+    a2.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig

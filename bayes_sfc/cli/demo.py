@@ -37,14 +37,39 @@ def run(args) -> int:
     print(f"[1/3] corpus {spec}")
     corpus = open_corpus(spec, progress=not args.quiet)
     print(f"      {corpus}")
-    print("[2/3] extracting features")
+    print("[2/4] extracting features")
     fs = extract_features(corpus, progress=not args.quiet)
     save_features(fs, out / "features", force=True)
     text = summary_text(fs)
     atomic_write_text(out / "summary.txt", text + "\n")
     print(text)
-    print("[3/3] figures")
-    fig_path = save_figure(style_f0_by_length(fs), out / "f0_by_style_and_length.png")
-    print(f"      {fig_path}")
+    print("[3/4] fitting the Bayesian generators (SVI), GV posterior and baseline")
+    import warnings
+
+    from ..inference.fit import DiagnosticsWarning, fit_model
+    from ..models.store import save_model
+    from .fit import summary
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DiagnosticsWarning)
+        model = fit_model(fs, seed=args.seed, progress=not args.quiet, features_path=(out / "features").resolve())
+    save_model(model, out / "model", force=True)
+    print(summary(model))
+    for w in caught:
+        if issubclass(w.category, DiagnosticsWarning):
+            print(f"WARNING: {w.message}")
+    print("[4/4] figures")
+    import jax
+
+    from ..plots import posterior_bands
+
+    figs = [save_figure(style_f0_by_length(fs), out / "f0_by_style_and_length.png")]
+    actor = fs.actors[0]
+    for group in ("melody", "rhythm", "energy"):
+        figs.append(save_figure(posterior_bands(model.generators, n_syllables=10, actor=actor, group=group,
+                                                key=jax.random.PRNGKey(args.seed)),
+                                out / f"posterior_{group}_10_syllables.png"))
+    for f in figs:
+        print(f"      {f}")
     print(f"done in {time.perf_counter() - t0:.1f} s; outputs in {out}/")
     return 0

@@ -15,6 +15,8 @@ from .. import __version__
 #: command name -> (module, one-line help)
 COMMANDS = {
     "extract": ("bayes_sfc.cli.extract", "measure per-syllable prosodic features of a corpus"),
+    "fit": ("bayes_sfc.cli.fit", "fit the Bayesian contour generators, GV posterior and baseline"),
+    "convert": ("bayes_sfc.cli.convert", "turn a neutral take into N expressive variants"),
     "demo": ("bayes_sfc.cli.demo", "run the whole pipeline on the embedded corpus"),
     "report": ("bayes_sfc.cli.report", "regenerate a report (features, generators) in reports/"),
 }

@@ -125,6 +125,17 @@ class FeatureSet:
                 out.append((j, k))
         return out
 
+    def content_hash(self) -> str:
+        """sha256 of the arrays' names, dtypes, shapes and bytes (identifies the training data)."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for k in sorted(self.arrays):
+            a = np.ascontiguousarray(self.arrays[k])
+            h.update(f"{k}|{a.dtype.str}|{a.shape}".encode())
+            h.update(a.tobytes())
+        return h.hexdigest()
+
     def to_dataset(self):
         """The per-syllable arrays as an :class:`xarray.Dataset` with named dimensions."""
         import xarray as xr

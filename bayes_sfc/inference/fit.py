@@ -12,7 +12,7 @@ from ..models.data import GeneratorData
 from ..models.generators import Dims, GeneratorConfig, generator_model
 from ..models.posterior import GeneratorPosterior
 
-__all__ = ["model_kwargs", "fit_generators", "DiagnosticsWarning"]
+__all__ = ["model_kwargs", "fit_generators", "fit_model", "DiagnosticsWarning"]
 
 
 class DiagnosticsWarning(UserWarning):
@@ -29,7 +29,7 @@ def model_kwargs(data: GeneratorData) -> dict:
 
 
 def fit_generators(data: GeneratorData, *, key, method: str = "svi", config: GeneratorConfig = GeneratorConfig(),
-                   steps: int = 4000, lr: float = 0.01, num_draws: int = 400, num_warmup: int = 300,
+                   steps: int = 3000, lr: float = 0.01, num_draws: int = 400, num_warmup: int = 300,
                    num_samples: int = 300, num_chains: int = 2, max_tree_depth: int = 8,
                    progress: bool = False) -> tuple[GeneratorPosterior, object]:
     """Fit the generators by SVI (default) or NUTS.
@@ -79,3 +79,66 @@ def fit_generators(data: GeneratorData, *, key, method: str = "svi", config: Gen
                               inference={"settings": settings, "timing": timing, "diagnostics": summary,
                                          "warnings": warns})
     return post, tree
+
+
+def _jax_settings() -> dict:
+    from ..jaxconfig import settings
+
+    import jax
+
+    return {**settings(), "jax_version": jax.__version__}
+
+
+def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: GeneratorConfig = GeneratorConfig(),
+              steps: int = 3000, num_draws: int = 400, num_warmup: int = 300, num_samples: int = 300,
+              max_tree_depth: int = 8, gv: bool = True, baseline: bool = True, baseline_steps: int = 3000,
+              utterances=None, progress: bool = False, features_path=None):
+    """Fit everything ``bayes-sfc fit`` saves: generators, GV posterior, deterministic baseline.
+
+    Parameters
+    ----------
+    fs : FeatureSet
+    seed : int
+        Seed of every random operation (split into one key per component).
+    method : {"svi", "nuts"}
+    groups : sequence of str, optional
+        Feature groups (default melody, rhythm, energy).
+    utterances : sequence of int, optional
+        Train on these utterances only (default all).
+
+    Returns
+    -------
+    FittedModel
+    """
+    configure()
+    import jax
+
+    from ..models.baseline import fit_baseline
+    from ..models.data import DEFAULT_GROUPS, build_data
+    from ..models.gv import fit_gv
+    from ..models.store import FittedModel
+
+    data = build_data(fs, utterances=utterances, groups=groups or DEFAULT_GROUPS)
+    k_gen, k_gv, k_base = jax.random.split(jax.random.PRNGKey(seed), 3)
+    post, tree = fit_generators(data, key=k_gen, method=method, config=config, steps=steps, num_draws=num_draws,
+                                num_warmup=num_warmup, num_samples=num_samples, max_tree_depth=max_tree_depth,
+                                progress=progress)
+    gv_post = base = None
+    meta = {"features": {"path": None if features_path is None else str(features_path),
+                         "corpus": fs.meta.get("corpus"), "content_sha256": fs.content_hash(),
+                         "n_utterances": len(fs.utterances) if utterances is None else len(utterances)},
+            "ramps": fs.meta.get("ramps"), "registers_hz": fs.registers, "neutral_style": fs.neutral_style,
+            "phone_means_s": fs.meta.get("phone_means_s", {}), "acoustic_settings": fs.meta.get("settings", {}),
+            "seed": seed, "jax_settings": _jax_settings()}
+    if gv:
+        g = fit_gv(data, key=k_gv)
+        gv_post = g.posterior
+        meta["gv"] = {"settings": g.settings, "divergences": g.divergences, "rhat_mu_max": g.rhat_mu_max,
+                      "ess_mu_min": g.ess_mu_min, "wall_s": g.wall_s}
+        if g.divergences or (np.isfinite(g.rhat_mu_max) and g.rhat_mu_max > 1.05):
+            warnings.warn(f"GV posterior: {g.divergences} divergences, worst r-hat {g.rhat_mu_max:.3f}",
+                          DiagnosticsWarning, stacklevel=2)
+    if baseline:
+        base = fit_baseline(data, key=k_base, steps=baseline_steps, progress=progress)
+        meta["baseline"] = {"config": base.config, "info": base.info}
+    return FittedModel(generators=post, gv=gv_post, baseline=base, meta=meta, diagnostics=tree)

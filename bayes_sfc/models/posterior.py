@@ -95,11 +95,13 @@ def _predict_fn(config: GeneratorConfig, dims: Dims, n_pad: int, known: bool):
 
 
 def predict_mean_std(post: GeneratorPosterior, n_syllables: int, actor: str | None, style: str, *, key,
-                     num_draws: int | None = None, noise: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                     num_draws: int | None = None, noise: bool = False, draw_indices=None
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """Raw (un-standardised) contour draws (S, n, G, D) and the per-draw noise sd (S, G, D).
 
     ``actor=None`` or an actor without data in ``style`` draws a new actor from
-    the style level (hierarchical prior only).
+    the style level (hierarchical prior only).  ``draw_indices`` picks the
+    posterior draws explicitly (else all, or ``num_draws`` resampled with ``key``).
     """
     from ..jaxconfig import configure
 
@@ -116,7 +118,9 @@ def predict_mean_std(post: GeneratorPosterior, n_syllables: int, actor: str | No
                                       f"{', '.join(f'{a}/{st}' for a, st in post.group_keys)}")
     S = post.num_draws
     k_pick, k_eps, k_noise = jax.random.split(key, 3)
-    if num_draws is None:
+    if draw_indices is not None:
+        idx = np.asarray(draw_indices, dtype=int)
+    elif num_draws is None:
         idx = np.arange(S)
     else:
         idx = np.asarray(jax.random.choice(k_pick, S, (num_draws,), replace=num_draws > S))

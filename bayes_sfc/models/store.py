@@ -99,7 +99,7 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
                 (tmp / name).write_bytes(_npz_bytes(arrays))
                 sums[name] = sha256_file(tmp / name)
             if model.diagnostics is not None:
-                model.diagnostics.to_netcdf(tmp / "diagnostics.nc", engine="h5netcdf")
+                model.diagnostics.to_netcdf(tmp / "diagnostics.nc", engine="netcdf4")
             doc = {"kind": KIND, "schema_version": SCHEMA_VERSION, "package_version": __version__,
                    "files": sums,
                    "generators": {"config": g.config._asdict(), "dims": g.dims._asdict(),
@@ -173,5 +173,5 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
     if diagnostics and (path / "diagnostics.nc").is_file():
         import xarray as xr
 
-        tree = xr.open_datatree(path / "diagnostics.nc", engine="h5netcdf")
+        tree = xr.open_datatree(path / "diagnostics.nc", engine="netcdf4")
     return FittedModel(generators=post, gv=gv, baseline=baseline, meta=meta, diagnostics=tree)

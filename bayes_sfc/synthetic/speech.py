@@ -16,6 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..synthesis import psola as _psola
+from ..synthesis.psola import RAMP, Warp, seed_praat  # noqa: F401  (re-exported)
+
 __all__ = ["SAMPLE_RATE", "ESPEAK_RATE", "LEAD_SILENCE", "AUDIO_SCALE", "RAMP", "CROSSFADE",
            "NeutralSpeech", "synthesize_neutral", "neutral_pitch", "Warp",
            "gain_curve", "nucleus_energy_db", "seed_praat", "transform"]
@@ -28,8 +31,6 @@ LEAD_SILENCE = 0.2
 #: Constant gain applied to every take (eSpeak peaks near 0.75): headroom for
 #: the louder styles, so that no sample clips in 16-bit PCM.
 AUDIO_SCALE = 0.4
-#: Width of the DurationTier's step between two syllables (two points this far apart).
-RAMP = 0.001
 #: Width of the raised-cosine crossfade of the energy gain across syllable boundaries.
 CROSSFADE = 0.02
 #: Analysis settings of Praat's pitch and Manipulation (time step, floor, ceiling).  The
@@ -117,20 +118,8 @@ def synthesize_neutral(jobs: dict[str, list[str]]) -> dict[str, list[NeutralSpee
     return out
 
 
-def seed_praat(seed: int | None) -> None:
-    """Seed Praat's random generator (its overlap-add draws random numbers), or unseed it with ``None``."""
-    from parselmouth.praat import run
-
-    if seed is None:
-        run("random_initializeSafelyAndUnpredictably ()\n")
-    else:
-        run(f"random_initializeWithSeedUnsafelyButPredictably ({int(seed)})\n")
-
-
 def _sound(samples: np.ndarray):
-    import parselmouth
-
-    return parselmouth.Sound(np.asarray(samples, dtype=float), sampling_frequency=float(SAMPLE_RATE))
+    return _psola.sound(samples, SAMPLE_RATE)
 
 
 def neutral_pitch(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -142,96 +131,14 @@ def neutral_pitch(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t[v], f[v]
 
 
-class Warp:
-    """Piecewise-constant time stretch (neutral time ``u`` -> expressive time ``t``).
-
-    Syllable ``i`` together with the pause that follows it occupies
-    ``[bounds[i], bounds[i + 1])`` of neutral time and is stretched by
-    ``factors[i]``; time before ``bounds[0]`` and after ``bounds[-1]`` is not
-    stretched.  As a Praat DurationTier this is two points :data:`RAMP` apart
-    around every boundary; :meth:`forward` integrates exactly that tier
-    (piecewise-linear, held constant outside its points), so TextGrid times
-    and the PSOLA output agree.
-    """
-
-    def __init__(self, bounds, factors, total: float):
-        bounds = np.asarray(bounds, dtype=float)
-        factors = np.asarray(factors, dtype=float)
-        if len(bounds) != len(factors) + 1:
-            raise ValueError("need one more boundary than factors")
-        h = 0.5 * RAMP
-        if bounds[0] - h < 0 or bounds[-1] + h > total or np.any(np.diff(bounds) <= RAMP):
-            raise ValueError("syllable boundaries must lie inside (0, total) and more than 1 ms apart")
-        levels = np.concatenate([[1.0], factors, [1.0]])
-        pt, pk = [], []
-        for j, b in enumerate(bounds):
-            pt += [b - h, b + h]
-            pk += [levels[j], levels[j + 1]]
-        self.total = float(total)
-        self.points_t = np.asarray(pt)
-        self.points_k = np.asarray(pk)
-        # knots of the piecewise-linear factor over [0, total] and its cumulative integral
-        kt = np.concatenate([[0.0], self.points_t, [self.total]])
-        kk = np.concatenate([[self.points_k[0]], self.points_k, [self.points_k[-1]]])
-        self._kt, self._kk = kt, kk
-        seg = np.diff(kt) * 0.5 * (kk[:-1] + kk[1:])
-        self._cum = np.concatenate([[0.0], np.cumsum(seg)])
-
-    @property
-    def new_total(self) -> float:
-        return float(self._cum[-1])
-
-    def forward(self, u) -> np.ndarray:
-        u = np.asarray(u, dtype=float)
-        kt, kk, cum = self._kt, self._kk, self._cum
-        j = np.clip(np.searchsorted(kt, u, side="right") - 1, 0, len(kt) - 2)
-        d = u - kt[j]
-        slope = (kk[j + 1] - kk[j]) / np.maximum(kt[j + 1] - kt[j], 1e-15)
-        return cum[j] + kk[j] * d + 0.5 * slope * d * d
-
-    def inverse(self, t) -> np.ndarray:
-        """Neutral time of expressive time ``t`` (exact outside the 1 ms ramps, within µs inside)."""
-        grid = np.union1d(np.linspace(0.0, self.total, int(self.total / 0.001) + 2), self._kt)
-        return np.interp(np.asarray(t, dtype=float), self.forward(grid), grid)
-
-    def duration_tier(self):
-        from parselmouth.praat import call
-
-        dt = call("Create DurationTier", "stretch", 0.0, self.total)
-        for t, k in zip(self.points_t, self.points_k):
-            call(dt, "Add point", float(t), float(k))
-        return dt
-
-
 def gain_curve(n_samples: int, bounds_t, gains_db) -> np.ndarray:
-    """Per-sample linear gain: ``10^(g_i/20)`` over syllable segment i.
-
-    ``bounds_t`` (n + 1 times, expressive seconds) delimit the n syllable
-    segments; the first gain holds before the first segment and the last after
-    the last.  Between two segments the gain crosses over with a raised cosine
-    :data:`CROSSFADE` wide, centred on the boundary.
-    """
-    g = 10.0 ** (np.asarray(gains_db, dtype=float) / 20.0)
-    t = np.arange(n_samples) / SAMPLE_RATE
-    out = np.full(n_samples, g[0])
-    half = 0.5 * CROSSFADE
-    for b, step in zip(np.asarray(bounds_t)[1:-1], np.diff(g)):
-        lo = int(np.searchsorted(t, b - half))
-        hi = int(np.searchsorted(t, b + half))
-        out[hi:] += step
-        s = (t[lo:hi] - (b - half)) / CROSSFADE
-        out[lo:hi] += step * 0.5 * (1.0 - np.cos(np.pi * s))
-    return out
+    """:func:`bayes_sfc.synthesis.psola.gain_curve` at the corpus rate."""
+    return _psola.gain_curve(n_samples, SAMPLE_RATE, bounds_t, gains_db, crossfade=CROSSFADE)
 
 
 def nucleus_energy_db(samples: np.ndarray, starts, ends) -> np.ndarray:
-    """``10 log10(mean(y^2))`` over each interval (sample indices rounded to the nearest)."""
-    i0 = np.rint(np.asarray(starts) * SAMPLE_RATE).astype(int)
-    i1 = np.maximum(np.rint(np.asarray(ends) * SAMPLE_RATE).astype(int), i0 + 1)
-    c = np.concatenate([[0.0], np.cumsum(np.asarray(samples, dtype=float) ** 2)])
-    i0, i1 = np.clip(i0, 0, len(samples)), np.clip(i1, 0, len(samples))
-    mean = (c[i1] - c[i0]) / np.maximum(i1 - i0, 1)
-    return 10.0 * np.log10(np.maximum(mean, 1e-20))
+    """:func:`bayes_sfc.synthesis.psola.nucleus_energy_db` at the corpus rate."""
+    return _psola.nucleus_energy_db(samples, SAMPLE_RATE, starts, ends)
 
 
 def transform(samples: np.ndarray, pitch_t: np.ndarray, pitch_hz: np.ndarray, warp: Warp,
@@ -267,27 +174,13 @@ def transform(samples: np.ndarray, pitch_t: np.ndarray, pitch_hz: np.ndarray, wa
     y : the expressive audio
     gain_db : (n,) the per-syllable gains applied to the PSOLA output
     """
-    from parselmouth.praat import call
-
-    if praat_seed is not None:
-        seed_praat(praat_seed)
-    snd = _sound(samples)
-    manip = call(snd, "To Manipulation", PITCH_STEP, PITCH_FLOOR, PITCH_CEILING)
-    # A Manipulation's PitchTier lives on the *original* time axis (Praat applies the
-    # DurationTier afterwards: a pitch step put at 0.4 s comes out at 0.8 s under a
-    # uniform stretch of 2), so the points stay at the neutral frame times; the delta
-    # is read at the frames' stretched times, where the expressive nuclei are.
-    tier = call("Create PitchTier", "expressive", 0.0, warp.total)
+    # The PitchTier points stay at the neutral frame times (a Manipulation's PitchTier is on
+    # the original time axis); the delta is read at the frames' stretched times, where the
+    # expressive nuclei are.
     delta = np.interp(warp.forward(pitch_t), f0_points_t, f0_delta_st)
     hz = pitch_hz * 2.0 ** (delta / 12.0)
-    for t, f in zip(pitch_t, hz):
-        call(tier, "Add point", float(t), float(f))
-    call([tier, manip], "Replace pitch tier")
-    call([warp.duration_tier(), manip], "Replace duration tier")
-    out = call(manip, "Get resynthesis (overlap-add)")
-    y = np.asarray(out.values, dtype=float).mean(axis=0)
+    y = _psola.resynthesise(samples, SAMPLE_RATE, pitch_t=pitch_t, pitch_hz=hz, warp=warp, time_step=PITCH_STEP,
+                            floor=PITCH_FLOOR, ceiling=PITCH_CEILING, praat_seed=praat_seed)
     target = nucleus_energy_db(samples, *nuclei_neutral) + np.asarray(energy_db, dtype=float)
-    gain = np.asarray(energy_db, dtype=float).copy()
-    for _ in range(iterations):
-        gain = gain + (target - nucleus_energy_db(y * gain_curve(len(y), seg_bounds_t, gain), *nuclei_expressive))
-    return y * gain_curve(len(y), seg_bounds_t, gain), gain
+    return _psola.match_energy(y, SAMPLE_RATE, seg_bounds_t=seg_bounds_t, target_db=target, nuclei=nuclei_expressive,
+                               gain0_db=energy_db, iterations=iterations, crossfade=CROSSFADE)

@@ -1,0 +1,42 @@
+"""``bayes-sfc convert --model M --wav W --textgrid T --attitude A --samples N --out DIR``."""
+
+from __future__ import annotations
+
+import argparse
+
+from .options import add_force, add_inventory, add_quiet, add_seed
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", required=True, metavar="MODEL", help="model folder written by `bayes-sfc fit`")
+    p.add_argument("--wav", required=True, metavar="W", help="neutral take (wav, any rate; multi-channel is mixed to mono)")
+    p.add_argument("--textgrid", required=True, metavar="T", help="its phone alignment (TextGrid)")
+    p.add_argument("--motion", default=None, metavar="CSV", help="its motion (CSV: time + channels), warped per variant")
+    p.add_argument("--attitude", "--style", dest="style", required=True, metavar="A", help="target attitude (style)")
+    p.add_argument("--samples", type=int, default=5, metavar="N", help="number of variants (default 5)")
+    p.add_argument("--actor", default=None, help="use this training actor's generators (default: a new speaker)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--no-gv", action="store_true", help="skip GV equalisation")
+    add_inventory(p)
+    add_seed(p)
+    add_force(p)
+    add_quiet(p)
+
+
+def run(args) -> int:
+    from ..models.store import load_model
+    from ..synthesis.convert import convert
+
+    model = load_model(args.model)
+    res = convert(model, wav=args.wav, textgrid=args.textgrid, motion=args.motion, style=args.style,
+                  samples=args.samples, actor=args.actor, out=args.out, seed=args.seed, force=args.force,
+                  inventory=args.inventory, gv=not args.no_gv, model_path=args.model, progress=not args.quiet)
+    m = res.manifest
+    print(f"{m['samples']} variants of {m['input']['n_syllables']} syllables in style {m['style']!r} "
+          f"({m['actor']}), input register {m['input']['register_hz']:.1f} Hz:")
+    for v in m["variants"]:
+        print(f"  {v['name']}: {v['durations']['total_s']:.2f} s, f0 off target by "
+              f"{v['measured']['f0_rms_diff_st']:.2f} st RMS" + (f", {v['clipped_samples']} samples clipped"
+                                                                 if v["clipped_samples"] else ""))
+    print(f"wrote {res.out}/ ({len(res.files)} files) in {m['elapsed_s']:.1f} s")
+    return 0

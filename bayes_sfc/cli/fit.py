@@ -1,0 +1,77 @@
+"""``bayes-sfc fit FEATURES --out MODEL [--method svi|nuts] [--seed S]``."""
+
+from __future__ import annotations
+
+import argparse
+
+from .options import add_force, add_quiet, add_seed
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("features", metavar="FEATURES", help="feature-set folder written by `bayes-sfc extract`")
+    p.add_argument("--out", required=True, metavar="MODEL", help="output model folder")
+    p.add_argument("--method", choices=("svi", "nuts"), default="svi", help="inference (default svi; nuts is the slow reference)")
+    p.add_argument("--steps", type=int, default=3000, help="SVI steps (default 3000)")
+    p.add_argument("--draws", type=int, default=400, help="posterior draws kept from SVI (default 400)")
+    p.add_argument("--warmup", type=int, default=300, help="NUTS warm-up draws per chain (default 300)")
+    p.add_argument("--samples", type=int, default=300, help="NUTS draws per chain (default 300)")
+    p.add_argument("--hidden", type=int, default=17, help="hidden logistic units (default 17)")
+    p.add_argument("--prior", choices=("hierarchical", "independent"), default="hierarchical",
+                   help="prior over (actor, style) generators (default hierarchical)")
+    add_seed(p)
+    add_force(p)
+    add_quiet(p)
+
+
+def run(args) -> int:
+    import time
+    import warnings
+    from pathlib import Path
+
+    from ..features.featureset import load_features
+    from ..inference.fit import DiagnosticsWarning, fit_model
+    from ..models.generators import GeneratorConfig
+    from ..models.store import ModelStoreError, save_model
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise ModelStoreError(out, "output exists; pass --force to replace it")
+    fs = load_features(args.features)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DiagnosticsWarning)
+        model = fit_model(fs, seed=args.seed, method=args.method, steps=args.steps, num_draws=args.draws,
+                          num_warmup=args.warmup, num_samples=args.samples,
+                          config=GeneratorConfig(hidden=args.hidden, prior=args.prior), progress=not args.quiet,
+                          features_path=Path(args.features).resolve())
+    save_model(model, out, force=args.force)
+    print(summary(model))
+    for w in caught:
+        if issubclass(w.category, DiagnosticsWarning):
+            print(f"WARNING: {w.message}")
+    print(f"wrote {out} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def summary(model) -> str:
+    g = model.generators
+    inf = g.inference
+    d = inf["diagnostics"]
+    lines = [f"generators: {len(g.group_keys)} (actor, style) groups x {len(g.groups)} feature groups "
+             f"({', '.join(s.name for s in g.groups)}), {g.config.hidden} hidden units, {g.config.prior} prior, "
+             f"{g.num_draws} posterior draws by {inf['settings']['method']}"]
+    t = inf["timing"]
+    if d["method"] == "svi":
+        lines.append(f"  SVI: compile {t['compile_s']:.1f} s, {inf['settings']['steps']} steps {t['run_s']:.1f} s, "
+                     f"final loss {d['final_loss']:.1f}, loss change over last 40% {100 * d['relative_change_last_40pct']:.2f}%")
+    else:
+        lines.append(f"  NUTS: {t['wall_s']:.1f} s, divergences {d['divergences']}/{d['draws']}, worst predictive r-hat "
+                     f"{d['predictive_rhat_max']:.3f}, min predictive ESS {d['predictive_ess_bulk_min']:.0f}")
+    if "gv" in model.meta:
+        m = model.meta["gv"]
+        lines.append(f"  GV posterior (NUTS): {m['wall_s']:.1f} s, divergences {m['divergences']}, "
+                     f"worst r-hat {m['rhat_mu_max']:.3f}")
+    if "baseline" in model.meta:
+        i = model.meta["baseline"]["info"]
+        lines.append(f"  baseline: compile {i.get('compile_s', float('nan')):.1f} s, run {i.get('run_s', float('nan')):.1f} s")
+    return "\n".join(lines)

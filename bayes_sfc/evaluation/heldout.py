@@ -1,0 +1,147 @@
+"""Leave-sentences-out evaluation of the generators against the baseline and copy-neutral.
+
+For each fold, the generators (Bayesian, and the deterministic baseline) are
+fitted on the takes of the *training sentences* only (every actor and style),
+then scored on the expressive takes of the held-out sentences: the model is
+never scored on a sentence it was fitted on.  Scores pool every held-out value
+(f0 over measured points only):
+
+- RMSE of the posterior mean, of the baseline, and of "copy the neutral take's
+  contour" (the neutral take of the same actor and sentence: the input a
+  conversion starts from);
+- coverage of the 50 % and 90 % posterior-predictive intervals, and CRPS of the
+  posterior predictive vs the baseline's Gaussian (its prediction with its
+  training residual sd).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import UnknownStyleError
+from ..features.featureset import FeatureSet
+from .metrics import crps_gaussian, crps_samples, interval_coverage, rmse
+
+__all__ = ["sentence_folds", "FoldPredictions", "predict_heldout", "score", "GROUP_ARRAYS"]
+
+#: feature group -> (feature-set array, mask array or None)
+GROUP_ARRAYS = {"melody": ("f0", "f0_mask"), "rhythm": ("C", None), "energy": ("energy", None)}
+
+
+def sentence_folds(fs: FeatureSet, *, n_folds: int, seed: int = 0) -> list[list[str]]:
+    """Split the sentence ids into ``n_folds`` groups (shuffled with ``seed``)."""
+    sents = sorted({u["sentence"] for u in fs.utterances})
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(len(sents))
+    return [sorted(sents[i] for i in order[f::n_folds]) for f in range(n_folds)]
+
+
+def truth_of(fs: FeatureSet, k: int, group: str) -> tuple[np.ndarray, np.ndarray]:
+    arr, mname = GROUP_ARRAYS[group]
+    sl = fs.utterance_slice(k)
+    v = np.asarray(fs.arrays[arr][sl], float).reshape(sl.stop - sl.start, -1)
+    m = np.asarray(fs.arrays[mname][sl], bool).reshape(v.shape) if mname else np.isfinite(v)
+    return v, m
+
+
+@dataclass
+class FoldPredictions:
+    """Held-out truth and predictions of one model family, keyed by feature group."""
+
+    truth: dict = field(default_factory=dict)       # group -> list of (n, D)
+    mask: dict = field(default_factory=dict)
+    bayes_mean: dict = field(default_factory=dict)
+    bayes_draws: dict = field(default_factory=dict)  # (S, n, D) posterior predictive (with noise)
+    baselines: dict = field(default_factory=dict)     # name -> group -> list of (n, D)
+    baseline_sd: dict = field(default_factory=dict)   # name -> group -> list of (n, D)
+    copy_neutral: dict = field(default_factory=dict)
+    ids: list = field(default_factory=list)
+
+    def add(self, name: str, group: str, value) -> None:
+        getattr(self, name).setdefault(group, []).append(value)
+
+
+def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draws: int = 300) -> FoldPredictions:
+    """Predictions of ``post`` (GeneratorPosterior) and of each baseline for the utterances ``test_utts``.
+
+    ``baselines`` maps a name to a :class:`~bayes_sfc.models.baseline.BaselineModel` (or is None).
+    """
+    baselines = baselines or {}
+    import jax
+
+    from ..models.baseline import baseline_predict
+    from ..models.posterior import predict_mean_std
+
+    neutral = {}
+    for j, u in enumerate(fs.utterances):
+        if u["style"] == fs.neutral_style:
+            neutral.setdefault((u["actor"], u["sentence"]), j)
+    out = FoldPredictions()
+    names = [g.name for g in post.groups]
+    for i, k in enumerate(test_utts):
+        u = fs.utterances[k]
+        n = u["n_syllables"]
+        kk = jax.random.fold_in(key, i)
+        mu, sig = predict_mean_std(post, n, u["actor"], u["style"], key=kk, num_draws=num_draws)
+        noise = np.asarray(jax.random.normal(jax.random.fold_in(kk, 1), mu.shape))
+        draws = mu + sig[:, None] * noise
+        bpred = {}
+        for bname, baseline in baselines.items():
+            try:
+                bpred[bname] = (baseline_predict(baseline, n, u["actor"], u["style"]),
+                                baseline.resid_sd[baseline.group_of(u["actor"], u["style"])])
+            except UnknownStyleError:   # no training take of this (actor, style): the article cannot predict
+                bpred[bname] = (np.full(mu.shape[1:], np.nan), np.full(mu.shape[2:], np.nan))
+        j = neutral.get((u["actor"], u["sentence"]))
+        out.ids.append(u["id"])
+        for g, name in enumerate(names):
+            v, m = truth_of(fs, k, name)
+            D = v.shape[1]
+            out.add("truth", name, v)
+            out.add("mask", name, m)
+            out.add("bayes_mean", name, mu[:, :, g, :D].mean(0))
+            out.add("bayes_draws", name, draws[:, :, g, :D])
+            for bname, (b, bsd) in bpred.items():
+                out.baselines.setdefault(bname, {}).setdefault(name, []).append(b[:, g, :D])
+                out.baseline_sd.setdefault(bname, {}).setdefault(name, []).append(np.broadcast_to(bsd[g, :D], (n, D)))
+            if j is not None and fs.utterances[j]["n_syllables"] == n:
+                out.add("copy_neutral", name, truth_of(fs, j, name)[0])
+            else:
+                out.add("copy_neutral", name, np.full((n, D), np.nan))
+    return out
+
+
+def _cat(lst, axis=0):
+    return np.concatenate(lst, axis=axis) if lst else np.zeros((0,))
+
+
+def score(preds: list[FoldPredictions]) -> dict:
+    """Pool the folds' predictions and compute every metric, per feature group."""
+    res = {}
+    groups = list(preds[0].truth) if preds else []
+    for g in groups:
+        t = _cat([x for p in preds for x in p.truth[g]])
+        m = _cat([x for p in preds for x in p.mask[g]])
+        bm = _cat([x for p in preds for x in p.bayes_mean[g]])
+        bd = _cat([x for p in preds for x in p.bayes_draws[g]], axis=1)
+        cn = _cat([x for p in preds for x in p.copy_neutral[g]])
+        r = {"n_values": int(m.sum()),
+             "rmse_bayes": rmse(bm, t, m), "rmse_copy_neutral": rmse(cn, t, m & np.isfinite(cn)),
+             "coverage50": interval_coverage(bd, t, m, prob=0.5), "coverage90": interval_coverage(bd, t, m, prob=0.9),
+             "crps_bayes": crps_samples(bd, t, m)}
+        cn_ok = m & np.isfinite(cn)
+        r["rmse_bayes_on_copy_rows"] = rmse(bm, t, cn_ok)
+        for bname in preds[0].baselines:
+            bl = _cat([x for p in preds for x in p.baselines[bname][g]])
+            bs = _cat([x for p in preds for x in p.baseline_sd[bname][g]])
+            ok = m & np.isfinite(bl)
+            z50, z90 = 0.6745, 1.6449
+            r[bname] = {"n_values": int(ok.sum()), "rmse": rmse(bl, t, ok), "rmse_bayes_same_rows": rmse(bm, t, ok),
+                        "crps": crps_gaussian(np.where(ok, bl, 0), np.where(ok, bs, 1), t, ok),
+                        "crps_bayes_same_rows": crps_samples(bd, t, ok),
+                        "coverage50": float((np.abs(t - bl) <= z50 * bs)[ok].mean()) if ok.any() else float("nan"),
+                        "coverage90": float((np.abs(t - bl) <= z90 * bs)[ok].mean()) if ok.any() else float("nan")}
+        res[g] = r
+    return res

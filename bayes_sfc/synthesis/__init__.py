@@ -1,0 +1,1 @@
+"""Synthesis: durations from rhythm, PSOLA with energy, motion warping, variants, conversion."""

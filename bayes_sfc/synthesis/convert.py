@@ -1,0 +1,319 @@
+"""Neutral take → N expressive variants (speech, TextGrid, motion, manifest, plot).
+
+:func:`convert` mirrors ``bayes-sfc convert``.  For each variant
+(:mod:`bayes_sfc.synthesis.variants`):
+
+1. **durations** from its rhythm contour C (:mod:`bayes_sfc.synthesis.durations`);
+2. **melody**: its stylised f0 (semitones re register) at 20/50/80 % of each
+   nucleus is turned into Hz with the **input speaker's register** (median f0 of
+   the input take: the speaker's individuality is kept), interpolated linearly
+   in semitones between the points (held before the first / after the last) and
+   written to a PitchTier at every 10 ms frame of the input's voiced part;
+3. **speech**: Praat's Manipulation with that PitchTier and the duration tier,
+   overlap-add resynthesis (:func:`bayes_sfc.synthesis.psola.resynthesise`);
+4. **energy**: per-syllable gains, crossfaded over 20 ms across boundaries,
+   so that each nucleus reaches ``E_ref + E_pred`` dB (``E_ref`` the input's
+   register energy: the median of its nucleus energies), which is the
+   article's ``y·10^((E_pred − E_neutral)/20)`` corrected for what PSOLA itself
+   changed; then inserted pauses (silence) where the duration rule asks;
+5. **motion** (if given): the input's motion warped onto the new timing.
+
+Audio keeps the input's sample rate; multi-channel input is mixed to mono
+(documented in the manifest).  All outputs of a call are written in a
+temporary folder moved into place at the end: an error leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..errors import AlignmentError, InputError, OutputError, UnknownStyleError
+
+__all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTGRID_SLACK"]
+
+#: How far (s, or fraction of the audio) a TextGrid's end may differ from its audio's.
+TEXTGRID_SLACK = (0.25, 0.05)
+
+
+@dataclass
+class NeutralInput:
+    utt: object
+    samples: np.ndarray
+    sr: int
+    channels: int
+    subtype: str
+    register_hz: float
+    energy_ref_db: float
+    pitch_t: np.ndarray       # voiced frame times
+    pitch_hz: np.ndarray
+    f0_st: np.ndarray         # (n, 3) stylised, re register
+    energy_db: np.ndarray     # (n,) nucleus energies
+    pitch_range: tuple
+    duration: float
+
+
+def load_neutral(wav, textgrid, *, inventory: str = "auto", phone_tier=None, word_tier=None,
+                 syllable_tier=None) -> NeutralInput:
+    """Read and analyse the neutral take (clear errors for bad or mismatched files)."""
+    import soundfile as sf
+
+    from ..corpus.assemble import make_utterance
+    from ..corpus.audio import load_audio
+    from ..corpus.textgrid import read_textgrid
+    from ..features.acoustic import AcousticSettings, measure_pitch, nucleus_energy, stylise_f0
+    from .psola import sound
+
+    wav, textgrid = Path(wav), Path(textgrid)
+    y, sr = load_audio(wav)
+    info = sf.info(str(wav))
+    dur = len(y) / sr
+    al = read_textgrid(textgrid, phone_tier=phone_tier, word_tier=word_tier, syllable_tier=syllable_tier)
+    slack = max(TEXTGRID_SLACK[0], TEXTGRID_SLACK[1] * dur)
+    if abs(al.xmax - dur) > slack:
+        raise AlignmentError(textgrid, f"TextGrid lasts {al.xmax:.3f} s but {wav.name} lasts {dur:.3f} s: "
+                                       "they do not belong together")
+    utt = make_utterance(id=wav.stem, actor="input", style="neutral", sentence=wav.stem, take="1", audio=wav,
+                         phones=al.phones, words=al.words, syllable_intervals=al.syllables, inventory=inventory,
+                         alignment_path=textgrid)
+    st = AcousticSettings()
+    snd = sound(y, sr)
+    tr = measure_pitch(snd, floor=st.first_pass_floor, ceiling=st.first_pass_ceiling)
+    if not tr.voiced.any():
+        raise InputError(wav, "no voiced frame in the take: there is no melody to transform")
+    q25, q75 = np.percentile(tr.f0[tr.voiced], [25, 75])
+    lo, hi = max(40.0, st.floor_factor * q25), min(1000.0, st.ceiling_factor * q75)
+    tr = measure_pitch(snd, floor=lo, ceiling=hi)
+    if not tr.voiced.any():
+        raise InputError(wav, "no voiced frame in the take: there is no melody to transform")
+    reg = float(np.median(tr.f0[tr.voiced]))
+    nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in utt.syllables])
+    f0 = np.stack([stylise_f0(tr, a, b, reg, settings=st) for a, b in nuc])
+    en = np.array([nucleus_energy(y, sr, a, b) for a, b in nuc])
+    return NeutralInput(utt=utt, samples=y, sr=sr, channels=info.channels, subtype=info.subtype, register_hz=reg,
+                        energy_ref_db=float(np.median(en)), pitch_t=tr.times[tr.voiced], pitch_hz=tr.f0[tr.voiced],
+                        f0_st=f0, energy_db=en, pitch_range=(lo, hi), duration=dur)
+
+
+@dataclass
+class ConversionResult:
+    out: Path
+    manifest: dict
+    files: list = field(default_factory=list)
+
+
+def _pitch_points(inp: NeutralInput, f0_st: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """PitchTier points (original times, Hz): the stylised target interpolated in semitones."""
+    nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in inp.utt.syllables])
+    pts = np.array([0.2, 0.5, 0.8])
+    t = (nuc[:, :1] + pts[None] * (nuc[:, 1:] - nuc[:, :1])).ravel()
+    v = np.asarray(f0_st, float).ravel()
+    st_at = np.interp(inp.pitch_t, t, v)
+    return inp.pitch_t, inp.register_hz * 2.0 ** (st_at / 12.0)
+
+
+def _insert_silences(y: np.ndarray, sr: int, insertions: np.ndarray) -> np.ndarray:
+    if len(insertions) == 0:
+        return y
+    parts, prev = [], 0
+    for at, dur in sorted(map(tuple, insertions)):
+        i = int(round(at * sr))
+        parts += [y[prev:i], np.zeros(int(round(dur * sr)))]
+        prev = i
+    parts.append(y[prev:])
+    return np.concatenate(parts)
+
+
+def _measure(y: np.ndarray, sr: int, timing, register_hz: float, pitch_range) -> dict:
+    from ..features.acoustic import AcousticSettings, measure_pitch, nucleus_energy, stylise_f0
+    from .psola import sound
+
+    st = AcousticSettings()
+    tr = measure_pitch(sound(y, sr), floor=pitch_range[0], ceiling=pitch_range[1])
+    f0 = np.stack([stylise_f0(tr, a, b, register_hz, settings=st) for a, b in timing.nuclei])
+    en = np.array([nucleus_energy(y, sr, a, b) for a, b in timing.nuclei])
+    return {"f0_st": f0, "energy_db": en}
+
+
+def _render(inp: NeutralInput, variant, model, *, praat_seed: int):
+    from .durations import plan_durations
+    from .psola import match_energy, resynthesise
+
+    meta = model.meta
+    st = meta.get("acoustic_settings", {})
+    timing = plan_durations(inp.utt, variant.contours["rhythm"][:, 0], meta.get("phone_means_s", {}),
+                            total=inp.duration, r=st.get("r", 0.6), D=st.get("D", 0.19))
+    pt, hz = _pitch_points(inp, variant.contours["melody"])
+    y = resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp, floor=inp.pitch_range[0],
+                     ceiling=inp.pitch_range[1], praat_seed=praat_seed)
+    w = timing.warp
+    syl = inp.utt.syllables
+    seg = np.array([w.forward(s.start) for s in syl] + [w.forward(syl[-1].end)])
+    nuc = (w.forward(np.array([s.nucleus_phone.start for s in syl])), w.forward(np.array([s.nucleus_phone.end for s in syl])))
+    target = inp.energy_ref_db + variant.contours["energy"][:, 0]
+    y, gains = match_energy(y, inp.sr, seg_bounds_t=seg, target_db=target, nuclei=nuc,
+                            gain0_db=target - inp.energy_db)
+    y = _insert_silences(y, inp.sr, timing.insertions)
+    return y, timing, gains, target
+
+
+def _warp_motion(motion, timing, total_new: float):
+    from ..corpus.motion import Motion
+
+    fps = motion.fps
+    t_new = np.arange(0.0, total_new, 1.0 / fps)
+    grid = np.linspace(0.0, timing.warp.total, int(timing.warp.total * 1000) + 2)
+    u = np.interp(t_new, timing.to_new(grid), grid)
+    return Motion(times=t_new, values=motion.sample(u), channels=motion.channels)
+
+
+def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: int = 0, actor: str | None = None,
+            motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
+            model_path=None, progress: bool = False) -> ConversionResult:
+    """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
+
+    Parameters
+    ----------
+    model : FittedModel or path
+    wav, textgrid : paths of the neutral take and its alignment
+    style : str
+        Target attitude; :class:`UnknownStyleError` lists the known ones.
+    out : path
+        Output folder (must not exist unless ``force``).
+    samples : int
+        Number of variants; variant ``i`` is reproducible on its own.
+    seed : int
+    actor : str, optional
+        Use this training actor's generators (default: a new speaker, drawn
+        from the style level).
+    motion : path, optional
+        Motion CSV of the neutral take, warped onto each variant's timing.
+
+    Returns
+    -------
+    ConversionResult
+    """
+    import soundfile as sf
+
+    from ..corpus.motion import motion_csv_text, read_motion_csv
+    from ..corpus.textgrid import write_textgrid
+    from ..io import atomic_dir, sha256_file
+    from ..models.store import load_model
+    from ..progress import bar
+    from .variants import sample_variants
+
+    if isinstance(model, (str, Path)):
+        model_path = Path(model)
+        model = load_model(model_path)
+    out = Path(out)
+    if samples < 1:
+        raise InputError(None, f"--samples must be at least 1, got {samples}")
+    post = model.generators
+    post.check_style(style)
+    if actor is not None and actor not in post.actors:
+        raise UnknownStyleError(None, f"unknown actor {actor!r}; known actors: {', '.join(post.actors)} "
+                                      "(or leave --actor out for a new speaker)")
+    if out.exists() and not force:
+        raise OutputError(out, "output folder exists; pass --force to replace it")
+    t0 = time.perf_counter()
+    inp = load_neutral(wav, textgrid, inventory=inventory)
+    mot = read_motion_csv(motion) if motion is not None else None
+    if mot is not None and mot.times[-1] < inp.duration - 0.5:
+        raise InputError(motion, f"motion ends at {mot.times[-1]:.2f} s but the audio lasts {inp.duration:.2f} s")
+    n = inp.utt.n_syllables
+    variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv)
+    manifest = {
+        "kind": "bayes_sfc.conversion", "package_version": __version__, "style": style,
+        "actor": actor or "(new speaker: style-level posterior)", "seed": seed, "samples": samples,
+        "model": {"path": None if model_path is None else str(model_path), "features": model.meta.get("features")},
+        "input": {"wav": str(wav), "textgrid": str(textgrid), "motion": None if motion is None else str(motion),
+                  "sample_rate": inp.sr, "channels": inp.channels,
+                  "mixed_to_mono": inp.channels > 1, "register_hz": inp.register_hz,
+                  "energy_ref_db": inp.energy_ref_db, "n_syllables": n, "duration_s": inp.duration,
+                  "syllables": [s.text for s in inp.utt.syllables],
+                  "f0_st": inp.f0_st.tolist(), "energy_db": inp.energy_db.tolist()},
+        "variants": [],
+    }
+    rendered = []
+    try:
+        with atomic_dir(out, force=force) as tmp:
+            for v in bar(variants, desc="variants", unit="variant", enabled=progress):
+                name = f"variant_{v.index:02d}"
+                y, timing, gains, e_target = _render(inp, v, model, praat_seed=_praat_seed(seed, v.index))
+                peak = float(np.max(np.abs(y))) if len(y) else 0.0
+                clipped = int(np.sum(np.abs(y) > 1.0))
+                y = np.clip(y, -1.0, 1.0)
+                subtype = inp.subtype if inp.subtype in ("PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE") else "PCM_16"
+                sf.write(str(tmp / f"{name}.wav"), y, inp.sr, subtype=subtype)
+                syl_ivs = [(a, b, s.text) for (a, b), s in zip(timing.syllables, inp.utt.syllables)]
+                tiers = [("phones", [(p.start, p.end, p.label) for p in timing.phones if p.end > p.start]),
+                         ("syllables", syl_ivs)]
+                if timing.words:
+                    tiers.insert(0, ("words", [(w.start, w.end, w.label) for w in timing.words]))
+                write_textgrid(tmp / f"{name}.TextGrid", xmax=len(y) / inp.sr, tiers=tiers)
+                files = [f"{name}.wav", f"{name}.TextGrid"]
+                if mot is not None:
+                    wm = _warp_motion(mot, timing, len(y) / inp.sr)
+                    (tmp / f"{name}.csv").write_text(motion_csv_text(wm.times, wm.values, wm.channels), encoding="utf-8")
+                    files.append(f"{name}.csv")
+                meas = _measure(y, inp.sr, timing, inp.register_hz, inp.pitch_range)
+                f0_t = v.contours["melody"]
+                ok = np.isfinite(meas["f0_st"])
+                rms = float(np.sqrt(np.mean((meas["f0_st"][ok] - f0_t[ok]) ** 2))) if ok.any() else float("nan")
+                phone_durs = [[p.label, p.start, p.end] for p in timing.phones]
+                manifest["variants"].append({
+                    "name": name, "index": v.index, "posterior_draw": v.draw, "files": files,
+                    "key": f"fold_in(PRNGKey({seed}), {v.index})", "gv_target": {k: x.tolist() for k, x in v.gv_target.items()},
+                    "predicted": {"f0_st": f0_t.tolist(), "C": v.contours["rhythm"][:, 0].tolist(),
+                                  "energy_db_re_register": v.contours["energy"][:, 0].tolist(),
+                                  "f0_st_before_gv": v.before_gv["melody"].tolist()},
+                    "durations": {"syllable_targets_s": timing.targets.tolist(), "phone_factors": timing.factors.tolist(),
+                                  "pauses_s": timing.pauses.tolist(), "inserted_silences": timing.insertions.tolist(),
+                                  "phones": phone_durs, "total_s": len(y) / inp.sr},
+                    "measured": {"f0_st": np.where(ok, meas["f0_st"], np.nan).tolist(), "f0_rms_diff_st": rms,
+                                 "energy_db": meas["energy_db"].tolist(), "energy_target_db": e_target.tolist(),
+                                 "energy_gain_db": gains.tolist()},
+                    "peak": peak, "clipped_samples": clipped,
+                })
+                rendered.append((v, timing, meas, y))
+            if plot:
+                from ..plots import save_figure, variants_figure
+
+                fig = variants_figure(model, inp, rendered, style=style, actor=actor, seed=seed)
+                save_figure(fig, tmp / "variants_f0.png")
+            for vm in manifest["variants"]:
+                vm["sha256"] = {f: sha256_file(tmp / f) for f in vm["files"]}
+            manifest["elapsed_s"] = None   # left out of the bytes: timings differ run to run
+            (tmp / "manifest.json").write_text(json.dumps(_clean(manifest), indent=1, sort_keys=True) + "\n",
+                                               encoding="utf-8")
+    except FileExistsError:
+        raise OutputError(out, "output folder exists; pass --force to replace it") from None
+    except OSError as e:
+        raise OutputError(out, f"could not write the variants ({e.strerror or e}); nothing was written") from None
+    manifest["elapsed_s"] = time.perf_counter() - t0
+    return ConversionResult(out=out, manifest=manifest, files=sorted(p.name for p in out.iterdir()))
+
+
+def _praat_seed(seed: int, index: int) -> int:
+    h = hashlib.sha256(f"bayes_sfc.convert:{seed}:{index}".encode()).digest()
+    return int.from_bytes(h[:4], "little") % (2 ** 31 - 1)
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    if isinstance(x, (np.floating,)):
+        return _clean(float(x))
+    if isinstance(x, np.integer):
+        return int(x)
+    return x

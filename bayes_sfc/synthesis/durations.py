@@ -1,0 +1,208 @@
+"""Durations from the rhythm coefficient C (SPEC §1 "Generation", step 2).
+
+Each syllable ``i`` of the neutral take, with ``d_i`` the duration of its
+phones and ``p_i`` the pause after it, gets the target duration
+``T_i = Δ'_i (1 + C_i)`` (``Δ'`` from the model's corpus mean phone durations,
+r = 0.6, D = 190 ms), which, like C, includes the following pause.
+
+**The pause rule.**  All phones of a syllable are stretched by one factor
+``k_i``.  Lengthening is given to the phones, up to :data:`MAX_STRETCH` (1.6)
+times their neutral duration when the syllable ends a word (inside a word there
+is no room for a pause: the phones take it all).  What is left,
+``q_i = T_i − k_i d_i``, is the pause after the syllable: the neutral pause
+``p_i`` is stretched to ``q_i`` when there was one, a silence of ``q_i`` is
+inserted when there was none and ``q_i ≥`` :data:`MIN_PAUSE` (40 ms); a
+shorter remainder goes to the phones too.  So pauses emerge where lengthening
+at a word boundary is excessive, and an existing pause can shrink (to
+:data:`MIN_KEPT_PAUSE`) or grow.  The last syllable has no following pause
+(C does not count one); silence before the first and after the last syllable
+is kept as it is.
+
+:func:`plan_durations` returns a :class:`Timing`: the new phone, syllable and
+word times, the :class:`~bayes_sfc.synthesis.psola.Warp` for PSOLA, and the
+silences to insert after it.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from ..corpus.inventory import get_inventory
+from ..corpus.model import Phone, Utterance, Word
+from .psola import RAMP, Warp
+
+__all__ = ["MAX_STRETCH", "MIN_PAUSE", "MIN_KEPT_PAUSE", "Timing", "expected_durations", "plan_durations"]
+
+MAX_STRETCH = 1.6
+MIN_PAUSE = 0.04
+MIN_KEPT_PAUSE = 0.005
+MIN_FACTOR = 0.2
+MAX_PAUSE_GROWTH = 4.0
+
+
+class Timing(NamedTuple):
+    """New timing of a take.
+
+    Attributes
+    ----------
+    phones : tuple of Phone
+        Every phone and pause interval in new time (inserted pauses have empty labels).
+    syllables : (n, 2) new syllable start/end
+    nuclei : (n, 2) new nucleus start/end
+    words : tuple of Word
+    warp : Warp
+        Original → PSOLA time (before insertions).
+    insertions : (m, 2) array of (PSOLA-time, duration) silences inserted after PSOLA
+    targets : (n,) target durations T_i (phones + pause)
+    factors : (n,) phone stretch factors k_i
+    pauses : (n,) new pause after each syllable
+    total : float, new duration of the take
+    """
+
+    phones: tuple
+    syllables: np.ndarray
+    nuclei: np.ndarray
+    words: tuple
+    warp: Warp
+    insertions: np.ndarray
+    targets: np.ndarray
+    factors: np.ndarray
+    pauses: np.ndarray
+    total: float
+
+    def to_new(self, u) -> np.ndarray:
+        """Original time → new time (PSOLA warp, then the inserted silences)."""
+        t = self.warp.forward(u)
+        return t + self._shift(t)
+
+    def psola_to_new(self, t) -> np.ndarray:
+        t = np.asarray(t, float)
+        return t + self._shift(t)
+
+    def _shift(self, t):
+        t = np.asarray(t, float)
+        s = np.zeros_like(t)
+        for at, dur in self.insertions:
+            s = s + np.where(t >= at - 1e-9, dur, 0.0)
+        return s
+
+
+def expected_durations(utt: Utterance, phone_means: dict, *, r: float = 0.6, D: float = 0.19) -> np.ndarray:
+    """Δ'_i of every syllable (unknown phones fall back to the mean over all phones)."""
+    inv = get_inventory(utt.inventory) if utt.inventory else None
+    fallback = float(np.mean(list(phone_means.values())))
+    out = []
+    for s in utt.syllables:
+        tot = 0.0
+        for p in s.phones:
+            lab = inv.normalise(p.label) if inv else p.label
+            tot += phone_means.get(lab, fallback)
+        out.append((1 - r) * tot + r * D)
+    return np.array(out)
+
+
+def _word_final(utt: Utterance) -> np.ndarray:
+    n = utt.n_syllables
+    wf = np.zeros(n, bool)
+    for i, s in enumerate(utt.syllables):
+        if i + 1 < n:
+            nxt = utt.syllables[i + 1]
+            wf[i] = s.pause_after > 0 or s.word is None or nxt.word is None or nxt.word != s.word
+    return wf
+
+
+def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, total: float, r: float = 0.6,
+                   D: float = 0.19, max_stretch: float = MAX_STRETCH, min_pause: float = MIN_PAUSE) -> Timing:
+    """New timing of ``utt`` for per-syllable lengthening coefficients ``C`` (see module docstring).
+
+    ``total`` is the duration of the neutral audio.
+    """
+    C = np.asarray(C, float)
+    n = utt.n_syllables
+    if C.shape != (n,):
+        raise ValueError(f"need {n} rhythm coefficients, got {C.shape}")
+    exp = expected_durations(utt, phone_means, r=r, D=D)
+    T = np.maximum(exp * (1.0 + C), 0.03)
+    d = np.array([s.duration for s in utt.syllables])
+    p = np.array([s.pause_after for s in utt.syllables])
+    wf = _word_final(utt)
+    k = np.empty(n)
+    q = np.zeros(n)
+    for i in range(n):
+        if i == n - 1:
+            k[i] = T[i] / d[i]
+            continue
+        cap = max_stretch if wf[i] else np.inf
+        ki = min(T[i] / d[i], max(cap, 0.0))
+        qi = T[i] - ki * d[i]
+        if p[i] <= 0 and qi < min_pause:
+            ki, qi = T[i] / d[i], 0.0
+        elif p[i] > 0 and qi < MIN_KEPT_PAUSE:      # an existing pause shrinks, but is kept
+            qi = min(MIN_KEPT_PAUSE, 0.5 * T[i])
+            ki = (T[i] - qi) / d[i]
+        k[i], q[i] = ki, qi
+    k = np.maximum(k, MIN_FACTOR)
+
+    # segments of original time: each syllable's phones, then its pause (if any).  A pause
+    # that must grow more than MAX_PAUSE_GROWTH times keeps its length and gets the rest as
+    # inserted silence (a huge PSOLA factor would smear the DurationTier's 1 ms ramps).
+    bounds, factors, insert_after = [utt.syllables[0].start], [], []
+    for i, s in enumerate(utt.syllables):
+        bounds.append(s.end)
+        factors.append(k[i])
+        if i + 1 < n:
+            nxt = utt.syllables[i + 1].start
+            if p[i] > RAMP * 2:
+                bounds.append(nxt)
+                if q[i] > MAX_PAUSE_GROWTH * p[i]:
+                    factors.append(1.0)
+                    insert_after.append(("start", q[i] - p[i]))
+                else:
+                    factors.append(max(q[i], 1e-3) / p[i])
+                    insert_after.append(None)
+            else:
+                insert_after.append(("end", q[i]) if q[i] > 0 else None)
+    bounds = np.asarray(bounds)
+    # boundaries closer than the Warp's ramp (touching segments) are merged into the next segment
+    keep = np.concatenate([[True], np.diff(bounds) > 2 * RAMP])
+    if not keep.all():
+        bounds, factors = bounds[keep], list(np.asarray(factors)[keep[1:]])
+    h = RAMP
+    lo = max(bounds[0], h)
+    hi = min(bounds[-1], total - h)
+    bounds[0], bounds[-1] = lo, hi
+    warp = Warp(bounds, factors, total)
+
+    ins = []
+    for i, s in enumerate(utt.syllables[:-1]):
+        if insert_after[i] is not None:
+            where, dur = insert_after[i]
+            at = s.end if where == "end" else utt.syllables[i + 1].start
+            ins.append((float(warp.forward(at)), float(dur)))
+    ins_arr = np.array(ins).reshape(-1, 2)
+    timing = Timing(phones=(), syllables=np.zeros((0, 2)), nuclei=np.zeros((0, 2)), words=(), warp=warp,
+                    insertions=ins_arr, targets=T, factors=k, pauses=q, total=0.0)
+
+    new_phones: list[Phone] = []
+    for ph in utt.phones:
+        new_phones.append(Phone(ph.label, _new_edge(timing, ph.start, "start"), _new_edge(timing, ph.end, "end")))
+    for at, dur in ins_arr:
+        t0 = float(at + timing._shift(at - 1e-7))
+        new_phones.append(Phone("", t0, t0 + float(dur)))
+    new_phones.sort(key=lambda x: (x.start, x.end))
+    sb = np.array([[_new_edge(timing, s.start, "start"), _new_edge(timing, s.end, "end")] for s in utt.syllables])
+    nb = np.array([[_new_edge(timing, s.nucleus_phone.start, "start"), _new_edge(timing, s.nucleus_phone.end, "end")]
+                   for s in utt.syllables])
+    words = tuple(Word(w.label, _new_edge(timing, w.start, "start"), _new_edge(timing, w.end, "end"))
+                  for w in utt.words)
+    total_new = float(warp.new_total + (ins_arr[:, 1].sum() if len(ins_arr) else 0.0))
+    return timing._replace(phones=tuple(new_phones), syllables=sb, nuclei=nb, words=words, total=total_new)
+
+
+def _new_edge(timing: Timing, u: float, side: str) -> float:
+    """New time of an original boundary.  A silence inserted exactly there comes after an
+    interval's ``end`` and before the next interval's ``start``."""
+    t = float(timing.warp.forward(u))
+    return t + float(timing._shift(t - 1e-7 if side == "end" else t + 1e-7))

@@ -1,0 +1,86 @@
+"""Expressive variants: one joint posterior draw each, GV-equalised (SPEC §2 "Variants").
+
+Variant ``i`` of a call with seed ``s`` uses its own key
+``fold_in(PRNGKey(s), i)``, so it is reproducible on its own (asking for 3 or
+10 variants gives the same first 3).  From that key it draws
+
+1. one posterior draw of the generator weights (an index into the stored
+   draws; for a new actor also the actor-level offset around the style level),
+   whose noise-free contour is smooth by construction (no per-syllable jitter);
+2. one posterior-predictive draw of the GV target variance of every feature
+   (:func:`bayes_sfc.models.gv.sample_target_variance`), to which each feature
+   group's contour is rescaled around its utterance mean (GV equalisation).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["Variant", "variant_key", "sample_variants"]
+
+
+class Variant(NamedTuple):
+    index: int                 # 1-based
+    draw: int                  # posterior draw of the generator weights
+    contours: dict             # group -> (n, dim) raw values after GV
+    before_gv: dict            # group -> (n, dim) raw values before GV
+    gv_target: dict            # group -> (dim,) target variances (NaN: not equalised)
+
+
+def variant_key(seed: int, index: int):
+    """The PRNG key of variant ``index`` (1-based) for ``seed``."""
+    from ..jaxconfig import configure
+
+    configure()
+    import jax
+
+    return jax.random.fold_in(jax.random.PRNGKey(seed), index)
+
+
+def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = None, n_variants: int = 5,
+                    seed: int = 0, gv: bool = True, first: int = 1) -> list[Variant]:
+    """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
+
+    Parameters
+    ----------
+    model : FittedModel
+    style : str
+    actor : str, optional
+        A training actor, or None for a new speaker (the style-level posterior).
+    gv : bool
+        Apply GV equalisation (needs ``model.gv``).
+    """
+    import jax
+
+    from ..models.gv import group_index as gv_group_index
+    from ..models.gv import gv_equalise, sample_target_variance
+    from ..models.posterior import predict_mean_std
+
+    post = model.generators
+    s_idx = post.check_style(style)
+    out = []
+    for i in range(first, first + n_variants):
+        key = variant_key(seed, i)
+        k_draw, k_pred, k_gv = jax.random.split(key, 3)
+        d = int(jax.random.randint(k_draw, (), 0, post.num_draws))
+        mu, _ = predict_mean_std(post, n_syllables, actor, style, key=k_pred, draw_indices=[d])
+        mu = mu[0]                                                    # (n, G, D)
+        target = None
+        if gv and model.gv is not None:
+            gi = gv_group_index(model.gv, actor, style) if actor is not None else None
+            target = np.asarray(sample_target_variance(model.gv, style_index=s_idx, group_index=gi, key=k_gv))
+        contours, before, tv = {}, {}, {}
+        for g, spec in enumerate(post.groups):
+            c = mu[:, g, :spec.dim]
+            before[spec.name] = c.copy()
+            if target is not None:
+                t = target[g, :spec.dim]
+                contours[spec.name] = np.asarray(gv_equalise(c, t))
+                tv[spec.name] = t
+            else:
+                contours[spec.name] = c
+                tv[spec.name] = np.full(spec.dim, np.nan)
+        out.append(Variant(index=i, draw=d, contours=contours, before_gv=before, gv_target=tv))
+    return out

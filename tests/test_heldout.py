@@ -1,0 +1,50 @@
+"""Leave-sentences-out evaluation helpers on simulated data."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from bayes_sfc.jaxconfig import configure
+
+configure()
+import jax  # noqa: E402
+
+from bayes_sfc.evaluation.heldout import predict_heldout, score, sentence_folds  # noqa: E402
+from bayes_sfc.inference.fit import DiagnosticsWarning, fit_generators  # noqa: E402
+from bayes_sfc.models.baseline import fit_baseline  # noqa: E402
+from bayes_sfc.models.data import build_data  # noqa: E402
+
+from simulated import simulated_featureset  # noqa: E402
+
+
+def test_folds_partition_sentences():
+    fs = simulated_featureset()
+    folds = sentence_folds(fs, n_folds=3, seed=1)
+    flat = [s for f in folds for s in f]
+    assert sorted(flat) == sorted({u["sentence"] for u in fs.utterances}) and len(flat) == len(set(flat))
+    assert sentence_folds(fs, n_folds=3, seed=1) == folds
+
+
+def test_heldout_scores_never_use_test_sentences():
+    fs = simulated_featureset(lengths=(3, 4, 5, 6, 7, 8))
+    test = ["s4", "s7"]
+    train = [k for k, u in enumerate(fs.utterances) if u["sentence"] not in test]
+    tst = [k for k, u in enumerate(fs.utterances) if u["sentence"] in test and u["style"] != "neutral"]
+    data = build_data(fs, utterances=train, actors=fs.actors, styles=fs.styles)
+    assert set(data.row_utt[data.row_utt >= 0].ravel()) == set(train)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DiagnosticsWarning)
+        post, _ = fit_generators(data, key=jax.random.PRNGKey(0), steps=1200, num_draws=100)
+    base = fit_baseline(data, key=jax.random.PRNGKey(1), steps=800)
+    pred = predict_heldout(fs, post, {"baseline": base}, tst, key=jax.random.PRNGKey(2), num_draws=100)
+    sc = score([pred])
+    assert set(sc) == {"melody", "rhythm", "energy"}
+    m = sc["melody"]
+    assert m["n_values"] > 0 and m["rmse_bayes"] < 1.0          # true noise sd 0.3, smooth truth
+    assert m["rmse_copy_neutral"] > m["rmse_bayes"]              # styles shift f0 by several st
+    assert 0.6 < m["coverage90"] <= 1.0 and m["coverage50"] < m["coverage90"]
+    assert m["baseline"]["n_values"] == m["n_values"]
+    assert np.isfinite(m["baseline"]["crps"])
