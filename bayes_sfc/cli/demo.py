@@ -11,6 +11,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="bayes_sfc_demo", metavar="DIR", help="output folder (default bayes_sfc_demo)")
     p.add_argument("--corpus", default=None, metavar="CORPUS",
                    help="use this corpus instead of the embedded one (same syntax as extract)")
+    p.add_argument("--held-out", default="s11", metavar="SENTENCE",
+                   help="sentence left out of training and converted (default s11)")
+    p.add_argument("--styles", default="doubtful,scandalized", help="styles to convert to (default doubtful,scandalized)")
+    p.add_argument("--samples", type=int, default=5, help="variants per style (default 5)")
     add_seed(p)
     add_force(p)
     add_quiet(p)
@@ -19,6 +23,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     import time
     from pathlib import Path
+
+    import numpy as np
 
     from ..corpus.resolve import open_corpus
     from ..errors import InputError
@@ -37,13 +43,17 @@ def run(args) -> int:
     print(f"[1/3] corpus {spec}")
     corpus = open_corpus(spec, progress=not args.quiet)
     print(f"      {corpus}")
-    print("[2/4] extracting features")
+    print("[2/5] extracting features")
     fs = extract_features(corpus, progress=not args.quiet)
     save_features(fs, out / "features", force=True)
     text = summary_text(fs)
     atomic_write_text(out / "summary.txt", text + "\n")
     print(text)
-    print("[3/4] fitting the Bayesian generators (SVI), GV posterior and baseline")
+    train = [k for k, u in enumerate(fs.utterances) if u["sentence"] != args.held_out]
+    if len(train) == len(fs.utterances):
+        raise InputError(None, f"held-out sentence {args.held_out!r} is not in the corpus")
+    print(f"[3/5] fitting the Bayesian generators (SVI), GV posterior and baseline on {len(train)} takes "
+          f"(sentence {args.held_out} held out)")
     import warnings
 
     from ..inference.fit import DiagnosticsWarning, fit_model
@@ -52,13 +62,25 @@ def run(args) -> int:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
-        model = fit_model(fs, seed=args.seed, progress=not args.quiet, features_path=(out / "features").resolve())
+        model = fit_model(fs, seed=args.seed, steps=6000, utterances=train, progress=not args.quiet,
+                          features_path=(out / "features").resolve())
     save_model(model, out / "model", force=True)
     print(summary(model))
     for w in caught:
         if issubclass(w.category, DiagnosticsWarning):
             print(f"WARNING: {w.message}")
-    print("[4/4] figures")
+    print(f"[4/5] converting the held-out neutral take of {args.held_out} ({args.samples} variants per style)")
+    from ..synthesis.convert import convert
+
+    src = next(u for u in corpus if u.sentence == args.held_out and u.style == corpus.neutral_style)
+    for style in [s.strip() for s in args.styles.split(",") if s.strip()]:
+        res = convert(model, wav=src.audio, textgrid=src.textgrid, motion=src.motion, style=style,
+                      samples=args.samples, seed=args.seed, actor=src.actor, out=out / f"convert_{style}", force=True,
+                      model_path=(out / "model").resolve())
+        rms = [v["measured"]["f0_rms_diff_st"] for v in res.manifest["variants"]]
+        print(f"      {style}: {len(rms)} variants in {res.out}/, output f0 off target by "
+              f"{np.mean(rms):.2f} st RMS on average")
+    print("[5/5] figures")
     import jax
 
     from ..plots import posterior_bands

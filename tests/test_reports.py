@@ -1,0 +1,46 @@
+"""Report sections on small data: prototype recovery of the embedded corpus, rate pairs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bayes_sfc.corpus.directory import read_directory_corpus
+from bayes_sfc.evaluation.features_report import markdown, paired_deltas, rate_pair_section, synthetic_section
+from bayes_sfc.features.extract import extract_features
+from bayes_sfc.synthetic import generate_corpus, load_prototypes
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    d = generate_corpus(tmp_path_factory.mktemp("syn") / "c", seed=3, n_sentences=2)
+    return d, extract_features(read_directory_corpus(d))
+
+
+def test_prototype_recovery_on_tiny_corpus(tiny):
+    d, fs = tiny
+    sec = synthetic_section(fs, load_prototypes(d))
+    assert sec["pairs"] == 2 * 2 * 6
+    # measured deltas equal the applied ones up to PSOLA / pitch tracking
+    assert sec["rmse_vs_applied"]["f0"] < 0.6
+    assert sec["rmse_vs_applied"]["C"] < 0.01
+    assert sec["rmse_vs_applied"]["energy"] < 0.1
+    # and differ from the noise-free prototypes by about the documented noise
+    assert 0.1 < sec["rmse_vs_prototype"]["energy"] < 1.0
+    text = markdown({"synthetic": sec})
+    assert "RMSE vs applied" in text
+
+
+def test_paired_deltas_are_expressive_minus_neutral(tiny):
+    _, fs = tiny
+    d = paired_deltas(fs)[0]
+    j, k = d["neutral"], d["expressive"]
+    np.testing.assert_allclose(d["C"], fs.arrays["C"][fs.utterance_slice(k)] - fs.arrays["C"][fs.utterance_slice(j)])
+
+
+def test_rate_pairs(fixtures_dir):
+    from bayes_sfc.corpus.mfa_svg import svg_corpus
+
+    fs = extract_features(svg_corpus(fixtures_dir / "mfa_rate_pairs"))
+    r = rate_pair_section(fs)
+    assert r["fast"]["mean_C"] < r["slow"]["mean_C"]
