@@ -19,6 +19,7 @@ COMMANDS = {
     "convert": ("bayes_sfc.cli.convert", "turn a neutral take into N expressive variants"),
     "demo": ("bayes_sfc.cli.demo", "run the whole pipeline on the embedded corpus"),
     "report": ("bayes_sfc.cli.report", "regenerate a report (features, generators) in reports/"),
+    "render": ("bayes_sfc.cli.render", "draw motion files as cartoon faces side by side (MP4 with audio, or GIF)"),
 }
 
 

@@ -147,12 +147,13 @@ def write_textgrid(path: str | Path, *, xmax: float, tiers: Sequence[tuple[str, 
     def esc(s: str) -> str:
         return s.replace('"', '""')
 
+    xmin, xmax = float(xmin), float(xmax)
     lines = ['File type = "ooTextFile"', 'Object class = "TextGrid"', "",
              f"xmin = {xmin!r}", f"xmax = {xmax!r}", "tiers? <exists>", f"size = {len(tiers)}", "item []:"]
     for k, (name, ivs) in enumerate(tiers, 1):
         filled = []
         t = xmin
-        for t0, t1, lab in sorted(ivs):
+        for t0, t1, lab in sorted((float(a), float(b), str(c)) for a, b, c in ivs):
             if t0 > t + 1e-9:
                 filled.append((t, t0, ""))
             t0 = max(t0, t)

@@ -143,6 +143,8 @@ class FeatureSet:
         a = self.arrays
         data = {}
         for name, arr in a.items():
+            if name.startswith(("vis_", "nmf_")):   # visual rows have their own table
+                continue
             dims = ("syllable",) + {3: ("point",), 2: ("edge",)}.get(arr.shape[1], ()) if arr.ndim == 2 else ("syllable",)
             if name == "ramps":
                 dims = ("syllable", "ramp")

@@ -7,6 +7,10 @@ three numbers:
 ``to_end``      ``(n - 1 - i) / RAMP_SCALE`` syllables still to come
 ``relative``    ``(i + 0.5) / n``            where in the sentence, in (0, 1)
 
+Visual features add two *virtual syllables* (250 ms before and after the
+utterance, SPEC §1) at positions ``i = -1`` and ``i = n``; the same formulas
+extend to them (:func:`ramps_at`).
+
 ``RAMP_SCALE`` (10 syllables) keeps the absolute ramps near the logistic units'
 useful range for the article's 1–21-syllable sentences.  ``from_start + to_end``
 encodes the length, so a generator fitted on some lengths can be asked for
@@ -18,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["RAMP_SCALE", "RAMP_NAMES", "ramps"]
+__all__ = ["RAMP_SCALE", "RAMP_NAMES", "ramps", "ramps_at"]
 
 RAMP_SCALE = 10.0
 RAMP_NAMES = ("from_start", "to_end", "relative")
@@ -37,4 +41,12 @@ def ramps(n: int, *, scale: float = RAMP_SCALE) -> np.ndarray:
     if n < 1:
         raise ValueError("a sentence has at least one syllable")
     i = np.arange(n, dtype=float)
+    return np.stack([i / scale, (n - 1 - i) / scale, (i + 0.5) / n], axis=1)
+
+
+def ramps_at(n: int, positions, *, scale: float = RAMP_SCALE) -> np.ndarray:
+    """Ramps of the syllables at ``positions`` (0-based; -1 and n are the virtual syllables)."""
+    if n < 1:
+        raise ValueError("a sentence has at least one syllable")
+    i = np.asarray(positions, dtype=float)
     return np.stack([i / scale, (n - 1 - i) / scale, (i + 0.5) / n], axis=1)

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..features.featureset import FEATURE_GROUPS, FeatureSet
 
-__all__ = ["GroupSpec", "Scaler", "GeneratorData", "group_values", "build_data", "DEFAULT_GROUPS"]
+__all__ = ["GroupSpec", "Scaler", "GeneratorData", "group_values", "build_data", "DEFAULT_GROUPS", "VISUAL_GROUPS",
+           "available_groups", "specs_for"]
 
 DEFAULT_GROUPS = ("melody", "rhythm", "energy")
 
@@ -55,24 +56,59 @@ class GeneratorData(NamedTuple):
     styles: tuple
     groups: tuple          # of GroupSpec
     scaler: Scaler
+    row_pos: np.ndarray | None = None  # (K, N) syllable position (-1, n: virtual syllables), -9 for padding
+
+
+VISUAL_GROUPS = ("head", "gaze", "upper", "lower")
 
 
 def group_values(fs: FeatureSet, spec: GroupSpec) -> tuple[np.ndarray, np.ndarray]:
-    """(S, dim) values and observed-mask of one feature group."""
-    v = np.asarray(fs.arrays[spec.array], dtype=float).reshape(len(fs), -1)
+    """(rows, dim) values and observed-mask of one feature group (rows of its own table)."""
+    arr = np.asarray(fs.arrays[spec.array], dtype=float)
+    v = arr.reshape(arr.shape[0], -1)
     mask_name = f"{spec.array}_mask"
-    m = fs.arrays[mask_name].reshape(len(fs), -1).astype(bool) if mask_name in fs.arrays else np.isfinite(v)
+    m = fs.arrays[mask_name].reshape(v.shape).astype(bool) if mask_name in fs.arrays else np.isfinite(v)
     return v, m & np.isfinite(v)
 
 
-def specs_for(names: Sequence[str]) -> tuple[GroupSpec, ...]:
+def specs_for(names: Sequence[str], fs: FeatureSet | None = None) -> tuple[GroupSpec, ...]:
+    """Group specs; visual groups take their width from the feature set's ``vis_<group>`` array."""
     out = []
     for n in names:
-        if n not in FEATURE_GROUPS:
-            raise KeyError(f"unknown feature group {n!r}; known: {', '.join(FEATURE_GROUPS)}")
-        arr, dim = FEATURE_GROUPS[n]
+        if n in FEATURE_GROUPS:
+            arr, dim = FEATURE_GROUPS[n]
+        elif n in VISUAL_GROUPS and fs is not None and f"vis_{n}" in fs.arrays:
+            arr, dim = f"vis_{n}", int(fs.arrays[f"vis_{n}"].shape[1])
+        else:
+            known = list(FEATURE_GROUPS) + [g for g in VISUAL_GROUPS if fs is not None and f"vis_{g}" in fs.arrays]
+            raise KeyError(f"unknown feature group {n!r}; known here: {', '.join(known)}")
         out.append(GroupSpec(n, arr, dim))
     return tuple(out)
+
+
+def available_groups(fs: FeatureSet) -> tuple[str, ...]:
+    """Acoustic groups plus the visual groups the feature set has."""
+    return DEFAULT_GROUPS + tuple(g for g in VISUAL_GROUPS if f"vis_{g}" in fs.arrays)
+
+
+def _row_table(fs: FeatureSet, use_visual: bool):
+    """All (utterance, position) rows: acoustic row index and visual row index (-1 when absent)."""
+    a_utt = fs.arrays["utt"].astype(np.int64)
+    a_pos = fs.arrays["syl"].astype(np.int64)
+    if use_visual and "vis_utt" in fs.arrays:
+        v_utt = fs.arrays["vis_utt"].astype(np.int64)
+        v_pos = fs.arrays["vis_pos"].astype(np.int64)
+    else:
+        v_utt = v_pos = np.zeros(0, np.int64)
+    code_a = a_utt * 100000 + a_pos + 1
+    code_v = v_utt * 100000 + v_pos + 1
+    codes = np.union1d(code_a, code_v)
+    a_idx = np.full(codes.size, -1)
+    v_idx = np.full(codes.size, -1)
+    a_idx[np.searchsorted(codes, code_a)] = np.arange(code_a.size)
+    if code_v.size:
+        v_idx[np.searchsorted(codes, code_v)] = np.arange(code_v.size)
+    return codes // 100000, codes % 100000 - 1, a_idx, v_idx
 
 
 def build_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None,
@@ -80,22 +116,31 @@ def build_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None,
                styles: Sequence[str] | None = None, scaler: Scaler | None = None) -> GeneratorData:
     """Lay out the rows of ``utterances`` (default all) for the generators.
 
-    ``actors``/``styles`` fix the group index order (default: those of ``fs``), so
-    that training folds and prediction agree on indices.
+    Rows are (utterance, syllable position); with visual groups, the two virtual
+    syllables (positions -1 and n) are rows too, on which the acoustic groups are
+    masked.  ``actors``/``styles`` fix the group index order (default: those of
+    ``fs``), so that training folds and prediction agree on indices.
     """
-    specs = specs_for(groups)
+    from ..features.ramps import ramps_at
+
+    specs = specs_for(groups, fs)
     actors = tuple(actors or fs.actors)
     styles = tuple(styles or fs.styles)
+    use_visual = any(s.name in VISUAL_GROUPS for s in specs)
+    r_utt, r_pos, a_idx, v_idx = _row_table(fs, use_visual)
     use = np.ones(len(fs.utterances), bool) if utterances is None else np.isin(np.arange(len(fs.utterances)), utterances)
-    row_ok = use[fs.arrays["utt"]]
+    row_ok = use[r_utt]
     G, D = len(specs), max(s.dim for s in specs)
-    vals = np.zeros((len(fs), G, D))
-    obs = np.zeros((len(fs), G, D), bool)
+    R_all = r_utt.size
+    vals = np.zeros((R_all, G, D))
+    obs = np.zeros((R_all, G, D), bool)
     out_mask = np.zeros((G, D), bool)
     for g, s in enumerate(specs):
         v, m = group_values(fs, s)
-        vals[:, g, :s.dim] = np.where(m, v, 0.0)
-        obs[:, g, :s.dim] = m
+        idx = v_idx if s.name in VISUAL_GROUPS else a_idx
+        have = idx >= 0
+        vals[have, g, :s.dim] = np.where(m[idx[have]], v[idx[have]], 0.0)
+        obs[have, g, :s.dim] = m[idx[have]]
         out_mask[g, :s.dim] = True
     obs &= row_ok[:, None, None]
     if scaler is None:
@@ -106,23 +151,32 @@ def build_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None,
         scaler = Scaler(mean=np.where(out_mask, mean, 0.0), sd=np.where(out_mask, sd, 1.0))
     z = np.where(obs, scaler.forward(vals), 0.0)
 
-    actor_col, style_col = fs.column("actor"), fs.column("style")
+    n_syl = np.array([u["n_syllables"] for u in fs.utterances])
+    X_all = np.zeros((R_all, fs.arrays["ramps"].shape[1]))
+    for n in np.unique(n_syl[r_utt]):
+        sel = n_syl[r_utt] == n
+        X_all[sel] = ramps_at(int(n), r_pos[sel])
+    actor_col = np.array([u["actor"] for u in fs.utterances], dtype=object)[r_utt]
+    style_col = np.array([u["style"] for u in fs.utterances], dtype=object)[r_utt]
     keys = [(a, s) for a in actors for s in styles]
     rows = [np.flatnonzero(row_ok & (actor_col == a) & (style_col == s)) for a, s in keys]
     keep = [i for i, r in enumerate(rows) if r.size]
     keys = [keys[i] for i in keep]
     rows = [rows[i] for i in keep]
     K, N = len(keys), max((r.size for r in rows), default=1)
-    X = np.zeros((K, N, fs.arrays["ramps"].shape[1]))
+    X = np.zeros((K, N, X_all.shape[1]))
     Y = np.zeros((K, N, G, D))
     M = np.zeros((K, N, G, D), bool)
     row_utt = np.full((K, N), -1, dtype=np.int32)
+    row_pos = np.full((K, N), -9, dtype=np.int32)
     for k, r in enumerate(rows):
-        X[k, :r.size] = fs.arrays["ramps"][r]
+        X[k, :r.size] = X_all[r]
         Y[k, :r.size] = z[r]
         M[k, :r.size] = obs[r]
-        row_utt[k, :r.size] = fs.arrays["utt"][r]
+        row_utt[k, :r.size] = r_utt[r]
+        row_pos[k, :r.size] = r_pos[r]
     return GeneratorData(X=X, Y=Y, M=M, row_utt=row_utt,
                          actor_idx=np.array([actors.index(a) for a, _ in keys], dtype=np.int32),
                          style_idx=np.array([styles.index(s) for _, s in keys], dtype=np.int32),
-                         out_mask=out_mask, actors=actors, styles=styles, groups=specs, scaler=scaler)
+                         out_mask=out_mask, actors=actors, styles=styles, groups=specs, scaler=scaler,
+                         row_pos=row_pos)

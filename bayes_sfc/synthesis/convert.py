@@ -251,12 +251,16 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
                 y = np.clip(y, -1.0, 1.0)
                 subtype = inp.subtype if inp.subtype in ("PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE") else "PCM_16"
                 sf.write(str(tmp / f"{name}.wav"), y, inp.sr, subtype=subtype)
-                syl_ivs = [(a, b, s.text) for (a, b), s in zip(timing.syllables, inp.utt.syllables)]
+                # plain floats: write_textgrid writes repr(), and numpy 2 spells np.float64 out
+                syl_ivs = [(float(a), float(b), s.text) for (a, b), s in zip(timing.syllables, inp.utt.syllables)]
                 tiers = [("phones", [(p.start, p.end, p.label) for p in timing.phones if p.end > p.start]),
                          ("syllables", syl_ivs)]
                 if timing.words:
                     tiers.insert(0, ("words", [(w.start, w.end, w.label) for w in timing.words]))
-                write_textgrid(tmp / f"{name}.TextGrid", xmax=len(y) / inp.sr, tiers=tiers)
+                # the audio is a whole number of samples: no interval may end after it
+                xmax = len(y) / inp.sr
+                tiers = [(nm, [(a, min(b, xmax), lab) for a, b, lab in ivs if min(b, xmax) > a]) for nm, ivs in tiers]
+                write_textgrid(tmp / f"{name}.TextGrid", xmax=xmax, tiers=tiers)
                 files = [f"{name}.wav", f"{name}.TextGrid"]
                 if mot is not None:
                     wm = _warp_motion(mot, timing, len(y) / inp.sr)

@@ -6,15 +6,16 @@ phones and ``p_i`` the pause after it, gets the target duration
 r = 0.6, D = 190 ms), which, like C, includes the following pause.
 
 **The pause rule.**  All phones of a syllable are stretched by one factor
-``k_i``.  Lengthening is given to the phones, up to :data:`MAX_STRETCH` (1.6)
-times their neutral duration when the syllable ends a word (inside a word there
-is no room for a pause: the phones take it all).  What is left,
-``q_i = T_i − k_i d_i``, is the pause after the syllable: the neutral pause
-``p_i`` is stretched to ``q_i`` when there was one, a silence of ``q_i`` is
-inserted when there was none and ``q_i ≥`` :data:`MIN_PAUSE` (40 ms); a
-shorter remainder goes to the phones too.  So pauses emerge where lengthening
-at a word boundary is excessive, and an existing pause can shrink (to
-:data:`MIN_KEPT_PAUSE`) or grow.  The last syllable has no following pause
+``k_i``.  Normally the syllable and its neutral pause are stretched alike,
+``k_i = T_i / (d_i + p_i)`` (a neutral pause keeps its share; with the take's
+own C nothing changes).  When the syllable ends a word and that factor exceeds
+:data:`MAX_STRETCH` (1.6), the lengthening is *excessive*: the phones get 1.6
+and the rest, ``q_i = T_i − 1.6 d_i``, becomes the pause after the syllable —
+the neutral pause is stretched to it, or, when there was none, a silence of
+``q_i`` is inserted if ``q_i ≥`` :data:`MIN_PAUSE` (40 ms; a shorter remainder
+goes to the phones).  Inside a word there is no room for a pause: the phones
+take it all.  So pauses emerge where lengthening at a word boundary is
+excessive.  The last syllable has no following pause
 (C does not count one); silence before the first and after the last syllable
 is kept as it is.
 
@@ -48,7 +49,8 @@ class Timing(NamedTuple):
     Attributes
     ----------
     phones : tuple of Phone
-        Every phone and pause interval in new time (inserted pauses have empty labels).
+        Every phone and pause interval in new time (inserted pauses have empty labels; one
+        inserted next to a kept pause is merged into it).
     syllables : (n, 2) new syllable start/end
     nuclei : (n, 2) new nucleus start/end
     words : tuple of Word
@@ -134,14 +136,13 @@ def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, tot
         if i == n - 1:
             k[i] = T[i] / d[i]
             continue
-        cap = max_stretch if wf[i] else np.inf
-        ki = min(T[i] / d[i], max(cap, 0.0))
-        qi = T[i] - ki * d[i]
-        if p[i] <= 0 and qi < min_pause:
-            ki, qi = T[i] / d[i], 0.0
-        elif p[i] > 0 and qi < MIN_KEPT_PAUSE:      # an existing pause shrinks, but is kept
-            qi = min(MIN_KEPT_PAUSE, 0.5 * T[i])
-            ki = (T[i] - qi) / d[i]
+        k0 = T[i] / (d[i] + p[i])                # phones and the existing pause stretched alike
+        if wf[i] and k0 > max_stretch:            # excessive lengthening at a word end: a pause emerges
+            ki, qi = max_stretch, T[i] - max_stretch * d[i]
+            if p[i] <= 0 and qi < min_pause:
+                ki, qi = T[i] / d[i], 0.0
+        else:
+            ki, qi = k0, k0 * p[i]
         k[i], q[i] = ki, qi
     k = np.maximum(k, MIN_FACTOR)
 
@@ -192,6 +193,14 @@ def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, tot
         t0 = float(at + timing._shift(at - 1e-7))
         new_phones.append(Phone("", t0, t0 + float(dur)))
     new_phones.sort(key=lambda x: (x.start, x.end))
+    # an inserted silence touching a kept pause is one pause, not two empty intervals
+    merged: list[Phone] = []
+    for ph in new_phones:
+        if merged and ph.is_pause and merged[-1].is_pause and ph.start <= merged[-1].end + 1e-9:
+            merged[-1] = Phone(merged[-1].label, merged[-1].start, max(merged[-1].end, ph.end))
+        else:
+            merged.append(ph)
+    new_phones = merged
     sb = np.array([[_new_edge(timing, s.start, "start"), _new_edge(timing, s.end, "end")] for s in utt.syllables])
     nb = np.array([[_new_edge(timing, s.nucleus_phone.start, "start"), _new_edge(timing, s.nucleus_phone.end, "end")]
                    for s in utt.syllables])

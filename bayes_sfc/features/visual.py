@@ -1,0 +1,188 @@
+"""Visual prosody features: differential motion stylised per syllable (SPEC §1 "Visual features").
+
+For every expressive take with a neutral take of the same actor and sentence
+(and motion for both):
+
+1. **phone-level warping**: the expressive motion is resampled onto the neutral
+   take's timing with a piecewise-linear map through matching phone boundaries
+   (:func:`phone_time_map`; syllable boundaries when the phone sequences differ);
+2. **differential motion**: warped expressive − neutral, per channel.  Face
+   blendshapes are first reduced by NMF per face group (upper, lower;
+   :mod:`bayes_sfc.features.nmf`), and the difference is taken between NMF
+   activations; head rotations and gaze are used as they are; the eyelid
+   (blink) channels are left to the blink model;
+3. **virtual syllables** of 250 ms before the first and after the last syllable
+   carry pre- and post-phonatory motion (motion outside the recording is held at
+   its first/last frame);
+4. **stylisation** at 20 / 50 / 80 % of each syllable (virtual ones included),
+   in the neutral timing.
+
+The result is added to a :class:`~bayes_sfc.features.featureset.FeatureSet` as
+rows of their own (``vis_utt``, ``vis_pos`` with -1 and n for the virtual
+syllables) and one array per group, ``vis_<group>`` (channel-major: channel 0 at
+20/50/80 %, channel 1 …) with ``vis_<group>_mask`` (False for neutral takes,
+whose differential is zero by definition).  NMF components and channel lists are
+stored too, so that conversion can re-project and reconstruct.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..corpus.model import Corpus, Utterance
+from ..errors import AlignmentError, InputError
+
+__all__ = ["VIRTUAL_DURATION", "POINTS", "syllable_spans", "phone_time_map", "stylise_channels",
+           "extract_visual", "FACE_GROUPS", "DIRECT_GROUPS"]
+
+VIRTUAL_DURATION = 0.25
+POINTS = (0.2, 0.5, 0.8)
+FACE_GROUPS = ("upper", "lower")
+DIRECT_GROUPS = ("head", "gaze")
+
+
+def syllable_spans(utt: Utterance, *, virtual: float = VIRTUAL_DURATION) -> np.ndarray:
+    """(n + 2, 2) spans: the virtual syllable before, the n syllables, the virtual syllable after."""
+    sb = np.array([[s.start, s.end] for s in utt.syllables])
+    return np.vstack([[sb[0, 0] - virtual, sb[0, 0]], sb, [sb[-1, 1], sb[-1, 1] + virtual]])
+
+
+def phone_time_map(neutral: Utterance, expressive: Utterance, *, path=None) -> tuple[np.ndarray, np.ndarray]:
+    """Knots (neutral times, expressive times) of the piecewise-linear phone-level time map.
+
+    Matching non-pause phones give their start and end; when the two phone
+    sequences differ, the syllable boundaries are used.  Outside the first and
+    last knots the map continues with slope 1.
+    """
+    if neutral.n_syllables != expressive.n_syllables:
+        raise AlignmentError(path or expressive.textgrid,
+                             f"{expressive.id} has {expressive.n_syllables} syllables but its neutral take "
+                             f"{neutral.id} has {neutral.n_syllables}: cannot warp one onto the other")
+    pn = [p for s in neutral.syllables for p in s.phones]
+    pe = [p for s in expressive.syllables for p in s.phones]
+    if len(pn) == len(pe) and all(a.label == b.label for a, b in zip(pn, pe)):
+        kn = np.ravel([[p.start, p.end] for p in pn])
+        ke = np.ravel([[p.start, p.end] for p in pe])
+    else:
+        kn = np.ravel([[s.start, s.end] for s in neutral.syllables])
+        ke = np.ravel([[s.start, s.end] for s in expressive.syllables])
+    # strictly increasing knots (touching phones repeat a time)
+    keep = np.concatenate([[True], np.diff(kn) > 1e-6]) & np.concatenate([[True], np.diff(ke) > 1e-6])
+    return kn[keep], ke[keep]
+
+
+def map_time(t, kn: np.ndarray, ke: np.ndarray) -> np.ndarray:
+    """Neutral time → expressive time through the knots (slope 1 outside)."""
+    t = np.asarray(t, float)
+    out = np.interp(t, kn, ke)
+    out = np.where(t < kn[0], ke[0] + (t - kn[0]), out)
+    return np.where(t > kn[-1], ke[-1] + (t - kn[-1]), out)
+
+
+def stylise_channels(times: np.ndarray, values: np.ndarray, spans: np.ndarray, *, points=POINTS) -> np.ndarray:
+    """Values (frames, C) read at 20/50/80 % of each span (linear interpolation, held at the ends): (S, C, 3)."""
+    at = spans[:, :1] + np.asarray(points)[None] * (spans[:, 1:] - spans[:, :1])       # (S, 3)
+    out = np.stack([np.interp(at, times, values[:, c]) for c in range(values.shape[1])], axis=1)
+    return out
+
+
+def _flat(x: np.ndarray) -> np.ndarray:
+    """(S, C, 3) → (S, C * 3), channel-major."""
+    return x.reshape(x.shape[0], -1)
+
+
+def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_components: int = 8, seed: int = 0,
+                   progress: bool = False) -> dict:
+    """Visual arrays and metadata to add to ``fs`` (the corpus's acoustic feature set).
+
+    Returns ``{"arrays": {...}, "meta": {...}}``; :func:`add_visual` merges them.
+    Takes without motion are left out (no visual rows).
+    """
+    from ..corpus.channels import assign, detect_channel_map, load_channel_map
+    from ..corpus.motion import read_motion_csv
+    from ..progress import bar
+    from .nmf import fit_face_nmf
+
+    with_motion = [u for u in corpus if u.motion is not None]
+    if not with_motion:
+        raise InputError(None, f"corpus {corpus.name!r} has no motion files: no visual features")
+    motions = {u.id: read_motion_csv(u.motion) for u in bar(with_motion, desc="reading motion", unit="take",
+                                                           enabled=progress)}
+    channels = motions[with_motion[0].id].channels
+    for u in with_motion:
+        if motions[u.id].channels != channels:
+            raise InputError(u.motion, "motion channels differ from the corpus's first motion file")
+    cmap = detect_channel_map(channels) if channel_map == "auto" else load_channel_map(channel_map)
+    idx = assign(channels, cmap, strict=False)
+    groups = {g: [int(i) for i in idx.get(g, [])] for g in DIRECT_GROUPS + FACE_GROUPS + ("eyelids",)}
+    nmf = {}
+    for g in FACE_GROUPS:
+        if not groups[g]:
+            continue
+        frames = np.concatenate([motions[u.id].values[:, groups[g]] for u in with_motion])
+        nmf[g] = fit_face_nmf(frames, [channels[i] for i in groups[g]], n_components=n_components, seed=seed)
+
+    neutral = {}
+    for u in with_motion:
+        if u.style == corpus.neutral_style:
+            neutral.setdefault((u.actor, u.sentence), u)
+    uidx = {u["id"]: k for k, u in enumerate(fs.utterances)}
+    cols = {k: [] for k in ("vis_utt", "vis_pos")}
+    per_group: dict[str, list] = {g: [] for g in groups if groups[g] and g != "eyelids"}
+    masks: dict[str, list] = {g: [] for g in per_group}
+    for u in bar(with_motion, desc="visual features", unit="take", enabled=progress):
+        k = uidx.get(u.id)
+        if k is None:
+            continue
+        n = u.n_syllables
+        pos = np.arange(-1, n + 1)
+        cols["vis_utt"].append(np.full(n + 2, k, np.int32))
+        cols["vis_pos"].append(pos.astype(np.int32))
+        nu = neutral.get((u.actor, u.sentence))
+        expressive = u.style != corpus.neutral_style and nu is not None
+        if expressive:
+            spans = syllable_spans(nu)
+            mn, me = motions[nu.id], motions[u.id]
+            kn, ke = phone_time_map(nu, u)
+            warped = me.sample(map_time(mn.times, kn, ke))         # expressive on neutral frames
+        for g in per_group:
+            ch = groups[g]
+            if not expressive:
+                width = (nmf[g].components.shape[0] if g in nmf else len(ch)) * len(POINTS)
+                per_group[g].append(np.zeros((n + 2, width)))
+                masks[g].append(np.zeros((n + 2, width), bool))
+                continue
+            if g in nmf:
+                dn = nmf[g].transform(mn.values[:, ch])
+                de = nmf[g].transform(warped[:, ch])
+            else:
+                dn, de = mn.values[:, ch], warped[:, ch]
+            st = stylise_channels(mn.times, de - dn, spans)
+            per_group[g].append(_flat(st))
+            masks[g].append(np.ones_like(_flat(st), bool))
+    arrays = {k: np.concatenate(v) for k, v in cols.items()}
+    for g in per_group:
+        arrays[f"vis_{g}"] = np.concatenate(per_group[g])
+        arrays[f"vis_{g}_mask"] = np.concatenate(masks[g])
+    for g, m in nmf.items():
+        arrays[f"nmf_{g}_components"] = np.asarray(m.components)
+    meta = {"channel_map": cmap.name, "channels": list(channels),
+            "groups": {g: [channels[i] for i in v] for g, v in groups.items()},
+            "nmf": {g: {"n_components": int(m.components.shape[0]), "reconstruction_error": float(m.error)}
+                    for g, m in nmf.items()},
+            "virtual_duration_s": VIRTUAL_DURATION, "points": list(POINTS),
+            "layout": "vis_<group>[row, channel*3 + point]; rows vis_utt/vis_pos (pos -1 and n: virtual syllables)"}
+    return {"arrays": arrays, "meta": meta}
+
+
+def add_visual(fs, visual: dict):
+    """A copy of ``fs`` with the visual arrays and metadata added."""
+    from .featureset import FeatureSet
+
+    arrays = dict(fs.arrays)
+    arrays.update(visual["arrays"])
+    meta = dict(fs.meta)
+    meta["visual"] = visual["meta"]
+    return FeatureSet(arrays=arrays, utterances=fs.utterances, meta=meta)
