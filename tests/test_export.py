@@ -85,3 +85,19 @@ def test_convert_accepts_the_exported_textgrid(tmp_path, toy_take):
     out = write_utterance_textgrid(utt, tmp_path / "out.TextGrid")
     inp = load_neutral(wav, out)
     _assert_same_syllables(utt, inp.utt)
+
+
+def test_conversion_report_statistics():
+    """The shape and spread statistics of the conversion report on hand-made contours."""
+    import numpy as np
+
+    from bayes_sfc.evaluation.conversion_report import _sd_mean, _within_sd, _zigzag
+
+    line = np.array([[0.0, 1.0, 2.0], [2.0, 2.0, 2.0]])           # straight within each nucleus
+    assert _zigzag(line) == 0.0
+    assert _zigzag(np.array([[0.0, -4.0, 0.0], [1.0, 1.0, np.nan]])) == 4.0   # NaN syllable ignored
+    assert _within_sd(np.array([[0.0], [2.0], [np.nan]])) == 1.0              # ddof=0, finite only
+    two = np.stack([np.zeros((2, 3)), np.ones((2, 3))])
+    assert _sd_mean(two) == pytest.approx(np.sqrt(0.5))                       # ddof=1 across variants
+    two[0, 0, 0] = np.nan                                                     # a point missing in one variant
+    assert _sd_mean(two, 10.0) == pytest.approx(10 * np.sqrt(0.5))

@@ -170,3 +170,18 @@ def test_gv_arrays_round_trip(sim, tmp_path):
     del bad["gv_omega"]
     with pytest.raises(KeyError, match="omega"):
         gv_from_arrays(bad)
+
+
+def test_gv_per_channel_keeps_the_shape_inside_a_nucleus():
+    from bayes_sfc.models.gv import MAX_GV_SCALE, gv_equalise_channels
+
+    rng = np.random.default_rng(0)
+    c = rng.normal(size=(10, 3)) * 0.3 + np.linspace(0, 1, 10)[:, None]
+    target = c.var(0) * 4.0                               # ask for twice the sd
+    out = gv_equalise_channels(c, target, points=3)
+    dev_in, dev_out = c - c.mean(0), out - out.mean(0)
+    np.testing.assert_allclose(dev_out, 2.0 * dev_in)     # one factor for the three points
+    np.testing.assert_allclose(out.var(0).sum(), target.sum())
+    big = gv_equalise_channels(c, c.var(0) * 100.0, points=3)
+    np.testing.assert_allclose(big - big.mean(0), MAX_GV_SCALE * dev_in)   # capped
+    assert np.array_equal(gv_equalise_channels(c[:1], target, points=3), c[:1])

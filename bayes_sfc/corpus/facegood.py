@@ -26,9 +26,10 @@ last frame then lies within one frame of the end of the audio.
 Which names file?  The two shipped names files hold the same 116 names in two
 orders (``shirley_1015`` and ``shirley_1119``).  The values of the 1114 takes
 follow the **1015 order**: with it, pooled over the five takes, 11 of the
-12 moving left/right control pairs (``mouth_funnel_dl``/``dr``,
-``mouth_pucker_l``/``r``, ``mouth_press_l``/``r`` …) are identical frame by frame,
-as the symmetric rig output must be (the twelfth, ``jaw_sideways_l``, moves by
+moving left/right control pairs follow each other as the symmetric rig output
+must (8 identical frame by frame, e.g. ``mouth_funnel_dl``/``dr``,
+``mouth_press_l``/``r``; 3 with correlation > 0.999, e.g.
+``mouth_pucker_l``/``r``; the others, ``jaw_sideways_l`` and ``tooth_l``, move by
 at most 2e-4), while the 1119 order scatters mouth motion onto
 ``brow_raise_c``, ``brow_raise_r``, ``cheek_UP`` and ``eye_lookDown1_l`` and no
 pair matches.  The reader picks the candidate by that test

@@ -287,7 +287,8 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
         # energy
         e_out_j = en_of(j)
         target_e = _arr(v["measured"]["energy_target_db"])
-        pred_change = target_e - e_in_man
+        # the whole variant may have been scaled down by the peak limiter (a constant, recorded gain)
+        pred_change = target_e - e_in_man + float(v.get("output_gain_db", 0.0))
         meas_change = e_out_j - e_in
         syl["pred_change"] += pred_change.tolist()
         syl["meas_change"] += meas_change.tolist()
@@ -324,7 +325,8 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
             "duration_ratio": (len(y) / sr) / float(man["input"]["duration_s"]),
             "inserted_silences": len(v["durations"]["inserted_silences"]),
             "energy_mae_db": float(np.nanmean(np.abs(meas_change - pred_change))),
-            "peak": v["peak"], "clipped_samples": v["clipped_samples"], "sha256_ok": sha_ok, **shape,
+            "peak": v["peak_before_limiting"], "output_gain_db": v.get("output_gain_db", 0.0),
+            "clipped_samples": v["clipped_samples"], "sha256_ok": sha_ok, **shape,
         })
         tgt_f0.append(target)
         out_f0.append(f0)
@@ -614,22 +616,38 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
         m["timings"]["determinism_s"] = time.perf_counter() - t0
     for c in m.get("emodb", {}).get("conversions", []) + m["embedded"]["conversions"]:
         c.pop("syllables", None)                       # per-syllable arrays: pooled in the summaries
+        rows = c.pop("variants")
+        c["per_variant"] = {k: [r[k] for r in rows] for k in PER_VARIANT_KEYS}
+        c["variant_means"] = {k: float(np.nanmean(np.array([r[k] for r in rows], dtype=float)))
+                              for k in MEAN_KEYS}
     m["timings"]["total_s"] = time.perf_counter() - t_start
-    m = _json_clean(m)
-    return m, markdown(m)
+    md = markdown(_json_clean(m, digits=None))          # the markdown from full-precision values
+    return _json_clean(m), md
 
 
-def _json_clean(x):
+#: what conversion.json keeps of each conversion's variants (the summaries pool all values): these
+#: per variant, and the means over its variants of MEAN_KEYS
+PER_VARIANT_KEYS = ("draw", "f0_rms_manifest", "f0_rms_remeasured", "f0_rms_extractor", "peak", "clipped_samples",
+                    "inserted_silences")
+MEAN_KEYS = ("f0_rms_no_change", "f0_points_measured", "f0_zigzag_target_st", "target_mean_st", "target_range_st",
+             "phone_rule_mae_ms", "span_mae_ms", "span_max_ms", "duration_ratio", "energy_mae_db",
+             "energy_sd_within_target_db", "nucleus_voicing_output_minus_input")
+
+
+def _json_clean(x, digits: int | None = 5):
+    """JSON-ready copy: NaN → None, numpy scalars → Python, floats to ``digits`` significant digits."""
     if isinstance(x, dict):
-        return {str(k): _json_clean(v) for k, v in x.items()}
+        return {str(k): _json_clean(v, digits) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_json_clean(v) for v in x]
+        return [_json_clean(v, digits) for v in x]
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
     if isinstance(x, (np.floating, float)):
-        return float(x) if np.isfinite(x) else None
+        if not np.isfinite(x):
+            return None
+        return float(f"{float(x):.{digits}g}") if digits else float(x)
     if isinstance(x, (np.integer,)):
         return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
     return x
 
 

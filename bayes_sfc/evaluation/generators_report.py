@@ -189,6 +189,9 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
         print("embedded corpus ...")
     m["synthetic_lso"] = lso_evaluation(fs, key=jax.random.fold_in(key, 4), st=st, progress=progress)
     m["synthetic_prototypes"] = prototype_coverage(fs, load_prototypes(cdir), key=jax.random.fold_in(key, 5), st=st)
+    if progress:
+        print("embedded corpus pooling experiment ...")
+    m["synthetic_pooling"] = pooling_experiment(fs, key=jax.random.fold_in(key, 6), st=st, actor="female1")
     return m, markdown(m)
 
 
@@ -223,6 +226,20 @@ def _score_table(sc: dict) -> list[str]:
     return L
 
 
+def _pooling_table(p: dict, where: str) -> list[str]:
+    n_test = sum(f["test_takes"] for f in p["folds"])
+    L = [f"## Pooling ({where}): actor {p['actor']} keeps {p['n_train_sentences']} training sentences", "",
+         f"Held-out error on that actor's expressive takes ({n_test} takes over the folds; the other actor "
+         "is trained on all training sentences), hierarchical prior vs independent per-group priors:", "",
+         "| group | RMSE hierarchical | RMSE independent | CRPS hierarchical | CRPS independent | cov90 hier. | cov90 indep. |",
+         "|---|---|---|---|---|---|---|"]
+    for g in p.get("hierarchical", {}):
+        h, i = p["hierarchical"][g], p["independent"][g]
+        L.append(f"| {g} | {_fmt(h['rmse_bayes'])} | {_fmt(i['rmse_bayes'])} | {_fmt(h['crps_bayes'])} | "
+                 f"{_fmt(i['crps_bayes'])} | {_fmt(h['coverage90'], 2)} | {_fmt(i['coverage90'], 2)} |")
+    return L
+
+
 def markdown(m: dict) -> str:
     L = ["# Contour generators: held-out evaluation", "",
          f"Made by `bayes-sfc report generators --out reports`{' --fast' if m['settings']['folds'] == 2 else ''} "
@@ -238,14 +255,7 @@ def markdown(m: dict) -> str:
         bl = np.mean([x["baseline_wall_s"] for x in t])
         L += [f"Fit time per fold: SVI {svi:.1f} s (of which compile {np.mean([x['svi_compile_s'] for x in t]):.1f} s), "
               f"baseline {bl:.1f} s; **SVI / baseline = {svi / bl:.2f}**.", ""]
-        p = m["emodb_pooling"]
-        L += [f"## Pooling: actor {p['actor']} keeps {p['n_train_sentences']} training sentences", "",
-              "Held-out error on that actor's expressive takes (other actor trained on all training sentences):", "",
-              "| group | RMSE hierarchical | RMSE independent | CRPS hierarchical | CRPS independent |", "|---|---|---|---|---|"]
-        for g in p.get("hierarchical", {}):
-            h, i = p["hierarchical"][g], p["independent"][g]
-            L.append(f"| {g} | {_fmt(h['rmse_bayes'])} | {_fmt(i['rmse_bayes'])} | {_fmt(h['crps_bayes'])} | "
-                     f"{_fmt(i['crps_bayes'])} |")
+        L += _pooling_table(m["emodb_pooling"], "EmoDB")
         n = m["emodb_nuts"]
         d = n["diagnostics"]
         L += ["", "## NUTS on the full EmoDB set", "",
@@ -260,6 +270,8 @@ def markdown(m: dict) -> str:
     s = m["synthetic_lso"]
     L += [f"## Embedded corpus, {len(s['folds'])}-fold leave-sentences-out ({s['n_test_takes']} held-out expressive takes)", ""]
     L += _score_table(s["scores"]) + [""]
+    if "synthetic_pooling" in m:
+        L += _pooling_table(m["synthetic_pooling"], "embedded corpus") + [""]
     pc = m["synthetic_prototypes"]
     L += ["## Embedded corpus: known prototypes inside the 90 % intervals of (style − neutral)", "",
           f"Fitted on {pc['train_sentences']} sentences (lengths {pc['lengths_seen'][0]}–{pc['lengths_seen'][-1]}); "

@@ -21,7 +21,7 @@ from .acoustic import AcousticSettings, measure_pitch, nucleus_energy, phone_mea
 from .featureset import FeatureSet
 from .ramps import RAMP_NAMES, RAMP_SCALE, ramps
 
-__all__ = ["extract_features", "pitch_ranges"]
+__all__ = ["extract_features", "extract_all", "pitch_ranges"]
 
 
 def _sound(utt: Utterance):
@@ -166,3 +166,16 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         "sources": _provenance(corpus) if hash_files else [],
     }
     return FeatureSet(arrays=arrays, utterances=utt_rows, meta=meta)
+
+
+def extract_all(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(), visual: bool = True,
+                channel_map: str = "auto", n_components: int = 8, seed: int = 0, progress: bool = False,
+                hash_files: bool = True) -> FeatureSet:
+    """Acoustic features, plus visual features and blinks when the corpus has motion files."""
+    fs = extract_features(corpus, settings=settings, progress=progress, hash_files=hash_files)
+    if visual and any(u.motion is not None for u in corpus):
+        from .visual import add_visual, extract_visual
+
+        fs = add_visual(fs, extract_visual(corpus, fs, channel_map=channel_map, n_components=n_components,
+                                           seed=seed, progress=progress))
+    return fs

@@ -35,11 +35,13 @@ channels (``A @ components``); it is linear, so it also maps *differences* of
 activations (the differential motion) to differences of weights.
 
 Measured on the five FACEGOOD takes pooled (16 772 frames at 30 fps; lower face
-= the map's 53 controls, 29 of which move; 8 components, seed 0): relative error
-**0.158** (4 components: 0.376, 12: 0.082).  The article's "< 5 % with 8" is
-*not* reached on this rig: its lower face has ~20 independent moving controls
-(11 left/right pairs move identically).  The upper face (17 controls) is 0 in
-every frame of these takes: error 0 by the convention above.
+= the ``facegood`` map's 53 controls, 29 of which move; seed 0): relative error
+**0.158 with 8 components** (4: 0.376, 12: 0.082, 16: 0.016).  The article's
+"< 5 % with 8" is *not* reached on this rig, and cannot be: the moving lower-face
+controls have rank 21 (11 left/right pairs move together) and even the best
+unconstrained rank-8 approximation (truncated SVD) leaves 0.152.  The upper
+face (17 controls) is 0 in every frame of these takes: error 0 by the
+convention above.  Fit time ≈ 1.5-3 s on 2 CPU cores.
 """
 
 from __future__ import annotations
@@ -105,8 +107,8 @@ class FaceNMF(NamedTuple):
     reconstruction_error: float
     n_iter: int = 0
     seed: int = 0
-    max_iter: int = 1000
-    tol: float = 1e-4
+    max_iter: int = 2000
+    tol: float = 1e-5
 
     @property
     def n_components(self) -> int:
@@ -149,7 +151,7 @@ class FaceNMF(NamedTuple):
 
 
 def fit_face_nmf(motion_frames, channels, *, n_components: int = N_COMPONENTS, seed: int = 0,
-                 max_iter: int = 1000, tol: float = 1e-4, negative_tol: float = NEGATIVE_TOL) -> FaceNMF:
+                 max_iter: int = 2000, tol: float = 1e-5, negative_tol: float = NEGATIVE_TOL) -> FaceNMF:
     """Fit the NMF of one face group.
 
     Parameters
@@ -162,8 +164,9 @@ def fit_face_nmf(motion_frames, channels, *, n_components: int = N_COMPONENTS, s
         Components kept (8, as in the article).
     seed : int
         ``random_state`` of scikit-learn (the fit is deterministic given it).
-    max_iter, tol : solver settings (coordinate descent; ``tol`` 1e-4 is scikit-learn's
-        default, measured to give the same error to 4 digits as 1e-5 on FACEGOOD).
+    max_iter, tol : solver settings (coordinate descent).  ``tol`` = 1e-5, ten times
+        tighter than scikit-learn's default: exact-rank data then come back to
+        ~3e-4 relative error instead of ~1.3e-3; on FACEGOOD both give 0.1583.
     negative_tol : float
         Values in ``[-negative_tol, 0)`` are clipped to 0; lower values raise.
 
@@ -268,4 +271,4 @@ def nmf_from_arrays(d, prefix: str = "nmf") -> FaceNMF:
         raise ValueError(f"components of shape {comp.shape} do not fit {len(chans)} channels")
     return FaceNMF(components=comp, channels=chans, reconstruction_error=float(np.asarray(d[f"{prefix}_error"])),
                    n_iter=int(meta.get("n_iter", 0)), seed=int(meta.get("seed", 0)),
-                   max_iter=int(meta.get("max_iter", 1000)), tol=float(meta.get("tol", 1e-4)))
+                   max_iter=int(meta.get("max_iter", 2000)), tol=float(meta.get("tol", 1e-5)))

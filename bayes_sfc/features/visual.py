@@ -27,7 +27,7 @@ stored too, so that conversion can re-project and reconstruct.
 
 from __future__ import annotations
 
-from pathlib import Path
+import warnings
 
 import numpy as np
 
@@ -38,6 +38,10 @@ __all__ = ["VIRTUAL_DURATION", "POINTS", "syllable_spans", "phone_time_map", "st
            "extract_visual", "FACE_GROUPS", "DIRECT_GROUPS"]
 
 VIRTUAL_DURATION = 0.25
+#: NMF is fitted on at most about this many frames (an even subsample of the corpus's frames).
+MAX_NMF_FRAMES = 4000
+#: Solver iterations of the corpus NMF (its reconstruction error is recorded in the metadata).
+NMF_MAX_ITER = 600
 POINTS = (0.2, 0.5, 0.8)
 FACE_GROUPS = ("upper", "lower")
 DIRECT_GROUPS = ("head", "gaze")
@@ -122,7 +126,11 @@ def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_component
         if not groups[g]:
             continue
         frames = np.concatenate([motions[u.id].values[:, groups[g]] for u in with_motion])
-        nmf[g] = fit_face_nmf(frames, [channels[i] for i in groups[g]], n_components=n_components, seed=seed)
+        stride = max(1, len(frames) // MAX_NMF_FRAMES)        # a deterministic subsample keeps the fit fast
+        with warnings.catch_warnings():      # the solver's tolerance is strict; the error is what counts
+            warnings.filterwarnings("ignore", message="NMF did not converge")
+            nmf[g] = fit_face_nmf(frames[::stride], [channels[i] for i in groups[g]], n_components=n_components,
+                                  seed=seed, max_iter=NMF_MAX_ITER)
 
     neutral = {}
     for u in with_motion:
@@ -132,45 +140,89 @@ def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_component
     cols = {k: [] for k in ("vis_utt", "vis_pos")}
     per_group: dict[str, list] = {g: [] for g in groups if groups[g] and g != "eyelids"}
     masks: dict[str, list] = {g: [] for g in per_group}
+    # 1. warp every expressive take onto its neutral take's frames
+    jobs = []
     for u in bar(with_motion, desc="visual features", unit="take", enabled=progress):
         k = uidx.get(u.id)
         if k is None:
             continue
-        n = u.n_syllables
-        pos = np.arange(-1, n + 1)
-        cols["vis_utt"].append(np.full(n + 2, k, np.int32))
-        cols["vis_pos"].append(pos.astype(np.int32))
         nu = neutral.get((u.actor, u.sentence))
-        expressive = u.style != corpus.neutral_style and nu is not None
-        if expressive:
-            spans = syllable_spans(nu)
+        if u.style != corpus.neutral_style and nu is not None:
             mn, me = motions[nu.id], motions[u.id]
             kn, ke = phone_time_map(nu, u)
-            warped = me.sample(map_time(mn.times, kn, ke))         # expressive on neutral frames
+            jobs.append((u, k, nu, me.sample(map_time(mn.times, kn, ke))))
+        else:
+            jobs.append((u, k, None, None))
+    # 2. NMF activations of all the frames involved, one solver call per face group
+    acts = {}
+    for g, m in nmf.items():
+        ch = groups[g]
+        blocks = []
+        for u, k, nu, warped in jobs:
+            if nu is not None:
+                blocks += [motions[nu.id].values[:, ch], warped[:, ch]]
+        if blocks:
+            sizes = np.cumsum([0] + [len(b) for b in blocks])
+            A = m.transform(np.concatenate(blocks))
+            acts[g] = [A[a:b] for a, b in zip(sizes[:-1], sizes[1:])]
+    # 3. differential, stylised on the neutral syllables (virtual ones included)
+    j = 0
+    for u, k, nu, warped in jobs:
+        n = u.n_syllables
+        cols["vis_utt"].append(np.full(n + 2, k, np.int32))
+        cols["vis_pos"].append(np.arange(-1, n + 1, dtype=np.int32))
+        if nu is not None:
+            spans = syllable_spans(nu)
+            tn = motions[nu.id].times
         for g in per_group:
             ch = groups[g]
-            if not expressive:
-                width = (nmf[g].components.shape[0] if g in nmf else len(ch)) * len(POINTS)
+            if nu is None:
+                width = (nmf[g].n_components if g in nmf else len(ch)) * len(POINTS)
                 per_group[g].append(np.zeros((n + 2, width)))
                 masks[g].append(np.zeros((n + 2, width), bool))
                 continue
             if g in nmf:
-                dn = nmf[g].transform(mn.values[:, ch])
-                de = nmf[g].transform(warped[:, ch])
+                dn, de = acts[g][2 * j], acts[g][2 * j + 1]
             else:
-                dn, de = mn.values[:, ch], warped[:, ch]
-            st = stylise_channels(mn.times, de - dn, spans)
-            per_group[g].append(_flat(st))
-            masks[g].append(np.ones_like(_flat(st), bool))
+                dn, de = motions[nu.id].values[:, ch], warped[:, ch]
+            st = _flat(stylise_channels(tn, de - dn, spans))
+            per_group[g].append(st)
+            masks[g].append(np.ones_like(st, bool))
+        if nu is not None:
+            j += 1
     arrays = {k: np.concatenate(v) for k, v in cols.items()}
     for g in per_group:
         arrays[f"vis_{g}"] = np.concatenate(per_group[g])
         arrays[f"vis_{g}_mask"] = np.concatenate(masks[g])
     for g, m in nmf.items():
         arrays[f"nmf_{g}_components"] = np.asarray(m.components)
+    # blinks of every take with motion (for the blink model)
+    from .blinks import detect_blinks, eyelid_signal
+
+    b_utt, b_on, b_dur, m_utt, m_dur = [], [], [], [], []
+    if groups["eyelids"]:
+        for u in with_motion:
+            k = uidx.get(u.id)
+            if k is None:
+                continue
+            mo = motions[u.id]
+            bl = detect_blinks(mo.times, eyelid_signal(mo.values, channels, cmap, path=u.motion))
+            b_utt.append(np.full(len(bl.onsets), k, np.int32))
+            b_on.append(bl.onsets)
+            b_dur.append(bl.durations)
+            m_utt.append(k)
+            from ..corpus.audio import audio_duration
+
+            m_dur.append(float(audio_duration(u.audio)))    # blinks are counted over the whole take
+        arrays["blink_utt"] = np.concatenate(b_utt) if b_utt else np.zeros(0, np.int32)
+        arrays["blink_onset"] = np.concatenate(b_on) if b_on else np.zeros(0)
+        arrays["blink_duration"] = np.concatenate(b_dur) if b_dur else np.zeros(0)
+        arrays["motion_utt"] = np.asarray(m_utt, np.int32)
+        arrays["motion_duration"] = np.asarray(m_dur)
     meta = {"channel_map": cmap.name, "channels": list(channels),
             "groups": {g: [channels[i] for i in v] for g, v in groups.items()},
-            "nmf": {g: {"n_components": int(m.components.shape[0]), "reconstruction_error": float(m.error)}
+            "ranges": {g: [float(x) if np.isfinite(x) else None for x in r] for g, r in cmap.ranges.items()},
+            "nmf": {g: {"n_components": int(m.components.shape[0]), "reconstruction_error": float(m.reconstruction_error)}
                     for g, m in nmf.items()},
             "virtual_duration_s": VIRTUAL_DURATION, "points": list(POINTS),
             "layout": "vis_<group>[row, channel*3 + point]; rows vis_utt/vis_pos (pos -1 and n: virtual syllables)"}

@@ -114,11 +114,11 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     import jax
 
     from ..models.baseline import fit_baseline
-    from ..models.data import DEFAULT_GROUPS, build_data
+    from ..models.data import available_groups, build_data
     from ..models.gv import fit_gv
     from ..models.store import FittedModel
 
-    data = build_data(fs, utterances=utterances, groups=groups or DEFAULT_GROUPS)
+    data = build_data(fs, utterances=utterances, groups=groups or available_groups(fs))
     k_gen, k_gv, k_base = jax.random.split(jax.random.PRNGKey(seed), 3)
     post, tree = fit_generators(data, key=k_gen, method=method, config=config, steps=steps, num_draws=num_draws,
                                 num_warmup=num_warmup, num_samples=num_samples, max_tree_depth=max_tree_depth,
@@ -141,4 +141,36 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     if baseline:
         base = fit_baseline(data, key=k_base, steps=baseline_steps, progress=progress)
         meta["baseline"] = {"config": base.config, "info": base.info}
-    return FittedModel(generators=post, gv=gv_post, baseline=base, meta=meta, diagnostics=tree)
+    blinks, visual = None, None
+    if "visual" in fs.meta:
+        meta["visual"] = fs.meta["visual"]
+        visual = {k: np.asarray(v) for k, v in fs.arrays.items() if k.startswith("nmf_")}
+    if "blink_utt" in fs.arrays:
+        from ..models.blinks import fit_blink_posterior
+
+        takes = blink_takes(fs, utterances)
+        if takes:
+            bf = fit_blink_posterior(takes, seed=seed)
+            blinks = bf.posterior
+            meta["blinks"] = {"settings": bf.settings, "warnings": list(bf.warnings),
+                              "acceptance": np.asarray(bf.acceptance).tolist(), "wall_s": bf.wall_s}
+            for w in bf.warnings:
+                warnings.warn(f"blink posterior: {w}", DiagnosticsWarning, stacklevel=2)
+    return FittedModel(generators=post, gv=gv_post, baseline=base, meta=meta, diagnostics=tree, blinks=blinks,
+                       visual=visual)
+
+
+def blink_takes(fs, utterances=None) -> list:
+    """:class:`~bayes_sfc.models.blinks.BlinkTake` of every take with motion (of ``utterances``)."""
+    from ..models.blinks import BlinkTake
+
+    use = None if utterances is None else set(int(u) for u in utterances)
+    out = []
+    for k, dur in zip(fs.arrays["motion_utt"], fs.arrays["motion_duration"]):
+        k = int(k)
+        if use is not None and k not in use:
+            continue
+        u = fs.utterances[k]
+        on = np.sort(fs.arrays["blink_onset"][fs.arrays["blink_utt"] == k])
+        out.append(BlinkTake(actor=u["actor"], style=u["style"], duration=float(dur), onsets=on, id=u["id"]))
+    return out

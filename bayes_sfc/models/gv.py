@@ -51,7 +51,7 @@ from .data import GeneratorData
 
 __all__ = [
     "MIN_SYLLABLES", "GVData", "GVPosterior", "GVFit", "utterance_variances", "gv_model", "fit_gv",
-    "group_index", "sample_target_variance", "sample_target_variances", "gv_equalise",
+    "group_index", "sample_target_variance", "sample_target_variances", "gv_equalise", "gv_equalise_channels",
     "gv_to_arrays", "gv_from_arrays",
 ]
 
@@ -61,6 +61,8 @@ MU0_SCALE = 2.0
 TAU_STYLE_SCALE = 1.0
 TAU_ACTOR_SCALE = 1.0
 OMEGA_SCALE = 1.0
+#: largest factor :func:`gv_equalise_channels` stretches a contour by
+MAX_GV_SCALE = 3.0
 #: relative threshold under which a contour column counts as constant in :func:`gv_equalise`
 FLAT_TOL = 1e-12
 
@@ -411,6 +413,36 @@ def _draw(post: GVPosterior, keys, style_index: int, group_index: int | None) ->
 
 
 # --------------------------------------------------------------------------- equalisation
+
+def gv_equalise_channels(contour, target_var, *, points: int = 1, max_scale: float = MAX_GV_SCALE):
+    """GV equalisation per *channel*: the ``points`` stylisation columns of a channel share one factor.
+
+    Columns ``[c*points, (c+1)*points)`` belong to channel ``c`` (melody: one
+    channel, its 20/50/80 % points).  Each column is centred on its own mean and
+    all of a channel's columns are scaled by one factor,
+    ``sqrt(Σ v*_d / Σ var(c_d))`` over the channel's columns, so the shape inside
+    a syllable is kept (per-column factors would give implausible V shapes inside
+    one nucleus).  The factor is capped at ``max_scale``: a GV target far beyond
+    the predicted contour's own range would turn a gentle slope into jumps.
+    Columns with fewer than 2 rows or a non-finite target are left unchanged.
+    """
+    c = np.asarray(contour, dtype=float)
+    v = np.asarray(target_var, dtype=float)
+    n, D = c.shape
+    out = c.copy()
+    if n < 2:
+        return out
+    mean = c.mean(0)
+    var = c.var(0)
+    for ch in range(D // points):
+        cols = slice(ch * points, (ch + 1) * points)
+        vt, vc = v[cols], var[cols]
+        if not np.all(np.isfinite(vt)) or vc.sum() <= FLAT_TOL * (1.0 + np.sum(mean[cols] ** 2)):
+            continue
+        k = min(float(np.sqrt(vt.sum() / vc.sum())), max_scale)
+        out[:, cols] = mean[cols] + (c[:, cols] - mean[cols]) * k
+    return out
+
 
 def gv_equalise(contour, target_var, *, mask=None):
     """Rescale each column of one utterance's contour to a target variance.

@@ -16,7 +16,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import UnknownStyleError
-from ..features.ramps import ramps
+from ..features.ramps import ramps_at
 from .data import GroupSpec, Scaler
 from .generators import Dims, GeneratorConfig
 
@@ -95,13 +95,14 @@ def _predict_fn(config: GeneratorConfig, dims: Dims, n_pad: int, known: bool):
 
 
 def predict_mean_std(post: GeneratorPosterior, n_syllables: int, actor: str | None, style: str, *, key,
-                     num_draws: int | None = None, noise: bool = False, draw_indices=None
-                     ) -> tuple[np.ndarray, np.ndarray]:
+                     num_draws: int | None = None, noise: bool = False, draw_indices=None,
+                     positions=None) -> tuple[np.ndarray, np.ndarray]:
     """Raw (un-standardised) contour draws (S, n, G, D) and the per-draw noise sd (S, G, D).
 
     ``actor=None`` or an actor without data in ``style`` draws a new actor from
     the style level (hierarchical prior only).  ``draw_indices`` picks the
     posterior draws explicitly (else all, or ``num_draws`` resampled with ``key``).
+    ``positions`` (default ``0 … n-1``) may include the virtual syllables -1 and n.
     """
     from ..jaxconfig import configure
 
@@ -126,12 +127,14 @@ def predict_mean_std(post: GeneratorPosterior, n_syllables: int, actor: str | No
         idx = np.asarray(jax.random.choice(k_pick, S, (num_draws,), replace=num_draws > S))
     z = jnp.asarray(post.draws["z"][idx])
     tau = jnp.asarray(post.draws["tau"][idx]) if "tau" in post.draws else jnp.zeros((len(idx), 2, post.dims.G, 1, post.dims.D))
-    n_pad = _padded(n_syllables)
-    X = jnp.asarray(np.pad(ramps(n_syllables), ((0, n_pad - n_syllables), (0, 0))), jnp.float32)
+    pos = np.arange(n_syllables) if positions is None else np.asarray(positions)
+    n_rows = len(pos)
+    n_pad = _padded(n_rows)
+    X = jnp.asarray(np.pad(ramps_at(n_syllables, pos), ((0, n_pad - n_rows), (0, 0))), jnp.float32)
     H = post.config.hidden
     eps = jax.random.normal(k_eps, (len(idx), post.dims.G, H + 1, post.dims.D))
     fn = _predict_fn(post.config, post.dims, n_pad, known)
-    mu = np.asarray(fn(z, tau, jnp.asarray(post.style_idx), X, -1 if k is None else k, s, eps))[:, :n_syllables]
+    mu = np.asarray(fn(z, tau, jnp.asarray(post.style_idx), X, -1 if k is None else k, s, eps))[:, :n_rows]
     sig = post.draws["sigma"][idx][:, s]                               # (S', G, D) standardised
     if noise:
         mu = mu + sig[:, None] * np.asarray(jax.random.normal(k_noise, mu.shape))

@@ -9,6 +9,8 @@
       generators.npz    posterior draws (z, tau, sigma) and the scaler
       gv.npz            GV posterior draws                          (if fitted)
       baseline.npz      deterministic baseline weights and point GV  (if fitted)
+      blinks.npz        inter-blink-interval posterior               (with motion)
+      visual.npz        NMF components of the face groups            (with motion)
       diagnostics.nc    arviz/xarray DataTree (ELBO or NUTS stats, predictive contours)
 
 :func:`load_model` checks the kind, the schema version and every checksum, and
@@ -50,6 +52,8 @@ class FittedModel:
     baseline: object | None = None    # bayes_sfc.models.baseline.BaselineModel
     meta: dict = field(default_factory=dict)
     diagnostics: object | None = None  # xarray.DataTree (not needed for prediction)
+    blinks: object | None = None      # bayes_sfc.models.blinks.BlinkPosterior
+    visual: dict | None = None        # NMF components of the face groups (nmf_<group>_components)
 
     @property
     def styles(self) -> tuple:
@@ -92,6 +96,12 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
         from .baseline import baseline_to_arrays
 
         files["baseline.npz"] = baseline_to_arrays(model.baseline)
+    if model.blinks is not None:
+        from .blinks import blinks_to_arrays
+
+        files["blinks.npz"] = blinks_to_arrays(model.blinks)
+    if model.visual:
+        files["visual.npz"] = dict(model.visual)
     try:
         with atomic_dir(path, force=force) as tmp:
             sums = {}
@@ -164,6 +174,13 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
             from .baseline import baseline_from_arrays
 
             baseline = baseline_from_arrays(_load_npz(path / "baseline.npz", files["baseline.npz"]))
+        blinks = visual = None
+        if "blinks.npz" in files:
+            from .blinks import blinks_from_arrays
+
+            blinks = blinks_from_arrays(_load_npz(path / "blinks.npz", files["blinks.npz"]))
+        if "visual.npz" in files:
+            visual = _load_npz(path / "visual.npz", files["visual.npz"])
     except ModelStoreError:
         raise
     except (KeyError, TypeError, ValueError) as e:
@@ -174,4 +191,5 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
         import xarray as xr
 
         tree = xr.open_datatree(path / "diagnostics.nc", engine="netcdf4")
-    return FittedModel(generators=post, gv=gv, baseline=baseline, meta=meta, diagnostics=tree)
+    return FittedModel(generators=post, gv=gv, baseline=baseline, meta=meta, diagnostics=tree, blinks=blinks,
+                       visual=visual)

@@ -15,7 +15,9 @@
    so that each nucleus reaches ``E_ref + E_pred`` dB (``E_ref`` the input's
    register energy: the median of its nucleus energies), which is the
    article's ``y·10^((E_pred − E_neutral)/20)`` corrected for what PSOLA itself
-   changed; then inserted pauses (silence) where the duration rule asks;
+   changed; then inserted pauses (silence) where the duration rule asks; a
+   variant whose peak would exceed full scale is scaled down as a whole
+   (``output_gain_db`` in the manifest) rather than clipped;
 5. **motion** (if given): the input's motion warped onto the new timing.
 
 Audio keeps the input's sample rate; multi-channel input is mixed to mono
@@ -38,6 +40,8 @@ from ..errors import AlignmentError, InputError, OutputError, UnknownStyleError
 
 __all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTGRID_SLACK"]
 
+#: Outputs louder than this peak are scaled down as a whole (recorded as ``output_gain_db``).
+PEAK_LIMIT = 0.99
 #: How far (s, or fraction of the audio) a TextGrid's end may differ from its audio's.
 TEXTGRID_SLACK = (0.25, 0.05)
 
@@ -139,6 +143,13 @@ def _measure(y: np.ndarray, sr: int, timing, register_hz: float, pitch_range) ->
     f0 = np.stack([stylise_f0(tr, a, b, register_hz, settings=st) for a, b in timing.nuclei])
     en = np.array([nucleus_energy(y, sr, a, b) for a, b in timing.nuclei])
     return {"f0_st": f0, "energy_db": en}
+
+
+def _measure_range(inp: NeutralInput, f0_st: np.ndarray) -> tuple[float, float]:
+    """Pitch range to measure an output with: the input's, widened to the targets (no octave errors)."""
+    top = inp.register_hz * 2.0 ** ((float(np.nanmax(f0_st)) + 4.0) / 12.0)
+    bottom = inp.register_hz * 2.0 ** ((float(np.nanmin(f0_st)) - 4.0) / 12.0)
+    return (max(30.0, min(inp.pitch_range[0], bottom)), min(1500.0, max(inp.pitch_range[1], top)))
 
 
 def _render(inp: NeutralInput, variant, model, *, praat_seed: int):
@@ -247,6 +258,12 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
                 name = f"variant_{v.index:02d}"
                 y, timing, gains, e_target = _render(inp, v, model, praat_seed=_praat_seed(seed, v.index))
                 peak = float(np.max(np.abs(y))) if len(y) else 0.0
+                # peak limiting: a variant louder than full scale is scaled down as a whole (its energy
+                # contour is kept; the global gain is recorded) instead of being clipped
+                out_gain_db = 0.0
+                if peak > PEAK_LIMIT:
+                    out_gain_db = float(20 * np.log10(PEAK_LIMIT / peak))
+                    y = y * (PEAK_LIMIT / peak)
                 clipped = int(np.sum(np.abs(y) > 1.0))
                 y = np.clip(y, -1.0, 1.0)
                 subtype = inp.subtype if inp.subtype in ("PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE") else "PCM_16"
@@ -266,7 +283,8 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
                     wm = _warp_motion(mot, timing, len(y) / inp.sr)
                     (tmp / f"{name}.csv").write_text(motion_csv_text(wm.times, wm.values, wm.channels), encoding="utf-8")
                     files.append(f"{name}.csv")
-                meas = _measure(y, inp.sr, timing, inp.register_hz, inp.pitch_range)
+                meas = _measure(y, inp.sr, timing, inp.register_hz,
+                                _measure_range(inp, v.contours["melody"]))
                 f0_t = v.contours["melody"]
                 ok = np.isfinite(meas["f0_st"])
                 rms = float(np.sqrt(np.mean((meas["f0_st"][ok] - f0_t[ok]) ** 2))) if ok.any() else float("nan")
@@ -283,7 +301,7 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
                     "measured": {"f0_st": np.where(ok, meas["f0_st"], np.nan).tolist(), "f0_rms_diff_st": rms,
                                  "energy_db": meas["energy_db"].tolist(), "energy_target_db": e_target.tolist(),
                                  "energy_gain_db": gains.tolist()},
-                    "peak": peak, "clipped_samples": clipped,
+                    "peak_before_limiting": peak, "output_gain_db": out_gain_db, "clipped_samples": clipped,
                 })
                 rendered.append((v, timing, meas, y))
             if plot:

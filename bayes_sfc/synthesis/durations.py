@@ -106,12 +106,16 @@ def expected_durations(utt: Utterance, phone_means: dict, *, r: float = 0.6, D: 
 
 
 def _word_final(utt: Utterance) -> np.ndarray:
+    """Syllables where a pause may emerge: word ends (or, when words are unknown, before a neutral pause)."""
     n = utt.n_syllables
     wf = np.zeros(n, bool)
     for i, s in enumerate(utt.syllables):
         if i + 1 < n:
             nxt = utt.syllables[i + 1]
-            wf[i] = s.pause_after > 0 or s.word is None or nxt.word is None or nxt.word != s.word
+            if s.word is None or nxt.word is None:
+                wf[i] = s.pause_after > 0
+            else:
+                wf[i] = s.pause_after > 0 or nxt.word != s.word
     return wf
 
 

@@ -9,7 +9,9 @@ Variant ``i`` of a call with seed ``s`` uses its own key
    whose noise-free contour is smooth by construction (no per-syllable jitter);
 2. one posterior-predictive draw of the GV target variance of every feature
    (:func:`bayes_sfc.models.gv.sample_target_variance`), to which each feature
-   group's contour is rescaled around its utterance mean (GV equalisation).
+   group's contour is rescaled around its utterance mean (GV equalisation,
+   :func:`bayes_sfc.models.gv.gv_equalise_channels`: one factor per channel, so
+   the three points of a nucleus keep their shape; factor capped at 3).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ __all__ = ["Variant", "variant_key", "sample_variants"]
 class Variant(NamedTuple):
     index: int                 # 1-based
     draw: int                  # posterior draw of the generator weights
-    contours: dict             # group -> (n, dim) raw values after GV
+    contours: dict             # group -> (n, dim) raw values after GV ((n + 2, dim) for visual groups)
     before_gv: dict            # group -> (n, dim) raw values before GV
     gv_target: dict            # group -> (dim,) target variances (NaN: not equalised)
 
@@ -55,29 +57,37 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
     import jax
 
     from ..models.gv import group_index as gv_group_index
-    from ..models.gv import gv_equalise, sample_target_variance
+    from ..models.gv import gv_equalise_channels, sample_target_variance
     from ..models.posterior import predict_mean_std
+
+    from ..models.data import VISUAL_GROUPS
 
     post = model.generators
     s_idx = post.check_style(style)
+    visual = any(g.name in VISUAL_GROUPS for g in post.groups)
+    positions = np.arange(-1, n_syllables + 1) if visual else np.arange(n_syllables)
+    real = slice(1, n_syllables + 1) if visual else slice(0, n_syllables)
     out = []
     for i in range(first, first + n_variants):
         key = variant_key(seed, i)
         k_draw, k_pred, k_gv = jax.random.split(key, 3)
         d = int(jax.random.randint(k_draw, (), 0, post.num_draws))
-        mu, _ = predict_mean_std(post, n_syllables, actor, style, key=k_pred, draw_indices=[d])
-        mu = mu[0]                                                    # (n, G, D)
+        mu, _ = predict_mean_std(post, n_syllables, actor, style, key=k_pred, draw_indices=[d], positions=positions)
+        mu = mu[0]                                                    # (rows, G, D)
         target = None
         if gv and model.gv is not None:
             gi = gv_group_index(model.gv, actor, style) if actor is not None else None
             target = np.asarray(sample_target_variance(model.gv, style_index=s_idx, group_index=gi, key=k_gv))
         contours, before, tv = {}, {}, {}
         for g, spec in enumerate(post.groups):
-            c = mu[:, g, :spec.dim]
+            # acoustic groups: the n real syllables; visual groups: with the two virtual syllables
+            c = mu[:, g, :spec.dim] if spec.name in VISUAL_GROUPS else mu[real, g, :spec.dim]
             before[spec.name] = c.copy()
             if target is not None:
                 t = target[g, :spec.dim]
-                contours[spec.name] = np.asarray(gv_equalise(c, t))
+                # melody and visual groups: 3 stylisation points per channel share one GV factor
+                pts = 3 if (spec.name == "melody" or spec.name in VISUAL_GROUPS) else 1
+                contours[spec.name] = gv_equalise_channels(c, t, points=pts)
                 tv[spec.name] = t
             else:
                 contours[spec.name] = c
