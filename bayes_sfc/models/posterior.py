@@ -165,8 +165,8 @@ def predict_contours(post: GeneratorPosterior, n_syllables: int, *, actor: str |
     -------
     xarray.Dataset
         One variable per feature group: ``melody`` (draw, syllable, point) in
-        semitones re register, ``rhythm`` and ``energy`` (draw, syllable); wider
-        groups get a ``feature`` dimension.
+        semitones re register, ``rhythm`` and ``energy`` (draw, syllable); visual
+        groups get a ``<group>_feature`` dimension (channel-major, 3 points each).
 
     Examples
     --------
@@ -184,7 +184,7 @@ def predict_contours(post: GeneratorPosterior, n_syllables: int, *, actor: str |
         elif spec.dim == 1:
             data[spec.name] = (("draw", "syllable"), vals[..., 0])
         else:
-            data[spec.name] = (("draw", "syllable", "feature"), vals)
+            data[spec.name] = (("draw", "syllable", f"{spec.name}_feature"), vals)
     coords = {"draw": np.arange(raw.shape[0]), "syllable": np.arange(n_syllables)}
     if any(s.name == "melody" for s in post.groups):
         coords["point"] = list(POINT_COORDS)

@@ -174,6 +174,42 @@ def _render(inp: NeutralInput, variant, model, *, praat_seed: int):
     return y, timing, gains, target
 
 
+def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new: float, *, style, actor, seed):
+    """Expressive motion of a variant (model with visual groups) or the neutral motion warped (otherwise)."""
+    from ..models.data import VISUAL_GROUPS
+
+    visual = {g: c for g, c in variant.contours.items() if g in VISUAL_GROUPS}
+    if not visual or "visual" not in model.meta:
+        return _warp_motion(motion, timing, total_new)
+    from ..features.blinks import detect_blinks, eyelid_signal
+    from .motion import reconstruct_motion
+
+    vm = model.meta["visual"]
+    comps = {g: np.asarray(model.visual[f"nmf_{g}_components"]) for g in ("upper", "lower")
+             if model.visual and f"nmf_{g}_components" in model.visual}
+    neutral_blinks = None
+    onsets = None
+    if vm["groups"].get("eyelids"):
+        try:
+            bl = detect_blinks(motion.times, eyelid_signal(motion.values, motion.channels, vm["channel_map"]))
+            neutral_blinks = (bl.onsets, bl.durations)
+        except InputError:
+            neutral_blinks = None
+        if model.blinks is not None:
+            from ..models.blinks import sample_blink_onsets
+
+            keys = model.blinks.keys
+            group = (actor, style) if actor is not None and (actor, style) in keys else next(
+                (k for k in keys if k[1] == style), None)
+            if group is not None:
+                onsets = sample_blink_onsets(model.blinks, duration=total_new, group=group,
+                                             seed=_praat_seed(seed, 1000 + variant.index))
+    ranges = {g: (-np.inf if r[0] is None else float(r[0]), np.inf if r[1] is None else float(r[1]))
+              for g, r in vm.get("ranges", {}).items()}
+    return reconstruct_motion(motion, inp.utt, timing, visual, vm, comps, blink_onsets=onsets,
+                              neutral_blinks=neutral_blinks, ranges=ranges)
+
+
 def _warp_motion(motion, timing, total_new: float):
     from ..corpus.motion import Motion
 
@@ -280,7 +316,8 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
                 write_textgrid(tmp / f"{name}.TextGrid", xmax=xmax, tiers=tiers)
                 files = [f"{name}.wav", f"{name}.TextGrid"]
                 if mot is not None:
-                    wm = _warp_motion(mot, timing, len(y) / inp.sr)
+                    wm = _variant_motion(model, mot, inp, v, timing, len(y) / inp.sr, style=style, actor=actor,
+                                         seed=seed)
                     (tmp / f"{name}.csv").write_text(motion_csv_text(wm.times, wm.values, wm.channels), encoding="utf-8")
                     files.append(f"{name}.csv")
                 meas = _measure(y, inp.sr, timing, inp.register_hz,
