@@ -96,3 +96,23 @@ def sha256_file(path: str | Path, *, chunk: int = 1 << 20) -> str:
                 break
             h.update(b)
     return h.hexdigest()
+
+
+def read_manifest(path: str | Path, *, field: str, value: str, version: int, error, what: str) -> dict:
+    """Read a JSON manifest and check its kind (``doc[field] == value``) and schema version.
+
+    ``error`` is the :class:`~bayes_sfc.errors.InputError` subclass raised (one
+    line naming ``path``) for a missing, unreadable, foreign or other-version file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise error(path, f"{what} not found")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise error(path, f"corrupt manifest ({e.__class__.__name__})") from None
+    if not isinstance(doc, dict) or doc.get(field) != value:
+        raise error(path, f"not a {what}")
+    if doc.get("schema_version") != version:
+        raise error(path, f"schema version {doc.get('schema_version')!r} is not the supported {version}")
+    return doc

@@ -42,7 +42,7 @@ import numpy as np
 
 from .. import SCHEMA_VERSION, __version__
 from ..errors import FeatureSetError, UnknownStyleError
-from ..io import atomic_dir, sha256_file
+from ..io import atomic_dir, read_manifest, sha256_file
 
 __all__ = ["FeatureSet", "save_features", "load_features", "ARRAY_SPECS", "UTT_COLUMNS", "FEATURE_GROUPS"]
 
@@ -198,15 +198,8 @@ def load_features(path: str | Path) -> FeatureSet:
         raise FeatureSetError(path, "feature set folder not found")
     if not man.is_file() or not npz.is_file():
         raise FeatureSetError(path, "not a feature set (features.json or arrays.npz missing)")
-    try:
-        doc = json.loads(man.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise FeatureSetError(man, f"corrupt manifest ({e.__class__.__name__})") from None
-    if not isinstance(doc, dict) or doc.get("kind") != KIND:
-        raise FeatureSetError(man, "not a bayes_sfc feature set manifest")
-    if doc.get("schema_version") != SCHEMA_VERSION:
-        raise FeatureSetError(man, f"schema version {doc.get('schema_version')!r} is not the supported "
-                                   f"{SCHEMA_VERSION}")
+    doc = read_manifest(man, field="kind", value=KIND, version=SCHEMA_VERSION, error=FeatureSetError,
+                        what="bayes_sfc feature set manifest")
     if sha256_file(npz) != doc.get("arrays_sha256"):
         raise FeatureSetError(npz, "arrays do not match the checksum in features.json (corrupt or edited)")
     try:

@@ -29,7 +29,7 @@ import numpy as np
 
 from .. import SCHEMA_VERSION, __version__
 from ..errors import InputError
-from ..io import atomic_dir, sha256_file
+from ..io import atomic_dir, read_manifest, sha256_file
 from .data import GroupSpec, Scaler
 from .generators import Dims, GeneratorConfig
 from .posterior import GeneratorPosterior
@@ -144,14 +144,8 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
         raise ModelStoreError(path, "model folder not found")
     if not man.is_file():
         raise ModelStoreError(path, "not a bayes_sfc model (model.json missing)")
-    try:
-        doc = json.loads(man.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ModelStoreError(man, f"corrupt manifest ({e.__class__.__name__})") from None
-    if not isinstance(doc, dict) or doc.get("kind") != KIND:
-        raise ModelStoreError(man, "not a bayes_sfc model manifest")
-    if doc.get("schema_version") != SCHEMA_VERSION:
-        raise ModelStoreError(man, f"schema version {doc.get('schema_version')!r} is not the supported {SCHEMA_VERSION}")
+    doc = read_manifest(man, field="kind", value=KIND, version=SCHEMA_VERSION, error=ModelStoreError,
+                        what="bayes_sfc model manifest")
     try:
         gdoc = doc["generators"]
         files = doc["files"]
