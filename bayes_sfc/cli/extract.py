@@ -12,6 +12,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="FEATURES", help="output feature-set folder")
     p.add_argument("--phone-means", choices=("all", "neutral"), default="all",
                    help="takes whose phone durations define the expected syllable duration (default all)")
+    p.add_argument("--visual", action="store_true",
+                   help="also extract visual features (differential motion, NMF, blinks) from the motion files")
+    p.add_argument("--channel-map", default="auto", help="channel map of the motion files (auto, arkit, facegood, or a JSON file)")
     add_inventory(p)
     add_force(p)
     add_quiet(p)
@@ -24,7 +27,7 @@ def run(args) -> int:
     from ..corpus.resolve import open_corpus
     from ..errors import FeatureSetError
     from ..features.acoustic import AcousticSettings
-    from ..features.extract import extract_features
+    from ..features.extract import extract_all
     from ..features.featureset import save_features
     from ..features.summary import summary_text
 
@@ -33,7 +36,8 @@ def run(args) -> int:
         raise FeatureSetError(out, "output exists; pass --force to replace it")
     t0 = time.perf_counter()
     corpus = open_corpus(args.corpus, progress=not args.quiet, inventory=args.inventory)
-    fs = extract_features(corpus, settings=AcousticSettings(phone_means=args.phone_means), progress=not args.quiet)
+    fs = extract_all(corpus, settings=AcousticSettings(phone_means=args.phone_means), visual=args.visual,
+                     channel_map=args.channel_map, progress=not args.quiet)
     save_features(fs, out, force=args.force)
     print(summary_text(fs))
     print(f"wrote {out} in {time.perf_counter() - t0:.1f} s")

@@ -8,7 +8,7 @@ from .options import add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("which", choices=("features", "generators", "conversion"), help="which report")
+    p.add_argument("which", choices=("features", "generators", "conversion", "visual"), help="which report")
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default reports)")
     p.add_argument("--shared-data", default=None, metavar="DIR",
                    help="real data folder (default ../shared/data beside the current folder, if present)")
@@ -29,8 +29,11 @@ def run(args) -> int:
         from ..evaluation.features_report import build_report
 
         metrics, md = build_report(shared_data=shared, synthetic_seed=args.seed, progress=not args.quiet)
-    elif args.which == "conversion":
-        from ..evaluation.conversion_report import build_report
+    elif args.which in ("conversion", "visual"):
+        if args.which == "conversion":
+            from ..evaluation.conversion_report import build_report
+        else:
+            from ..evaluation.visual_report import build_report
 
         metrics, md = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
                                    progress=not args.quiet)

@@ -1,0 +1,66 @@
+"""Visual features on a tiny embedded corpus: warping, differential motion, virtual syllables, layout."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bayes_sfc.corpus.directory import read_directory_corpus
+from bayes_sfc.features.extract import extract_features
+from bayes_sfc.features.visual import add_visual, extract_visual, map_time, phone_time_map, stylise_channels, syllable_spans
+from bayes_sfc.models.data import available_groups, build_data
+from bayes_sfc.synthetic import generate_corpus, load_prototypes
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    d = generate_corpus(tmp_path_factory.mktemp("vis") / "c", seed=1, n_sentences=2)
+    c = read_directory_corpus(d)
+    fs = extract_features(c)
+    return d, c, add_visual(fs, extract_visual(c, fs))
+
+
+def test_phone_map_hits_expressive_boundaries(tiny):
+    _, c, _ = tiny
+    n = next(u for u in c if u.style == "neutral")
+    e = next(u for u in c if u.actor == n.actor and u.sentence == n.sentence and u.style == "seductive")
+    kn, ke = phone_time_map(n, e)
+    np.testing.assert_allclose(map_time([s.start for s in n.syllables], kn, ke), [s.start for s in e.syllables],
+                               atol=1e-6)
+
+
+def test_stylise_reads_points_of_spans():
+    t = np.linspace(0, 1, 101)
+    v = np.stack([t, 2 * t], 1)
+    st = stylise_channels(t, v, np.array([[0.0, 1.0], [0.5, 0.7]]))
+    np.testing.assert_allclose(st[0, 0], [0.2, 0.5, 0.8])
+    np.testing.assert_allclose(st[1, 1], [1.08, 1.2, 1.32])
+
+
+def test_visual_rows_and_head_prototype(tiny):
+    d, c, fs = tiny
+    truth = load_prototypes(d)
+    assert set(available_groups(fs)) >= {"head", "gaze", "upper", "lower"}
+    a = fs.arrays
+    k = next(i for i, u in enumerate(fs.utterances) if u["style"] == "scandalized")
+    u = fs.utterances[k]
+    rows = a["vis_utt"] == k
+    assert a["vis_pos"][rows].tolist() == list(range(-1, u["n_syllables"] + 1))   # 2 virtual syllables
+    head = a["vis_head"][rows].reshape(-1, 3, 3)                                   # rows, channel, point
+    chans = fs.meta["visual"]["groups"]["head"]
+    proto = truth["takes"][u["id"]]["motion_delta"]
+    i = chans.index("headPitch")
+    # the differential at the middle of each real syllable is the applied head delta (degrees)
+    np.testing.assert_allclose(head[1:-1, i, 1], proto["headPitch"], atol=0.3)
+    neutral_rows = a["vis_utt"] == next(i for i, x in enumerate(fs.utterances) if x["style"] == "neutral")
+    assert not a["vis_head_mask"][neutral_rows].any()
+
+
+def test_layout_with_virtual_rows(tiny):
+    _, _, fs = tiny
+    d = build_data(fs, groups=("melody", "head"))
+    pos = d.row_pos[d.row_utt >= 0]
+    assert pos.min() == -1
+    virt = (d.row_pos == -1) & (d.row_utt >= 0)
+    assert not d.M[virt][:, 0].any()          # melody masked on virtual syllables
+    assert d.X[virt][:, 0].max() < 0          # from_start ramp is negative before the sentence
