@@ -172,3 +172,14 @@ def test_same_seed_same_draws(fs):
         a, _ = fit_generators(d, key=jax.random.PRNGKey(5), steps=200, num_draws=10)
         b, _ = fit_generators(d, key=jax.random.PRNGKey(5), steps=200, num_draws=10)
     np.testing.assert_array_equal(a.draws["z"], b.draws["z"])
+
+
+def test_same_seed_same_model_bytes(fs, tmp_path):
+    paths = []
+    for i in range(2):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DiagnosticsWarning)
+            m = fit_model(fs, seed=1, steps=200, num_draws=20, baseline_steps=100)
+        paths.append(save_model(m, tmp_path / f"m{i}"))
+    for f in sorted(p.name for p in paths[0].iterdir()):
+        assert (paths[0] / f).read_bytes() == (paths[1] / f).read_bytes(), f

@@ -60,7 +60,7 @@ def summary(model) -> str:
     lines = [f"generators: {len(g.group_keys)} (actor, style) groups x {len(g.groups)} feature groups "
              f"({', '.join(s.name for s in g.groups)}), {g.config.hidden} hidden units, {g.config.prior} prior, "
              f"{g.num_draws} posterior draws by {inf['settings']['method']}"]
-    t = inf["timing"]
+    t = {"compile_s": float("nan"), "run_s": float("nan"), "wall_s": float("nan"), **inf.get("timing", {})}
     if d["method"] == "svi":
         lines.append(f"  SVI: compile {t['compile_s']:.1f} s, {inf['settings']['steps']} steps {t['run_s']:.1f} s, "
                      f"final loss {d['final_loss']:.1f}, loss change over last 40% {100 * d['relative_change_last_40pct']:.2f}%")
@@ -69,7 +69,7 @@ def summary(model) -> str:
                      f"{d['predictive_rhat_max']:.3f}, min predictive ESS {d['predictive_ess_bulk_min']:.0f}")
     if "gv" in model.meta:
         m = model.meta["gv"]
-        lines.append(f"  GV posterior (NUTS): {m['wall_s']:.1f} s, divergences {m['divergences']}, "
+        lines.append(f"  GV posterior (NUTS): {m.get('wall_s', float('nan')):.1f} s, divergences {m['divergences']}, "
                      f"worst r-hat {m['rhat_mu_max']:.3f}")
     if "baseline" in model.meta:
         i = model.meta["baseline"]["info"]

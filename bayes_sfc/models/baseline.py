@@ -354,8 +354,10 @@ def baseline_to_arrays(model: BaselineModel) -> dict[str, np.ndarray]:
     out["bl_key_actor"] = np.array([a for a, _ in model.keys], dtype=str)
     out["bl_key_style"] = np.array([s for _, s in model.keys], dtype=str)
     out["bl_group_names"] = np.array(model.group_names, dtype=str)
+    # timings are left out: the same seed must give the same bytes
+    info = {k: v for k, v in model.info.items() if k not in ("compile_s", "run_s", "wall_s")}
     out["bl_meta"] = np.array(json.dumps({"kind": "bayes_sfc.baseline", "version": 1, "config": model.config,
-                                          "info": model.info}))
+                                          "info": info}, sort_keys=True))
     return out
 
 

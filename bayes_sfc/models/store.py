@@ -82,8 +82,20 @@ def _jsonable(x):
     return x
 
 
+#: Keys left out of model.json: wall-clock timings differ run to run, and the same seed must give the same bytes.
+TIMING_KEYS = frozenset({"timing", "wall_s", "compile_s", "run_s"})
+
+
+def _without_timings(x):
+    if isinstance(x, dict):
+        return {k: _without_timings(v) for k, v in x.items() if k not in TIMING_KEYS}
+    if isinstance(x, (list, tuple)):
+        return [_without_timings(v) for v in x]
+    return x
+
+
 def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> Path:
-    """Write ``model`` to the folder ``path`` atomically."""
+    """Write ``model`` to the folder ``path`` atomically (timings are not saved: same seed, same bytes)."""
     path = Path(path)
     g = model.generators
     files = {"generators.npz": {**{f"draw_{k}": v for k, v in g.draws.items()},
@@ -117,7 +129,7 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
                                   "groups": [s._asdict() for s in g.groups],
                                   "group_keys": [list(k) for k in g.group_keys], "inference": g.inference},
                    **model.meta}
-            (tmp / "model.json").write_text(json.dumps(_jsonable(doc), indent=1, sort_keys=True) + "\n",
+            (tmp / "model.json").write_text(json.dumps(_jsonable(_without_timings(doc)), indent=1, sort_keys=True) + "\n",
                                             encoding="utf-8")
     except FileExistsError:
         raise ModelStoreError(path, "output exists; pass --force to replace it") from None
