@@ -64,3 +64,36 @@ def test_layout_with_virtual_rows(tiny):
     virt = (d.row_pos == -1) & (d.row_utt >= 0)
     assert not d.M[virt][:, 0].any()          # melody masked on virtual syllables
     assert d.X[virt][:, 0].max() < 0          # from_start ramp is negative before the sentence
+
+
+def _motion_file(path, times, values, names=("headPitch", "jawOpen")):
+    from bayes_sfc.corpus.motion import motion_csv_text
+
+    path.write_text(motion_csv_text(times, values, names))
+    return path
+
+
+def test_motion_bad_input(tmp_path):
+    from bayes_sfc.corpus.channels import assign, load_channel_map
+    from bayes_sfc.corpus.motion import check_motion_length, read_motion_csv
+    from bayes_sfc.errors import InputError
+
+    t = np.arange(0, 2, 1 / 30)
+    v = np.zeros((t.size, 2))
+    nan = v.copy()
+    nan[5, 1] = np.nan
+    with pytest.raises(InputError, match="NaN"):
+        read_motion_csv(_motion_file(tmp_path / "nan.csv", t, nan))
+    gap = np.concatenate([t[:10], t[40:]])                     # 1 s of frames missing
+    with pytest.raises(InputError, match="gap of 1.03 s"):
+        read_motion_csv(_motion_file(tmp_path / "gap.csv", gap, v[:gap.size]))
+    small = np.concatenate([t[:10], t[13:]])                   # 3 frames missing: repaired by interpolation
+    m = read_motion_csv(_motion_file(tmp_path / "small.csv", small, np.stack([small, small], 1)))
+    np.testing.assert_allclose(m.sample([t[11]])[0], [t[11], t[11]])
+    mo = read_motion_csv(_motion_file(tmp_path / "ok.csv", t, v))
+    with pytest.raises(InputError, match="shorter than the audio"):
+        check_motion_length(mo, 4.0, path="ok.csv")
+    with pytest.raises(InputError, match="wrong frame rate"):
+        check_motion_length(mo, 0.9, path="ok.csv")
+    with pytest.raises(InputError, match="unknown channel names"):
+        assign(["headPitch", "noSuchChannel"], load_channel_map("arkit"), strict=True, path="m.csv")

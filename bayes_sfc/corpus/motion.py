@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Motion", "read_motion_csv", "write_motion_csv", "motion_csv_text"]
+__all__ = ["Motion", "read_motion_csv", "write_motion_csv", "motion_csv_text", "check_motion_length", "MAX_GAP"]
 
 
 class Motion(NamedTuple):
@@ -34,7 +34,19 @@ class Motion(NamedTuple):
         return np.stack([np.interp(t, self.times, self.values[:, c]) for c in range(self.values.shape[1])], axis=-1)
 
 
-def read_motion_csv(path: str | Path) -> Motion:
+#: Gaps in the frame times up to this long (s) are repaired by linear interpolation; longer ones are an error.
+MAX_GAP = 0.5
+
+
+def read_motion_csv(path: str | Path, *, max_gap: float = MAX_GAP) -> Motion:
+    """Read a motion CSV (``time`` + channels).
+
+    Missing frames (a jump in ``time`` longer than 1.5 frame steps but at most
+    ``max_gap``) are a documented repair: values in between are linearly
+    interpolated when sampled (:meth:`Motion.sample`).  A longer gap, NaN or
+    infinite values, time not increasing, ragged rows or a missing ``time``
+    column raise :class:`~bayes_sfc.errors.InputError` naming the file.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "motion file not found")
@@ -63,6 +75,11 @@ def read_motion_csv(path: str | Path) -> Motion:
     if np.any(np.diff(t) <= 0):
         i = int(np.flatnonzero(np.diff(t) <= 0)[0])
         raise InputError(path, f"time does not increase at frame {i + 2} ({t[i]:.4f} -> {t[i + 1]:.4f} s)")
+    dt = np.diff(t)
+    if dt.size and dt.max() > max_gap:
+        i = int(np.argmax(dt))
+        raise InputError(path, f"a gap of {dt[i]:.2f} s in the frames after {t[i]:.3f} s (more than {max_gap} s: "
+                               "too long to interpolate)")
     return Motion(times=t, values=arr[:, 1:], channels=tuple(header[1:]))
 
 
@@ -78,3 +95,18 @@ def write_motion_csv(path: str | Path, motion: Motion) -> None:
     from ..io import atomic_write_text
 
     atomic_write_text(path, motion_csv_text(motion.times, motion.values, motion.channels))
+
+
+def check_motion_length(motion: Motion, audio_duration: float, *, path=None, slack: float = 0.5) -> None:
+    """Raise when the motion does not cover the audio (within ``slack`` s) or runs well past it.
+
+    A motion much longer than its audio usually means a wrong frame rate (e.g.
+    60 fps frames time-stamped as 30 fps).
+    """
+    end = float(motion.times[-1])
+    if end < audio_duration - slack:
+        raise InputError(path, f"motion ends at {end:.2f} s but the audio lasts {audio_duration:.2f} s "
+                               "(motion shorter than the audio)")
+    if end > audio_duration + slack:
+        raise InputError(path, f"motion lasts {end:.2f} s but the audio only {audio_duration:.2f} s: "
+                               f"wrong frame rate ({motion.fps:.1f} fps)?")

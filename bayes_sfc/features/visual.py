@@ -112,14 +112,24 @@ def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_component
     with_motion = [u for u in corpus if u.motion is not None]
     if not with_motion:
         raise InputError(None, f"corpus {corpus.name!r} has no motion files: no visual features")
-    motions = {u.id: read_motion_csv(u.motion) for u in bar(with_motion, desc="reading motion", unit="take",
-                                                           enabled=progress)}
+    from ..corpus.audio import audio_duration
+    from ..corpus.motion import check_motion_length
+
+    motions = {}
+    for u in bar(with_motion, desc="reading motion", unit="take", enabled=progress):
+        motions[u.id] = read_motion_csv(u.motion)
+        check_motion_length(motions[u.id], audio_duration(u.audio), path=u.motion)
     channels = motions[with_motion[0].id].channels
     for u in with_motion:
         if motions[u.id].channels != channels:
             raise InputError(u.motion, "motion channels differ from the corpus's first motion file")
-    cmap = detect_channel_map(channels) if channel_map == "auto" else load_channel_map(channel_map)
-    idx = assign(channels, cmap, strict=False)
+    # auto-detected map: channels it does not know are ignored (listed in the metadata);
+    # a map the user names must know every channel (else one error listing the unknown ones)
+    auto = channel_map == "auto"
+    cmap = detect_channel_map(channels) if auto else load_channel_map(channel_map)
+    idx = assign(channels, cmap, strict=not auto, path=with_motion[0].motion)
+    known = {c for chans in cmap.groups.values() for c in chans}
+    ignored = [c for c in channels if c not in known]
     groups = {g: [int(i) for i in idx.get(g, [])] for g in DIRECT_GROUPS + FACE_GROUPS + ("eyelids",)}
     nmf = {}
     for g in FACE_GROUPS:
@@ -219,7 +229,7 @@ def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_component
         arrays["blink_duration"] = np.concatenate(b_dur) if b_dur else np.zeros(0)
         arrays["motion_utt"] = np.asarray(m_utt, np.int32)
         arrays["motion_duration"] = np.asarray(m_dur)
-    meta = {"channel_map": cmap.name, "channels": list(channels),
+    meta = {"channel_map": cmap.name, "channels": list(channels), "ignored_channels": ignored,
             "groups": {g: [channels[i] for i in v] for g, v in groups.items()},
             "ranges": {g: [float(x) if np.isfinite(x) else None for x in r] for g, r in cmap.ranges.items()},
             "nmf": {g: {"n_components": int(m.components.shape[0]), "reconstruction_error": float(m.reconstruction_error)}

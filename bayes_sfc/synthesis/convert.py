@@ -271,8 +271,10 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
     t0 = time.perf_counter()
     inp = load_neutral(wav, textgrid, inventory=inventory)
     mot = read_motion_csv(motion) if motion is not None else None
-    if mot is not None and mot.times[-1] < inp.duration - 0.5:
-        raise InputError(motion, f"motion ends at {mot.times[-1]:.2f} s but the audio lasts {inp.duration:.2f} s")
+    if mot is not None:
+        from ..corpus.motion import check_motion_length
+
+        check_motion_length(mot, inp.duration, path=motion)
     n = inp.utt.n_syllables
     variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv)
     manifest = {
