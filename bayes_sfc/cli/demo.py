@@ -15,6 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="sentence left out of training and converted (default s11)")
     p.add_argument("--styles", default="doubtful,scandalized", help="styles to convert to (default doubtful,scandalized)")
     p.add_argument("--samples", type=int, default=5, help="variants per style (default 5)")
+    p.add_argument("--no-motion", action="store_true", help="acoustic features only (faster; no motion, no preview)")
     add_seed(p)
     add_force(p)
     add_quiet(p)
@@ -28,7 +29,7 @@ def run(args) -> int:
 
     from ..corpus.resolve import open_corpus
     from ..errors import InputError
-    from ..features.extract import extract_features
+    from ..features.extract import extract_all
     from ..features.featureset import save_features
     from ..features.summary import summary_text
     from ..io import atomic_write_text
@@ -44,7 +45,7 @@ def run(args) -> int:
     corpus = open_corpus(spec, progress=not args.quiet)
     print(f"      {corpus}")
     print("[2/5] extracting features")
-    fs = extract_features(corpus, progress=not args.quiet)
+    fs = extract_all(corpus, visual=not args.no_motion, progress=not args.quiet)
     save_features(fs, out / "features", force=True)
     text = summary_text(fs)
     atomic_write_text(out / "summary.txt", text + "\n")
@@ -62,8 +63,13 @@ def run(args) -> int:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
-        model = fit_model(fs, seed=args.seed, steps=6000, utterances=train, progress=not args.quiet,
-                          features_path=(out / "features").resolve())
+        if args.no_motion:
+            model = fit_model(fs, seed=args.seed, steps=6000, utterances=train, progress=not args.quiet,
+                              features_path=(out / "features").resolve())
+        else:   # 7 feature groups: fewer steps and GV draws keep the demo within a few minutes
+            model = fit_model(fs, seed=args.seed, steps=4000, utterances=train, progress=not args.quiet,
+                              baseline_steps=1000, gv_warmup=200, gv_samples=200,
+                              features_path=(out / "features").resolve())
     save_model(model, out / "model", force=True)
     print(summary(model))
     for w in caught:
@@ -80,7 +86,7 @@ def run(args) -> int:
         rms = [v["measured"]["f0_rms_diff_st"] for v in res.manifest["variants"]]
         print(f"      {style}: {len(rms)} variants in {res.out}/, output f0 off target by "
               f"{np.mean(rms):.2f} st RMS on average")
-    print("[5/5] figures")
+    print("[5/5] figures" + ("" if args.no_motion else " and a preview video"))
     import jax
 
     from ..plots import posterior_bands
@@ -91,6 +97,14 @@ def run(args) -> int:
         figs.append(save_figure(posterior_bands(model.generators, n_syllables=10, actor=actor, group=group,
                                                 key=jax.random.PRNGKey(args.seed)),
                                 out / f"posterior_{group}_10_syllables.png"))
+    if not args.no_motion and src.motion is not None:
+        from ..render.video import render_video
+
+        styles = [s.strip() for s in args.styles.split(",") if s.strip()]
+        motions = [src.motion] + [out / f"convert_{s}" / "variant_01.csv" for s in styles]
+        res = render_video(motions, out / "preview.mp4", audio=out / f"convert_{styles[0]}" / "variant_01.wav",
+                           titles=["neutral input"] + [f"{s} variant 1" for s in styles])
+        figs.append(out / "preview.mp4")
     for f in figs:
         print(f"      {f}")
     print(f"done in {time.perf_counter() - t0:.1f} s; outputs in {out}/")

@@ -92,7 +92,8 @@ def _jax_settings() -> dict:
 def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: GeneratorConfig = GeneratorConfig(),
               steps: int = 3000, num_draws: int = 400, num_warmup: int = 300, num_samples: int = 300,
               max_tree_depth: int = 8, gv: bool = True, baseline: bool = True, baseline_steps: int = 3000,
-              utterances=None, progress: bool = False, features_path=None):
+              utterances=None, progress: bool = False, features_path=None, gv_warmup: int = 500,
+              gv_samples: int = 500):
     """Fit everything ``bayes-sfc fit`` saves: generators, GV posterior, deterministic baseline.
 
     Parameters
@@ -131,7 +132,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
             "phone_means_s": fs.meta.get("phone_means_s", {}), "acoustic_settings": fs.meta.get("settings", {}),
             "seed": seed, "jax_settings": _jax_settings()}
     if gv:
-        g = fit_gv(data, key=k_gv)
+        g = fit_gv(data, key=k_gv, num_warmup=gv_warmup, num_samples=gv_samples)
         gv_post = g.posterior
         meta["gv"] = {"settings": g.settings, "divergences": g.divergences, "rhat_mu_max": g.rhat_mu_max,
                       "ess_mu_min": g.ess_mu_min, "wall_s": g.wall_s}
