@@ -97,3 +97,35 @@ def test_motion_bad_input(tmp_path):
         check_motion_length(mo, 0.9, path="ok.csv")
     with pytest.raises(InputError, match="unknown channel names"):
         assign(["headPitch", "noSuchChannel"], load_channel_map("arkit"), strict=True, path="m.csv")
+
+
+def test_fit_and_convert_with_motion(tiny, tmp_path):
+    """The visual groups fit with the acoustic ones; conversion writes a reconstructed motion per variant."""
+    import warnings
+
+    from bayes_sfc.corpus.motion import read_motion_csv
+    from bayes_sfc.inference.fit import DiagnosticsWarning, fit_model
+    from bayes_sfc.models.store import load_model, save_model
+    from bayes_sfc.synthesis.convert import convert
+
+    d, c, fs = tiny
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DiagnosticsWarning)
+        model = fit_model(fs, seed=0, steps=200, num_draws=30, baseline_steps=100, gv_warmup=30, gv_samples=30)
+    assert {g.name for g in model.generators.groups} >= {"head", "gaze", "upper", "lower"}
+    assert model.blinks is not None and model.visual
+    m2 = load_model(save_model(model, tmp_path / "m"))
+    assert m2.blinks is not None and set(m2.visual) == set(model.visual)
+    src = next(u for u in c if u.style == "neutral")
+    res = convert(m2, wav=src.audio, textgrid=src.textgrid, motion=src.motion, style="scandalized", samples=2,
+                  actor=src.actor, out=tmp_path / "out", seed=0)
+    nm = read_motion_csv(src.motion)
+    for v in res.manifest["variants"]:
+        mo = read_motion_csv(tmp_path / "out" / f"{v['name']}.csv")
+        assert mo.channels == nm.channels
+        face = [i for i, ch in enumerate(mo.channels) if not ch.startswith("head")]
+        assert mo.values[:, face].min() >= 0.0 and mo.values[:, face].max() <= 1.0
+        assert abs(mo.times[-1] - v["durations"]["total_s"]) < 0.05
+        # the motion differs from a plain time warp of the neutral motion (the style's deltas were added)
+        i = mo.channels.index("headPitch")
+        assert np.abs(mo.values[:, i].mean() - nm.values[:, i].mean()) > 0.2

@@ -105,6 +105,15 @@ def run(args) -> int:
         res = render_video(motions, out / "preview.mp4", audio=out / f"convert_{styles[0]}" / "variant_01.wav",
                            titles=["neutral input"] + [f"{s} variant 1" for s in styles])
         figs.append(out / "preview.mp4")
+        from ..render.video import render_frames
+
+        frames = render_frames(motions, [0.6, 1.2, 1.8, 2.4], width=200,
+                               titles=["neutral input"] + [f"{s} variant 1" for s in styles], show_time=True)
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure(figsize=(frames[0].shape[1] / 100, len(frames) * frames[0].shape[0] / 100), dpi=100)
+        fig.figimage(np.concatenate(frames, axis=0), 0, 0)
+        figs.append(save_figure(fig, out / "preview_frames.png", dpi=100))
     for f in figs:
         print(f"      {f}")
     print(f"done in {time.perf_counter() - t0:.1f} s; outputs in {out}/")

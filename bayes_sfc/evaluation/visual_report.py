@@ -31,6 +31,9 @@ def motion_prototype_coverage(model, truth: dict, *, key, num_draws: int = 200) 
              if f"nmf_{g}_components" in (model.visual or {})}
     gidx = {g.name: i for i, g in enumerate(post.groups)}
     inside: dict[str, list] = {}
+    err: dict[str, list] = {}
+    size: dict[str, list] = {}
+    width: dict[str, list] = {}
     done = set()
     for tid, t in truth["takes"].items():
         if "motion_delta_prototype" not in t:
@@ -51,13 +54,21 @@ def motion_prototype_coverage(model, truth: dict, *, key, num_draws: int = 200) 
             if g in comps:
                 v = np.einsum("snkp,kc->sncp", v, comps[g])
             lo, hi = np.quantile(v, [0.05, 0.95], axis=0)              # (n, C, 3)
+            mean = v.mean(0)
             for c, ch in enumerate(chans):
                 if ch not in t["motion_delta_prototype"]:
                     continue
                 p = np.asarray(t["motion_delta_prototype"][ch], float)[:, None]
                 inside.setdefault(g, []).append(((p >= lo[:, c]) & (p <= hi[:, c])).ravel())
-    return {g: float(np.concatenate(x).mean()) for g, x in inside.items()} | {
-        "n_values": {g: int(np.concatenate(x).size) for g, x in inside.items()}}
+                err.setdefault(g, []).append((mean[:, c] - p).ravel())
+                size.setdefault(g, []).append(np.abs(p).ravel())
+                width.setdefault(g, []).append((hi[:, c] - lo[:, c]).ravel())
+    out = {g: float(np.concatenate(x).mean()) for g, x in inside.items()}
+    out["n_values"] = {g: int(np.concatenate(x).size) for g, x in inside.items()}
+    out["rmse"] = {g: float(np.sqrt(np.mean(np.concatenate(x) ** 2))) for g, x in err.items()}
+    out["mean_abs_prototype"] = {g: float(np.mean(np.concatenate(x))) for g, x in size.items()}
+    out["mean_interval_width"] = {g: float(np.mean(np.concatenate(x))) for g, x in width.items()}
+    return out
 
 
 def blink_rate_coverage(model, truth: dict) -> dict:
@@ -118,10 +129,13 @@ def markdown(m: dict) -> str:
          "NMF reconstruction error of the corpus's face groups (8 components): " +
          ", ".join(f"{g} {v['reconstruction_error']:.3f}" for g, v in m["nmf"].items()) + ".", "",
          "## Known motion prototypes inside the 90 % intervals of the predicted differential motion", "",
-         "| group | fraction inside | values |", "|---|---|---|"]
-    for g, v in m["motion"].items():
-        if g != "n_values":
-            L.append(f"| {g} | {v:.2f} | {m['motion']['n_values'][g]} |")
+         "Units: degrees (head), blendshape weight (gaze, upper, lower; face groups re-projected from NMF).", "",
+         "| group | fraction inside | values | RMSE of posterior mean | mean \\|prototype\\| | mean 90 % width |",
+         "|---|---|---|---|---|---|"]
+    mo = m["motion"]
+    for g in mo["n_values"]:
+        L.append(f"| {g} | {mo[g]:.2f} | {mo['n_values'][g]} | {mo['rmse'][g]:.3f} | {mo['mean_abs_prototype'][g]:.3f} | "
+                 f"{mo['mean_interval_width'][g]:.3f} |")
     b = m["blinks"]
     L += ["", "## Blink rates: known mean inter-blink interval vs its posterior", "",
           f"Fraction of (actor, style) groups whose true mean interval is inside the 90 % interval: "

@@ -105,10 +105,9 @@ def reconstruct_motion(motion, utt, timing, contours: dict, visual_meta: dict, n
 
         for c in eyelid_cols:
             warped[:, c] = insert_blinks(t_new, warped[:, c], blink_onsets)
-    rng = ranges or {}
-    for g in ("upper", "lower", "eyelids"):
-        lo, hi = rng.get(g, (0.0, 1.0))
+    rng = {"upper": (0.0, 1.0), "lower": (0.0, 1.0), "eyelids": (0.0, 1.0), **(ranges or {})}
+    for g, (lo, hi) in rng.items():                 # every group with a valid range (blendshapes: [0, 1])
         cols = [chan_index[c] for c in groups.get(g, []) if c in chan_index]
-        if cols:
+        if cols and (np.isfinite(lo) or np.isfinite(hi)):
             warped[:, cols] = np.clip(warped[:, cols], lo, hi)
     return Motion(times=t_new, values=warped, channels=motion.channels)
