@@ -53,8 +53,27 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def _strict(x):
+    """NaN/inf → None (strict JSON), recursively; numpy scalars → Python numbers."""
+    import math
+
+    if isinstance(x, dict):
+        return {k: _strict(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_strict(v) for v in x]
+    if hasattr(x, "item") and not isinstance(x, (str, bytes)):
+        try:
+            x = x.item()
+        except (ValueError, TypeError):
+            return x
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
 def atomic_write_json(path: str | Path, obj) -> None:
-    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True, ensure_ascii=False) + "\n")
+    """Strict JSON (NaN written as null), sorted keys, written atomically."""
+    atomic_write_text(path, json.dumps(_strict(obj), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n")
 
 
 @contextlib.contextmanager

@@ -98,6 +98,47 @@ def blink_rate_coverage(model, truth: dict) -> dict:
     return {"groups": rows, "fraction_inside": float(np.mean([r["inside"] for r in rows])) if rows else None}
 
 
+def facegood_section(directory, *, seed: int = 0) -> dict:
+    """NMF reconstruction error (upper/lower, 4/8/12 components), blink statistics and a PPC on FACEGOOD."""
+    from ..corpus.facegood import read_facegood
+    from ..features.blinks import blink_statistics, detect_blinks, eyelid_signal, pooled_blink_statistics
+    from ..features.nmf import fit_group_nmfs
+    from ..models.blinks import BlinkTake, blink_ppc, fit_blink_posterior
+
+    takes = read_facegood(directory)
+    channels = takes[0].motion.channels
+    frames = np.concatenate([t.motion.values for t in takes])
+    nmf = {}
+    for k in (4, 8, 12):
+        for g, m in fit_group_nmfs(frames, channels, "facegood", n_components=k, seed=seed).items():
+            nmf.setdefault(g, {})[k] = float(m.reconstruction_error)
+    moving = {g: int(np.sum(np.ptp(frames[:, [channels.index(c) for c in chans]], axis=0) > 0))
+              for g, chans in _groups(channels).items()}
+    per_take, btakes = [], []
+    for t in takes:
+        bl = detect_blinks(t.motion.times, eyelid_signal(t.motion.values, channels, "facegood"))
+        st = blink_statistics(bl.onsets, t.duration)
+        per_take.append({"id": t.id, "duration_s": t.duration, "blinks": st.n_blinks, "per_min": st.rate_per_min,
+                         "ibi_mean": st.ibi_mean, "ibi_sd": st.ibi_sd})
+        btakes.append(BlinkTake(actor="facegood", style="neutral", duration=t.duration, onsets=bl.onsets, id=t.id))
+    pooled = pooled_blink_statistics([(b.onsets, b.duration) for b in btakes])
+    fit = fit_blink_posterior(btakes, first="stationary", seed=seed)
+    ppc = blink_ppc(fit.posterior, btakes, seed=seed)
+    return {"takes": len(takes), "frames": int(len(frames)), "nmf_error": nmf, "moving_channels": moving,
+            "blinks_per_take": per_take,
+            "blinks_pooled": {"blinks": pooled.n_blinks, "duration_s": pooled.duration, "per_min": pooled.rate_per_min,
+                              "ibi_mean": pooled.ibi_mean, "ibi_sd": pooled.ibi_sd},
+            "ppc": {"p_value": float(ppc.p_value), "p_total": float(ppc.p_total),
+                    "quantiles": [float(q) for q in ppc.quantile]}}
+
+
+def _groups(channels) -> dict:
+    from ..corpus.channels import assign, load_channel_map
+
+    idx = assign(list(channels), load_channel_map("facegood"), strict=False)
+    return {g: [channels[i] for i in v] for g, v in idx.items() if v}
+
+
 def build_report(*, shared_data=None, out=None, seed: int = 0, fast: bool = False, progress: bool = False):
     import warnings
 
@@ -117,7 +158,10 @@ def build_report(*, shared_data=None, out=None, seed: int = 0, fast: bool = Fals
         warnings.simplefilter("always", DiagnosticsWarning)
         model = fit_model(fs, seed=seed, steps=600 if fast else 3000, baseline=False, progress=progress)
     truth = load_prototypes(cdir)
-    m = {"nmf": fs.meta["visual"]["nmf"], "groups": {g: len(v) for g, v in fs.meta["visual"]["groups"].items()},
+    fg = None
+    if shared_data is not None and (shared_data / "facegood").is_dir():
+        fg = facegood_section(shared_data / "facegood", seed=seed)
+    m = {"facegood": fg,"nmf": fs.meta["visual"]["nmf"], "groups": {g: len(v) for g, v in fs.meta["visual"]["groups"].items()},
          "motion": motion_prototype_coverage(model, truth, key=jax.random.PRNGKey(seed)),
          "blinks": blink_rate_coverage(model, truth), "fit": model.generators.inference["timing"],
          "gv": model.meta.get("gv"), "warnings": [str(w.message) for w in caught]}
@@ -125,7 +169,22 @@ def build_report(*, shared_data=None, out=None, seed: int = 0, fast: bool = Fals
 
 
 def markdown(m: dict) -> str:
-    L = ["# Visual prosody on the embedded corpus", "", "Made by `bayes-sfc report visual --out reports`.", "",
+    L = ["# Visual prosody: FACEGOOD and the embedded corpus", "", "Made by `bayes-sfc report visual --out reports`.", ""]
+    fg = m.get("facegood")
+    if fg:
+        L += [f"## FACEGOOD ({fg['takes']} takes, {fg['frames']} frames at 30 fps)", "",
+              "Channels that move at all, per group: " + ", ".join(f"{g} {n}" for g, n in fg["moving_channels"].items()) +
+              " (the eyelid, gaze, brow and cheek controls are exactly 0 in every frame).", "",
+              "NMF relative reconstruction error ‖X − WH‖/‖X‖ on the pooled frames:", "",
+              "| group | 4 components | 8 components | 12 components |", "|---|---|---|---|"]
+        for g, e in fg["nmf_error"].items():
+            L.append(f"| {g} | {e.get(4, float('nan')):.3f} | {e.get(8, float('nan')):.3f} | {e.get(12, float('nan')):.3f} |")
+        b = fg["blinks_pooled"]
+        L += ["", f"Blinks detected: {b['blinks']} in {b['duration_s']:.0f} s ({b['per_min']:.2f} per minute); "
+              f"inter-blink interval mean {b['ibi_mean']} s, sd {b['ibi_sd']} s (undefined without blinks).  Posterior predictive check of the "
+              f"interval model (one style, censored first interval): p = {fg['ppc']['p_value']:.2f}, total-count "
+              f"p = {fg['ppc']['p_total']:.2f} — with no eyelid motion in these takes the check is not informative.", ""]
+    L += ["## Embedded corpus", "",
          "NMF reconstruction error of the corpus's face groups (8 components): " +
          ", ".join(f"{g} {v['reconstruction_error']:.3f}" for g, v in m["nmf"].items()) + ".", "",
          "## Known motion prototypes inside the 90 % intervals of the predicted differential motion", "",
