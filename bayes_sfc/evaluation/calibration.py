@@ -1,0 +1,38 @@
+"""Calibration against known truth: rank statistics and a uniformity test (SBC-style).
+
+For every known value (e.g. a prototype delta of the embedded corpus) the rank
+of the truth among ``S`` posterior draws is ``#{draws < truth}`` (ties split at
+random with an explicit seed).  If the posterior is calibrated, ranks are
+uniform on ``0 … S``; :func:`uniformity_test` bins them and applies Pearson's
+chi-squared test (scipy).  Too many extreme ranks mean over-confidence, a hump
+in the middle under-confidence.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["ranks_of_truth", "uniformity_test"]
+
+
+def ranks_of_truth(draws, truth, *, seed: int = 0) -> np.ndarray:
+    """Rank of each ``truth`` value among ``draws`` (axis 0), 0 … S, ties broken at random."""
+    x = np.asarray(draws, float)
+    t = np.asarray(truth, float)
+    below = np.sum(x < t[None], axis=0)
+    ties = np.sum(x == t[None], axis=0)
+    rng = np.random.default_rng(seed)
+    return (below + np.floor(rng.random(below.shape) * (ties + 1))).astype(int).ravel()
+
+
+def uniformity_test(ranks, n_draws: int, *, bins: int = 10) -> dict:
+    """Chi-squared test that ranks (0 … n_draws) are uniform; counts per bin and the p-value."""
+    from scipy import stats
+
+    r = np.asarray(ranks, int)
+    edges = np.linspace(0, n_draws + 1, bins + 1)
+    counts, _ = np.histogram(r, bins=edges)
+    expected = np.full(bins, r.size / bins)
+    chi2, p = stats.chisquare(counts, expected)
+    return {"counts": counts.tolist(), "chi2": float(chi2), "dof": bins - 1, "p_value": float(p),
+            "fraction_extreme": float(np.mean((r < 0.05 * (n_draws + 1)) | (r > 0.95 * (n_draws + 1))))}
