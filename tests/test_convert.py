@@ -451,3 +451,15 @@ def test_sentence_longer_than_training(tiny, tmp_path):
         ds = predict_contours(post, m, actor=None, style=STYLE, key=jax.random.PRNGKey(0))
         band[m] = {g: float(ds[g].std("draw").mean()) for g in ("melody", "rhythm", "energy")}
     assert band[n]["melody"] > band[longest]["melody"], band
+
+
+def test_baseline_conversion_is_one_deterministic_variant(tiny, tmp_path):
+    actor = TAKE.split("_")[0]
+    a = _convert(tiny, tmp_path / "a", method="baseline", actor=actor, samples=5)
+    b = _convert(tiny, tmp_path / "b", method="baseline", actor=actor, samples=5, seed=7)
+    assert a.manifest["method"] == "baseline" and len(a.manifest["variants"]) == 1
+    assert a.manifest["variants"][0]["measured"]["f0_rms_diff_st"] < 1.0
+    # no randomness in the baseline's contour: another seed gives the same targets
+    assert a.manifest["variants"][0]["predicted"] == b.manifest["variants"][0]["predicted"]
+    with pytest.raises(UnknownStyleError, match="needs --actor"):
+        _convert(tiny, tmp_path / "c", method="baseline")

@@ -222,7 +222,7 @@ def _warp_motion(motion, timing, total_new: float):
 
 def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: int = 0, actor: str | None = None,
             motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
-            model_path=None, progress: bool = False) -> ConversionResult:
+            model_path=None, progress: bool = False, method: str = "bayes") -> ConversionResult:
     """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
 
     Parameters
@@ -276,10 +276,19 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
 
         check_motion_length(mot, inp.duration, path=motion)
     n = inp.utt.n_syllables
-    variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv)
+    if method == "baseline":     # the article's deterministic method: one contour, point GV
+        if actor is None:
+            raise UnknownStyleError(None, "the deterministic baseline needs --actor (it has one network per actor)")
+        from .variants import baseline_variant
+
+        variants = [baseline_variant(model, n, style=style, actor=actor, gv=gv)]
+    elif method == "bayes":
+        variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv)
+    else:
+        raise InputError(None, f"unknown conversion method {method!r} (bayes or baseline)")
     manifest = {
-        "kind": "bayes_sfc.conversion", "package_version": __version__, "style": style,
-        "actor": actor or "(new speaker: style-level posterior)", "seed": seed, "samples": samples,
+        "kind": "bayes_sfc.conversion", "package_version": __version__, "style": style, "method": method,
+        "actor": actor or "(new speaker: style-level posterior)", "seed": seed, "samples": len(variants),
         "model": {"path": None if model_path is None else str(model_path), "features": model.meta.get("features")},
         "input": {"wav": str(wav), "textgrid": str(textgrid), "motion": None if motion is None else str(motion),
                   "sample_rate": inp.sr, "channels": inp.channels,

@@ -94,3 +94,26 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
                 tv[spec.name] = np.full(spec.dim, np.nan)
         out.append(Variant(index=i, draw=d, contours=contours, before_gv=before, gv_target=tv))
     return out
+
+
+def baseline_variant(model, n_syllables: int, *, style: str, actor: str, gv: bool = True) -> Variant:
+    """The deterministic baseline's single contour (the article's method), as a :class:`Variant`.
+
+    Acoustic groups only (the baseline was fitted on the model's groups; visual groups, if any,
+    are left out so that conversion passes the motion through unchanged).
+    """
+    from ..models.baseline import baseline_predict
+    from ..models.data import VISUAL_GROUPS
+
+    if model.baseline is None:
+        from ..errors import InputError
+
+        raise InputError(None, "this model has no deterministic baseline (fit it with the baseline)")
+    y = baseline_predict(model.baseline, n_syllables, actor, style, gv=gv)           # (n, G, D)
+    contours = {}
+    for g, spec in enumerate(model.generators.groups):
+        if spec.name in VISUAL_GROUPS:
+            continue
+        contours[spec.name] = y[:, g, :spec.dim]
+    return Variant(index=1, draw=-1, contours=contours, before_gv=contours,
+                   gv_target={k: np.full(v.shape[1], np.nan) for k, v in contours.items()})
