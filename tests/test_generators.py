@@ -183,3 +183,9 @@ def test_same_seed_same_model_bytes(fs, tmp_path):
         paths.append(save_model(m, tmp_path / f"m{i}"))
     for f in sorted(p.name for p in paths[0].iterdir()):
         assert (paths[0] / f).read_bytes() == (paths[1] / f).read_bytes(), f
+
+
+def test_model_records_its_training_sentences(model, tmp_path):
+    m2 = load_model(save_model(model, tmp_path / "m"))
+    assert m2.meta["training"]["sentences"] == sorted({f"s{n}" for n in (3, 4, 5, 6, 7, 8, 9, 10)})
+    assert len(m2.meta["training"]["utterances"]) == 48

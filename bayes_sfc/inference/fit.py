@@ -130,7 +130,12 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
                          "n_utterances": len(fs.utterances) if utterances is None else len(utterances)},
             "ramps": fs.meta.get("ramps"), "registers_hz": fs.registers, "neutral_style": fs.neutral_style,
             "phone_means_s": fs.meta.get("phone_means_s", {}), "acoustic_settings": fs.meta.get("settings", {}),
-            "seed": seed, "jax_settings": _jax_settings()}
+            "seed": seed, "jax_settings": _jax_settings(),
+            # what the model was fitted on, so that evaluation can score held-out sentences only
+            "training": {"utterances": sorted(fs.utterances[k]["id"] for k in
+                                              (range(len(fs.utterances)) if utterances is None else utterances)),
+                         "sentences": sorted({fs.utterances[k]["sentence"] for k in
+                                              (range(len(fs.utterances)) if utterances is None else utterances)})}}
     if gv:
         g = fit_gv(data, key=k_gv, num_warmup=gv_warmup, num_samples=gv_samples)
         gv_post = g.posterior
