@@ -18,6 +18,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hidden", type=int, default=17, help="hidden logistic units (default 17)")
     p.add_argument("--prior", choices=("hierarchical", "independent"), default="hierarchical",
                    help="prior over (actor, style) generators (default hierarchical)")
+    p.add_argument("--hold-out", default=None, metavar="S1,S2,...",
+                   help="sentence ids to leave out of the fit (for `bayes-sfc evaluate`)")
     add_seed(p)
     add_force(p)
     add_quiet(p)
@@ -37,13 +39,26 @@ def run(args) -> int:
     if out.exists() and not args.force:
         raise ModelStoreError(out, "output exists; pass --force to replace it")
     fs = load_features(args.features)
+    utterances = None
+    if args.hold_out:
+        from ..errors import InputError
+
+        held = [x.strip() for x in args.hold_out.split(",") if x.strip()]
+        sents = sorted({u["sentence"] for u in fs.utterances})
+        unknown = [x for x in held if x not in sents]
+        if unknown:
+            raise InputError(args.features, f"--hold-out: unknown sentence(s) {', '.join(unknown)}; "
+                                            f"known: {', '.join(sents)}")
+        utterances = [k for k, u in enumerate(fs.utterances) if u["sentence"] not in held]
+        if not utterances:
+            raise InputError(args.features, "--hold-out leaves no sentence to fit on")
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
         model = fit_model(fs, seed=args.seed, method=args.method, steps=args.steps, num_draws=args.draws,
                           num_warmup=args.warmup, num_samples=args.samples,
                           config=GeneratorConfig(hidden=args.hidden, prior=args.prior), progress=not args.quiet,
-                          features_path=Path(args.features).resolve())
+                          features_path=Path(args.features).resolve(), utterances=utterances)
     save_model(model, out, force=args.force)
     print(summary(model))
     for w in caught:

@@ -1,4 +1,4 @@
-"""``bayes-sfc report features|generators|conversion --out DIR``: regenerate a report in ``reports/``."""
+"""``bayes-sfc report features|generators|conversion|visual|evaluation --out DIR``: regenerate a report in ``reports/``."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from .options import add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("which", choices=("features", "generators", "conversion", "visual"), help="which report")
+    p.add_argument("which", choices=("features", "generators", "conversion", "visual", "evaluation"), help="which report")
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default reports)")
     p.add_argument("--shared-data", default=None, metavar="DIR",
                    help="real data folder (default ../shared/data beside the current folder, if present)")
@@ -25,6 +25,16 @@ def run(args) -> int:
     shared = Path(args.shared_data) if args.shared_data else Path.cwd().parent / "shared" / "data"
     shared = shared if shared.is_dir() else None
     out = Path(args.out)
+    if args.which == "evaluation":     # evaluation.md + metrics.json + eval_*.png
+        from ..evaluation.evaluation_report import build_report
+
+        metrics, md, _ = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
+                                      progress=not args.quiet)
+        atomic_write_json(out / "metrics.json", metrics)
+        atomic_write_text(out / "evaluation.md", md)
+        print(md)
+        print(f"wrote {out / 'evaluation.md'} and {out / 'metrics.json'}")
+        return 0
     if args.which == "features":
         from ..evaluation.features_report import build_report
 

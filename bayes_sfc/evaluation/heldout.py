@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import UnknownStyleError
 from ..features.featureset import FeatureSet
-from .metrics import crps_gaussian, crps_samples, interval_coverage, rmse
+from .metrics import correlation, crps_gaussian, crps_samples, interval_coverage, rmse
 
 __all__ = ["sentence_folds", "FoldPredictions", "predict_heldout", "score", "GROUP_ARRAYS"]
 
@@ -133,12 +133,15 @@ def score(preds: list[FoldPredictions]) -> dict:
              "crps_bayes": crps_samples(bd, t, m)}
         cn_ok = m & np.isfinite(cn)
         r["rmse_bayes_on_copy_rows"] = rmse(bm, t, cn_ok)
+        r["corr_bayes"] = correlation(bm, t, m)
+        r["corr_copy_neutral"] = correlation(cn, t, cn_ok)
         for bname in preds[0].baselines:
             bl = _cat([x for p in preds for x in p.baselines[bname][g]])
             bs = _cat([x for p in preds for x in p.baseline_sd[bname][g]])
             ok = m & np.isfinite(bl)
             z50, z90 = 0.6745, 1.6449
             r[bname] = {"n_values": int(ok.sum()), "rmse": rmse(bl, t, ok), "rmse_bayes_same_rows": rmse(bm, t, ok),
+                        "corr": correlation(bl, t, ok), "corr_bayes_same_rows": correlation(bm, t, ok),
                         "crps": crps_gaussian(np.where(ok, bl, 0), np.where(ok, bs, 1), t, ok),
                         "crps_bayes_same_rows": crps_samples(bd, t, ok),
                         "coverage50": float((np.abs(t - bl) <= z50 * bs)[ok].mean()) if ok.any() else float("nan"),

@@ -76,7 +76,8 @@ def _provenance(corpus: Corpus) -> list[dict]:
 
 
 def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(),
-                     progress: bool = False, hash_files: bool = True) -> FeatureSet:
+                     progress: bool = False, hash_files: bool = True, reference: FeatureSet | None = None
+                     ) -> FeatureSet:
     """Measure melody, rhythm and energy of every syllable of every take.
 
     Parameters
@@ -87,6 +88,11 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         Show progress bars (tqdm).
     hash_files : bool
         Record the sha256 of every source file in the provenance.
+    reference : FeatureSet, optional
+        Measure with the rulers of this feature set instead of the corpus's own:
+        its actors' pitch ranges, f0 and energy registers and its phone mean
+        durations (actors it lacks get their own).  Used to measure converted
+        takes exactly as the real takes they are compared with.
 
     Raises
     ------
@@ -98,9 +104,14 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         raise InputError(None, f"corpus {corpus.name!r} holds no utterances")
     if settings.phone_means not in ("all", "neutral"):
         raise ValueError("phone_means must be 'all' or 'neutral'")
-    ranges = pitch_ranges(corpus, settings=settings, progress=progress)
+    ref_actors = reference.meta["actors"] if reference is not None else {}
+    own = Corpus([u for u in corpus if u.actor not in ref_actors], name=corpus.name, neutral_style=corpus.neutral_style)
+    ranges = pitch_ranges(own, settings=settings, progress=progress) if len(own) else {}
+    ranges.update({a: (m["pitch_floor_hz"], m["pitch_ceiling_hz"]) for a, m in ref_actors.items()})
     mean_src = [u for u in corpus if u.style == corpus.neutral_style] if settings.phone_means == "neutral" else list(corpus)
     means = phone_means(mean_src or list(corpus))
+    if reference is not None:   # the reference's means; labels it never saw keep this corpus's own
+        means.update(reference.meta["phone_means_s"])
 
     tracks, energies = [], []
     for u in _bar(corpus, progress, "features", len(corpus)):
@@ -117,6 +128,9 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
     actors_meta = {}
     for actor in corpus.actors:
         idx = [k for k, u in enumerate(corpus) if u.actor == actor]
+        if actor in ref_actors:
+            actors_meta[actor] = {**ref_actors[actor], "n_takes": len(idx), "register_from": "reference feature set"}
+            continue
         neu = [k for k in idx if corpus[k].style == corpus.neutral_style]
         src = neu or idx
         f = np.concatenate([tracks[k].f0[tracks[k].voiced] for k in src])

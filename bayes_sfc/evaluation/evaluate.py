@@ -1,0 +1,307 @@
+"""Held-out evaluation of one fitted model: contours, calibration, an automatic listener, variants.
+
+``bayes-sfc evaluate --model M --corpus C --out DIR`` runs :func:`evaluate`.
+The *held-out* takes are those of sentences the model was not fitted on
+(``model.meta["training"]["sentences"]``); nothing is scored on a training
+sentence.  One run (:func:`run_heldout`) gives raw results that several folds
+can pool (:func:`summarise`):
+
+1. **Contours** — for every held-out expressive take, the posterior mean, the
+   deterministic baseline and copy-neutral (the neutral take of the same actor
+   and sentence) against the measured contour: RMSE and correlation per feature
+   group; coverage of the 50 %/90 % posterior-predictive intervals, CRPS, PIT
+   values and a coverage curve (nominal vs empirical).
+2. **Automatic listener** (:mod:`bayes_sfc.evaluation.listener`) trained on the
+   real expressive takes of the *training* sentences, applied to (a) the real
+   held-out expressive takes, (b) our conversions of the held-out neutral takes
+   (``samples`` posterior variants per line and style; features re-extracted
+   from the converted audio with the real takes' rulers: same pitch ranges,
+   registers and phone means) and (c) the baseline's conversions.  F1 per style,
+   macro-F1, confusions, and the likelihood-ratio (G) test of each synthetic
+   response table against the real one.  The test uses the *first* variant of
+   each line only, so that both tables count one response per stimulus and the
+   N correlated variants of one line do not inflate G; F1 and confusions pool
+   every variant.
+3. **Variants** (:mod:`bayes_sfc.evaluation.variants_eval`) — against each real
+   held-out take of the same actor, sentence and style: mean-of-N error,
+   error of the N-variant mean, best-of-N error, diversity among the N variants,
+   and its ratio to the spread between real repeated takes.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, UnknownStyleError
+
+__all__ = ["EvaluationError", "HeldoutRun", "heldout_split", "run_heldout", "summarise", "evaluate"]
+
+
+class EvaluationError(InputError):
+    """The model and corpus cannot be evaluated together (e.g. no held-out sentence)."""
+
+
+@dataclass
+class HeldoutRun:
+    """Raw results of one model on its held-out sentences (pool several with :func:`summarise`)."""
+
+    predictions: object                                  # heldout.FoldPredictions
+    listener: dict = field(default_factory=dict)         # set -> {"truth": [...], "answers": [...]}
+    variants: list = field(default_factory=list)         # per (input, style) rows (variants_eval)
+    info: dict = field(default_factory=dict)
+
+
+def heldout_split(model, fs) -> tuple[list[int], list[int], list[str]]:
+    """(training utterances, held-out utterances, held-out sentences) of ``fs`` for ``model``.
+
+    Raises
+    ------
+    EvaluationError
+        When every sentence of ``fs`` was used in training.
+    """
+    trained = set(model.meta.get("training", {}).get("sentences") or [])
+    if not trained:
+        raise EvaluationError(None, "the model does not record its training sentences (fitted by an older "
+                                    "version?); refit it with `bayes-sfc fit`")
+    sents = sorted({u["sentence"] for u in fs.utterances})
+    held = [s for s in sents if s not in trained]
+    if not held:
+        raise EvaluationError(None, f"the model was fitted on every sentence of corpus {fs.meta.get('corpus')!r}; "
+                                    "nothing is held out (refit with `bayes-sfc fit --hold-out S1,S2,...`)")
+    train = [k for k, u in enumerate(fs.utterances) if u["sentence"] in trained]
+    test = [k for k, u in enumerate(fs.utterances) if u["sentence"] in held]
+    return train, test, held
+
+
+def _bar(it, progress, desc, total):
+    from ..progress import bar
+
+    return bar(it, desc=desc, total=total, unit="line", enabled=progress)
+
+
+def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws: int = 300, workdir=None,
+                max_inputs: int | None = None, progress: bool = False) -> HeldoutRun:
+    """Evaluate ``model`` on the held-out sentences of ``fs`` (features of ``corpus``).
+
+    Parameters
+    ----------
+    model : FittedModel
+    fs : FeatureSet
+        Features of ``corpus`` (``extract_features(corpus)``).
+    corpus : Corpus
+        The takes (audio and alignments), for the conversions.
+    samples : int
+        Posterior variants per converted line and style.
+    seed : int
+        Seed of the posterior draws and conversions.
+    num_draws : int
+        Posterior draws for the contour metrics.
+    workdir : path, optional
+        Where the conversions are written (default: a temporary folder, removed).
+    max_inputs : int, optional
+        Convert at most this many held-out neutral takes (default all).
+    """
+    import jax
+
+    from ..corpus.assemble import utterance_from_textgrid
+    from ..corpus.export import write_utterance_textgrid
+    from ..corpus.model import Corpus
+    from ..features.extract import extract_features
+    from ..synthesis.convert import convert
+    from .heldout import predict_heldout
+    from .listener import listen, take_statistics, train_listener
+    from .variants_eval import real_spread, variant_rows
+
+    post = model.generators
+    neutral = fs.neutral_style
+    train, test, held = heldout_split(model, fs)
+    known = set(post.styles)
+    unknown = sorted({fs.utterances[k]["style"] for k in test} - known)
+    test_expr = [k for k in test if fs.utterances[k]["style"] != neutral and fs.utterances[k]["style"] in known]
+    baselines = {"baseline": model.baseline} if model.baseline is not None else {}
+    preds = predict_heldout(fs, post, baselines, test_expr, key=jax.random.PRNGKey(seed), num_draws=num_draws)
+
+    # the listener: real expressive takes of the training sentences
+    train_expr = [k for k in train if fs.utterances[k]["style"] != neutral]
+    styles = sorted({fs.utterances[k]["style"] for k in train_expr})
+    if len(styles) < 2:
+        raise EvaluationError(None, "the training sentences hold fewer than two expressive styles: "
+                                    "no listener can be trained")
+    lis = train_listener(take_statistics(fs, train_expr), [fs.utterances[k]["style"] for k in train_expr],
+                         seed=seed)
+    real = [k for k in test_expr if fs.utterances[k]["style"] in styles]
+    listener = {"real": {"truth": [fs.utterances[k]["style"] for k in real],
+                         "answers": listen(lis, take_statistics(fs, real)).tolist() if real else [],
+                         "ids": [fs.utterances[k]["id"] for k in real]}}
+
+    # conversions of the held-out neutral takes, into every style the listener knows
+    by_id = {u.id: u for u in corpus}
+    inputs = [k for k in test if fs.utterances[k]["style"] == neutral]
+    if max_inputs is not None:
+        inputs = inputs[:max_inputs]
+    conv_utts, conv_meta = [], []
+    with tempfile.TemporaryDirectory(prefix="bayes_sfc_eval_") as tmpd:
+        wd = Path(workdir) if workdir is not None else Path(tmpd)
+        wd.mkdir(parents=True, exist_ok=True)
+        for k in _bar(inputs, progress, "converting", len(inputs)):
+            u = fs.utterances[k]
+            utt = by_id[u["id"]]
+            tg = write_utterance_textgrid(utt, wd / f"{_safe(utt.id)}.TextGrid")
+            actor = u["actor"] if u["actor"] in post.actors else None
+            for s in styles:
+                if s not in post.styles:
+                    continue
+                for method in ("bayes", "baseline"):
+                    if method == "baseline" and (actor is None or not baselines):
+                        continue
+                    out = wd / f"{_safe(utt.id)}__{s}__{method}"
+                    try:
+                        res = convert(model, wav=utt.audio, textgrid=tg, style=s, out=out, samples=samples,
+                                      seed=seed, actor=actor, inventory=utt.inventory, plot=False, method=method,
+                                      force=True)
+                    except UnknownStyleError:     # the baseline has no network for this (actor, style)
+                        continue
+                    for j, v in enumerate(res.manifest["variants"]):
+                        cid = f"{utt.id}__{s}__{method}__{v['index']}"
+                        conv_utts.append(utterance_from_textgrid(
+                            id=cid, actor=u["actor"], style=s, sentence=u["sentence"], take=f"{method}{v['index']}",
+                            audio=out / f"{v['name']}.wav", textgrid=out / f"{v['name']}.TextGrid",
+                            inventory=utt.inventory))
+                        conv_meta.append({"input": k, "style": s, "method": method, "index": v["index"],
+                                          "first": j == 0})
+        fs_conv = None
+        if conv_utts:
+            fs_conv = extract_features(Corpus(conv_utts, name="conversions", neutral_style=neutral),
+                                       reference=fs, hash_files=False, progress=progress)
+    if fs_conv is not None:
+        answers = listen(lis, take_statistics(fs_conv))
+        for method, name in (("bayes", "converted"), ("baseline", "baseline")):
+            rows = [i for i, m in enumerate(conv_meta) if m["method"] == method]
+            first = [i for i in rows if conv_meta[i]["first"]]
+            if not rows:
+                continue
+            listener[name] = {"truth": [conv_meta[i]["style"] for i in rows],
+                              "answers": [str(answers[i]) for i in rows],
+                              "first_truth": [conv_meta[i]["style"] for i in first],
+                              "first_answers": [str(answers[i]) for i in first]}
+    variants = variant_rows(fs, fs_conv, conv_meta) if fs_conv is not None else []
+    spreads = real_spread(fs)
+    info = {"held_out_sentences": held, "n_training_sentences": len({fs.utterances[k]["sentence"] for k in train}),
+            "n_heldout_expressive_takes": len(test_expr), "n_converted_inputs": len(inputs),
+            "n_conversions": len(conv_meta), "listener_styles": styles, "styles_unknown_to_model": unknown,
+            "samples": samples, "num_draws": num_draws, "real_spread": spreads}
+    return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info)
+
+
+def _safe(s: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in str(s))
+
+
+def summarise(runs: list[HeldoutRun], *, coverage_levels=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
+              ) -> dict:
+    """Pool runs (e.g. folds) and compute every metric (a JSON-able dict)."""
+    from .heldout import score
+    from .listener import likelihood_ratio_test, scores
+    from .variants_eval import summarise_variants
+
+    preds = [r.predictions for r in runs]
+    contours = score(preds)
+    calib = calibration_curves(preds, levels=coverage_levels)
+    styles = sorted({s for r in runs for s in r.info["listener_styles"]})
+    lis = {}
+    for name in ("real", "converted", "baseline"):
+        truth = [t for r in runs for t in r.listener.get(name, {}).get("truth", [])]
+        ans = [a for r in runs for a in r.listener.get(name, {}).get("answers", [])]
+        if truth:
+            lis[name] = {"n": len(truth), **scores(truth, ans, styles)}
+    for name in ("converted", "baseline"):
+        if name in lis and "real" in lis:
+            ft = [t for r in runs for t in r.listener[name]["first_truth"]]
+            fa = [a for r in runs for a in r.listener[name]["first_answers"]]
+            first = scores(ft, fa, styles)
+            lis[name]["lr_test_vs_real"] = {**likelihood_ratio_test(np.array(first["confusion"]),
+                                                                    np.array(lis["real"]["confusion"])),
+                                            "responses": "first variant of each line vs real takes",
+                                            "n_synthetic": len(ft), "n_real": lis["real"]["n"]}
+            lis[name]["macro_f1_ratio_to_real"] = (lis[name]["macro_f1"] / lis["real"]["macro_f1"]
+                                                   if lis["real"]["macro_f1"] > 0 else float("nan"))
+    info = {k: [r.info[k] for r in runs] for k in runs[0].info} if runs else {}
+    return {"contours": contours, "calibration": calib, "listener": lis,
+            "variants": summarise_variants([row for r in runs for row in r.variants],
+                                           [x for r in runs for x in r.info.get("real_spread", [])]),
+            "runs": {k: v for k, v in info.items() if k != "real_spread"}}
+
+
+def calibration_curves(preds, *, levels) -> dict:
+    """Per feature group: empirical coverage of central intervals at ``levels``, and a PIT histogram."""
+    from .heldout import _cat
+    from .metrics import interval_coverage, pit_values
+
+    out = {}
+    for g in preds[0].truth if preds else []:
+        t = _cat([x for p in preds for x in p.truth[g]])
+        m = _cat([x for p in preds for x in p.mask[g]])
+        d = _cat([x for p in preds for x in p.bayes_draws[g]], axis=1)
+        pit = pit_values(d, t, m)
+        hist, _ = np.histogram(pit, bins=10, range=(0.0, 1.0))
+        out[g] = {"levels": list(levels), "coverage": [interval_coverage(d, t, m, prob=q) for q in levels],
+                  "pit_hist": hist.tolist(), "pit_bins": 10, "n_values": int(m.sum())}
+    return out
+
+
+def load_for_evaluation(model_path, corpus_spec: str, *, inventory: str = "auto", progress: bool = False):
+    """(model, corpus, features) with the corpus measured as the model's training features were."""
+    from ..corpus.resolve import open_corpus
+    from ..features.acoustic import AcousticSettings
+    from ..features.extract import extract_features
+    from ..models.store import load_model
+
+    model = load_model(model_path) if not hasattr(model_path, "generators") else model_path
+    corpus = open_corpus(corpus_spec, progress=progress, inventory=inventory)
+    acs = model.meta.get("acoustic_settings") or {}
+    fields = AcousticSettings.__dataclass_fields__
+    settings = AcousticSettings(**{k: v for k, v in acs.items() if k in fields})
+    fs = extract_features(corpus, settings=settings, progress=progress, hash_files=False)
+    return model, corpus, fs
+
+
+def evaluate(model, corpus_spec: str, *, out, samples: int = 5, seed: int = 0, num_draws: int = 300,
+             max_inputs: int | None = None, inventory: str = "auto", force: bool = False,
+             progress: bool = False) -> dict:
+    """Evaluate a fitted model on the held-out sentences of a corpus; write ``out/`` atomically.
+
+    Writes ``metrics.json``, ``evaluation.md`` and figures (``calibration.png``,
+    ``confusion.png``, ``variants.png``).  Returns the metrics.
+
+    Examples
+    --------
+    >>> metrics = evaluate("model", "synthetic", out="eval", samples=5)   # doctest: +SKIP
+    >>> metrics["listener"]["converted"]["macro_f1"]                       # doctest: +SKIP
+    """
+    from ..errors import OutputError
+    from ..io import atomic_dir, atomic_write_json, atomic_write_text
+    from .evaluation_report import figures, markdown_section
+
+    out = Path(out)
+    if out.exists() and not force:
+        raise OutputError(out, "output folder exists; pass --force to replace it")
+    model, corpus, fs = load_for_evaluation(model, corpus_spec, inventory=inventory, progress=progress)
+    run = run_heldout(model, fs, corpus, samples=samples, seed=seed, num_draws=num_draws, max_inputs=max_inputs,
+                      progress=progress)
+    metrics = summarise([run])
+    metrics["settings"] = {"corpus": corpus_spec, "samples": samples, "seed": seed, "num_draws": num_draws,
+                           "max_inputs": max_inputs}
+    try:
+        with atomic_dir(out, force=force) as tmp:
+            files = figures(metrics, tmp)
+            atomic_write_json(tmp / "metrics.json", metrics)
+            md = "\n".join([f"# Held-out evaluation of {corpus_spec}", ""] +
+                           markdown_section(metrics, figures=files) + [""])
+            atomic_write_text(tmp / "evaluation.md", md)
+    except FileExistsError:
+        raise OutputError(out, "output folder exists; pass --force to replace it") from None
+    return metrics

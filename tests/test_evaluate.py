@@ -1,0 +1,153 @@
+"""``bayes-sfc evaluate``: held-out contours, listener, variants; SBC ranks; the pieces on toy arrays."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bayes_sfc.cli.main import main
+from bayes_sfc.evaluation.variants_eval import _pairwise, summarise_variants
+
+HELD = "s02"
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    """A 4-sentence embedded corpus, its features, and a model fitted (by the CLI) with one sentence held out."""
+    from bayes_sfc.synthetic import generate_corpus
+
+    root = tmp_path_factory.mktemp("evaluate")
+    d = generate_corpus(root / "corpus", seed=0, n_sentences=4)
+    assert main(["extract", str(d), "--out", str(root / "feat"), "--quiet"]) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["fit", str(root / "feat"), "--out", str(root / "model"), "--steps", "300", "--draws", "60",
+                     "--hold-out", HELD, "--quiet"]) == 0
+    return {"root": root, "corpus": Path(d), "model": root / "model"}
+
+
+@pytest.fixture(scope="module")
+def evaluated(setup):
+    out = setup["root"] / "eval"
+    argv = ["evaluate", "--model", str(setup["model"]), "--corpus", str(setup["corpus"]), "--out", str(out),
+            "--samples", "3", "--draws", "80", "--quiet", "--json"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(argv) == 0
+    return out, argv
+
+
+def test_writes_report_and_figures(evaluated):
+    out, _ = evaluated
+    names = {p.name for p in out.iterdir()}
+    assert {"metrics.json", "evaluation.md", "calibration.png", "confusion.png", "variants.png"} <= names
+    assert "## Headline" in (out / "evaluation.md").read_text()
+
+
+def test_only_held_out_sentences_are_scored(evaluated, setup):
+    out, _ = evaluated
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["runs"]["held_out_sentences"] == [[HELD]]
+    from bayes_sfc.models.store import load_model
+
+    assert HELD not in load_model(setup["model"]).meta["training"]["sentences"]
+    # every held-out expressive take of the 2 actors x 6 styles is scored, and every style is converted
+    assert m["listener"]["real"]["n"] == 12
+    assert m["listener"]["converted"]["n"] == 2 * 6 * 3          # 2 neutral inputs x 6 styles x 3 variants
+    assert m["listener"]["baseline"]["n"] == 2 * 6
+
+
+def test_metrics_are_consistent(evaluated):
+    m = json.loads(evaluated[0].joinpath("metrics.json").read_text())
+    for g in ("melody", "rhythm", "energy"):
+        c = m["contours"][g]
+        assert 0 <= c["coverage50"] <= c["coverage90"] <= 1
+        assert c["rmse_bayes"] > 0 and c["crps_bayes"] > 0
+        cal = m["calibration"][g]
+        assert sum(cal["pit_hist"]) == cal["n_values"] == c["n_values"]
+        assert all(np.diff(cal["coverage"]) >= -1e-12)          # wider intervals never cover less
+    for f in ("f0_st", "C", "energy_db"):
+        v = m["variants"][f]
+        assert v["best_of_n"] <= v["mean_of_n"] + 1e-12 and v["diversity"] > 0
+    # the embedded corpus has a single take per (actor, sentence, style): no real spread, said as such
+    assert m["variants"]["n_real_repeat_groups"] == 0 and m["variants"]["f0_st"]["diversity_ratio"] is None
+    # the held-out contours are far closer to the model than to the neutral input (prototypes are strong)
+    assert m["contours"]["melody"]["rmse_bayes"] < m["contours"]["melody"]["rmse_copy_neutral"]
+    lr = m["listener"]["converted"]["lr_test_vs_real"]
+    assert lr["n_synthetic"] == 12 and 0 <= lr["p_value"] <= 1
+
+
+def test_same_seed_same_metrics(evaluated, tmp_path):
+    out, argv = evaluated
+    again = tmp_path / "again"
+    argv = [a if a != str(out) else str(again) for a in argv]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(argv) == 0
+    assert (again / "metrics.json").read_bytes() == (out / "metrics.json").read_bytes()
+
+
+def test_nothing_held_out_is_a_clear_error(setup, tmp_path, capsys):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["fit", str(setup["root"] / "feat"), "--out", str(tmp_path / "m"), "--steps", "50",
+                     "--draws", "20", "--quiet"]) == 0
+    rc = main(["evaluate", "--model", str(tmp_path / "m"), "--corpus", str(setup["corpus"]),
+               "--out", str(tmp_path / "e"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "nothing is held out" in err[0]
+    assert not (tmp_path / "e").exists()
+
+
+def test_unknown_hold_out_sentence(setup, tmp_path, capsys):
+    rc = main(["fit", str(setup["root"] / "feat"), "--out", str(tmp_path / "m"), "--hold-out", "nope", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "unknown sentence(s) nope" in err[0]
+
+
+def test_existing_output_needs_force(evaluated, setup, capsys):
+    out, _ = evaluated
+    before = (out / "metrics.json").read_bytes()
+    rc = main(["evaluate", "--model", str(setup["model"]), "--corpus", str(setup["corpus"]), "--out", str(out),
+               "--quiet"])
+    assert rc == 2 and "exists" in capsys.readouterr().err
+    assert (out / "metrics.json").read_bytes() == before
+
+
+def test_sbc_ranks_on_the_fitted_model(setup):
+    import jax
+
+    from bayes_sfc.evaluation.sbc import prototype_ranks
+    from bayes_sfc.models.store import load_model
+    from bayes_sfc.synthetic import load_prototypes
+
+    model = load_model(setup["model"])
+    s = prototype_ranks(model.generators, load_prototypes(setup["corpus"]), key=jax.random.PRNGKey(0), num_draws=39)
+    assert s["n_contours"] == 2 * 6 * 4        # (actor, style, length) of the 4 sentences
+    for g in ("melody", "rhythm", "energy"):
+        a = s[g]["all"]
+        assert sum(a["counts"]) == s[g]["n_values"] > 0 and 0 <= a["p_value"] <= 1
+
+
+# ----------------------------------------------------------------------------------- pieces
+
+def test_pairwise_distance():
+    a, b = np.array([0.0, 1.0, np.nan]), np.array([1.0, 2.0, 5.0])
+    assert _pairwise([a, b]) == pytest.approx(1.0)          # NaN positions skipped
+    assert _pairwise([a, a, a]) == 0.0
+    assert np.isnan(_pairwise([a]))
+
+
+def test_summarise_variants_ratio_and_dedup():
+    row = {"n_real": 1, "n_variants": 3, **{f: {"diversity": 2.0, "mean_of_n": 1.0, "best_of_n": 0.5, "of_mean": 0.8,
+                                                 "baseline": 1.1, "copy_neutral": 3.0} for f in ("f0_st", "C", "energy_db")}}
+    spread = {"actor": "a", "sentence": "s", "style": "x", "f0_st": 4.0, "C": 1.0, "energy_db": 2.0}
+    other = {**spread, "sentence": "t", "f0_st": 2.0}
+    s = summarise_variants([row], [spread, spread, other])   # the same group from two folds counts once
+    assert s["n_real_repeat_groups"] == 2
+    assert s["f0_st"]["real_spread"] == pytest.approx(3.0) and s["f0_st"]["diversity_ratio"] == pytest.approx(2 / 3)
+    assert s["C"]["diversity_ratio"] == pytest.approx(2.0)
