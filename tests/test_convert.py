@@ -463,3 +463,19 @@ def test_baseline_conversion_is_one_deterministic_variant(tiny, tmp_path):
     assert a.manifest["variants"][0]["predicted"] == b.manifest["variants"][0]["predicted"]
     with pytest.raises(UnknownStyleError, match="needs --actor"):
         _convert(tiny, tmp_path / "c", method="baseline")
+
+
+def test_process_draws_change_only_the_residual(tiny):
+    from bayes_sfc.synthesis.variants import sample_variants
+
+    a = sample_variants(tiny["model"], 6, style=STYLE, n_variants=3, seed=3, gv=False)
+    b = sample_variants(tiny["model"], 6, style=STYLE, n_variants=3, seed=3, gv=False, process=False)
+    assert [v.draw for v in a] == [v.draw for v in b]          # same posterior draws of the weights
+    for va, vb in zip(a, b):
+        for g in ("melody", "rhythm", "energy"):
+            d = va.contours[g] - vb.contours[g]
+            assert np.all(np.isfinite(d)) and np.abs(d).max() > 0
+        # f0: the three points of a nucleus move by the same number of noise sds
+        d = va.contours["melody"] - vb.contours["melody"]
+        ratio = d / d[:, :1]
+        assert np.allclose(ratio, ratio[0], atol=1e-5)

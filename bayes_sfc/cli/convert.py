@@ -17,6 +17,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--actor", default=None, help="use this training actor's generators (default: a new speaker)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--no-gv", action="store_true", help="skip GV equalisation")
+    p.add_argument("--no-process", action="store_true",
+                   help="variants without process draws (only the posterior uncertainty of the mean contour)")
     p.add_argument("--method", choices=("bayes", "baseline"), default="bayes",
                    help="posterior variants (default) or the deterministic baseline's single contour (needs --actor)")
     add_inventory(p)
@@ -33,7 +35,7 @@ def run(args) -> int:
     res = convert(model, wav=args.wav, textgrid=args.textgrid, motion=args.motion, style=args.style,
                   samples=args.samples, actor=args.actor, out=args.out, seed=args.seed, force=args.force,
                   inventory=args.inventory, gv=not args.no_gv, model_path=args.model, progress=not args.quiet,
-                  method=args.method)
+                  method=args.method, process=not args.no_process)
     m = res.manifest
     print(f"{len(m['variants'])} variants of {m['input']['n_syllables']} syllables in style {m['style']!r} "
           f"({m['actor']}), input register {m['input']['register_hz']:.1f} Hz:")

@@ -51,7 +51,7 @@ class HeldoutRun:
 
     predictions: object                                  # heldout.FoldPredictions
     listener: dict = field(default_factory=dict)         # set -> {"truth": [...], "answers": [...]}
-    variants: list = field(default_factory=list)         # per (input, style) rows (variants_eval)
+    variants: dict = field(default_factory=dict)         # set -> per (input, style) rows (variants_eval)
     info: dict = field(default_factory=dict)
 
 
@@ -84,7 +84,8 @@ def _bar(it, progress, desc, total):
 
 
 def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws: int = 300, workdir=None,
-                max_inputs: int | None = None, progress: bool = False) -> HeldoutRun:
+                max_inputs: int | None = None, compare_no_process: bool = False, progress: bool = False
+                ) -> HeldoutRun:
     """Evaluate ``model`` on the held-out sentences of ``fs`` (features of ``corpus``).
 
     Parameters
@@ -104,6 +105,9 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
         Where the conversions are written (default: a temporary folder, removed).
     max_inputs : int, optional
         Convert at most this many held-out neutral takes (default all).
+    compare_no_process : bool
+        Also convert without process draws (set ``converted_no_process``), to
+        show what the process draws change.
     """
     import jax
 
@@ -144,6 +148,9 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     if max_inputs is not None:
         inputs = inputs[:max_inputs]
     conv_utts, conv_meta = [], []
+    sets = [("converted", {"method": "bayes"}), ("baseline", {"method": "baseline"})]
+    if compare_no_process:
+        sets.append(("converted_no_process", {"method": "bayes", "process": False}))
     with tempfile.TemporaryDirectory(prefix="bayes_sfc_eval_") as tmpd:
         wd = Path(workdir) if workdir is not None else Path(tmpd)
         wd.mkdir(parents=True, exist_ok=True)
@@ -155,23 +162,22 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
             for s in styles:
                 if s not in post.styles:
                     continue
-                for method in ("bayes", "baseline"):
-                    if method == "baseline" and (actor is None or not baselines):
+                for name, kw in sets:
+                    if kw["method"] == "baseline" and (actor is None or not baselines):
                         continue
-                    out = wd / f"{_safe(utt.id)}__{s}__{method}"
+                    out = wd / f"{_safe(utt.id)}__{s}__{name}"
                     try:
                         res = convert(model, wav=utt.audio, textgrid=tg, style=s, out=out, samples=samples,
-                                      seed=seed, actor=actor, inventory=utt.inventory, plot=False, method=method,
-                                      force=True)
+                                      seed=seed, actor=actor, inventory=utt.inventory, plot=False, force=True, **kw)
                     except UnknownStyleError:     # the baseline has no network for this (actor, style)
                         continue
                     for j, v in enumerate(res.manifest["variants"]):
-                        cid = f"{utt.id}__{s}__{method}__{v['index']}"
+                        cid = f"{utt.id}__{s}__{name}__{v['index']}"
                         conv_utts.append(utterance_from_textgrid(
-                            id=cid, actor=u["actor"], style=s, sentence=u["sentence"], take=f"{method}{v['index']}",
+                            id=cid, actor=u["actor"], style=s, sentence=u["sentence"], take=f"{name}{v['index']}",
                             audio=out / f"{v['name']}.wav", textgrid=out / f"{v['name']}.TextGrid",
                             inventory=utt.inventory))
-                        conv_meta.append({"input": k, "style": s, "method": method, "index": v["index"],
+                        conv_meta.append({"input": k, "style": s, "method": name, "index": v["index"],
                                           "first": j == 0})
         fs_conv = None
         if conv_utts:
@@ -179,8 +185,8 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
                                        reference=fs, hash_files=False, progress=progress)
     if fs_conv is not None:
         answers = listen(lis, take_statistics(fs_conv))
-        for method, name in (("bayes", "converted"), ("baseline", "baseline")):
-            rows = [i for i, m in enumerate(conv_meta) if m["method"] == method]
+        for name, _ in sets:
+            rows = [i for i, m in enumerate(conv_meta) if m["method"] == name]
             first = [i for i in rows if conv_meta[i]["first"]]
             if not rows:
                 continue
@@ -188,13 +194,19 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
                               "answers": [str(answers[i]) for i in rows],
                               "first_truth": [conv_meta[i]["style"] for i in first],
                               "first_answers": [str(answers[i]) for i in first]}
-    variants = variant_rows(fs, fs_conv, conv_meta) if fs_conv is not None else []
+    variants = {name: variant_rows(fs, fs_conv, conv_meta, variants=name) if fs_conv is not None else []
+                for name, kw in sets if kw["method"] == "bayes"}
     spreads = real_spread(fs)
     info = {"held_out_sentences": held, "n_training_sentences": len({fs.utterances[k]["sentence"] for k in train}),
             "n_heldout_expressive_takes": len(test_expr), "n_converted_inputs": len(inputs),
             "n_conversions": len(conv_meta), "listener_styles": styles, "styles_unknown_to_model": unknown,
             "samples": samples, "num_draws": num_draws, "real_spread": spreads}
     return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info)
+
+
+def _set_order(name: str) -> tuple:
+    order = ["real", "converted", "baseline", "converted_no_process"]
+    return (order.index(name) if name in order else len(order), name)
 
 
 def _safe(s: str) -> str:
@@ -209,16 +221,18 @@ def summarise(runs: list[HeldoutRun], *, coverage_levels=(0.1, 0.2, 0.3, 0.4, 0.
     from .variants_eval import summarise_variants
 
     preds = [r.predictions for r in runs]
+    spreads = [x for r in runs for x in r.info.get("real_spread", [])]
     contours = score(preds)
     calib = calibration_curves(preds, levels=coverage_levels)
     styles = sorted({s for r in runs for s in r.info["listener_styles"]})
     lis = {}
-    for name in ("real", "converted", "baseline"):
+    names = ["real"] + sorted({n for r in runs for n in r.listener} - {"real"}, key=_set_order)
+    for name in names:
         truth = [t for r in runs for t in r.listener.get(name, {}).get("truth", [])]
         ans = [a for r in runs for a in r.listener.get(name, {}).get("answers", [])]
         if truth:
             lis[name] = {"n": len(truth), **scores(truth, ans, styles)}
-    for name in ("converted", "baseline"):
+    for name in names[1:]:
         if name in lis and "real" in lis:
             ft = [t for r in runs for t in r.listener[name]["first_truth"]]
             fa = [a for r in runs for a in r.listener[name]["first_answers"]]
@@ -231,8 +245,10 @@ def summarise(runs: list[HeldoutRun], *, coverage_levels=(0.1, 0.2, 0.3, 0.4, 0.
                                                    if lis["real"]["macro_f1"] > 0 else float("nan"))
     info = {k: [r.info[k] for r in runs] for k in runs[0].info} if runs else {}
     return {"contours": contours, "calibration": calib, "listener": lis,
-            "variants": summarise_variants([row for r in runs for row in r.variants],
-                                           [x for r in runs for x in r.info.get("real_spread", [])]),
+            "variants": summarise_variants([row for r in runs for row in r.variants.get("converted", [])], spreads),
+            **({"variants_no_process": summarise_variants(
+                [row for r in runs for row in r.variants["converted_no_process"]], spreads)}
+               if all("converted_no_process" in r.variants for r in runs) and runs else {}),
             "runs": {k: v for k, v in info.items() if k != "real_spread"}}
 
 

@@ -25,6 +25,8 @@ differ from one another as much as an actor's repeated takes do.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 __all__ = ["FEATURES", "variant_rows", "real_spread", "summarise_variants"]
@@ -48,13 +50,22 @@ def _pairwise(xs: list[np.ndarray]) -> float:
     return float(np.mean(d)) if d else float("nan")
 
 
-def variant_rows(fs, fs_conv, conv_meta: list[dict]) -> list[dict]:
-    """One row per converted (input, style): errors against the real takes, and diversity."""
+def variant_rows(fs, fs_conv, conv_meta: list[dict], *, variants: str = "converted", baseline: str = "baseline"
+                 ) -> list[dict]:
+    """One row per converted (input, style): errors against the real takes, and diversity.
+
+    ``conv_meta[i]["method"]`` names the set of conversion ``i``: the rows describe
+    the set ``variants``, compared with the set ``baseline``.
+    """
     groups: dict = {}
     for i, m in enumerate(conv_meta):
-        groups.setdefault((m["input"], m["style"]), {"bayes": [], "baseline": []})[m["method"]].append(i)
+        if m["method"] in (variants, baseline):
+            groups.setdefault((m["input"], m["style"]), {"bayes": [], "baseline": []})[
+                "bayes" if m["method"] == variants else "baseline"].append(i)
     rows = []
     for (k, style), idx in sorted(groups.items()):
+        if not idx["bayes"]:
+            continue
         u = fs.utterances[k]
         n = u["n_syllables"]
         reals = [j for j, r in enumerate(fs.utterances) if r["actor"] == u["actor"] and r["sentence"] == u["sentence"]
@@ -72,7 +83,8 @@ def variant_rows(fs, fs_conv, conv_meta: list[dict]) -> list[dict]:
                     return float(np.nanmean(e)) if np.isfinite(e).any() else float("nan")
 
                 errs = np.array([err(x) for x in var])
-                with np.errstate(all="ignore"):
+                with warnings.catch_warnings():      # a syllable unvoiced in every variant has no mean
+                    warnings.simplefilter("ignore", RuntimeWarning)
                     mean_contour = np.nanmean(np.stack(var), axis=0) if var else None
                 r.update(mean_of_n=float(np.nanmean(errs)) if np.isfinite(errs).any() else float("nan"),
                          best_of_n=float(np.nanmin(errs)) if np.isfinite(errs).any() else float("nan"),

@@ -222,7 +222,7 @@ def _warp_motion(motion, timing, total_new: float):
 
 def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: int = 0, actor: str | None = None,
             motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
-            model_path=None, progress: bool = False, method: str = "bayes") -> ConversionResult:
+            model_path=None, progress: bool = False, method: str = "bayes", process: bool = True) -> ConversionResult:
     """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
 
     Parameters
@@ -241,6 +241,11 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
         from the style level).
     motion : path, optional
         Motion CSV of the neutral take, warped onto each variant's timing.
+    method : {"bayes", "baseline"}
+        Posterior variants, or the deterministic baseline's single contour.
+    process : bool
+        Add the process draws (take-level residual variation) to each variant
+        (:mod:`bayes_sfc.synthesis.variants`); False gives noise-free posterior contours.
 
     Returns
     -------
@@ -283,12 +288,14 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
 
         variants = [baseline_variant(model, n, style=style, actor=actor, gv=gv)]
     elif method == "bayes":
-        variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv)
+        variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv,
+                                   process=process)
     else:
         raise InputError(None, f"unknown conversion method {method!r} (bayes or baseline)")
     manifest = {
         "kind": "bayes_sfc.conversion", "package_version": __version__, "style": style, "method": method,
-        "actor": actor or "(new speaker: style-level posterior)", "seed": seed, "samples": len(variants),
+        "actor": actor or "(new speaker: style-level posterior)", "seed": seed,
+        "process_draws": bool(process) if method == "bayes" else False, "samples": len(variants),
         "model": {"path": None if model_path is None else str(model_path), "features": model.meta.get("features")},
         "input": {"wav": str(wav), "textgrid": str(textgrid), "motion": None if motion is None else str(motion),
                   "sample_rate": inp.sr, "channels": inp.channels,

@@ -12,6 +12,26 @@ Variant ``i`` of a call with seed ``s`` uses its own key
    group's contour is rescaled around its utterance mean (GV equalisation,
    :func:`bayes_sfc.models.gv.gv_equalise_channels`: one factor per channel, so
    the three points of a nucleus keep their shape; factor capped at 3).
+
+Between (1) and (2) come the *process draws* of the acoustic groups (melody,
+rhythm, energy; ``process=True``, the default): the residual variation of a
+take around its generator mean, with the model's learned noise sd ``sigma``
+of that style and output (of the same posterior draw), split into
+
+- a whole-take offset shared by every syllable (share ``offset_share`` of the
+  variance), and
+- an independent deviation per syllable (the rest), shared by the three f0
+  points of a nucleus so that each nucleus keeps its stylised shape.
+
+Why this form: in EmoDB, the differences between repeated takes of one
+(speaker, sentence, emotion) are a whole-take offset plus syllable deviations
+with no lag-1 autocorrelation (f0: offset 3.6 st and syllable sd 2.9 st RMS in
+the 7 repeated pairs; C: 0.26 and 0.22; energy: 2.0 and 3.9 dB), so neither
+a smooth curve nor per-point noise describes them; ``offset_share`` 0.5 is in
+the middle of those proportions.  Without process draws, variants differ only
+by the posterior uncertainty of the mean contour, much less than real
+repetitions do (``bayes-sfc report evaluation``: diversity ratio).  Visual
+groups get no process draw (their variants are posterior draws + GV).
 """
 
 from __future__ import annotations
@@ -20,7 +40,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Variant", "variant_key", "sample_variants"]
+__all__ = ["Variant", "variant_key", "sample_variants", "process_draw", "OFFSET_SHARE"]
+
+#: share of the process variance given to the whole-take offset (see the module docstring)
+OFFSET_SHARE = 0.5
 
 
 class Variant(NamedTuple):
@@ -41,8 +64,28 @@ def variant_key(seed: int, index: int):
     return jax.random.fold_in(jax.random.PRNGKey(seed), index)
 
 
+def process_draw(sd: np.ndarray, n_syllables: int, *, key, offset_share: float = OFFSET_SHARE,
+                 points: int = 1) -> np.ndarray:
+    """One draw (n, D) of a take's residual: a whole-take offset plus one deviation per syllable.
+
+    ``sd`` (D,) is the noise sd of each output; with ``points`` > 1 the outputs
+    are ``D // points`` channels of ``points`` stylisation points each, and the
+    points of one syllable and channel share their draws.
+    """
+    import jax
+
+    sd = np.asarray(sd, float)
+    ch = sd.size // points
+    k_off, k_syl = jax.random.split(key)
+    off = np.asarray(jax.random.normal(k_off, (1, ch)))
+    syl = np.asarray(jax.random.normal(k_syl, (n_syllables, ch)))
+    z = np.sqrt(offset_share) * off + np.sqrt(1.0 - offset_share) * syl        # (n, channels), unit variance
+    return np.repeat(z, points, axis=1) * sd[None, :]
+
+
 def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = None, n_variants: int = 5,
-                    seed: int = 0, gv: bool = True, first: int = 1) -> list[Variant]:
+                    seed: int = 0, gv: bool = True, first: int = 1, process: bool = True,
+                    offset_share: float = OFFSET_SHARE) -> list[Variant]:
     """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
 
     Parameters
@@ -53,6 +96,10 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
         A training actor, or None for a new speaker (the style-level posterior).
     gv : bool
         Apply GV equalisation (needs ``model.gv``).
+    process : bool
+        Add the process draws of the acoustic groups (see the module docstring).
+    offset_share : float
+        Share of the process variance in the whole-take offset.
     """
     import jax
 
@@ -72,8 +119,9 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
         key = variant_key(seed, i)
         k_draw, k_pred, k_gv = jax.random.split(key, 3)
         d = int(jax.random.randint(k_draw, (), 0, post.num_draws))
-        mu, _ = predict_mean_std(post, n_syllables, actor, style, key=k_pred, draw_indices=[d], positions=positions)
-        mu = mu[0]                                                    # (rows, G, D)
+        mu, sig = predict_mean_std(post, n_syllables, actor, style, key=k_pred, draw_indices=[d], positions=positions)
+        mu, sig = mu[0], np.asarray(sig[0])                           # (rows, G, D), (G, D)
+        k_proc = jax.random.fold_in(key, 7)      # its own key: the other draws do not depend on `process`
         target = None
         if gv and model.gv is not None:
             gi = gv_group_index(model.gv, actor, style) if actor is not None else None
@@ -82,6 +130,9 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
         for g, spec in enumerate(post.groups):
             # acoustic groups: the n real syllables; visual groups: with the two virtual syllables
             c = mu[:, g, :spec.dim] if spec.name in VISUAL_GROUPS else mu[real, g, :spec.dim]
+            if process and spec.name not in VISUAL_GROUPS:
+                c = c + process_draw(sig[g, :spec.dim], n_syllables, key=jax.random.fold_in(k_proc, g),
+                                     offset_share=offset_share, points=3 if spec.name == "melody" else 1)
             before[spec.name] = c.copy()
             if target is not None:
                 t = target[g, :spec.dim]

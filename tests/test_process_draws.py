@@ -1,0 +1,45 @@
+"""Process draws of the variants: a whole-take offset plus syllable deviations, nuclei kept whole."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bayes_sfc.synthesis.variants import process_draw
+
+
+def _key(i):
+    import jax
+
+    return jax.random.PRNGKey(i)
+
+
+def test_variance_and_split():
+    sd = np.array([2.0])
+    draws = np.stack([process_draw(sd, 6, key=_key(i), offset_share=0.5) for i in range(2000)])   # (R, n, 1)
+    assert draws.var() == pytest.approx(4.0, rel=0.08)
+    # the covariance of two syllables of one take is the offset's share of the variance
+    cov = np.cov(draws[:, 0, 0], draws[:, 3, 0])[0, 1]
+    assert cov == pytest.approx(2.0, abs=0.35)
+
+
+def test_offset_only_and_syllables_only():
+    sd = np.array([1.0])
+    off = process_draw(sd, 5, key=_key(1), offset_share=1.0)
+    assert np.allclose(off, off[0])                       # one value for the whole take
+    syl = np.stack([process_draw(sd, 5, key=_key(i), offset_share=0.0) for i in range(1500)])
+    c = np.corrcoef(syl[:, 0, 0], syl[:, 1, 0])[0, 1]
+    assert abs(c) < 0.1                                   # independent syllables
+
+
+def test_nucleus_points_move_together():
+    sd = np.array([1.0, 2.0, 3.0])                        # one f0 channel, three stylisation points
+    d = process_draw(sd, 4, key=_key(3), points=3)
+    assert d.shape == (4, 3)
+    assert np.allclose(d[:, 1], 2 * d[:, 0]) and np.allclose(d[:, 2], 3 * d[:, 0])
+
+
+def test_same_key_same_draw():
+    sd = np.array([1.5])
+    assert np.array_equal(process_draw(sd, 7, key=_key(5)), process_draw(sd, 7, key=_key(5)))
+    assert not np.array_equal(process_draw(sd, 7, key=_key(5)), process_draw(sd, 7, key=_key(6)))
