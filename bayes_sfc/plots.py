@@ -1,4 +1,4 @@
-"""Figures shared by the CLI, notebooks and reports (matplotlib, Agg backend)."""
+"""Figures shared by the CLI, notebooks and reports (matplotlib; the caller picks the backend, headless machines get Agg)."""
 
 from __future__ import annotations
 
@@ -30,9 +30,6 @@ def style_f0_by_length(fs: FeatureSet, *, lengths=None, max_panels: int = 12):
     Each syllable contributes its 20/50/80 % points; means are over actors and
     takes, over measured (unmasked) values.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     styles = fs.styles[:max_panels]
@@ -77,9 +74,6 @@ def style_f0_by_length(fs: FeatureSet, *, lengths=None, max_panels: int = 12):
 def posterior_bands(post, *, n_syllables: int, actor: str | None, key, styles=None, group: str = "melody",
                     prob: float = 0.9, num_draws: int = 200):
     """Posterior mean and central ``prob`` band of one feature group for each style, one panel per style."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     from .models.posterior import POINT_COORDS, predict_contours
@@ -115,9 +109,6 @@ def posterior_bands(post, *, n_syllables: int, actor: str | None, key, styles=No
 
 def variants_figure(model, inp, rendered, *, style: str, actor: str | None, seed: int, band_draws: int = 200):
     """Variants' f0 over the posterior band and the neutral contour (stylised points and tracks)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import jax
     import matplotlib.pyplot as plt
 

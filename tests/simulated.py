@@ -27,14 +27,14 @@ def true_energy(n: int, actor: str, style: str) -> np.ndarray:
 
 
 def simulated_featureset(*, seed: int = 0, lengths=(3, 4, 5, 6, 7, 8, 9, 10), noise: float = 0.3,
-                         actors=("a", "b"), styles=tuple(STYLE_SHIFT)) -> FeatureSet:
+                         actors=("a", "b"), styles=tuple(STYLE_SHIFT), takes: int = 1) -> FeatureSet:
     rng = np.random.default_rng(seed)
     cols = {k: [] for k in ("utt", "syl", "ramps", "f0", "f0_mask", "C", "energy", "energy_db", "expected",
                             "duration", "pause_after", "nucleus", "bounds")}
     utts = []
     for a in actors:
         for s in styles:
-            for n in lengths:
+            for n, take in ((n, t) for n in lengths for t in range(1, takes + 1)):
                 k = len(utts)
                 f0 = true_f0(n, a, s) + noise * rng.standard_normal((n, 3))
                 mask = rng.random((n, 3)) > 0.05
@@ -55,7 +55,8 @@ def simulated_featureset(*, seed: int = 0, lengths=(3, 4, 5, 6, 7, 8, 9, 10), no
                 t = np.arange(n) * 0.2
                 cols["nucleus"].append(np.stack([t + 0.05, t + 0.15], 1))
                 cols["bounds"].append(np.stack([t, t + 0.2], 1))
-                utts.append({"id": f"{a}_{s}_{n}", "actor": a, "style": s, "sentence": f"s{n}", "take": "1",
+                utts.append({"id": f"{a}_{s}_{n}" + (f"_{take}" if takes > 1 else ""), "actor": a, "style": s,
+                             "sentence": f"s{n}", "take": str(take),
                              "n_syllables": n, "audio": "", "alignment": None, "motion": None})
     arrays = {k: np.concatenate(v) for k, v in cols.items()}
     return FeatureSet(arrays=arrays, utterances=utts,

@@ -43,3 +43,40 @@ def test_same_key_same_draw():
     sd = np.array([1.5])
     assert np.array_equal(process_draw(sd, 7, key=_key(5)), process_draw(sd, 7, key=_key(5)))
     assert not np.array_equal(process_draw(sd, 7, key=_key(5)), process_draw(sd, 7, key=_key(6)))
+
+
+def test_take_to_take_sd_recovers_the_simulated_noise():
+    from bayes_sfc.models.process import take_to_take_sd
+
+    from simulated import simulated_featureset
+
+    fs = simulated_featureset(seed=1, takes=3, noise=0.4)
+    r = take_to_take_sd(fs)
+    assert r["n_pairs"] == 2 * 3 * 8 * 3                      # actors x styles x lengths x pairs of 3 takes
+    assert all(x == pytest.approx(0.4, rel=0.12) for x in r["sd"]["melody"])
+    assert r["sd"]["rhythm"][0] == pytest.approx(0.05, rel=0.12)
+    assert r["sd"]["energy"][0] == pytest.approx(0.4, rel=0.12)
+    # one take per line: nothing to measure, and it says so
+    assert take_to_take_sd(simulated_featureset(seed=1))["sd"] is None
+
+
+def test_variants_use_the_smaller_of_sigma_and_take_to_take_sd():
+    import warnings
+
+    from bayes_sfc.inference.fit import fit_model
+    from bayes_sfc.synthesis.variants import sample_variants
+
+    from simulated import simulated_featureset
+
+    fs = simulated_featureset(seed=2, takes=2, noise=0.3, lengths=(3, 5, 7))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = fit_model(fs, seed=0, steps=200, num_draws=20, gv=False, baseline=False)
+    assert model.meta["process"]["sd"]["melody"][0] == pytest.approx(0.3, rel=0.3)
+    a = sample_variants(model, 5, style="happy", n_variants=40, seed=0, process=True)
+    b = sample_variants(model, 5, style="happy", n_variants=40, seed=0, process=False)
+    d = np.stack([x.contours["energy"] - y.contours["energy"] for x, y in zip(a, b)])
+    assert d.std() == pytest.approx(model.meta["process"]["sd"]["energy"][0], rel=0.35)
+    model.meta["process"]["sd"]["energy"] = [0.0]             # a measured take-to-take sd of 0: no draw
+    c = sample_variants(model, 5, style="happy", n_variants=2, seed=0, process=True)
+    assert np.allclose(c[0].contours["energy"], b[0].contours["energy"])

@@ -129,3 +129,12 @@ def test_fit_and_convert_with_motion(tiny, tmp_path):
         # the motion differs from a plain time warp of the neutral motion (the style's deltas were added)
         i = mo.channels.index("headPitch")
         assert np.abs(mo.values[:, i].mean() - nm.values[:, i].mean()) > 0.2
+    # held-out scoring of a model with visual groups scores its acoustic groups (motion truth is elsewhere)
+    import jax
+
+    from bayes_sfc.evaluation.heldout import predict_heldout, score
+
+    expr = [k for k, u in enumerate(fs.utterances) if u["style"] != "neutral"][:2]
+    sc = score([predict_heldout(fs, model.generators, {"baseline": model.baseline}, expr,
+                                key=jax.random.PRNGKey(0), num_draws=20)])
+    assert set(sc) == {"melody", "rhythm", "energy"} and all(np.isfinite(sc[g]["rmse_bayes"]) for g in sc)

@@ -235,9 +235,11 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
         return np.stack([stylise_f0(tr, s.nucleus_phone.start, s.nucleus_phone.end, reg_m, settings=settings)
                          for s in u.syllables])
 
-    # (b) the feature extractor as `bayes-sfc extract` runs it: input and variants as one speaker's
-    #     takes (pitch range from all of them, register from the neutral input)
-    fsx = extract_features(Corpus([inp] + vutts, name="check"), hash_files=False)
+    # (b) the feature extractor as `bayes-sfc extract` runs it, with the input's rulers (pitch range and
+    #     register measured on the neutral input, as for a real corpus whose neutral takes set them; a
+    #     range taken from the variants alone can exclude the whole neutral input when they are all high)
+    fs_in = extract_features(Corpus([inp], name="input"), hash_files=False)
+    fsx = extract_features(Corpus([inp] + vutts, name="check"), hash_files=False, reference=fs_in)
     shift_x = 12.0 * np.log2(fsx.meta["actors"]["speaker"]["f0_ref_hz"] / reg_m)
 
     def f0_of(k):

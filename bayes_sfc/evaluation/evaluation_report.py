@@ -106,9 +106,6 @@ def variants_figure(metrics: dict):
 
 def figures(metrics: dict, folder: Path, *, prefix: str = "") -> dict:
     """Save the calibration, confusion and variant figures of one evaluation; returns {kind: file name}."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     from ..plots import save_figure
 
     folder = Path(folder)

@@ -79,7 +79,8 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
         if u["style"] == fs.neutral_style:
             neutral.setdefault((u["actor"], u["sentence"]), j)
     out = FoldPredictions()
-    names = [g.name for g in post.groups]
+    # acoustic groups only: visual groups are scored by the visual report (their truth is motion)
+    names = [(g, spec.name) for g, spec in enumerate(post.groups) if spec.name in GROUP_ARRAYS]
     for i, k in enumerate(test_utts):
         u = fs.utterances[k]
         n = u["n_syllables"]
@@ -96,7 +97,7 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
                 bpred[bname] = (np.full(mu.shape[1:], np.nan), np.full(mu.shape[2:], np.nan))
         j = neutral.get((u["actor"], u["sentence"]))
         out.ids.append(u["id"])
-        for g, name in enumerate(names):
+        for g, name in names:
             v, m = truth_of(fs, k, name)
             D = v.shape[1]
             out.add("truth", name, v)

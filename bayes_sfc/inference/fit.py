@@ -136,6 +136,9 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
                                               (range(len(fs.utterances)) if utterances is None else utterances)),
                          "sentences": sorted({fs.utterances[k]["sentence"] for k in
                                               (range(len(fs.utterances)) if utterances is None else utterances)})}}
+    from ..models.process import take_to_take_sd
+
+    meta["process"] = take_to_take_sd(fs, utterances)     # scale of the variants' process draws
     if gv:
         g = fit_gv(data, key=k_gv, num_warmup=gv_warmup, num_samples=gv_samples)
         gv_post = g.posterior

@@ -14,9 +14,11 @@ Variant ``i`` of a call with seed ``s`` uses its own key
    the three points of a nucleus keep their shape; factor capped at 3).
 
 Between (1) and (2) come the *process draws* of the acoustic groups (melody,
-rhythm, energy; ``process=True``, the default): the residual variation of a
-take around its generator mean, with the model's learned noise sd ``sigma``
-of that style and output (of the same posterior draw), split into
+rhythm, energy; ``process=True``, the default): how one take of a line differs
+from another.  Their sd is the take-to-take sd measured on the training set's
+repeated takes (:mod:`bayes_sfc.models.process`), capped by the model's noise sd
+``sigma`` of that style and output (of the same posterior draw); without
+repeated takes in the training data, ``sigma`` itself.  The draw is split into
 
 - a whole-take offset shared by every syllable (share ``offset_share`` of the
   variance), and
@@ -131,7 +133,12 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
             # acoustic groups: the n real syllables; visual groups: with the two virtual syllables
             c = mu[:, g, :spec.dim] if spec.name in VISUAL_GROUPS else mu[real, g, :spec.dim]
             if process and spec.name not in VISUAL_GROUPS:
-                c = c + process_draw(sig[g, :spec.dim], n_syllables, key=jax.random.fold_in(k_proc, g),
+                sd = sig[g, :spec.dim]
+                rep = (model.meta.get("process") or {}).get("sd") or {}
+                if rep.get(spec.name) is not None:
+                    r = np.array([np.nan if x is None else x for x in rep[spec.name]], float)[:spec.dim]
+                    sd = np.where(np.isfinite(r), np.minimum(sd, r), sd)
+                c = c + process_draw(sd, n_syllables, key=jax.random.fold_in(k_proc, g),
                                      offset_share=offset_share, points=3 if spec.name == "melody" else 1)
             before[spec.name] = c.copy()
             if target is not None:
