@@ -235,10 +235,13 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
         return np.stack([stylise_f0(tr, s.nucleus_phone.start, s.nucleus_phone.end, reg_m, settings=settings)
                          for s in u.syllables])
 
-    # (b) the feature extractor as `bayes-sfc extract` runs it, with the input's rulers (pitch range and
-    #     register measured on the neutral input, as for a real corpus whose neutral takes set them; a
-    #     range taken from the variants alone can exclude the whole neutral input when they are all high)
+    # (b) the feature extractor as `bayes-sfc extract` runs it on the input and its variants as one
+    #     speaker's takes: register from the neutral input; pitch range from all of them, widened to hold
+    #     the input's own range (a range set by high variants alone can exclude the whole neutral input)
     fs_in = extract_features(Corpus([inp], name="input"), hash_files=False)
+    lo_all, hi_all = pitch_ranges(Corpus([inp] + vutts, name="check"), settings=settings)["speaker"]
+    spk = fs_in.meta["actors"]["speaker"]
+    spk.update(pitch_floor_hz=min(lo_all, spk["pitch_floor_hz"]), pitch_ceiling_hz=max(hi_all, spk["pitch_ceiling_hz"]))
     fsx = extract_features(Corpus([inp] + vutts, name="check"), hash_files=False, reference=fs_in)
     shift_x = 12.0 * np.log2(fsx.meta["actors"]["speaker"]["f0_ref_hz"] / reg_m)
 
@@ -529,6 +532,7 @@ def _summaries(convs: list[dict]) -> dict:
         "register_diff_st": _stats([abs(c["register_diff_st"]) for c in convs]),
         "extractor_register_diff_st": _stats([abs(c["extractor_register_diff_st"]) for c in convs]),
         "pitch_floor_ratio_extractor": _stats([c["extractor_pitch_range_hz"][0] / c["pitch_range_hz"][0] for c in convs]),
+        "pitch_ceiling_ratio_extractor": _stats([c["extractor_pitch_range_hz"][1] / c["pitch_range_hz"][1] for c in convs]),
         "phone_io_mae_ms": _stats(col("phone_io_mae_ms")), "phone_rule_mae_ms": _stats(col("phone_rule_mae_ms")),
         "phone_rule_max_ms": _stats(col("phone_rule_max_ms")),
         "span_mae_ms": _stats(col("span_mae_ms")), "span_max_ms": _stats(col("span_max_ms")),
@@ -679,9 +683,10 @@ def _section(title: str, sm: dict) -> list[str]:
          f"extractor's functions and the pitch range its rule gives for the input take alone (the range "
          f"`convert` uses; register differs from the manifest's by at most "
          f"{_f(sm['register_diff_st']['max'], 3)} st).  (b) runs `extract_features` on the input and its variants "
-         f"as one speaker's takes, as `bayes-sfc extract` would: its pitch floor is then "
-         f"{_f(sm['pitch_floor_ratio_extractor']['median'])}× the input's (median; max "
-         f"{_f(sm['pitch_floor_ratio_extractor']['max'])}×), raised by the shifted variants.  Points more than "
+         f"as one speaker's takes, as `bayes-sfc extract` would (register from the input; pitch range from all "
+         f"of them, widened to hold the input's own range): its pitch ceiling is then "
+         f"{_f(sm['pitch_ceiling_ratio_extractor']['median'])}× the input's (median; max "
+         f"{_f(sm['pitch_ceiling_ratio_extractor']['max'])}×), raised by the shifted variants.  Points more than "
          f"3 st off target: {sm['f0_points_over_3st']} (a), {sm['f0_points_over_3st_extractor']} (b); voiced/unvoiced "
          f"points identical in the manifest and (a) for {sm['f0_voicing_agrees']} of {sm['n_variants']} variants.  "
          f"Across variants, the f0 RMS (a) correlates {_f(sm['corr_f0_rms_vs_target_wiggle'])} with the target's "
