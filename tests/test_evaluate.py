@@ -151,3 +151,18 @@ def test_summarise_variants_ratio_and_dedup():
     assert s["n_real_repeat_groups"] == 2
     assert s["f0_st"]["real_spread"] == pytest.approx(3.0) and s["f0_st"]["diversity_ratio"] == pytest.approx(2 / 3)
     assert s["C"]["diversity_ratio"] == pytest.approx(2.0)
+
+
+def test_model_of_another_corpus_is_a_clear_error(setup, tmp_path, capsys):
+    from bayes_sfc.synthetic import generate_corpus
+
+    other = generate_corpus(tmp_path / "other", seed=0, n_sentences=2)
+    for p in other.glob("*"):        # rename the sentences: same voices, sentences the model never saw
+        if "_s0" in p.name:
+            p.rename(p.with_name(p.name.replace("_s0", "_t0")))
+    man = other / "manifest.csv"
+    man.write_text(man.read_text().replace("_s0", "_t0").replace(",s0", ",t0"))
+    rc = main(["evaluate", "--model", str(setup["model"]), "--corpus", str(other), "--out", str(tmp_path / "e"),
+               "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "none of the model's training sentences" in err[0]

@@ -68,6 +68,10 @@ def heldout_split(model, fs) -> tuple[list[int], list[int], list[str]]:
         raise EvaluationError(None, "the model does not record its training sentences (fitted by an older "
                                     "version?); refit it with `bayes-sfc fit`")
     sents = sorted({u["sentence"] for u in fs.utterances})
+    if not trained & set(sents):
+        raise EvaluationError(None, f"none of the model's training sentences is in corpus {fs.meta.get('corpus')!r} "
+                                    f"(the model was fitted on {model.meta.get('features', {}).get('corpus')!r}): "
+                                    "evaluate it on the corpus it was fitted on")
     held = [s for s in sents if s not in trained]
     if not held:
         raise EvaluationError(None, f"the model was fitted on every sentence of corpus {fs.meta.get('corpus')!r}; "
