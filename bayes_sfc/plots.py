@@ -123,7 +123,7 @@ def variants_figure(model, inp, rendered, *, style: str, actor: str | None, seed
     v = ds["melody"].values.reshape(band_draws, -1)
     lo, hi = np.quantile(v, [0.05, 0.95], axis=0)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5))
-    a1.fill_between(x, lo, hi, color="0.8", lw=0, label="posterior 90 % band (before GV)")
+    a1.fill_between(x, lo, hi, color="0.8", lw=0, label="90 % band of the mean contour (before GV and process draws)")
     a1.plot(x, inp.f0_st.ravel(), "k--", lw=1.2, label="neutral input")
     cmap = plt.get_cmap("tab10")
     for j, (var, timing, meas, y) in enumerate(rendered):
