@@ -15,7 +15,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--draws", type=int, default=400, help="posterior draws kept from SVI (default 400)")
     p.add_argument("--warmup", type=int, default=300, help="NUTS warm-up draws per chain (default 300)")
     p.add_argument("--samples", type=int, default=300, help="NUTS draws per chain (default 300)")
-    p.add_argument("--hidden", type=int, default=17, help="hidden logistic units (default 17)")
+    p.add_argument("--hidden", type=int, default=17, help="hidden logistic units of the ramps-only generators (default 17)")
+    p.add_argument("--inputs", choices=("neutral", "ramps"), default="neutral",
+                   help="neutral (default): also fit the take model, whose generators read the neutral take "
+                        "being converted; ramps: the article's ramps-only generators alone")
+    p.add_argument("--take-hidden", type=int, default=8, help="hidden logistic units of the take model (default 8)")
     p.add_argument("--prior", choices=("hierarchical", "independent"), default="hierarchical",
                    help="prior over (actor, style) generators (default hierarchical)")
     p.add_argument("--hold-out", default=None, metavar="S1,S2,...",
@@ -33,6 +37,7 @@ def run(args) -> int:
     from ..features.featureset import load_features
     from ..inference.fit import DiagnosticsWarning, fit_model
     from ..models.generators import GeneratorConfig
+    from ..models.take import TakeConfig
     from ..models.store import ModelStoreError, save_model
 
     out = Path(args.out)
@@ -58,7 +63,8 @@ def run(args) -> int:
         model = fit_model(fs, seed=args.seed, method=args.method, steps=args.steps, num_draws=args.draws,
                           num_warmup=args.warmup, num_samples=args.samples,
                           config=GeneratorConfig(hidden=args.hidden, prior=args.prior), progress=not args.quiet,
-                          features_path=Path(args.features).resolve(), utterances=utterances)
+                          features_path=Path(args.features).resolve(), utterances=utterances,
+                          inputs=args.inputs, take_config=TakeConfig(hidden=args.take_hidden))
     save_model(model, out, force=args.force)
     print(summary(model))
     for w in caught:
@@ -82,6 +88,20 @@ def summary(model) -> str:
     else:
         lines.append(f"  NUTS: {t['wall_s']:.1f} s, divergences {d['divergences']}/{d['draws']}, worst predictive r-hat "
                      f"{d['predictive_rhat_max']:.3f}, min predictive ESS {d['predictive_ess_bulk_min']:.0f}")
+    if model.take is not None:
+        t = model.take
+        ti = t.inference
+        what = (f"final loss {model.meta['take'].get('final_loss', float('nan')):.1f}" if ti.get("method") == "svi"
+                else f"divergences {ti.get('divergences')}, worst contour r-hat {ti.get('rhat_max', float('nan')):.3f}, "
+                     f"min bulk ESS {ti.get('ess_bulk_min', float('nan')):.0f}")
+        lines.append(f"take model (reads the neutral take): {len(t.styles)} styles x {len(t.actors)} actors, "
+                     f"{model.meta['take']['n_takes']} takes, {t.config.hidden} hidden units, {t.num_draws} draws by "
+                     f"{ti.get('method')}, {what}")
+        if model.meta["take"]["dropped_no_neutral"]:
+            lines.append(f"  left out (no neutral take of the same actor and sentence): "
+                         f"{', '.join(model.meta['take']['dropped_no_neutral'])}")
+    elif model.meta.get("take", {}).get("fitted") is False:
+        lines.append(f"take model not fitted: {model.meta['take']['reason']}")
     if "gv" in model.meta:
         m = model.meta["gv"]
         lines.append(f"  GV posterior (NUTS): {m.get('wall_s', float('nan')):.1f} s, divergences {m['divergences']}, "

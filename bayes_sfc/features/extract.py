@@ -19,6 +19,7 @@ from ..errors import AudioError, InputError
 from ..io import sha256_file
 from .acoustic import AcousticSettings, measure_pitch, nucleus_energy, phone_means, rhythm_coefficients, stylise_f0
 from .featureset import FeatureSet
+from .positions import position_features
 from .ramps import RAMP_NAMES, RAMP_SCALE, ramps
 
 __all__ = ["extract_features", "extract_all", "pitch_ranges"]
@@ -161,6 +162,7 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         cols["pause_after"].append(np.array([s.pause_after for s in u.syllables]))
         cols["nucleus"].append(nuc)
         cols["bounds"].append(np.array([[s.start, s.end] for s in u.syllables]))
+        cols["positions"].append(position_features(u))
         utt_rows.append({"id": u.id, "actor": u.actor, "style": u.style, "sentence": u.sentence, "take": u.take,
                          "n_syllables": n, "audio": str(u.audio),
                          "alignment": None if u.textgrid is None else str(u.textgrid),

@@ -28,6 +28,9 @@ name            shape     meaning
 ``pause_after`` (S,)      following pause, s
 ``nucleus``     (S, 2)    nucleus start/end, s
 ``bounds``      (S, 2)    syllable start/end, s
+``positions``   (S, 3)    word-initial, word-final, syllables to the next pause
+                          (:mod:`bayes_sfc.features.positions`; optional: sets
+                          saved before it was added lack it)
 ==============  ========  ===============================================
 """
 
@@ -53,6 +56,8 @@ ARRAY_SPECS = {  # name -> (trailing shape, dtype kind)
     "C": ((), "f"), "energy": ((), "f"), "energy_db": ((), "f"), "expected": ((), "f"),
     "duration": ((), "f"), "pause_after": ((), "f"), "nucleus": ((2,), "f"), "bounds": ((2,), "f"),
 }
+#: arrays a feature set may lack (written by later versions; readers derive a fall-back)
+OPTIONAL_ARRAYS = {"positions": ((3,), "f")}
 UTT_COLUMNS = ("id", "actor", "style", "sentence", "take", "n_syllables", "audio", "alignment", "motion")
 
 #: feature groups the generators model: name -> (array, columns)
@@ -168,6 +173,11 @@ def _check_arrays(arrays: dict[str, np.ndarray], where) -> None:
             n = arr.shape[0]
         elif arr.shape[0] != n:
             raise FeatureSetError(where, f"array {name!r} has {arr.shape[0]} rows, expected {n}")
+    for name, (shape, kind) in OPTIONAL_ARRAYS.items():
+        if name in arrays and (arrays[name].shape[1:] != shape or arrays[name].shape[0] != n
+                               or arrays[name].dtype.kind != kind):
+            raise FeatureSetError(where, f"array {name!r} has shape {arrays[name].shape} and dtype "
+                                         f"{arrays[name].dtype}, expected ({n},{shape}) of kind {kind!r}")
 
 
 def save_features(fs: FeatureSet, path: str | Path, *, force: bool = False) -> Path:

@@ -93,7 +93,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
               steps: int = 3000, num_draws: int = 400, num_warmup: int = 300, num_samples: int = 300,
               max_tree_depth: int = 8, gv: bool = True, baseline: bool = True, baseline_steps: int = 3000,
               utterances=None, progress: bool = False, features_path=None, gv_warmup: int = 500,
-              gv_samples: int = 500):
+              gv_samples: int = 500, inputs: str = "neutral", take_config=None, take_steps: int | None = None):
     """Fit everything ``bayes-sfc fit`` saves: generators, GV posterior, deterministic baseline.
 
     Parameters
@@ -106,6 +106,14 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
         Feature groups (default melody, rhythm, energy).
     utterances : sequence of int, optional
         Train on these utterances only (default all).
+    inputs : {"neutral", "ramps"}
+        ``"neutral"`` (default) also fits the take model
+        (:mod:`bayes_sfc.models.take`), whose generators read the neutral take
+        being converted; conversions then draw the acoustic contours from it.
+        ``"ramps"`` keeps the article's ramps-only generators alone.
+    take_config : TakeConfig, optional
+    take_steps : int, optional
+        SVI steps of the take model (default ``steps``).
 
     Returns
     -------
@@ -119,8 +127,10 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     from ..models.gv import fit_gv
     from ..models.store import FittedModel
 
+    if inputs not in ("neutral", "ramps"):
+        raise ValueError(f"inputs must be 'neutral' or 'ramps', got {inputs!r}")
     data = build_data(fs, utterances=utterances, groups=groups or available_groups(fs))
-    k_gen, k_gv, k_base = jax.random.split(jax.random.PRNGKey(seed), 3)
+    k_gen, k_gv, k_base, k_take = jax.random.split(jax.random.PRNGKey(seed), 4)
     post, tree = fit_generators(data, key=k_gen, method=method, config=config, steps=steps, num_draws=num_draws,
                                 num_warmup=num_warmup, num_samples=num_samples, max_tree_depth=max_tree_depth,
                                 progress=progress)
@@ -136,9 +146,12 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
                                               (range(len(fs.utterances)) if utterances is None else utterances)),
                          "sentences": sorted({fs.utterances[k]["sentence"] for k in
                                               (range(len(fs.utterances)) if utterances is None else utterances)})}}
-    from ..models.process import take_to_take_sd
-
-    meta["process"] = take_to_take_sd(fs, utterances)     # scale of the variants' process draws
+    meta["inputs"] = inputs
+    take = None
+    if inputs == "neutral":
+        take = _fit_take(fs, utterances, key=k_take, method=method, config=take_config,
+                         steps=steps if take_steps is None else take_steps, num_draws=num_draws,
+                         num_warmup=num_warmup, num_samples=num_samples, progress=progress, meta=meta)
     if gv:
         g = fit_gv(data, key=k_gv, num_warmup=gv_warmup, num_samples=gv_samples)
         gv_post = g.posterior
@@ -166,7 +179,31 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
             for w in bf.warnings:
                 warnings.warn(f"blink posterior: {w}", DiagnosticsWarning, stacklevel=2)
     return FittedModel(generators=post, gv=gv_post, baseline=base, meta=meta, diagnostics=tree, blinks=blinks,
-                       visual=visual)
+                       visual=visual, take=take)
+
+
+def _fit_take(fs, utterances, *, key, method, config, steps, num_draws, num_warmup, num_samples, progress, meta):
+    """The take model of ``fs`` (None, recorded in ``meta["take"]`` with a warning, without paired takes)."""
+    from ..errors import InputError
+    from ..models.take import TakeConfig
+    from ..models.take_data import build_take_data
+    from .take_fit import fit_take
+
+    try:
+        td = build_take_data(fs, utterances=utterances)
+    except InputError as e:
+        meta["take"] = {"fitted": False, "reason": e.problem}
+        warnings.warn(f"take model not fitted: {meta['take']['reason']}", DiagnosticsWarning, stacklevel=3)
+        return None
+    post, diag = fit_take(td, key=key, method=method, config=config or TakeConfig(), steps=steps,
+                          num_draws=num_draws, num_warmup=num_warmup, num_samples=num_samples,
+                          progress=progress, neutral_style=fs.neutral_style)
+    meta["take"] = {"fitted": True, "n_takes": int(td.length.size), "dropped_no_neutral": list(td.dropped),
+                    "final_loss": float(np.mean(diag["losses"][-100:])) if "losses" in diag else None}
+    if method == "nuts" and (diag.get("divergences", 0) or diag.get("rhat_max", 1.0) > 1.01):
+        warnings.warn(f"take model NUTS: {diag.get('divergences')} divergences, worst contour r-hat "
+                      f"{diag.get('rhat_max', float('nan')):.3f}", DiagnosticsWarning, stacklevel=3)
+    return post
 
 
 def blink_takes(fs, utterances=None) -> list:

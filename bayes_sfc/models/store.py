@@ -6,7 +6,8 @@
       model.json        kind, schema version, package version, features (path, hash),
                         actors, styles, groups, ramps, inference settings and diagnostics,
                         and the sha256 of every array file
-      generators.npz    posterior draws (z, tau, sigma) and the scaler
+      generators.npz    posterior draws (z, tau, sigma) and the scaler of the ramps-only generators
+      take.npz          take-model posterior draws (sampled sites, θ per style)  (``--inputs neutral``)
       gv.npz            GV posterior draws                          (if fitted)
       baseline.npz      deterministic baseline weights and point GV  (if fitted)
       blinks.npz        inter-blink-interval posterior               (with motion)
@@ -54,6 +55,7 @@ class FittedModel:
     diagnostics: object | None = None  # xarray.DataTree (not needed for prediction)
     blinks: object | None = None      # bayes_sfc.models.blinks.BlinkPosterior
     visual: dict | None = None        # NMF components of the face groups (nmf_<group>_components)
+    take: object | None = None        # bayes_sfc.models.take_posterior.TakePosterior (inputs="neutral")
 
     @property
     def styles(self) -> tuple:
@@ -114,6 +116,12 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
         files["blinks.npz"] = blinks_to_arrays(model.blinks)
     if model.visual:
         files["visual.npz"] = dict(model.visual)
+    take_doc = None
+    if model.take is not None:
+        t = model.take
+        files["take.npz"] = {**{f"draw_{k}": v for k, v in t.draws.items()}, "scale": t.scale}
+        take_doc = {"config": t.config._asdict(), "actors": list(t.actors), "styles": list(t.styles),
+                    "sentences": list(t.sentences), "neutral_style": t.neutral_style, "inference": t.inference}
     try:
         with atomic_dir(path, force=force) as tmp:
             sums = {}
@@ -128,7 +136,7 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
                                   "actors": list(g.actors), "styles": list(g.styles),
                                   "groups": [s._asdict() for s in g.groups],
                                   "group_keys": [list(k) for k in g.group_keys], "inference": g.inference},
-                   **model.meta}
+                   **({"take_model": take_doc} if take_doc else {}), **model.meta}
             (tmp / "model.json").write_text(json.dumps(_jsonable(_without_timings(doc)), indent=1, sort_keys=True) + "\n",
                                             encoding="utf-8")
     except FileExistsError:
@@ -187,15 +195,43 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
             blinks = blinks_from_arrays(_load_npz(path / "blinks.npz", files["blinks.npz"]))
         if "visual.npz" in files:
             visual = _load_npz(path / "visual.npz", files["visual.npz"])
+        take = None
+        if "take.npz" in files:
+            take = _load_take(path / "take.npz", files["take.npz"], doc["take_model"])
     except ModelStoreError:
         raise
     except (KeyError, TypeError, ValueError) as e:
         raise ModelStoreError(man, f"manifest lacks or mangles a field ({e.__class__.__name__}: {e})") from None
-    meta = {k: v for k, v in doc.items() if k not in ("kind", "schema_version", "files", "generators")}
+    meta = {k: v for k, v in doc.items() if k not in ("kind", "schema_version", "files", "generators", "take_model")}
     tree = None
     if diagnostics and (path / "diagnostics.nc").is_file():
         import xarray as xr
 
         tree = xr.open_datatree(path / "diagnostics.nc", engine="netcdf4")
     return FittedModel(generators=post, gv=gv, baseline=baseline, meta=meta, diagnostics=tree, blinks=blinks,
-                       visual=visual)
+                       visual=visual, take=take)
+
+
+def _load_take(path: Path, checksum: str, tdoc: dict):
+    """The take-model posterior, every site checked against the manifest's dimensions."""
+    from .take import GROUPS, TakeConfig, n_theta
+    from .take_posterior import SITES, TakePosterior
+
+    arr = _load_npz(path, checksum)
+    draws = {k[len("draw_"):]: v for k, v in arr.items() if k.startswith("draw_")}
+    config = TakeConfig(**tdoc["config"])
+    S, A, J = len(tdoc["styles"]), len(tdoc["actors"]), len(tdoc["sentences"])
+    missing = [k for k in SITES + tuple(f"theta_{g}" for g, _, _ in GROUPS) if k not in draws]
+    if missing or "scale" not in arr or arr["scale"].shape != (5,):
+        raise ModelStoreError(path, f"take-model arrays are missing or malformed ({', '.join(missing) or 'scale'})")
+    n = draws["c0"].shape[0]
+    for g, _, Dg in GROUPS:
+        want = (n, S, Dg * n_theta(config, A, J))
+        if draws[f"theta_{g}"].shape != want:
+            raise ModelStoreError(path, f"theta_{g} has shape {draws[f'theta_{g}'].shape}, expected {want} "
+                                        "from model.json")
+    if draws["ls_eps"].shape[1:] != (A, S, 9) or draws["W1"].shape[-1] != config.hidden:
+        raise ModelStoreError(path, "take-model draws disagree with the actors, styles or hidden size in model.json")
+    return TakePosterior(config=config, draws=draws, actors=tuple(tdoc["actors"]), styles=tuple(tdoc["styles"]),
+                         sentences=tuple(tdoc["sentences"]), scale=np.asarray(arr["scale"], float),
+                         neutral_style=tdoc.get("neutral_style", "neutral"), inference=tdoc.get("inference", {}))

@@ -174,6 +174,29 @@ def _render(inp: NeutralInput, variant, model, *, praat_seed: int):
     return y, timing, gains, target
 
 
+def neutral_take_input(inp: NeutralInput, model):
+    """What the take model reads of the neutral input: its f0 points, C, energy and positions.
+
+    C uses the model's phone mean durations (a phone the model never saw counts
+    with the mean of all phone means); energy is re the input's own register
+    energy, as the training features are re their actor's.
+    """
+    from ..corpus.inventory import get_inventory
+    from ..features.positions import position_features
+    from ..models.take_data import take_input, to_model_scale
+
+    st = model.meta.get("acoustic_settings", {})
+    r, D = st.get("r", 0.6), st.get("D", 0.19)
+    means = model.meta.get("phone_means_s", {}) or {}
+    fallback = float(np.mean(list(means.values()))) if means else 0.08
+    inv = get_inventory(inp.utt.inventory)
+    exp = np.array([(1 - r) * sum(means.get(inv.normalise(p.label), fallback) for p in s.phones) + r * D
+                    for s in inp.utt.syllables])
+    dur = np.array([s.duration + s.pause_after for s in inp.utt.syllables])
+    x = np.column_stack([inp.f0_st, dur / exp - 1.0, inp.energy_db - inp.energy_ref_db])
+    return take_input(to_model_scale(x), position_features(inp.utt))
+
+
 def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new: float, *, style, actor, seed):
     """Expressive motion of a variant (model with visual groups) or the neutral motion warped (otherwise)."""
     from ..models.data import VISUAL_GROUPS
@@ -288,14 +311,18 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
 
         variants = [baseline_variant(model, n, style=style, actor=actor, gv=gv)]
     elif method == "bayes":
+        neutral = neutral_take_input(inp, model) if getattr(model, "take", None) is not None else None
         variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv,
-                                   process=process)
+                                   process=process, neutral=neutral)
     else:
         raise InputError(None, f"unknown conversion method {method!r} (bayes or baseline)")
     manifest = {
         "kind": "bayes_sfc.conversion", "package_version": __version__, "style": style, "method": method,
         "actor": actor or "(new speaker: style-level posterior)", "seed": seed,
-        "process_draws": bool(process) if method == "bayes" else False, "samples": len(variants),
+        "generator": ("take model (reads the neutral take)" if getattr(model, "take", None) is not None
+                      and method == "bayes" else "ramps-only generators"),
+        "process_draws": (bool(process) and getattr(model, "take", None) is None) if method == "bayes" else False,
+        "samples": len(variants),
         "model": {"path": None if model_path is None else str(model_path), "features": model.meta.get("features")},
         "input": {"wav": str(wav), "textgrid": str(textgrid), "motion": None if motion is None else str(motion),
                   "sample_rate": inp.sr, "channels": inp.channels,
@@ -346,7 +373,9 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
                 phone_durs = [[p.label, p.start, p.end] for p in timing.phones]
                 manifest["variants"].append({
                     "name": name, "index": v.index, "posterior_draw": v.draw, "files": files,
-                    "key": f"fold_in(PRNGKey({seed}), {v.index})", "gv_target": {k: x.tolist() for k, x in v.gv_target.items()},
+                    "key": (f"fold_in(fold_in(PRNGKey({seed}), crc32({style!r})), {v.index})"
+                            if getattr(model, "take", None) is not None and method == "bayes"
+                            else f"fold_in(PRNGKey({seed}), {v.index})"), "gv_target": {k: x.tolist() for k, x in v.gv_target.items()},
                     "predicted": {"f0_st": f0_t.tolist(), "C": v.contours["rhythm"][:, 0].tolist(),
                                   "energy_db_re_register": v.contours["energy"][:, 0].tolist(),
                                   "f0_st_before_gv": v.before_gv["melody"].tolist()},

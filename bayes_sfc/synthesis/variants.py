@@ -1,4 +1,18 @@
-"""Expressive variants: one joint posterior draw each, GV-equalised (SPEC §2 "Variants").
+"""Expressive variants: one joint posterior draw each (SPEC §2 "Variants").
+
+**Take model** (models fitted with ``inputs="neutral"``, the default).  A
+variant's acoustic contours (melody, rhythm, energy) are one draw of a whole new
+take from the take model given the neutral input
+(:func:`bayes_sfc.models.take_posterior.predict_take` with ``kind="take"``): one
+posterior draw of the parameters, a fresh sentence × style effect, take-level
+effects (f0 offset, f0 range gain — the model's GV —, tempo, energy offset) and
+a residual path correlated across the three f0 points and along the syllables.
+Nothing is added after the fact: no process draws and no GV equalisation of the
+acoustic groups.  The key of variant ``i`` depends on the style too, so that
+variant 1 of two styles does not share its tempo draw.
+
+**Ramps-only generators** (``inputs="ramps"``, the article's mode and the
+previous model, kept for comparison) work as follows; visual groups always do.
 
 Variant ``i`` of a call with seed ``s`` uses its own key
 ``fold_in(PRNGKey(s), i)``, so it is reproducible on its own (asking for 3 or
@@ -56,14 +70,24 @@ class Variant(NamedTuple):
     gv_target: dict            # group -> (dim,) target variances (NaN: not equalised)
 
 
-def variant_key(seed: int, index: int):
-    """The PRNG key of variant ``index`` (1-based) for ``seed``."""
+def style_code(style: str) -> int:
+    """A stable 31-bit code of a style name (folded into the variant keys)."""
+    import zlib
+
+    return zlib.crc32(style.encode("utf-8")) & 0x7FFFFFFF
+
+
+def variant_key(seed: int, index: int, style: str | None = None):
+    """The PRNG key of variant ``index`` (1-based) for ``seed`` (and ``style``, for take-model variants)."""
     from ..jaxconfig import configure
 
     configure()
     import jax
 
-    return jax.random.fold_in(jax.random.PRNGKey(seed), index)
+    key = jax.random.PRNGKey(seed)
+    if style is not None:
+        key = jax.random.fold_in(key, style_code(style))
+    return jax.random.fold_in(key, index)
 
 
 def process_draw(sd: np.ndarray, n_syllables: int, *, key, offset_share: float = OFFSET_SHARE,
@@ -87,7 +111,7 @@ def process_draw(sd: np.ndarray, n_syllables: int, *, key, offset_share: float =
 
 def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = None, n_variants: int = 5,
                     seed: int = 0, gv: bool = True, first: int = 1, process: bool = True,
-                    offset_share: float = OFFSET_SHARE) -> list[Variant]:
+                    offset_share: float = OFFSET_SHARE, neutral=None) -> list[Variant]:
     """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
 
     Parameters
@@ -102,6 +126,10 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
         Add the process draws of the acoustic groups (see the module docstring).
     offset_share : float
         Share of the process variance in the whole-take offset.
+    neutral : TakeInput, optional
+        The neutral take being converted (:func:`bayes_sfc.models.take_data.take_input`).
+        With a take model, the acoustic groups are drawn from it (module docstring);
+        ``gv``, ``process`` and ``offset_share`` then apply to visual groups only.
     """
     import jax
 
@@ -116,20 +144,31 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
     visual = any(g.name in VISUAL_GROUPS for g in post.groups)
     positions = np.arange(-1, n_syllables + 1) if visual else np.arange(n_syllables)
     real = slice(1, n_syllables + 1) if visual else slice(0, n_syllables)
+    take = getattr(model, "take", None) if neutral is not None else None
+    if take is not None:
+        take.check_style(style)
+    # with a take model the ramps-only generators are still asked for the visual groups, if any
+    need_gen = take is None or any(g.name not in TAKE_GROUPS for g in post.groups)
     out = []
     for i in range(first, first + n_variants):
-        key = variant_key(seed, i)
+        key = variant_key(seed, i, style if take is not None else None)
         k_draw, k_pred, k_gv = jax.random.split(key, 3)
         d = int(jax.random.randint(k_draw, (), 0, post.num_draws))
-        mu, sig = predict_mean_std(post, n_syllables, actor, style, key=k_pred, draw_indices=[d], positions=positions)
-        mu, sig = mu[0], np.asarray(sig[0])                           # (rows, G, D), (G, D)
+        if need_gen:
+            mu, sig = predict_mean_std(post, n_syllables, actor, style, key=k_pred, draw_indices=[d],
+                                       positions=positions)
+            mu, sig = mu[0], np.asarray(sig[0])                       # (rows, G, D), (G, D)
         k_proc = jax.random.fold_in(key, 7)      # its own key: the other draws do not depend on `process`
         target = None
-        if gv and model.gv is not None:
+        if need_gen and gv and model.gv is not None:
             gi = gv_group_index(model.gv, actor, style) if actor is not None else None
             target = np.asarray(sample_target_variance(model.gv, style_index=s_idx, group_index=gi, key=k_gv))
         contours, before, tv = {}, {}, {}
+        if take is not None:
+            contours, before, tv, d = _take_contours(take, neutral, actor=actor, style=style, key=key)
         for g, spec in enumerate(post.groups):
+            if take is not None and spec.name in TAKE_GROUPS:
+                continue
             # acoustic groups: the n real syllables; visual groups: with the two virtual syllables
             c = mu[:, g, :spec.dim] if spec.name in VISUAL_GROUPS else mu[real, g, :spec.dim]
             if process and spec.name not in VISUAL_GROUPS:
@@ -152,6 +191,27 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
                 tv[spec.name] = np.full(spec.dim, np.nan)
         out.append(Variant(index=i, draw=d, contours=contours, before_gv=before, gv_target=tv))
     return out
+
+
+#: acoustic groups the take model draws
+TAKE_GROUPS = ("melody", "rhythm", "energy")
+
+
+def _take_contours(take, neutral, *, actor, style, key):
+    """Acoustic contours of one take-model variant: (contours, before_gv, gv_target, posterior draw)."""
+    import jax
+
+    from ..models.take_data import GROUP_SLICES, from_model_scale
+    from ..models.take_posterior import predict_take
+
+    k_draw, k_take = jax.random.split(jax.random.fold_in(key, 101))
+    d = int(jax.random.randint(k_draw, (), 0, take.num_draws))
+    y = from_model_scale(predict_take(take, neutral, actor=actor, style=style, key=k_take, kind="take",
+                                      draw_indices=[d])[0])
+    contours = {g: y[:, sl] for g, sl in GROUP_SLICES.items()}
+    before = {g: v.copy() for g, v in contours.items()}
+    tv = {g: np.full(v.shape[1], np.nan) for g, v in contours.items()}
+    return contours, before, tv, d
 
 
 def baseline_variant(model, n_syllables: int, *, style: str, actor: str, gv: bool = True) -> Variant:

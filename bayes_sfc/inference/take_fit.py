@@ -1,0 +1,151 @@
+"""Fitting the take model: SVI (default) or NUTS on the collapsed posterior, then exact θ draws.
+
+The output layer and the take effects are integrated out in
+:func:`bayes_sfc.models.take.take_model`, so both samplers see only the hidden
+layer, the global level and the scales (a few hundred parameters).  After
+either, every posterior draw gets one draw of each style's output layer from its
+exact Gaussian conditional.  Convergence is judged on *predicted contours*
+(the conditional-mean contour of every training take, per draw): weight-space
+r-hat is meaningless under hidden-unit symmetry.
+"""
+
+from __future__ import annotations
+
+import time
+from functools import partial
+
+import numpy as np
+
+from ..jaxconfig import configure
+from ..models.take import GROUPS, TakeConfig, take_model
+from ..models.take_data import TakeData, buckets
+from ..models.take_posterior import SITES, TakePosterior
+
+__all__ = ["take_model_data", "fit_take", "contour_draws"]
+
+import os
+
+#: length classes of the takes (fewer: faster compile, more padding)
+N_BUCKETS = int(os.environ.get("BAYES_SFC_TAKE_BUCKETS", "2"))
+
+
+def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
+    """The jnp data dict :func:`~bayes_sfc.models.take.take_model` reads."""
+    configure()
+    import jax.numpy as jnp
+
+    def jb(b):
+        return {k: (jnp.asarray(v, jnp.float32) if v.dtype.kind == "f" else jnp.asarray(v))
+                for k, v in b.items() if k != "take"}
+
+    return {"buckets": [jb(b) for b in buckets(td, n_buckets=n_buckets)], "n_styles": len(td.styles),
+            "n_actors": len(td.actors), "n_sentences": len(td.sentences)}
+
+
+def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk: int = 50):
+    """θ draws (one per posterior draw) and the conditional-mean contours of the training takes."""
+    import jax
+    import jax.numpy as jnp
+
+    from ..models.take import _group_parts, derived, style_stats
+
+    def one(d, k):
+        p = derived(d, config)
+        thetas, means = [], []
+        for g in range(len(GROUPS)):
+            _, Q, u, Lq, mean = style_stats(p, data, config, g)
+            mu = mean[None] + jax.scipy.linalg.cho_solve((Lq, True), u[..., None])[..., 0]
+            e = jax.random.normal(jax.random.fold_in(k, g), mu.shape)
+            thetas.append(mu + jax.scipy.linalg.solve_triangular(jnp.swapaxes(Lq, -1, -2), e[..., None],
+                                                                 lower=False)[..., 0])
+            # conditional-mean contour of each training take (the quantity convergence is judged on)
+            rows = []
+            for bk in data["buckets"]:
+                full = dict(bk, M=jnp.broadcast_to(bk["row"][..., None], bk["M"].shape))
+                Xd = _group_parts(g, p, full, config, data["n_actors"], data["n_sentences"])[0]
+                rows.append(jnp.einsum("unp,up->un", Xd, mu[bk["style"]]).reshape(-1))
+            means.append(jnp.concatenate(rows))
+        return thetas, jnp.concatenate(means)
+
+    f = jax.jit(jax.vmap(one))
+    S = draws["c0"].shape[0]
+    keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(S))
+    th_parts, c_parts = [], []
+    for a in range(0, S, chunk):
+        sl = slice(a, min(S, a + chunk))
+        th, c = f({k: jnp.asarray(v[sl]) for k, v in draws.items()}, keys[sl])
+        th_parts.append([np.asarray(t) for t in th])
+        c_parts.append(np.asarray(c))
+    thetas = [np.concatenate([p[g] for p in th_parts]) for g in range(len(GROUPS))]
+    return thetas, np.concatenate(c_parts)
+
+
+def contour_draws(post: TakePosterior, td: TakeData) -> np.ndarray:
+    """Conditional-mean contours (S, values) of the takes of ``td`` (for diagnostics and tests)."""
+    import jax
+
+    data = take_model_data(td)
+    draws = {k: post.draws[k] for k in SITES}
+    return _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(0))[1]
+
+
+def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = TakeConfig(), steps: int = 3000,
+             lr: float = 0.01, num_draws: int = 400, num_warmup: int = 500, num_samples: int = 500,
+             num_chains: int = 2, max_tree_depth: int = 7, guide: str = "lowrank", progress: bool = False,
+             neutral_style: str = "neutral") -> tuple[TakePosterior, dict]:
+    """Fit the take model to ``td`` by SVI or NUTS.
+
+    Returns
+    -------
+    post : TakePosterior
+    diag : dict
+        Settings, timings, and for NUTS divergences, tree depths, and r-hat / bulk
+        ESS of the predicted contours; for SVI the ELBO trace.
+    """
+    configure()
+    import jax
+
+    data = take_model_data(td)
+    model = partial(take_model, config=config)
+    k_fit, k_theta = jax.random.split(key)
+    t0 = time.perf_counter()
+    diag: dict = {"method": method}
+    if method == "svi":
+        from .svi import fit_svi
+
+        res = fit_svi(model, {"data": data}, key=k_fit, steps=steps, lr=lr, num_draws=num_draws, guide=guide,
+                      progress=progress)
+        draws = {k: res.draws[k] for k in SITES}
+        diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
+    elif method == "nuts":
+        from .nuts import fit_nuts
+
+        res = fit_nuts(model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
+                       num_chains=num_chains, max_tree_depth=max_tree_depth, progress=progress)
+        draws = {k: res.draws[k] for k in SITES}
+        st = res.sample_stats
+        diag.update(settings=res.settings, divergences=int(np.sum(st["diverging"])),
+                    mean_steps=float(np.mean(st["num_steps"])), max_steps=int(np.max(st["num_steps"])),
+                    at_max_depth=float(np.mean(st["num_steps"] >= 2 ** max_tree_depth - 1)))
+    else:
+        raise ValueError(f"unknown method {method!r} (svi or nuts)")
+    thetas, contours = _theta_and_contours(draws, data, config, k_theta)
+    diag["wall_s"] = time.perf_counter() - t0
+    if method == "nuts":
+        from numpyro.diagnostics import effective_sample_size, split_gelman_rubin
+
+        c = contours.reshape(num_chains, -1, contours.shape[-1])
+        ok = np.std(c, axis=(0, 1)) > 1e-9
+        rh = np.asarray(split_gelman_rubin(c[..., ok]))
+        ess = np.asarray(effective_sample_size(c[..., ok]))
+        diag.update(rhat_max=float(np.max(rh)), rhat_q99=float(np.quantile(rh, 0.99)),
+                    ess_bulk_min=float(np.min(ess)), ess_bulk_q01=float(np.quantile(ess, 0.01)),
+                    n_contour_values=int(ok.sum()))
+    all_draws = {k: np.asarray(v, np.float32) for k, v in draws.items()}
+    for (name, _, _), th in zip(GROUPS, thetas):
+        all_draws[f"theta_{name}"] = np.asarray(th, np.float32)
+    post = TakePosterior(config=config, draws=all_draws, actors=td.actors, styles=td.styles,
+                         sentences=td.sentences, scale=td.scale, neutral_style=neutral_style,
+                         inference={k: v for k, v in diag.items() if k != "losses"})
+    diag["contours"] = contours
+    return post, diag

@@ -1,0 +1,267 @@
+"""Feature set → arrays of the take model: each expressive take beside the neutral take it converts.
+
+The take model (:mod:`bayes_sfc.models.take`) predicts an expressive take from
+the neutral take of the same actor and sentence, so every training row pairs an
+expressive syllable with the neutral syllable it corresponds to:
+
+- the **neutral reference** of (actor, sentence) is its first neutral take (by
+  take label), as a conversion starts from one neutral take;
+- when the two takes have the same number of syllables, syllable *i* pairs
+  with syllable *i*; otherwise (EmoDB labellers merged or split syllables in
+  20 of 57 takes) the syllable labels are aligned with :class:`difflib.SequenceMatcher`
+  and a syllable outside the matched blocks takes the neutral syllable at the same
+  relative position in its unmatched stretch;
+- a take with no neutral take of its actor and sentence is left out (counted in
+  :attr:`TakeData.dropped`).
+
+Outputs ``D = 5``: the three f0 points (semitones re register), rhythm as
+``log(1 + C)`` (nearly Gaussian, where C itself is skewed), and energy (dB re
+register).  Values are divided by one scale per output (the sd of the training
+values; the f0 points share one), not centred: the model reads the neutral
+values on the same scale.  The inputs of the hidden layer are the three ramps and
+the three position features of the *neutral* syllable
+(:mod:`bayes_sfc.features.positions`).
+
+Takes are laid out as ``(U, N, ...)`` (U takes, N syllables, padded and
+masked) with a style, actor and sentence index each; :func:`buckets` splits them
+into a few length classes so that no take pays for the longest one's padding.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from ..features.featureset import FeatureSet
+from ..features.positions import PAUSE_MIN_S, PAUSE_SCALE, model_positions
+from ..features.ramps import ramps
+
+__all__ = ["OUTPUTS", "GROUP_SLICES", "TakeData", "TakeInput", "build_take_data", "align_syllables",
+           "take_input", "neutral_reference", "to_model_scale", "from_model_scale", "buckets"]
+
+#: the take model's outputs, in order
+OUTPUTS = ("f0_20", "f0_50", "f0_80", "log1p_C", "energy")
+#: feature group -> slice of OUTPUTS
+GROUP_SLICES = {"melody": slice(0, 3), "rhythm": slice(3, 4), "energy": slice(4, 5)}
+
+
+class TakeInput(NamedTuple):
+    """What the model reads of one take to predict (one neutral take, mapped to the output syllables)."""
+
+    x: np.ndarray       # (n, 5) neutral values on the model's (raw) scale: f0 st, log(1+C), energy; NaN masked
+    P: np.ndarray       # (n, 6) hidden-layer inputs: ramps + position features
+
+
+class TakeData(NamedTuple):
+    """Arrays the take model consumes (numpy; see the module docstring).  U takes, N syllables (padded)."""
+
+    Y: np.ndarray          # (U, N, 5) expressive values / scale, 0 where unobserved
+    M: np.ndarray          # (U, N, 5) bool observed
+    X: np.ndarray          # (U, N, 5) neutral values / scale, 0 where unobserved
+    XM: np.ndarray         # (U, N, 5) bool neutral observed
+    P: np.ndarray          # (U, N, 6) hidden-layer inputs
+    length: np.ndarray     # (U,) syllables of each take
+    style: np.ndarray      # (U,) style index
+    actor: np.ndarray      # (U,) actor index
+    sentence: np.ndarray   # (U,) sentence index
+    utt: np.ndarray        # (U,) feature-set utterance index
+    neutral_utt: np.ndarray  # (U,) utterance index of the neutral reference
+    scale: np.ndarray      # (5,) output scales
+    actors: tuple
+    styles: tuple          # expressive styles
+    sentences: tuple
+    dropped: tuple         # ids of takes left out (no neutral reference)
+
+
+def to_model_scale(v: np.ndarray) -> np.ndarray:
+    """(…, 5) raw values with C in column 3 → model values (log(1 + C))."""
+    v = np.array(v, dtype=float, copy=True)
+    v[..., 3] = np.log1p(np.maximum(v[..., 3], -0.95))
+    return v
+
+
+def from_model_scale(v: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`to_model_scale`: column 3 back to C."""
+    v = np.array(v, dtype=float, copy=True)
+    v[..., 3] = np.expm1(v[..., 3])
+    return v
+
+
+def align_syllables(target: Sequence[str], source: Sequence[str]) -> np.ndarray:
+    """Index into ``source`` of the syllable each ``target`` syllable corresponds to.
+
+    Examples
+    --------
+    >>> align_syllables(["a", "b", "c"], ["a", "b", "c"]).tolist()
+    [0, 1, 2]
+    >>> align_syllables(["heu", "te", "a", "bend"], ["heute", "abend"]).tolist()
+    [0, 0, 1, 1]
+    """
+    nt, ns = len(target), len(source)
+    if nt == ns:
+        return np.arange(nt)
+    out = np.full(nt, -1)
+    sm = difflib.SequenceMatcher(a=list(target), b=list(source), autojunk=False)
+    for a, b, size in sm.get_matching_blocks():
+        out[a:a + size] = np.arange(b, b + size)
+    # unmatched stretches: the same relative position within the source's unmatched stretch
+    i = 0
+    while i < nt:
+        if out[i] >= 0:
+            i += 1
+            continue
+        j = i
+        while j < nt and out[j] < 0:
+            j += 1
+        lo = out[i - 1] + 1 if i > 0 else 0
+        hi = out[j] - 1 if j < nt else ns - 1
+        if hi < lo:           # nothing left between the neighbours: take the nearer neighbour
+            hi = lo = min(max(lo - 1, 0), ns - 1)
+        for k in range(i, j):
+            out[k] = lo + int(np.floor((k - i + 0.5) / (j - i) * (hi - lo + 1)))
+        i = j
+    return np.clip(out, 0, ns - 1)
+
+
+def _raw_values(fs: FeatureSet, k: int) -> np.ndarray:
+    sl = fs.utterance_slice(k)
+    f0 = np.where(fs.arrays["f0_mask"][sl], fs.arrays["f0"][sl], np.nan)
+    return to_model_scale(np.column_stack([f0, fs.arrays["C"][sl], fs.arrays["energy"][sl]]))
+
+
+def _positions(fs: FeatureSet, k: int) -> np.ndarray:
+    sl = fs.utterance_slice(k)
+    if "positions" in fs.arrays:
+        return np.asarray(fs.arrays["positions"][sl], float)
+    # feature sets saved before positions existed: pauses only, word boundaries unknown
+    pa = np.asarray(fs.arrays["pause_after"][sl], float)
+    n = pa.size
+    to = np.zeros(n)
+    nxt = 0
+    for i in range(n - 1, -1, -1):
+        nxt = 0 if (pa[i] >= PAUSE_MIN_S or i == n - 1) else nxt + 1
+        to[i] = nxt
+    return np.column_stack([np.full(n, np.nan), np.full(n, np.nan), to / PAUSE_SCALE])
+
+
+def take_input(x_raw: np.ndarray, positions: np.ndarray) -> TakeInput:
+    """A :class:`TakeInput` from a neutral take's (n, 5) model-scale values and (n, 3) positions."""
+    n = x_raw.shape[0]
+    return TakeInput(x=np.asarray(x_raw, float), P=np.column_stack([ramps(n), model_positions(positions)]))
+
+
+def neutral_reference(fs: FeatureSet, among=None) -> dict:
+    """(actor, sentence) → utterance index of the first neutral take (of the utterances ``among``)."""
+    ref = {}
+    for k, u in sorted(enumerate(fs.utterances), key=lambda ku: str(ku[1]["take"])):
+        if among is not None and k not in among:
+            continue
+        if u["style"] == fs.neutral_style:
+            ref.setdefault((u["actor"], u["sentence"]), k)
+    return ref
+
+
+def paired_input(fs: FeatureSet, k: int, ref: dict) -> tuple[TakeInput, int] | None:
+    """The input of expressive take ``k`` (mapped onto its syllables) and its neutral take, or None."""
+    u = fs.utterances[k]
+    j = ref.get((u["actor"], u["sentence"]))
+    if j is None:
+        return None
+    idx = align_syllables(u.get("syllables") or [""] * u["n_syllables"],
+                          fs.utterances[j].get("syllables") or [""] * fs.utterances[j]["n_syllables"])
+    if len(idx) != u["n_syllables"]:      # no labels and different counts: relative position
+        n, m = u["n_syllables"], fs.utterances[j]["n_syllables"]
+        idx = np.minimum(((np.arange(n) + 0.5) / n * m).astype(int), m - 1)
+    x = _raw_values(fs, j)[idx]
+    pos = _positions(fs, j)[idx]
+    n = u["n_syllables"]
+    return TakeInput(x=x, P=np.column_stack([ramps(n), model_positions(pos)])), j
+
+
+def build_take_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None, actors=None, styles=None,
+                    sentences=None, scale: np.ndarray | None = None) -> TakeData:
+    """Lay out the expressive takes among ``utterances`` (default all) with their neutral inputs.
+
+    ``actors`` / ``styles`` / ``sentences`` fix the index order (default: those
+    of the training takes), ``scale`` the output scales (default: the training
+    values' sd), so that a fold's training and test layouts agree.
+    """
+    use = set(range(len(fs.utterances))) if utterances is None else {int(k) for k in utterances}
+    ref = neutral_reference(fs, among=use)
+    neutral = fs.neutral_style
+    takes, dropped = [], []
+    for k in sorted(use):
+        u = fs.utterances[k]
+        if u["style"] == neutral:
+            continue
+        pi = paired_input(fs, k, ref)
+        if pi is None:
+            dropped.append(u["id"])
+            continue
+        takes.append((k, pi[0], pi[1]))
+    if not takes:
+        from ..errors import InputError
+
+        raise InputError(None, "no expressive take has a neutral take of the same actor and sentence: "
+                               "the take model needs paired neutral / expressive takes")
+    actors = tuple(actors or sorted({fs.utterances[k]["actor"] for k, _, _ in takes}))
+    styles = tuple(styles or sorted({fs.utterances[k]["style"] for k, _, _ in takes}))
+    sentences = tuple(sentences or sorted({fs.utterances[k]["sentence"] for k, _, _ in takes}))
+    takes = [t for t in takes if fs.utterances[t[0]]["style"] in styles]
+    ys = {k: _raw_values(fs, k) for k, _, _ in takes}
+    if scale is None:
+        allv = np.concatenate([ys[k] for k, _, _ in takes])
+        sd = np.nanstd(allv, axis=0)
+        sd[:3] = np.nanstd(allv[:, :3])
+        scale = np.where(np.isfinite(sd) & (sd > 1e-6), sd, 1.0)
+    U, N = len(takes), max(fs.utterances[k]["n_syllables"] for k, _, _ in takes)
+    Y = np.zeros((U, N, 5))
+    M = np.zeros((U, N, 5), bool)
+    X = np.zeros((U, N, 5))
+    XM = np.zeros((U, N, 5), bool)
+    P = np.zeros((U, N, 6))
+    length = np.zeros(U, np.int32)
+    style, actor, sent = (np.zeros(U, np.int32) for _ in range(3))
+    utt = np.zeros(U, np.int32)
+    nutt = np.zeros(U, np.int32)
+    for i, (k, inp, j) in enumerate(takes):
+        u = fs.utterances[k]
+        n = u["n_syllables"]
+        y = ys[k] / scale
+        x = inp.x / scale
+        Y[i, :n] = np.nan_to_num(y)
+        M[i, :n] = np.isfinite(y)
+        X[i, :n] = np.nan_to_num(x)
+        XM[i, :n] = np.isfinite(x)
+        P[i, :n] = inp.P
+        length[i] = n
+        style[i] = styles.index(u["style"])
+        actor[i] = actors.index(u["actor"]) if u["actor"] in actors else 0
+        sent[i] = sentences.index(u["sentence"]) if u["sentence"] in sentences else 0
+        utt[i] = k
+        nutt[i] = j
+    return TakeData(Y=Y, M=M, X=X, XM=XM, P=P, length=length, style=style, actor=actor, sentence=sent, utt=utt,
+                    neutral_utt=nutt, scale=np.asarray(scale, float), actors=actors, styles=styles,
+                    sentences=sentences, dropped=tuple(dropped))
+
+
+def buckets(data: TakeData, *, n_buckets: int = 3) -> list[dict]:
+    """Split the takes into up to ``n_buckets`` length classes, each padded to its own longest take.
+
+    A take's covariance costs O(n³): padding every take to the longest one wastes
+    most of it.  Returns numpy dicts of the per-take arrays (``Y, M, X, XM, P, row,
+    style, actor, sentence``) and the take indices (``take``).
+    """
+    order = np.argsort(data.length, kind="stable")
+    parts = [p for p in np.array_split(order, min(n_buckets, len(order))) if p.size]
+    out = []
+    for idx in parts:
+        idx = np.sort(idx)
+        n = int(data.length[idx].max())
+        row = np.arange(n)[None, :] < data.length[idx, None]
+        out.append({"Y": data.Y[idx, :n], "M": data.M[idx, :n], "X": data.X[idx, :n], "XM": data.XM[idx, :n],
+                    "P": data.P[idx, :n], "row": row, "style": data.style[idx], "actor": data.actor[idx],
+                    "sentence": data.sentence[idx], "take": idx})
+    return out

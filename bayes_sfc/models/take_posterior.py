@@ -1,0 +1,168 @@
+"""Posterior of the take model and prediction of a take from a neutral input.
+
+:class:`TakePosterior` holds numpy draws of the sampled sites (hidden layer,
+global level, scales) and, per draw, one exact draw ``theta_<group>`` of every
+style's output layer from its Gaussian conditional
+(:func:`bayes_sfc.models.take.conditional_theta`).  :func:`predict_take` turns a
+neutral input (:class:`~bayes_sfc.models.take_data.TakeInput`) into draws of the
+expressive take's values:
+
+- ``kind="mean"``: the contour mean of each draw (a known actor's deviations;
+  for a new actor or a new sentence, their prior mean 0) — the posterior mean is
+  its average over draws;
+- ``kind="take"``: a whole new take per draw — a fresh sentence × style effect,
+  for a new actor fresh actor deviations and sds from the style level, and a
+  take-level offset, tempo, f0 range gain and residual path drawn from the
+  take's covariance.  These are the variants.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from ..errors import UnknownStyleError
+from .take import GROUPS, TakeConfig
+from .take_data import TakeInput
+
+__all__ = ["TakePosterior", "predict_take", "SITES"]
+
+#: the sampled sites of :func:`bayes_sfc.models.take.take_model`
+SITES = ("W1", "b1", "c0", "g0", "V0", "tau_raw", "ls_mu", "ls_tau_raw", "ls_eta", "ls_eps", "phi_raw", "L3")
+
+
+@dataclass
+class TakePosterior:
+    """Posterior draws of the take model (see :mod:`bayes_sfc.models.take`)."""
+
+    config: TakeConfig
+    draws: dict                 # site -> (S, ...) and theta_<group> -> (S, n_styles, p_g)
+    actors: tuple
+    styles: tuple               # expressive styles
+    sentences: tuple
+    scale: np.ndarray           # (5,)
+    neutral_style: str = "neutral"
+    inference: dict = field(default_factory=dict)
+
+    @property
+    def num_draws(self) -> int:
+        return int(self.draws["c0"].shape[0])
+
+    def check_style(self, style: str) -> int:
+        if style not in self.styles:
+            raise UnknownStyleError(None, f"unknown style {style!r}; known styles: {', '.join(self.styles)}")
+        return self.styles.index(style)
+
+
+def _pad(n: int) -> int:
+    return max(8, int(np.ceil(n / 8.0)) * 8)
+
+
+@lru_cache(maxsize=16)
+def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: str):
+    """Jitted, draw-vectorised prediction for one padded length (compiled once per size class)."""
+    from ..jaxconfig import configure
+
+    configure()
+    import jax
+    import jax.numpy as jnp
+
+    from .take import _group_parts, derived, sd_table
+
+    def one(draw, thetas, bk, actor_on, key):
+        p = derived(draw, config)
+        s = bk["style"][0]
+        keys = jax.random.split(key, 4)
+        # a new actor: its deviations and sds drawn around the style level
+        eps = jax.random.normal(keys[0], (A, S, 9))
+        sd_new = sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], eps)[0, s]
+        sd_known = p["sd"][bk["actor"][0], s]
+        sd = actor_on * sd_known + (1.0 - actor_on) * sd_new
+        outs = []
+        for g, (name, d0, Dg) in enumerate(GROUPS):
+            b = dict(bk, sd=sd[None])
+            Xd, _, _, B, mean, var = _group_parts(g, p, b, config, A, J, actor_on=actor_on, sentence_on=0.0)
+            th = thetas[g][s]
+            mu = Xd[0] @ th                                                   # (n·Dg,)
+            if kind == "take":
+                q = var.shape[0] // Dg
+                t = p["tau"][:, d0:d0 + Dg]                                   # (6, Dg)
+                kg = jax.random.split(jax.random.fold_in(keys[1], g), 3)
+                # fresh sentence × style effect, and for a new actor fresh deviations (offset, gain)
+                beta = t[5] * jax.random.normal(kg[0], (Dg,))
+                dc = (1.0 - actor_on) * t[3] * jax.random.normal(kg[1], (Dg,))
+                dg = (1.0 - actor_on) * t[4] * jax.random.normal(kg[2], (Dg,))
+                xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, jnp.arange(Dg), jnp.arange(Dg) * q + 1]  # (n, Dg)
+                mu = mu + (beta + dc + dg * xc).reshape(-1)
+                L = jnp.linalg.cholesky(B[0])
+                mu = mu + L @ jax.random.normal(jax.random.fold_in(keys[2], g), (n_pad * Dg,))
+            outs.append(mu.reshape(n_pad, Dg))
+        return jnp.concatenate(outs, axis=-1)                                 # (n, 5) deviation from x̄ + xc
+
+    def f(draws, thetas, bk, actor_on, keys):
+        return jax.vmap(one, in_axes=(0, 0, None, None, 0))(draws, thetas, bk, actor_on, keys)
+
+    return jax.jit(f)
+
+
+def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, style: str, key,
+                 kind: str = "mean", draw_indices=None, num_draws: int | None = None) -> np.ndarray:
+    """Draws (S', n, 5) of an expressive take of ``style`` from the neutral input ``inp``.
+
+    Values are on the raw model scale (f0 points in semitones re register,
+    ``log(1 + C)``, energy dB re register; :func:`bayes_sfc.models.take_data.from_model_scale`
+    gives C).  ``actor=None`` (or an actor unknown to the model) predicts a new
+    speaker from the style level.  ``kind`` is ``"mean"`` or ``"take"`` (module docstring).
+    """
+    from ..jaxconfig import configure
+
+    configure()
+    import jax
+    import jax.numpy as jnp
+
+    from .take import derived  # noqa: F401  (documented dependency of the compiled function)
+
+    if kind not in ("mean", "take"):
+        raise ValueError(f"kind must be 'mean' or 'take', got {kind!r}")
+    s = post.check_style(style)
+    known = actor is not None and actor in post.actors
+    a = post.actors.index(actor) if known else 0
+    k_pick, k_draw = jax.random.split(key)
+    S_all = post.num_draws
+    if draw_indices is not None:
+        idx = np.asarray(draw_indices, int)
+    elif num_draws is None:
+        idx = np.arange(S_all)
+    else:
+        idx = np.asarray(jax.random.choice(k_pick, S_all, (num_draws,), replace=num_draws > S_all))
+    n = inp.x.shape[0]
+    n_pad = _pad(n)
+    xs = inp.x / post.scale
+    X = np.zeros((1, n_pad, 5))
+    XM = np.zeros((1, n_pad, 5), bool)
+    P = np.zeros((1, n_pad, inp.P.shape[1]))
+    X[0, :n] = np.nan_to_num(xs)
+    XM[0, :n] = np.isfinite(xs)
+    P[0, :n] = inp.P
+    row = np.zeros((1, n_pad), bool)
+    row[0, :n] = True
+    M = np.broadcast_to(row[..., None], (1, n_pad, 5))
+    bk = {"Y": jnp.zeros((1, n_pad, 5), jnp.float32), "M": jnp.asarray(M), "X": jnp.asarray(X, jnp.float32),
+          "XM": jnp.asarray(XM), "P": jnp.asarray(P, jnp.float32), "row": jnp.asarray(row),
+          "style": jnp.array([s], jnp.int32), "actor": jnp.array([a], jnp.int32),
+          "sentence": jnp.zeros(1, jnp.int32)}
+    draws = {k: jnp.asarray(post.draws[k][idx]) for k in SITES}
+    thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in GROUPS]
+    keys = jax.vmap(lambda i: jax.random.fold_in(k_draw, i))(jnp.arange(len(idx)))
+    fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind)
+    dev = np.asarray(fn(draws, thetas, bk, float(known), keys))[:, :n]          # (S', n, 5), model units
+    # back to raw units: y = x̄ + xc + deviation, where x̄ is the neutral mean of each group
+    base = np.zeros((n, 5))
+    for name, d0, Dg in GROUPS:
+        x = xs[:, d0:d0 + Dg]
+        ok = np.isfinite(x)
+        xbar = float(x[ok].mean()) if ok.any() else 0.0
+        base[:, d0:d0 + Dg] = np.where(ok, x, xbar)
+    return (base[None] + dev) * post.scale

@@ -1,0 +1,227 @@
+"""The take model: data layout, syllable alignment, fitting, prediction, variants, storage."""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from bayes_sfc.features.featureset import FeatureSet  # noqa: E402
+from bayes_sfc.features.ramps import ramps  # noqa: E402
+from bayes_sfc.models.take_data import (align_syllables, build_take_data, buckets, from_model_scale,  # noqa: E402
+                                        paired_input, neutral_reference, to_model_scale)
+
+#: known truth of the simulation: style -> (f0 offset st, f0 gain on the neutral's deviation, log(1+C) offset,
+#: energy offset dB)
+TRUTH = {"happy": (4.0, 0.5, -0.05, 2.0), "sad": (-3.0, -0.4, 0.15, -1.5)}
+TAKE_SD = 1.0       # take-level f0 offset sd (st)
+RESID_SD = 0.5      # per-syllable f0 residual sd (st)
+
+
+def take_featureset(*, seed: int = 0, n_sentences: int = 10, actors=("a", "b"), takes: int = 2) -> FeatureSet:
+    """Neutral takes with sentence-specific contours; expressive takes from a known take model."""
+    rng = np.random.default_rng(seed)
+    cols = {k: [] for k in ("utt", "syl", "ramps", "f0", "f0_mask", "C", "energy", "energy_db", "expected",
+                            "duration", "pause_after", "nucleus", "bounds", "positions")}
+    utts = []
+
+    def add(a, s, sent, take, f0, C, e):
+        n = len(C)
+        k = len(utts)
+        mask = np.isfinite(f0)
+        cols["utt"].append(np.full(n, k, np.int32))
+        cols["syl"].append(np.arange(n, dtype=np.int32))
+        cols["ramps"].append(ramps(n))
+        cols["f0"].append(f0)
+        cols["f0_mask"].append(mask)
+        cols["C"].append(C)
+        cols["energy"].append(e)
+        cols["energy_db"].append(e - 20)
+        cols["expected"].append(np.full(n, 0.2))
+        cols["duration"].append(np.full(n, 0.2))
+        pa = np.zeros(n)
+        pa[n // 2] = 0.2
+        cols["pause_after"].append(pa)
+        t = np.arange(n) * 0.2
+        cols["nucleus"].append(np.stack([t + 0.05, t + 0.15], 1))
+        cols["bounds"].append(np.stack([t, t + 0.2], 1))
+        cols["positions"].append(np.column_stack([np.ones(n), np.ones(n), np.zeros(n)]))
+        utts.append({"id": f"{a}_{s}_{sent}_{take}", "actor": a, "style": s, "sentence": sent, "take": str(take),
+                     "n_syllables": n, "audio": "", "alignment": None, "motion": None,
+                     "syllables": [f"{sent}{i}" for i in range(n)]})
+
+    for j in range(n_sentences):
+        n = 5 + j % 6
+        shape = 3.0 * rng.standard_normal(n)          # the sentence's own melody
+        for a in actors:
+            x = np.repeat(shape[:, None], 3, 1) + np.array([-0.3, 0.0, 0.3]) + 0.3 * rng.standard_normal((n, 3))
+            x[rng.random(n) < 0.1] = np.nan
+            Cn = 0.1 * rng.standard_normal(n)
+            en = 2.0 * rng.standard_normal(n)
+            add(a, "neutral", f"s{j}", 1, x, Cn, en)
+            xbar = np.nanmean(x)
+            for s, (off, gain, c_off, e_off) in TRUTH.items():
+                for t in range(1, takes + 1):
+                    dev = np.where(np.isfinite(x), x - xbar, 0.0)
+                    y = xbar + dev * (1 + gain) + off + TAKE_SD * rng.standard_normal() \
+                        + RESID_SD * rng.standard_normal((n, 1)) + 0.1 * rng.standard_normal((n, 3))
+                    y[rng.random(n) < 0.1] = np.nan
+                    C = np.expm1(np.log1p(Cn) + c_off + 0.05 * rng.standard_normal(n))
+                    e = en + e_off + 0.5 * rng.standard_normal(n)
+                    add(a, s, f"s{j}", t, y, C, e)
+    arrays = {k: np.concatenate(v) for k, v in cols.items()}
+    return FeatureSet(arrays=arrays, utterances=utts,
+                      meta={"corpus": "simulated-takes", "neutral_style": "neutral",
+                            "actors": {a: {"f0_ref_hz": 100.0} for a in actors}})
+
+
+@pytest.fixture(scope="module")
+def tfs():
+    return take_featureset()
+
+
+@pytest.fixture(scope="module")
+def fitted(tfs):
+    import jax
+
+    from bayes_sfc.inference.take_fit import fit_take
+
+    train = [k for k, u in enumerate(tfs.utterances) if u["sentence"] not in ("s8", "s9")]
+    td = build_take_data(tfs, utterances=train)
+    post, diag = fit_take(td, key=jax.random.PRNGKey(0), steps=1500, num_draws=100)
+    return post, diag, train
+
+
+def test_align_equal_lengths_is_identity():
+    assert align_syllables(list("abcd"), list("abcd")).tolist() == [0, 1, 2, 3]
+
+
+def test_align_merged_and_split_syllables():
+    # a merged syllable maps two target syllables onto one source syllable, in order
+    idx = align_syllables(["was", "sind", "tisch", "stehen", "hn"], ["was", "sind", "tisch", "stehn"])
+    assert idx.tolist()[:3] == [0, 1, 2] and set(idx[3:].tolist()) == {3}
+    idx = align_syllables(["an", "binichjetzt", "im"], ["an", "bin", "ich", "jetzt", "im"])
+    assert idx[0] == 0 and idx[-1] == 4 and 1 <= idx[1] <= 3
+    assert np.all(np.diff(align_syllables(list("abxyzcd"), list("abcd"))) >= 0)
+
+
+def test_model_scale_round_trip():
+    v = np.array([[1.0, 2.0, 3.0, 0.3, -2.0], [np.nan, 0.0, 1.0, -0.5, 4.0]])
+    back = from_model_scale(to_model_scale(v))
+    assert np.allclose(back, v, equal_nan=True)
+    assert to_model_scale(v)[0, 3] == pytest.approx(np.log1p(0.3))
+
+
+def test_take_data_pairs_each_expressive_take_with_its_neutral(tfs):
+    td = build_take_data(tfs)
+    ref = neutral_reference(tfs)
+    assert td.length.size == sum(u["style"] != "neutral" for u in tfs.utterances)
+    assert td.styles == ("happy", "sad")
+    for i in range(0, td.length.size, 7):
+        u = tfs.utterances[td.utt[i]]
+        assert td.neutral_utt[i] == ref[(u["actor"], u["sentence"])]
+        n = td.length[i]
+        assert td.M[i, n:].sum() == 0 and td.P[i, :n, :3] == pytest.approx(ramps(n))
+    # the neutral input, on the model's scale, is what the data layout holds
+    x = paired_input(tfs, int(td.utt[0]), ref)[0].x / td.scale
+    n = td.length[0]
+    assert np.allclose(np.nan_to_num(x), td.X[0, :n])
+
+
+def test_buckets_cover_every_take_once(tfs):
+    td = build_take_data(tfs)
+    bks = buckets(td, n_buckets=3)
+    taken = np.concatenate([b["take"] for b in bks])
+    assert sorted(taken.tolist()) == list(range(td.length.size))
+    for b in bks:
+        assert b["Y"].shape[1] == td.length[b["take"]].max()
+        assert np.array_equal(b["row"].sum(1), td.length[b["take"]])
+
+
+def test_no_pairs_is_a_clear_error():
+    from bayes_sfc.errors import InputError
+
+    fs = take_featureset(n_sentences=2)
+    keep = [k for k, u in enumerate(fs.utterances) if u["style"] != "neutral"]
+    with pytest.raises(InputError, match="neutral take"):
+        build_take_data(fs, utterances=keep)
+
+
+def test_fit_recovers_style_offsets_and_gains(tfs, fitted):
+    """Held-out sentences: the posterior mean follows the known take model, not a constant."""
+    import jax
+
+    from bayes_sfc.models.take_posterior import predict_take
+
+    post, diag, train = fitted
+    assert np.all(np.isfinite(diag["losses"]))
+    ref = neutral_reference(tfs)
+    errs, errs_shift = [], []
+    for k, u in enumerate(tfs.utterances):
+        if u["sentence"] not in ("s8", "s9") or u["style"] == "neutral":
+            continue
+        inp = paired_input(tfs, k, ref)[0]
+        m = predict_take(post, inp, actor=u["actor"], style=u["style"], key=jax.random.PRNGKey(k), kind="mean")
+        m = m.mean(0)
+        off, gain, _, e_off = TRUTH[u["style"]]
+        x = inp.x[:, :3]
+        xbar = np.nanmean(x)
+        expect = xbar + np.where(np.isfinite(x), x - xbar, 0.0) * (1 + gain) + off
+        errs.append(np.sqrt(np.mean((m[:, :3] - expect) ** 2)))
+        errs_shift.append(np.sqrt(np.mean((np.where(np.isfinite(x), x, xbar) + off - expect) ** 2)))
+        assert m[:, 4].mean() - np.nanmean(inp.x[:, 4]) == pytest.approx(e_off, abs=0.6)
+    # the gain on the neutral's own contour is learnt: better than neutral + the right shift
+    assert np.mean(errs) < 0.6 * np.mean(errs_shift)
+    assert np.mean(errs) < 0.8
+
+
+def test_take_draws_spread_like_the_truth(tfs, fitted):
+    """Predictive takes vary by about the known take sd; the mean draws much less."""
+    import jax
+
+    from bayes_sfc.models.take_posterior import predict_take
+
+    post, _, _ = fitted
+    ref = neutral_reference(tfs)
+    k = next(k for k, u in enumerate(tfs.utterances) if u["sentence"] == "s9" and u["style"] == "happy")
+    inp = paired_input(tfs, k, ref)[0]
+    takes = predict_take(post, inp, actor="a", style="happy", key=jax.random.PRNGKey(1), kind="take")
+    means = predict_take(post, inp, actor="a", style="happy", key=jax.random.PRNGKey(1), kind="mean")
+    utt_sd = takes[:, :, :3].mean((1, 2)).std()
+    assert 0.6 * TAKE_SD < utt_sd < 1.8 * TAKE_SD
+    assert means[:, :, :3].mean((1, 2)).std() < 0.5 * utt_sd
+    # the same key gives the same draws; a new speaker is predicted too
+    again = predict_take(post, inp, actor="a", style="happy", key=jax.random.PRNGKey(1), kind="take")
+    assert np.array_equal(takes, again)
+    new = predict_take(post, inp, actor=None, style="happy", key=jax.random.PRNGKey(2), kind="take")
+    assert np.all(np.isfinite(new))
+
+
+def test_unknown_style_is_typed(fitted):
+    from bayes_sfc.errors import UnknownStyleError
+
+    with pytest.raises(UnknownStyleError, match="known styles"):
+        fitted[0].check_style("furious")
+
+
+def test_store_round_trip_and_dimension_check(tfs, fitted, tmp_path):
+    from bayes_sfc.models.store import FittedModel, ModelStoreError, _load_take
+
+    post, _, _ = fitted
+    from bayes_sfc.models.store import _npz_bytes
+    from bayes_sfc.io import sha256_file
+
+    p = tmp_path / "take.npz"
+    p.write_bytes(_npz_bytes({**{f"draw_{k}": v for k, v in post.draws.items()}, "scale": post.scale}))
+    doc = {"config": post.config._asdict(), "actors": list(post.actors), "styles": list(post.styles),
+           "sentences": list(post.sentences), "neutral_style": "neutral", "inference": {}}
+    back = _load_take(p, sha256_file(p), doc)
+    assert back.styles == post.styles and np.array_equal(back.draws["theta_melody"], post.draws["theta_melody"])
+    with pytest.raises(ModelStoreError, match="expected"):
+        _load_take(p, sha256_file(p), {**doc, "sentences": doc["sentences"] + ["extra"]})
+    assert FittedModel.__dataclass_fields__["take"].default is None
