@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_force, add_inventory, add_quiet, add_seed
+from .options import add_force, add_inventory, add_number, add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -13,7 +13,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--textgrid", required=True, metavar="T", help="its phone alignment (TextGrid)")
     p.add_argument("--motion", default=None, metavar="CSV", help="its motion (CSV: time + channels), warped per variant")
     p.add_argument("--attitude", "--style", dest="style", required=True, metavar="A", help="target attitude (style)")
-    p.add_argument("--samples", type=int, default=5, metavar="N", help="number of variants (default 5)")
+    add_number(p, "convert", "--samples", default=5, help="number of variants (default 5)")
     p.add_argument("--actor", default=None, help="use this training actor's generators (default: a new speaker)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--no-gv", action="store_true", help="skip GV equalisation")
@@ -28,9 +28,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    from ..io import check_output
     from ..models.store import load_model
     from ..synthesis.convert import convert
 
+    check_output(args.out, force=args.force, what="output folder")    # before loading anything
     model = load_model(args.model)
     res = convert(model, wav=args.wav, textgrid=args.textgrid, motion=args.motion, style=args.style,
                   samples=args.samples, actor=args.actor, out=args.out, seed=args.seed, force=args.force,

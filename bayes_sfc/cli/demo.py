@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_force, add_quiet, add_seed
+from .options import add_force, add_number, add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -14,7 +14,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--held-out", default="s11", metavar="SENTENCE",
                    help="sentence left out of training and converted (default s11)")
     p.add_argument("--styles", default="doubtful,scandalized", help="styles to convert to (default doubtful,scandalized)")
-    p.add_argument("--samples", type=int, default=5, help="variants per style (default 5)")
+    add_number(p, "demo", "--samples", default=5, help="variants per style (default 5)")
     p.add_argument("--no-motion", action="store_true", help="acoustic features only (faster; no motion, no preview)")
     add_seed(p)
     add_force(p)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_force, add_inventory, add_quiet, add_seed
+from .options import add_force, add_inventory, add_number, add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -13,9 +13,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the corpus (emodb:DIR, mfa-svg:DIR, synthetic[:SEED] or a corpus folder); only the "
                         "sentences the model was not fitted on are scored")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (metrics.json, evaluation.md, figures)")
-    p.add_argument("--samples", type=int, default=5, metavar="N", help="variants per converted line (default 5)")
-    p.add_argument("--draws", type=int, default=300, help="posterior draws for the contour metrics (default 300)")
-    p.add_argument("--max-inputs", type=int, default=None, metavar="K",
+    add_number(p, "evaluate", "--samples", default=5, help="variants per converted line (default 5)")
+    add_number(p, "evaluate", "--draws", default=300, help="posterior draws for the contour metrics (default 300)")
+    add_number(p, "evaluate", "--max-inputs", default=None, metavar="K",
                    help="convert at most K held-out neutral takes (default all)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON instead of the tables")
     add_inventory(p)
@@ -28,12 +28,10 @@ def run(args) -> int:
     import json
     from pathlib import Path
 
-    from ..errors import InputError
     from ..evaluation.evaluate import evaluate
-    from ..io import _strict
+    from ..io import _strict, check_output
 
-    if args.samples < 2:
-        raise InputError(None, f"--samples must be at least 2 (diversity needs two variants), got {args.samples}")
+    check_output(args.out, force=args.force, what="output folder")    # before the corpus is read
     m = evaluate(args.model, args.corpus, out=args.out, samples=args.samples, seed=args.seed, num_draws=args.draws,
                  max_inputs=args.max_inputs, inventory=args.inventory, force=args.force, progress=not args.quiet)
     if args.json:

@@ -25,15 +25,14 @@ def run(args) -> int:
     from pathlib import Path
 
     from ..corpus.resolve import open_corpus
-    from ..errors import FeatureSetError
     from ..features.acoustic import AcousticSettings
     from ..features.extract import extract_all
     from ..features.featureset import save_features
     from ..features.summary import summary_text
 
-    out = Path(args.out)
-    if out.exists() and not args.force:
-        raise FeatureSetError(out, "output exists; pass --force to replace it")
+    from ..io import check_output
+
+    out = check_output(args.out, force=args.force)
     t0 = time.perf_counter()
     corpus = open_corpus(args.corpus, progress=not args.quiet, inventory=args.inventory)
     fs = extract_all(corpus, settings=AcousticSettings(phone_means=args.phone_means), visual=args.visual,

@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_force, add_quiet, add_seed
+from .options import add_force, add_number, add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("features", metavar="FEATURES", help="feature-set folder written by `bayes-sfc extract`")
     p.add_argument("--out", required=True, metavar="MODEL", help="output model folder")
     p.add_argument("--method", choices=("svi", "nuts"), default="svi", help="inference (default svi; nuts is the slow reference)")
-    p.add_argument("--steps", type=int, default=3000, help="SVI steps (default 3000)")
-    p.add_argument("--draws", type=int, default=400, help="posterior draws kept from SVI (default 400)")
-    p.add_argument("--warmup", type=int, default=300, help="NUTS warm-up draws per chain (default 300)")
-    p.add_argument("--samples", type=int, default=300, help="NUTS draws per chain (default 300)")
-    p.add_argument("--hidden", type=int, default=17, help="hidden logistic units (default 17)")
+    add_number(p, "fit", "--steps", default=3000, help="SVI steps (default 3000)")
+    add_number(p, "fit", "--draws", default=400, help="posterior draws kept from SVI (default 400)")
+    add_number(p, "fit", "--warmup", default=300, help="NUTS warm-up draws per chain (default 300)")
+    add_number(p, "fit", "--samples", default=300, help="NUTS draws per chain (default 300)")
+    add_number(p, "fit", "--hidden", default=17, help="hidden logistic units (default 17)")
     p.add_argument("--prior", choices=("hierarchical", "independent"), default="hierarchical",
                    help="prior over (actor, style) generators (default hierarchical)")
     p.add_argument("--hold-out", default=None, metavar="S1,S2,...",
@@ -33,17 +33,22 @@ def run(args) -> int:
     from ..features.featureset import load_features
     from ..inference.fit import DiagnosticsWarning, fit_model
     from ..models.generators import GeneratorConfig
-    from ..models.store import ModelStoreError, save_model
+    from ..io import check_output
+    from ..models.store import save_model
 
-    out = Path(args.out)
-    if out.exists() and not args.force:
-        raise ModelStoreError(out, "output exists; pass --force to replace it")
+    out = check_output(args.out, force=args.force)
     fs = load_features(args.features)
     utterances = None
     if args.hold_out:
         from ..errors import InputError
 
         held = [x.strip() for x in args.hold_out.split(",") if x.strip()]
+        if not held:
+            raise InputError(None, f"--hold-out names no sentence ({args.hold_out!r})")
+        nameless = [u.get("id", f"#{k}") for k, u in enumerate(fs.utterances) if not u.get("sentence")]
+        if nameless:
+            raise InputError(args.features, f"--hold-out needs the sentence of every take, but {len(nameless)} "
+                                            f"take(s) have none (first: {nameless[0]})")
         sents = sorted({u["sentence"] for u in fs.utterances})
         unknown = [x for x in held if x not in sents]
         if unknown:

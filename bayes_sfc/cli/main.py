@@ -7,6 +7,7 @@ Every :class:`~bayes_sfc.errors.BayesSfcError` ends the program with one line
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
 
@@ -36,6 +37,61 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """A termination signal (SIGTERM, SIGHUP) turned into an interrupt, so that every
+    ``finally`` (and :func:`bayes_sfc.io.atomic_dir`'s clean-up) runs as for Ctrl-C."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _signals_as_interrupts():
+    """Turn SIGTERM and SIGHUP into :class:`Terminated` while a command runs (main thread only).
+
+    A second signal during the clean-up is ignored; a child process forked meanwhile
+    keeps the default behaviour (it dies at once).
+    """
+    import os
+    import signal
+
+    pid = os.getpid()
+    sigs = [getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+
+    def handler(signum, frame):
+        if os.getpid() != pid:                 # a forked child: behave as without us
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        for s in sigs:                         # let the clean-up finish
+            signal.signal(s, signal.SIG_IGN)
+        raise Terminated(signum)
+
+    old = {}
+    try:
+        for s in sigs:
+            old[s] = signal.signal(s, handler)
+    except ValueError:                         # not the main thread: leave signals alone
+        pass
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _collect_quietly() -> None:
+    """Collect what the failed command left (figures, animations) without letting their
+    warnings print after the error line."""
+    import gc
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gc.collect()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -44,14 +100,21 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from ..errors import BayesSfcError
 
-    try:
-        return int(importlib.import_module(args._module).run(args) or 0)
-    except BayesSfcError as e:
-        print(f"bayes-sfc: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("bayes-sfc: interrupted", file=sys.stderr)
-        return 130
+    message, code = None, 0
+    with _signals_as_interrupts():
+        try:
+            return int(importlib.import_module(args._module).run(args) or 0)
+        except BayesSfcError as e:
+            message, code = f"bayes-sfc: error: {e}", 2
+        except Terminated as e:
+            import signal
+
+            message, code = f"bayes-sfc: terminated by {signal.Signals(e.signum).name}", 128 + e.signum
+        except KeyboardInterrupt:
+            message, code = "bayes-sfc: interrupted", 130
+    _collect_quietly()      # the exception and its frames are gone now
+    print(message, file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover

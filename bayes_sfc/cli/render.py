@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_force, add_quiet
+from .options import add_force, add_number, add_quiet
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -20,12 +20,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="FILE", help="output video: FILE.mp4 or FILE.gif")
     p.add_argument("--audio", default=None, metavar="WAV", help="sound track to mux into the MP4")
     p.add_argument("--no-audio", action="store_true", help="with --variants: leave the variants' audio out")
-    p.add_argument("--fps", type=float, default=None, metavar="N",
+    add_number(p, "render", "--fps", default=None,
                    help="frame rate (default: the motion's for MP4, 25 for GIF)")
     p.add_argument("--titles", default=None, metavar="A,B,C", help="comma-separated label of each face "
                    "(default: the file names)")
-    p.add_argument("--width", type=int, default=320, metavar="PX", help="width of one face in pixels (default 320)")
-    p.add_argument("--head-gain", type=float, default=1.0, metavar="G",
+    add_number(p, "render", "--width", default=320, metavar="PX", help="width of one face in pixels (default 320)")
+    add_number(p, "render", "--head-gain", default=1.0, metavar="G",
                    help="multiply the head angles by G to make them easier to see (default 1: true angles)")
     add_force(p)
     add_quiet(p)
@@ -38,13 +38,16 @@ def run(args) -> int:
     from ..render.face2d import driven_features
     from ..render.video import SUFFIXES, load_motion, render_video
 
-    out = Path(args.out)
+    from ..io import check_output, probe_writable
+
+    out = check_output(args.out, force=True, what="output video")
     if out.suffix.lower() not in SUFFIXES:
         raise OutputError(out, f"unsupported video format {out.suffix or '(no suffix)'!r}; use .mp4 or .gif")
     if out.is_dir():
         raise OutputError(out, "output is a folder; give a file name ending in .mp4 or .gif")
     if out.exists() and not args.force:
         raise OutputError(out, "output file exists; pass --force to overwrite it")
+    probe_writable(out)                # a read-only folder fails now, before any drawing
     audio = args.audio
     if args.variants is not None:
         if args.motions:
@@ -68,8 +71,6 @@ def run(args) -> int:
             raise InputError(None, f"--titles gives {len(titles)} labels for {len(paths)} motions")
     else:
         titles = [p.stem for p in paths]
-    if args.width < 64 or args.width > 4096:
-        raise InputError(None, f"--width must be between 64 and 4096 pixels, got {args.width}")
     motions = []
     for p in paths:
         m, _ = load_motion(p)          # raises for a missing file or a motion with no known channel

@@ -20,40 +20,48 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from ..io import atomic_write_json, atomic_write_text
+    from ..errors import InputError
+    from ..io import atomic_files, check_output, json_text, probe_writable
 
-    shared = Path(args.shared_data) if args.shared_data else Path.cwd().parent / "shared" / "data"
-    shared = shared if shared.is_dir() else None
-    out = Path(args.out)
+    if args.shared_data is not None:
+        shared = Path(args.shared_data)
+        if not shared.is_dir():
+            raise InputError(shared, "--shared-data: folder not found (leave the option out to skip the real data)")
+    else:
+        shared = Path.cwd().parent / "shared" / "data"
+        shared = shared if shared.is_dir() else None
+    # the output is checked before the work (a report takes seconds to minutes)
+    out = probe_writable(check_output(args.out, force=True, what="report folder"))
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "is not a folder; --out names the report folder")
     if args.which == "evaluation":     # evaluation.md + metrics.json + eval_*.png
         from ..evaluation.evaluation_report import build_report
 
         metrics, md, _ = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
                                       progress=not args.quiet)
-        atomic_write_json(out / "metrics.json", metrics)
-        atomic_write_text(out / "evaluation.md", md)
-        print(md)
-        print(f"wrote {out / 'evaluation.md'} and {out / 'metrics.json'}")
-        return 0
-    if args.which == "features":
-        from ..evaluation.features_report import build_report
-
-        metrics, md = build_report(shared_data=shared, synthetic_seed=args.seed, progress=not args.quiet)
-    elif args.which in ("conversion", "visual"):
-        if args.which == "conversion":
-            from ..evaluation.conversion_report import build_report
-        else:
-            from ..evaluation.visual_report import build_report
-
-        metrics, md = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
-                                   progress=not args.quiet)
+        names = ("metrics.json", "evaluation.md")
     else:
-        from ..evaluation.generators_report import build_report
+        if args.which == "features":
+            from ..evaluation.features_report import build_report
 
-        metrics, md = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
-                                   progress=not args.quiet)
-    atomic_write_json(out / f"{args.which}.json", metrics)
-    atomic_write_text(out / f"{args.which}.md", md)
+            metrics, md = build_report(shared_data=shared, synthetic_seed=args.seed, progress=not args.quiet)
+        elif args.which in ("conversion", "visual"):
+            if args.which == "conversion":
+                from ..evaluation.conversion_report import build_report
+            else:
+                from ..evaluation.visual_report import build_report
+
+            metrics, md = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
+                                       progress=not args.quiet)
+        else:
+            from ..evaluation.generators_report import build_report
+
+            metrics, md = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
+                                       progress=not args.quiet)
+        names = (f"{args.which}.json", f"{args.which}.md")
+    with atomic_files(out, names) as stage:     # both files or neither
+        (stage / names[0]).write_text(json_text(metrics), encoding="utf-8")
+        (stage / names[1]).write_text(md, encoding="utf-8")
     print(md)
-    print(f"wrote {out / (args.which + '.md')} and {out / (args.which + '.json')}")
+    print(f"wrote {out / names[1]} and {out / names[0]}")
     return 0

@@ -17,6 +17,21 @@ __all__ = ["make_utterance", "utterance_from_textgrid", "ALIGN_TOLERANCE"]
 ALIGN_TOLERANCE = 0.05
 
 
+#: Phones may overlap by at most this much (s): rounding in label files, not a second phone at the same time.
+OVERLAP_TOLERANCE = 1e-4
+
+
+def check_no_overlap(phones, *, path=None) -> None:
+    """Raise :class:`AlignmentError` naming the first two phones (labels and times) that overlap."""
+    def name(p):
+        return repr(p.label) if p.label else "(pause)"
+
+    for a, b in zip(phones, phones[1:]):
+        if b.start < a.end - OVERLAP_TOLERANCE or b.start < a.start:
+            raise AlignmentError(path, f"phones {name(a)} ({a.start:.3f}-{a.end:.3f} s) and {name(b)} "
+                                       f"({b.start:.3f}-{b.end:.3f} s) overlap")
+
+
 def make_utterance(*, id: str, actor: str, style: str, sentence: str, take: str, audio: str | Path,
                    phones, words=(), syllable_intervals=None, inventory: str | Inventory = "auto",
                    alignment_path: str | Path | None = None, motion: str | Path | None = None,
@@ -36,6 +51,7 @@ def make_utterance(*, id: str, actor: str, style: str, sentence: str, take: str,
     where = alignment_path if alignment_path is not None else audio
     phones = tuple(phones)
     words = tuple(words)
+    check_no_overlap(phones, path=where)
     speech = [p for p in phones if not p.is_pause]
     if not speech:
         raise AlignmentError(where, "alignment holds no phones (only pauses)")

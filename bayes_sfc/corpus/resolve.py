@@ -21,8 +21,24 @@ __all__ = ["open_corpus"]
 
 
 def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -> Corpus:
-    """The corpus named by ``spec`` (see module docstring)."""
+    """The corpus named by ``spec`` (see module docstring).
+
+    ``inventory`` (``auto`` or a shipped inventory) is checked for every kind of
+    corpus: EmoDB labels are always ``de-sampa`` and the embedded corpus's
+    ``fr-ipa``, so any other name is an error there, not silently ignored.
+    """
+    from .inventory import get_inventory
+
+    if inventory != "auto":
+        get_inventory(inventory)            # unknown name: InventoryError listing the known ones
     kind, _, rest = spec.partition(":")
+    fixed = {"emodb": "de-sampa", "synthetic": "fr-ipa"}.get(kind) if (rest or kind == "synthetic") else None
+    if kind == "mfa-svg" and rest and inventory != "auto":
+        raise InputError(rest, f"--inventory {inventory} does not apply: the inventory of an mfa-svg corpus "
+                               "is fixed per take (leave --inventory out)")
+    if fixed is not None and inventory not in ("auto", fixed):
+        raise InputError(rest or None, f"--inventory {inventory} does not apply: {kind} corpora are labelled "
+                                       f"in {fixed} (leave --inventory out or pass {fixed})")
     if kind == "emodb" and rest:
         from .emodb import read_emodb
 
@@ -36,6 +52,9 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
             seed = int(rest) if rest else 0
         except ValueError:
             raise InputError(None, f"synthetic corpus seed must be an integer, got {rest!r}") from None
+        from ..seeds import check_seed
+
+        seed = check_seed(seed, name="synthetic corpus seed")
         from ..synthetic import ensure_corpus
         from .directory import read_directory_corpus
 

@@ -77,11 +77,31 @@ class PitchTrack:
         return self.f0 > 0
 
 
-def measure_pitch(sound, *, floor: float, ceiling: float, time_step: float = 0.01) -> PitchTrack:
-    """Praat ``To Pitch (ac)`` with default thresholds and the given range."""
+#: Periods of the pitch floor in Praat's analysis window (``To Pitch (ac)``): a sound must last that long.
+PERIODS_PER_WINDOW = 3.0
+
+
+def measure_pitch(sound, *, floor: float, ceiling: float, time_step: float = 0.01, path=None) -> PitchTrack:
+    """Praat ``To Pitch (ac)`` with default thresholds and the given range.
+
+    Raises :class:`~bayes_sfc.errors.AudioError` naming ``path`` for a sound too
+    short for the analysis window (``PERIODS_PER_WINDOW / floor`` s, 60 ms at
+    50 Hz) or any other Praat failure, instead of Praat's own message.
+    """
+    import parselmouth
     from parselmouth.praat import call
 
-    pitch = call(sound, "To Pitch (ac)", time_step, floor, 15, "no", 0.03, 0.45, 0.01, 0.35, 0.14, ceiling)
+    from ..errors import AudioError
+
+    need = PERIODS_PER_WINDOW / floor
+    if sound.duration < need:
+        raise AudioError(path, f"too short for pitch analysis: {1000 * sound.duration:.0f} ms, "
+                               f"at least {1000 * need:.0f} ms needed (pitch floor {floor:g} Hz)")
+    try:
+        pitch = call(sound, "To Pitch (ac)", time_step, floor, 15, "no", 0.03, 0.45, 0.01, 0.35, 0.14, ceiling)
+    except parselmouth.PraatError as e:
+        first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), "Praat error")
+        raise AudioError(path, f"pitch analysis failed ({first})") from None
     f0 = np.asarray(pitch.selected_array["frequency"], dtype=float)
     return PitchTrack(times=np.asarray(pitch.xs(), dtype=float), f0=f0)
 

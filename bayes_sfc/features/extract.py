@@ -46,7 +46,7 @@ def pitch_ranges(corpus: Corpus, *, settings: AcousticSettings = AcousticSetting
     for u in _bar(corpus, progress, "pitch range", len(corpus)):
         _, _, snd = _sound(u)
         tr = measure_pitch(snd, floor=settings.first_pass_floor, ceiling=settings.first_pass_ceiling,
-                           time_step=settings.time_step)
+                           time_step=settings.time_step, path=u.audio)
         if not tr.voiced.any():
             raise AudioError(u.audio, "no voiced frame in the whole take: f0 cannot be measured "
                                       "(silence, noise or whisper?)")
@@ -117,7 +117,7 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
     for u in _bar(corpus, progress, "features", len(corpus)):
         y, sr, snd = _sound(u)
         lo, hi = ranges[u.actor]
-        tr = measure_pitch(snd, floor=lo, ceiling=hi, time_step=settings.time_step)
+        tr = measure_pitch(snd, floor=lo, ceiling=hi, time_step=settings.time_step, path=u.audio)
         if not tr.voiced.any():
             raise AudioError(u.audio, "no voiced frame in the whole take: f0 cannot be measured "
                                       "(silence, noise or whisper?)")

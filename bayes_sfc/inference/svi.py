@@ -37,9 +37,11 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         ``AutoNormal`` (mean-field) or ``AutoLowRankMultivariateNormal``.
     """
     import jax
-    from numpyro.infer import SVI, Trace_ELBO, init_to_median
+    from numpyro.infer import SVI, init_to_median
     from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal
     from numpyro.optim import Adam
+
+    from .elbo import SortedTraceELBO     # Trace_ELBO's sum order follows PYTHONHASHSEED
 
     if guide == "normal":
         g = AutoNormal(model, init_scale=init_scale, init_loc_fn=init_to_median(num_samples=15))
@@ -47,7 +49,7 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         g = AutoLowRankMultivariateNormal(model, init_scale=init_scale, init_loc_fn=init_to_median(num_samples=15))
     else:
         raise ValueError(f"unknown guide {guide!r}")
-    svi = SVI(model, g, Adam(lr), Trace_ELBO())
+    svi = SVI(model, g, Adam(lr), SortedTraceELBO())
     k_init, k_draw = jax.random.split(key)
     chunk = min(200, max(1, steps))
 

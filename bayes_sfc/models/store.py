@@ -29,7 +29,7 @@ import numpy as np
 
 from .. import SCHEMA_VERSION, __version__
 from ..errors import InputError
-from ..io import atomic_dir, read_manifest, sha256_file
+from ..io import atomic_dir, read_manifest, sha256_file, sha256_json
 from .data import GroupSpec, Scaler
 from .generators import Dims, GeneratorConfig
 from .posterior import GeneratorPosterior
@@ -129,11 +129,52 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
                                   "groups": [s._asdict() for s in g.groups],
                                   "group_keys": [list(k) for k in g.group_keys], "inference": g.inference},
                    **model.meta}
-            (tmp / "model.json").write_text(json.dumps(_jsonable(_without_timings(doc)), indent=1, sort_keys=True) + "\n",
-                                            encoding="utf-8")
+            doc = _jsonable(_without_timings(doc))
+            doc[CHECKSUM_FIELD] = sha256_json(doc, field=CHECKSUM_FIELD)
+            (tmp / "model.json").write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     except FileExistsError:
         raise ModelStoreError(path, "output exists; pass --force to replace it") from None
     return path
+
+
+#: model.json's own checksum: sha256 of the manifest without this field (:func:`bayes_sfc.io.sha256_json`).
+CHECKSUM_FIELD = "manifest_sha256"
+
+
+def _check_dims(post: GeneratorPosterior, man: Path, npz: Path) -> None:
+    """Every dimension in model.json against the others and against the arrays (one line naming the file)."""
+    from .generators import z_size
+
+    d, cfg = post.dims, post.config
+    if not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in d):
+        raise ModelStoreError(man, f"generators.dims must be positive integers, got {dict(d._asdict())}")
+    if not (isinstance(cfg.hidden, int) and cfg.hidden > 0) or cfg.prior not in ("hierarchical", "independent"):
+        raise ModelStoreError(man, f"generators.config is malformed ({dict(cfg._asdict())})")
+    told = {"K": len(post.group_keys), "S": len(post.styles), "G": len(post.groups),
+            "D": max((int(s.dim) for s in post.groups), default=0)}
+    for name, n in told.items():
+        if getattr(d, name) != n:
+            raise ModelStoreError(man, f"generators.dims.{name} = {getattr(d, name)} disagrees with the manifest's "
+                                       f"own lists ({n})")
+    for a, s in post.group_keys:
+        if a not in post.actors or s not in post.styles:
+            raise ModelStoreError(man, f"group ({a}, {s}) names an unknown actor or style")
+    z, sigma = post.draws["z"], post.draws["sigma"]
+    n = z.shape[0]
+    want = {"z": (n, z_size(d, cfg)), "sigma": (n, d.S, d.G, d.D)}
+    if cfg.prior == "hierarchical":
+        want["tau"] = (n, 2, d.G, 1, d.D)
+    for name, shape in want.items():
+        arr = post.draws.get(name)
+        if arr is None or tuple(arr.shape) != shape:
+            raise ModelStoreError(npz, f"draw_{name} has shape {None if arr is None else tuple(arr.shape)}, but "
+                                       f"generators.dims and config in model.json give {shape}")
+    for name in ("mean", "sd"):
+        arr = np.asarray(getattr(post.scaler, name))
+        if arr.shape != (d.G, d.D):
+            raise ModelStoreError(npz, f"scaler_{name} has shape {arr.shape}, expected ({d.G}, {d.D})")
+    if n < 1:
+        raise ModelStoreError(npz, "no posterior draw")
 
 
 def _load_npz(path: Path, expected: str) -> dict:
@@ -158,6 +199,9 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
         raise ModelStoreError(path, "not a bayes_sfc model (model.json missing)")
     doc = read_manifest(man, field="kind", value=KIND, version=SCHEMA_VERSION, error=ModelStoreError,
                         what="bayes_sfc model manifest")
+    if doc.get(CHECKSUM_FIELD) != sha256_json(doc, field=CHECKSUM_FIELD):
+        raise ModelStoreError(man, "manifest does not match its own checksum (corrupt or edited)"
+                              if CHECKSUM_FIELD in doc else "manifest has no checksum (written by an older version?)")
     try:
         gdoc = doc["generators"]
         files = doc["files"]
@@ -171,6 +215,7 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
             scaler=Scaler(mean=arr["scaler_mean"], sd=arr["scaler_sd"]), inference=gdoc.get("inference", {}))
         if "z" not in draws or draws["z"].ndim != 2 or "sigma" not in draws:
             raise ModelStoreError(path / "generators.npz", "posterior draws are missing or malformed")
+        _check_dims(post, man, path / "generators.npz")
         gv = baseline = None
         if "gv.npz" in files:
             from .gv import gv_from_arrays

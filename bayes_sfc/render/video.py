@@ -239,10 +239,12 @@ def render_video(motions, out_path, *, audio=None, fps: float | None = None, tit
         arts = fig.update(states, k, float(times[k]), head_gain)
         return arts
 
-    anim = animation.FuncAnimation(fig.fig, update, frames=len(times), blit=False, repeat=False,
-                                   cache_frame_data=False)
+    anim = None
     try:
         with atomic_path(out) as tmp, tempfile.TemporaryDirectory(prefix="bayes_sfc_render_") as work:
+            # made only once the output is open: an animation deleted unused warns after the error line
+            anim = animation.FuncAnimation(fig.fig, update, frames=len(times), blit=False, repeat=False,
+                                           cache_frame_data=False)
             if suffix == ".gif":
                 writer = animation.PillowWriter(fps=fps)
                 target = tmp
@@ -267,6 +269,8 @@ def render_video(motions, out_path, *, audio=None, fps: float | None = None, tit
         raise OutputError(out, f"cannot write the video ({e.strerror or e})") from None
     finally:
         pbar.close()
+        if anim is not None:
+            anim._draw_was_started = True      # a failed save must not add matplotlib's "never rendered" warning
     return RenderResult(path=out, n_frames=len(times), fps=fps, size=fig.size, duration_s=len(times) / fps,
                         audio=audio is not None, elapsed_s=time.perf_counter() - t0, bytes=out.stat().st_size)
 

@@ -88,12 +88,12 @@ def load_neutral(wav, textgrid, *, inventory: str = "auto", phone_tier=None, wor
                          alignment_path=textgrid)
     st = AcousticSettings()
     snd = sound(y, sr)
-    tr = measure_pitch(snd, floor=st.first_pass_floor, ceiling=st.first_pass_ceiling)
+    tr = measure_pitch(snd, floor=st.first_pass_floor, ceiling=st.first_pass_ceiling, path=wav)
     if not tr.voiced.any():
         raise InputError(wav, "no voiced frame in the take: there is no melody to transform")
     q25, q75 = np.percentile(tr.f0[tr.voiced], [25, 75])
     lo, hi = max(40.0, st.floor_factor * q25), min(1000.0, st.ceiling_factor * q75)
-    tr = measure_pitch(snd, floor=lo, ceiling=hi)
+    tr = measure_pitch(snd, floor=lo, ceiling=hi, path=wav)
     if not tr.voiced.any():
         raise InputError(wav, "no voiced frame in the take: there is no melody to transform")
     reg = float(np.median(tr.f0[tr.voiced]))
@@ -236,6 +236,7 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
     samples : int
         Number of variants; variant ``i`` is reproducible on its own.
     seed : int
+        0 … 2**32 − 1 (:data:`bayes_sfc.seeds.SEED_MAX`).
     actor : str, optional
         Use this training actor's generators (default: a new speaker, drawn
         from the style level).
@@ -255,15 +256,17 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
 
     from ..corpus.motion import motion_csv_text, read_motion_csv
     from ..corpus.textgrid import write_textgrid
-    from ..io import atomic_dir, sha256_file
+    from ..io import atomic_dir, check_output, sha256_file
     from ..models.store import load_model
     from ..progress import bar
+    from ..seeds import check_seed
     from .variants import sample_variants
 
+    seed = check_seed(seed)
+    out = check_output(out, force=force, what="output folder")
     if isinstance(model, (str, Path)):
         model_path = Path(model)
         model = load_model(model_path)
-    out = Path(out)
     if samples < 1:
         raise InputError(None, f"--samples must be at least 1, got {samples}")
     post = model.generators
@@ -271,8 +274,6 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
     if actor is not None and actor not in post.actors:
         raise UnknownStyleError(None, f"unknown actor {actor!r}; known actors: {', '.join(post.actors)} "
                                       "(or leave --actor out for a new speaker)")
-    if out.exists() and not force:
-        raise OutputError(out, "output folder exists; pass --force to replace it")
     t0 = time.perf_counter()
     inp = load_neutral(wav, textgrid, inventory=inventory)
     mot = read_motion_csv(motion) if motion is not None else None
@@ -309,7 +310,7 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
     try:
         with atomic_dir(out, force=force) as tmp:
             for v in bar(variants, desc="variants", unit="variant", enabled=progress):
-                name = f"variant_{v.index:02d}"
+                name = variant_name(v.index, len(variants))
                 y, timing, gains, e_target = _render(inp, v, model, praat_seed=_praat_seed(seed, v.index))
                 peak = float(np.max(np.abs(y))) if len(y) else 0.0
                 # peak limiting: a variant louder than full scale is scaled down as a whole (its energy
@@ -375,6 +376,11 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
         raise OutputError(out, f"could not write the variants ({e.strerror or e}); nothing was written") from None
     manifest["elapsed_s"] = time.perf_counter() - t0
     return ConversionResult(out=out, manifest=manifest, files=sorted(p.name for p in out.iterdir()))
+
+
+def variant_name(index: int, n: int) -> str:
+    """``variant_01`` ... : the index zero-padded to the width of ``n`` (at least 2), so names sort."""
+    return f"variant_{index:0{max(2, len(str(n)))}d}"
 
 
 def _praat_seed(seed: int, index: int) -> int:
