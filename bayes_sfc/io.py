@@ -75,8 +75,7 @@ def _is_write_error(e: BaseException) -> bool:
         return False
     if isinstance(e, OSError):
         return True
-    return type(e).__name__ in ("LibsndfileError", "SoundFileRuntimeError") and \
-        type(e).__module__.startswith("soundfile")
+    return any(c.__name__ == "SoundFileError" and c.__module__ == "soundfile" for c in type(e).__mro__)
 
 
 def check_output(path: str | Path, *, force: bool = False, what: str = "output", option: str = "--out") -> Path:

@@ -385,7 +385,12 @@ def test_zero_samples(tiny, tmp_path, capsys):
     out = tmp_path / "out"
     with pytest.raises(InputError, match="at least 1"):
         _convert(tiny, out, samples=0)
-    _cli_fails(_cli_args(tiny, out, samples=0), capsys, out, "--samples", "at least 1")
+    with pytest.raises(SystemExit) as e:        # the parser refuses it (options.LIMITS)
+        main(_cli_args(tiny, out, samples=0))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and "argument --samples: must be an integer from 1 to" in err[-1]
+    assert not out.exists()
+    _no_leftovers(out)
 
 
 # ----------------------------------------------------------------------------- other sample rates
@@ -479,3 +484,85 @@ def test_process_draws_change_only_the_residual(tiny):
         d = va.contours["melody"] - vb.contours["melody"]
         ratio = d / d[:, :1]
         assert np.allclose(ratio, ratio[0], atol=1e-5)
+
+
+# ----------------------------------------------------------------------------- hostile use (issue 13)
+
+def test_disk_full_while_writing_a_wav_libsndfile(tiny, tmp_path, capsys, monkeypatch):
+    """libsndfile's own error (not an OSError) on a full disk: one line, nothing left (defect 3)."""
+    def failing(*a, **k):
+        raise sf.LibsndfileError(2, "Error writing: ")
+
+    monkeypatch.setattr(sf, "write", failing)
+    out = tmp_path / "out"
+    _cli_fails(_cli_args(tiny, out, samples=2), capsys, out, "out", "cannot write the output",
+               "nothing was written")
+    assert [p.name for p in tmp_path.iterdir()] == []
+
+
+def test_convert_empty_out(tiny, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for extra in ((), ("--force",)):
+        argv = _cli_args(tiny, "", extra=extra)
+        assert main(argv) == 2
+        assert "--out: empty path" in capsys.readouterr().err.strip().splitlines()[-1]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_two_concurrent_runs_same_out(tiny, tmp_path):
+    """Two convert runs, same --out, no --force: one writes, the other fails with one line (defect 11)."""
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    procs = [subprocess.Popen([sys.executable, "-m", "bayes_sfc", *_cli_args(tiny, out, samples=s, seed=s)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) for s in (6, 2)]
+    res = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
+    codes = sorted(rc for rc, _ in res)
+    assert codes == [0, 2], res
+    err = next(e for rc, e in res if rc == 2).strip().splitlines()[-1]
+    assert err.startswith("bayes-sfc: error: ") and str(out) in err
+    assert "another bayes-sfc run is writing this output" in err or "exists" in err
+    winner = next(s for (rc, _), s in zip(res, (6, 2)) if rc == 0)
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["seed"] == winner and len(man["variants"]) == winner     # the finished output was kept
+    _no_leftovers(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_sigterm_during_convert_leaves_nothing(tiny, tmp_path):
+    """SIGTERM while the variants are written: the temporary folder is removed (defect 10)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import ROOT
+
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "bayes_sfc", *_cli_args(tiny, out, samples=300)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 240 and p.poll() is None:
+        tmps = [q for q in tmp_path.iterdir() if q.name.startswith(".out.") and q.name.endswith(".bayes_sfc-tmp")]
+        if tmps and any(tmps[0].glob("variant_*.wav")):
+            break
+        time.sleep(0.1)
+    assert p.poll() is None, "convert ended before the signal"
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 128 + signal.SIGTERM, err
+    assert err.strip().splitlines()[-1] == "bayes-sfc: terminated by SIGTERM"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_variant_names_sort_with_many_samples(tiny, tmp_path):
+    res = _convert(tiny, tmp_path / "out", samples=10, motion=None, plot=False)
+    names = [v["name"] for v in res.manifest["variants"]]
+    assert names[0] == "variant_01" and names[-1] == "variant_10" and names == sorted(names)

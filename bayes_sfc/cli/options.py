@@ -41,14 +41,15 @@ def limits(command: str, flag: str) -> tuple[type, float, float]:
 def number(kind: type, lo: float, hi: float):
     """An argparse ``type`` accepting a ``kind`` (int or float) in ``lo`` … ``hi`` (finite)."""
     what = "an integer" if kind is int else "a number"
+    rng = f"{lo} to {hi}" if kind is int else f"{lo:g} to {hi:g}"
 
     def parse(s: str):
         try:
             v = kind(s.strip())
         except (ValueError, AttributeError):
-            raise argparse.ArgumentTypeError(f"must be {what} from {lo:g} to {hi:g}, got {s!r}") from None
+            raise argparse.ArgumentTypeError(f"must be {what} from {rng}, got {s!r}") from None
         if (kind is float and not math.isfinite(v)) or not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"must be {what} from {lo:g} to {hi:g}, got {s!r}")
+            raise argparse.ArgumentTypeError(f"must be {what} from {rng}, got {s!r}")
         return v
 
     parse.__name__ = kind.__name__     # argparse names the type in some messages

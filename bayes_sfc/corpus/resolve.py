@@ -51,10 +51,11 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
         try:
             seed = int(rest) if rest else 0
         except ValueError:
-            raise InputError(None, f"synthetic corpus seed must be an integer, got {rest!r}") from None
-        from ..seeds import check_seed
+            raise InputError(spec, f"synthetic corpus seed must be an integer, got {rest!r}") from None
+        from ..seeds import SEED_MAX
 
-        seed = check_seed(seed, name="synthetic corpus seed")
+        if not 0 <= seed <= SEED_MAX:
+            raise InputError(spec, f"synthetic corpus seed must be an integer from 0 to {SEED_MAX}, got {seed}")
         from ..synthetic import ensure_corpus
         from .directory import read_directory_corpus
 

@@ -111,6 +111,9 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     -------
     FittedModel
     """
+    from ..seeds import check_seed
+
+    seed = check_seed(seed)     # 0 … 2**32-1: larger seeds overflow PRNGKey
     configure()
     import jax
 
