@@ -165,10 +165,12 @@ def output_lock(path: str | Path) -> Iterator[None]:
             raise OutputError(path.parent, f"cannot write in this folder ({_reason(e)})") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        except BlockingIOError:
             os.close(fd)
             raise OutputError(path, "another bayes-sfc run is writing this output now; "
                                     "wait for it to finish or choose another output") from None
+        except OSError:                  # a file system without locks (ENOLCK ...): go on unlocked
+            break
         # the previous holder may have removed the file between our open and flock: retry on the new one
         try:
             same = os.path.samestat(os.fstat(fd), os.stat(lock))
