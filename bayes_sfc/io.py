@@ -26,7 +26,6 @@ Every output is also guarded against the hostile cases met in practice:
 from __future__ import annotations
 
 import contextlib
-import errno
 import hashlib
 import json
 import os

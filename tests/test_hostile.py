@@ -25,7 +25,7 @@ import soundfile as sf
 from bayes_sfc.cli.main import main
 from bayes_sfc.errors import InputError, OutputError
 
-from conftest import ROOT, TOY_PHONES, TOY_SR, toy_signal, write_toy_textgrid
+from conftest import ROOT, TOY_SR, toy_signal
 from simulated import simulated_featureset
 from test_bad_input import _corpus_dir
 
@@ -442,7 +442,6 @@ def test_10_sigterm_sighup_clean_up(tmp_path):
         assert p.returncode == 128 + sig, err
         assert err.strip().splitlines()[-1] == f"bayes-sfc: terminated by {sig.name}"
         assert not out.exists() and not [n for n in tmp_path.iterdir() if n.name.startswith(f".{out.name}")]
-        time.sleep(0)
 
 
 def test_11_second_writer_fails_while_the_first_holds_the_lock(tmp_path, capsys):

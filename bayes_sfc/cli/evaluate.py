@@ -13,7 +13,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the corpus (emodb:DIR, mfa-svg:DIR, synthetic[:SEED] or a corpus folder); only the "
                         "sentences the model was not fitted on are scored")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (metrics.json, evaluation.md, figures)")
-    add_number(p, "evaluate", "--samples", default=5, help="variants per converted line (default 5)")
+    add_number(p, "evaluate", "--samples", default=5, help="variants per converted line, at least 2 (diversity needs two; default 5)")
     add_number(p, "evaluate", "--draws", default=300, help="posterior draws for the contour metrics (default 300)")
     add_number(p, "evaluate", "--max-inputs", default=None, metavar="K",
                    help="convert at most K held-out neutral takes (default all)")

@@ -32,8 +32,8 @@ def run(args) -> int:
 
     from ..features.featureset import load_features
     from ..inference.fit import DiagnosticsWarning, fit_model
-    from ..models.generators import GeneratorConfig
     from ..io import check_output
+    from ..models.generators import GeneratorConfig
     from ..models.store import save_model
 
     out = check_output(args.out, force=args.force)

@@ -35,10 +35,9 @@ def run(args) -> int:
     from pathlib import Path
 
     from ..errors import InputError, OutputError
+    from ..io import check_output, probe_writable
     from ..render.face2d import driven_features
     from ..render.video import SUFFIXES, load_motion, render_video
-
-    from ..io import check_output, probe_writable
 
     out = check_output(args.out, force=True, what="output video")
     if out.suffix.lower() not in SUFFIXES:
