@@ -604,3 +604,12 @@ def test_argparse_error_is_the_last_line(argv, capsys):
     rc, err = _cli(argv, capsys)
     assert rc == 2 and len(err) >= 2 and err[0].startswith("usage: bayes-sfc")
     assert err[-1].startswith("bayes-sfc ") and ": error: " in err[-1]
+
+
+def test_demo_out_below_a_file_or_empty(tmp_path, capsys):
+    (tmp_path / "FILE").write_text("x")
+    for out, needle in ((tmp_path / "FILE" / "demo", "is not a folder"), (tmp_path / "FILE", "is not a folder"),
+                        ("", "--out: empty path")):
+        rc, err = _cli(["demo", "--out", out, "--quiet"], capsys)
+        _one_line(rc, err, needle)
+    assert _listing(tmp_path) == {"FILE"}

@@ -35,10 +35,17 @@ def run(args) -> int:
     from ..io import atomic_write_text
     from ..plots import save_figure, style_f0_by_length
 
-    out = Path(args.out)
+    from ..io import check_output
+
+    out = check_output(args.out, force=True, what="demo output folder")    # empty name, below a file ...
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "is not a folder; --out names the demo output folder")
     if out.exists() and any(out.iterdir()) and not args.force:
         raise InputError(out, "demo output folder exists and is not empty; pass --force to overwrite it")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(out, f"cannot create the demo output folder ({e.strerror or e})") from None
     t0 = time.perf_counter()
     spec = args.corpus or f"synthetic:{args.seed}"
     print(f"[1/3] corpus {spec}")
