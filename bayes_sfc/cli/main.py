@@ -2,12 +2,20 @@
 
 Every :class:`~bayes_sfc.errors.BayesSfcError` ends the program with one line
 ``bayes-sfc: error: <file>: <problem>`` and exit status 2.
+
+Logging: library code logs through :mod:`logging` (one logger per module, under
+``bayes_sfc``); the global ``--quiet`` (warnings and errors only, no progress
+bars) and ``--verbose`` (debug messages, with the logger names) flags, given
+before the command, set the level of the ``bayes_sfc`` logger, whose messages go
+to stderr.  A command's own ``--quiet`` also lowers the level to warnings.
+Progress bars stay on the terminal (stderr).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
 from .. import __version__
@@ -21,6 +29,7 @@ COMMANDS = {
     "demo": ("bayes_sfc.cli.demo", "run the whole pipeline on the embedded corpus"),
     "report": ("bayes_sfc.cli.report", "regenerate a report (features, generators, conversion, visual, evaluation) in reports/"),
     "render": ("bayes_sfc.cli.render", "draw motion files as cartoon faces side by side (MP4 with audio, or GIF)"),
+    "export": ("bayes_sfc.cli.export", "write a variant's motion as a Live Link Face ARKit CSV or an animated glTF head"),
 }
 
 
@@ -28,12 +37,54 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="bayes-sfc", description="Bayesian superposition of functional contours: "
                                 "learn attitude-specific audio-visual prosody and convert neutral speech.")
     p.add_argument("--version", action="version", version=f"bayes-sfc {__version__}")
+    lv = p.add_mutually_exclusive_group()
+    lv.add_argument("-q", "--quiet", dest="log_quiet", action="store_true",
+                    help="log warnings and errors only, no progress bars (give before the command)")
+    lv.add_argument("-v", "--verbose", dest="log_verbose", action="store_true",
+                    help="log debug messages too (give before the command)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name, (mod, help_) in COMMANDS.items():
         sp = sub.add_parser(name, help=help_, description=help_)
         importlib.import_module(mod).add_arguments(sp)
         sp.set_defaults(_module=mod)
     return p
+
+
+class _StderrHandler(logging.StreamHandler):
+    """Writes to the *current* ``sys.stderr`` (pytest's capsys and redirections replace it)."""
+
+    def __init__(self):
+        super().__init__()
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _value):
+        pass
+
+
+def configure_logging(level: int = logging.INFO) -> logging.Logger:
+    """Send the ``bayes_sfc`` loggers' messages of ``level`` and above to stderr (idempotent).
+
+    Examples
+    --------
+    >>> import logging
+    >>> configure_logging(logging.WARNING).level == logging.WARNING
+    True
+    """
+    logger = logging.getLogger("bayes_sfc")
+    handler = next((h for h in logger.handlers if isinstance(h, _StderrHandler)), None)
+    if handler is None:
+        handler = _StderrHandler()
+        logger.addHandler(handler)
+        logger.propagate = False
+    fmt = "bayes-sfc: %(name)s: %(levelname)s: %(message)s" if level <= logging.DEBUG else "bayes-sfc: %(message)s"
+    handler.setFormatter(logging.Formatter(fmt))
+    logger.setLevel(level)
+    handler.setLevel(level)
+    return logger
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,6 +95,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from ..errors import BayesSfcError
 
+    quiet = args.log_quiet or bool(getattr(args, "quiet", False))
+    if args.log_quiet and hasattr(args, "quiet"):
+        args.quiet = True                    # the global flag hides the command's progress bars too
+    configure_logging(logging.DEBUG if args.log_verbose else logging.WARNING if quiet else logging.INFO)
     try:
         return int(importlib.import_module(args._module).run(args) or 0)
     except BayesSfcError as e:
