@@ -25,6 +25,7 @@ COMMANDS = {
     "extract": ("bayes_sfc.cli.extract", "measure per-syllable prosodic features of a corpus"),
     "fit": ("bayes_sfc.cli.fit", "fit the Bayesian contour generators, GV posterior and baseline"),
     "convert": ("bayes_sfc.cli.convert", "turn a neutral take into N expressive variants"),
+    "convert-batch": ("bayes_sfc.cli.convert_batch", "convert every line of a CSV script on Dask (resumable)"),
     "evaluate": ("bayes_sfc.cli.evaluate", "score a fitted model on the held-out sentences of a corpus"),
     "demo": ("bayes_sfc.cli.demo", "run the whole pipeline on the embedded corpus"),
     "report": ("bayes_sfc.cli.report", "regenerate a report (features, generators, conversion, visual, evaluation) in reports/"),
