@@ -71,6 +71,8 @@ def test_abx_page_hides_the_labels(page):
     assert abx.count('class="trial"') == len(key["trials"])
     for word in (*STYLES, "variant_", "neutral input", "convert_", "abx_key"):
         assert word not in abx, word
+    # no native player: it would show each sound's duration (and so give X away)
+    assert re.findall(r"<audio[^>]*>", abx) and not [a for a in re.findall(r"<audio[^>]*>", abx) if "controls" in a]
     refs = _refs(abx)
     assert refs and all(re.fullmatch(r"abx/t\d\d_[ABX]\.wav", r) for r in refs), refs
     for t in key["trials"]:                 # X is a copy of the A or B the key names

@@ -117,3 +117,29 @@ def test_bad_script_is_one_line_error(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("bayes-sfc: error:"), err
     assert not (tmp_path / "o").exists()
+
+
+def test_existing_scheduler(tmp_path):
+    from distributed import LocalCluster
+
+    t = tiny_model()
+    script = _script(tmp_path, GOOD[:1])
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        res = convert_batch(script, model=t["model_dir"], out=tmp_path / "b", scheduler=cluster.scheduler_address,
+                            progress=False)
+        assert len(cluster.scheduler.workers) == 1            # the cluster outlives the batch
+    assert [r["status"] for r in res.lines] == ["done"]
+    assert res.report["scheduler"] == cluster.scheduler_address
+
+
+def test_unreachable_scheduler_is_one_line_error(tmp_path, capsys, monkeypatch):
+    import bayes_sfc.synthesis.batch as batch
+
+    monkeypatch.setattr(batch, "SCHEDULER_TIMEOUT", "2s")
+    t = tiny_model()
+    script = _script(tmp_path, GOOD[:1])
+    capsys.readouterr()
+    assert main(["convert-batch", str(script), "--model", str(t["model_dir"]), "--out", str(tmp_path / "b"),
+                 "--scheduler", "tcp://127.0.0.1:9", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot reach the Dask scheduler" in err[0], err

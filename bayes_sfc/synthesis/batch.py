@@ -47,6 +47,8 @@ __all__ = ["BatchLine", "BatchResult", "read_script", "line_complete", "worker_m
 log = logging.getLogger(__name__)
 
 REPORT_NAME = "batch_report.json"
+#: How long to wait for an existing scheduler (``--scheduler``) to answer.
+SCHEDULER_TIMEOUT = "20s"
 REPORT_KIND = "bayes_sfc.batch_report"
 _REQUIRED = ("wav", "textgrid", "attitude")
 _KNOWN = ("name", "wav", "textgrid", "motion", "attitude", "style", "samples", "seed", "actor")
@@ -274,7 +276,7 @@ def _client(scheduler, workers, processes):
 
     if scheduler:
         try:
-            return Client(scheduler, timeout="20s"), None
+            return Client(scheduler, timeout=SCHEDULER_TIMEOUT), None
         except (OSError, TimeoutError) as e:
             raise InputError(None, f"cannot reach the Dask scheduler {scheduler!r} ({e})") from None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes, dashboard_address=None,

@@ -1,0 +1,85 @@
+"""``bayes-sfc report audition``: an audition page of two styles of one held-out line, and its screenshot.
+
+Fits a small model on the embedded corpus (the first 6 sentences; 3 with
+``fast``), converts the neutral take of the held-out sentence (with its
+motion) into two styles, 3 variants each, builds the audition page with
+:func:`bayes_sfc.audition.build_audition` in a temporary folder, loads it in
+headless Chromium (every media element must report a finite duration) and
+writes ``audition_screenshot.png`` (and ``audition_abx_screenshot.png``) into
+the reports folder.  The page itself is not kept (it is ~ megabytes of media);
+run ``bayes-sfc audition`` on your own conversions to get one.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+STYLES = ("doubtful", "scandalized")
+
+
+def build_report(*, out, seed: int = 0, fast: bool = False, progress: bool = False) -> tuple[dict, str]:
+    """Write the screenshots into ``out``; return (metrics, markdown)."""
+    from ..corpus.directory import read_directory_corpus
+    from ..errors import BayesSfcError
+    from ..features.extract import extract_features
+    from ..inference.fit import DiagnosticsWarning, fit_model
+    from ..models.store import save_model
+    from ..synthesis.convert import convert
+    from ..synthetic import generate_corpus
+    from .browser import dump_dom, find_chromium, media_durations, screenshot
+    from .page import build_audition
+
+    out = Path(out)
+    exe = find_chromium()
+    if exe is None:
+        raise BayesSfcError("report audition needs headless Chromium (apt-get install chromium)")
+    n_sent, steps = (3, 300) if fast else (6, 1500)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="bayes_sfc_audition_report_") as tmp:
+        tmp = Path(tmp)
+        d = Path(generate_corpus(tmp / "corpus", seed=seed, n_sentences=n_sent))
+        corpus = read_directory_corpus(d)
+        held = sorted({u.sentence for u in corpus})[-1]
+        fs = extract_features(corpus)
+        train = [k for k, u in enumerate(fs.utterances) if u["sentence"] != held]
+        log.info("fitting a %d-step model on %d sentences (held out: %s)", steps, n_sent, held)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DiagnosticsWarning)
+            model = fit_model(fs, utterances=train, seed=seed, steps=steps, num_draws=100, baseline_steps=200)
+        mdir = save_model(model, tmp / "model")
+        take = next(u for u in corpus if u.sentence == held and u.style == corpus.neutral_style)
+        convs = []
+        for s in STYLES:
+            r = convert(model, wav=take.audio, textgrid=take.textgrid, motion=take.motion, style=s, samples=3,
+                        seed=seed, out=tmp / f"convert_{s}", model_path=mdir, progress=progress)
+            convs.append(r.out)
+        page = build_audition(convs, tmp / "audition", seed=seed, progress=progress)
+        items, ready = media_durations(dump_dom(page.out / "index.html", budget_ms=8000))
+        ok = [it for it in items if it["duration"] is not None and math.isfinite(it["duration"]) and it["duration"] > 0]
+        shot = screenshot(page.out / "index.html", out / "audition_screenshot.png", width=1280, height=1500)
+        abx = screenshot(page.out / "abx.html", out / "audition_abx_screenshot.png", width=1000, height=900)
+    metrics = {"sentences": n_sent, "steps": steps, "held_out": held, "take": take.id, "styles": list(STYLES),
+               "variants_per_style": 3, "media_elements": len(items), "media_with_duration": len(ok),
+               "face_previews": page.videos, "abx_trials": page.trials, "seed": seed, "fast": fast,
+               "elapsed_s": time.perf_counter() - t0, "screenshots": [shot.name, abx.name]}
+    md = "\n".join([
+        "# Audition page", "",
+        f"Made by `bayes-sfc report audition --out {out}`{' --fast' if fast else ''} (seed {seed}).", "",
+        f"A model fitted on the first {n_sent} sentences of the embedded corpus but `{held}` ({steps} SVI steps) "
+        f"converted the held-out neutral take `{take.id}` (with its motion) into {', '.join(STYLES)}, "
+        "3 variants each; `bayes-sfc audition` made the page, headless Chromium loaded it.", "",
+        f"- media elements on the page: {len(items)}; with a finite duration > 0 once loaded: {len(ok)} "
+        f"(`body[data-media]` = {ready});",
+        f"- face previews (MP4 with the variant's audio): {page.videos}; blind A/B/X trials: {page.trials};",
+        "", "![audition page](audition_screenshot.png)", "",
+        "The blind A/B/X page (labels hidden; answers downloaded as JSON):", "",
+        "![A/B/X page](audition_abx_screenshot.png)", ""])
+    return metrics, md
+
