@@ -1,0 +1,19 @@
+"""The Examples sections of the issue-12 modules run as written (doctest)."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+
+import pytest
+
+MODULES = ["bayes_sfc.export", "bayes_sfc.export.arkit", "bayes_sfc.export.head", "bayes_sfc.export.gltf",
+           "bayes_sfc.export.validate", "bayes_sfc.audition.page", "bayes_sfc.audition.browser",
+           "bayes_sfc.synthesis.batch", "bayes_sfc.cli.main"]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_examples(name):
+    mod = importlib.import_module(name)
+    res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert res.failed == 0, f"{res.failed} failing example(s) in {name}"
