@@ -152,7 +152,7 @@ def test_bad_input_is_one_line_error(page, tmp_path, capsys):
 
 
 def test_page_without_video_and_missing_input(page, tmp_path):
-    d = tmp_path / "moved"
+    d = tmp_path / "moved #1 (copy)"          # a name that would need URL escaping
     shutil.copytree(page["convs"][0], d)
     m = json.loads((d / "manifest.json").read_text())
     m["input"]["wav"] = str(tmp_path / "gone.wav")
@@ -160,3 +160,5 @@ def test_page_without_video_and_missing_input(page, tmp_path):
     r = build_audition([d], tmp_path / "pg", video=False)
     index = (tmp_path / "pg" / "index.html").read_text()
     assert r.videos == 0 and "<video " not in index and "not found" in index and r.trials == 0
+    refs = _refs(index)
+    assert refs and all((tmp_path / "pg" / x).is_file() for x in refs) and all(" " not in x for x in refs)

@@ -34,6 +34,7 @@ import hashlib
 import json
 import logging
 import math
+import re
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -214,7 +215,8 @@ def build_audition(dirs, out, *, seed: int = 0, force: bool = False, video: bool
                                                       enabled=progress) as pbar:
             for i, c in enumerate(convs, start=1):
                 m = c.manifest
-                rel = f"lines/{i:02d}_{c.path.resolve().name}"
+                safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", c.path.resolve().name).strip("._") or "line"
+                rel = f"lines/{i:02d}_{safe}"         # a plain name: links need no URL escaping
                 dst = tmp / rel
                 dst.mkdir(parents=True)
                 line = {"title": c.path.resolve().name, "style": m.get("style"), "method": m.get("method", "bayes"),
