@@ -2,6 +2,13 @@
 
 Every :class:`~bayes_sfc.errors.BayesSfcError` ends the program with one line
 ``bayes-sfc: error: <file>: <problem>`` and exit status 2.
+
+Logging: library code logs through :mod:`logging` (one logger per module, under
+``bayes_sfc``); the global ``--quiet`` (warnings and errors only, no progress
+bars) and ``--verbose`` (debug messages, with the logger names) flags, given
+before the command, set the level of the ``bayes_sfc`` logger, whose messages go
+to stderr.  A command's own ``--quiet`` also lowers the level to warnings.
+Progress bars stay on the terminal (stderr).
 """
 
 from __future__ import annotations
@@ -9,6 +16,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import logging
 import sys
 
 from .. import __version__
@@ -18,10 +26,13 @@ COMMANDS = {
     "extract": ("bayes_sfc.cli.extract", "measure per-syllable prosodic features of a corpus"),
     "fit": ("bayes_sfc.cli.fit", "fit the Bayesian contour generators, GV posterior and baseline"),
     "convert": ("bayes_sfc.cli.convert", "turn a neutral take into N expressive variants"),
+    "convert-batch": ("bayes_sfc.cli.convert_batch", "convert every line of a CSV script on Dask (resumable)"),
     "evaluate": ("bayes_sfc.cli.evaluate", "score a fitted model on the held-out sentences of a corpus"),
     "demo": ("bayes_sfc.cli.demo", "run the whole pipeline on the embedded corpus"),
-    "report": ("bayes_sfc.cli.report", "regenerate a report (features, generators, conversion, visual, evaluation) in reports/"),
+    "report": ("bayes_sfc.cli.report", "regenerate a report (features, generators, conversion, visual, evaluation, audition) in reports/"),
     "render": ("bayes_sfc.cli.render", "draw motion files as cartoon faces side by side (MP4 with audio, or GIF)"),
+    "audition": ("bayes_sfc.cli.audition", "write a static HTML page to listen to conversions (with a blind A/B/X test)"),
+    "export": ("bayes_sfc.cli.export", "write a variant's motion as a Live Link Face ARKit CSV or an animated glTF head"),
 }
 
 
@@ -29,6 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="bayes-sfc", description="Bayesian superposition of functional contours: "
                                 "learn attitude-specific audio-visual prosody and convert neutral speech.")
     p.add_argument("--version", action="version", version=f"bayes-sfc {__version__}")
+    lv = p.add_mutually_exclusive_group()
+    lv.add_argument("-q", "--quiet", dest="log_quiet", action="store_true",
+                    help="log warnings and errors only, no progress bars (give before the command)")
+    lv.add_argument("-v", "--verbose", dest="log_verbose", action="store_true",
+                    help="log debug messages too (give before the command)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name, (mod, help_) in COMMANDS.items():
         sp = sub.add_parser(name, help=help_, description=help_)
@@ -92,6 +108,43 @@ def _collect_quietly() -> None:
         gc.collect()
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to the *current* ``sys.stderr`` (pytest's capsys and redirections replace it)."""
+
+    def __init__(self):
+        super().__init__()
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _value):
+        pass
+
+
+def configure_logging(level: int = logging.INFO) -> logging.Logger:
+    """Send the ``bayes_sfc`` loggers' messages of ``level`` and above to stderr (idempotent).
+
+    Examples
+    --------
+    >>> import logging
+    >>> configure_logging(logging.WARNING).level == logging.WARNING
+    True
+    """
+    logger = logging.getLogger("bayes_sfc")
+    handler = next((h for h in logger.handlers if isinstance(h, _StderrHandler)), None)
+    if handler is None:
+        handler = _StderrHandler()
+        logger.addHandler(handler)
+        logger.propagate = False
+    fmt = "bayes-sfc: %(name)s: %(levelname)s: %(message)s" if level <= logging.DEBUG else "bayes-sfc: %(message)s"
+    handler.setFormatter(logging.Formatter(fmt))
+    logger.setLevel(level)
+    handler.setLevel(level)
+    return logger
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -100,6 +153,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from ..errors import BayesSfcError
 
+    quiet = args.log_quiet or bool(getattr(args, "quiet", False))
+    if args.log_quiet and hasattr(args, "quiet"):
+        args.quiet = True                    # the global flag hides the command's progress bars too
+    configure_logging(logging.DEBUG if args.log_verbose else logging.WARNING if quiet else logging.INFO)
     message, code = None, 0
     with _signals_as_interrupts():
         try:
