@@ -416,3 +416,22 @@ def test_actor_pooling_pulls_sparse_styles_to_the_actor():
     assert m_pool < m_none and m_pool < 4.0
     with pytest.raises(ValueError, match="pooling"):
         fit_blink_posterior(rich, pooling="style")
+
+
+def test_style_pooling_gives_a_new_speaker_the_style_level():
+    """pooling="style": actors of a style share a prior, and a new speaker gets the pooled style level."""
+    from bayes_sfc.models.blinks import NEW_SPEAKER
+
+    takes = (_simulated_takes(25, 2.0, 0.6, seed=5, actor="a", style="x")
+             + _simulated_takes(25, 3.5, 1.0, seed=6, actor="b", style="x")
+             + _simulated_takes(3, 2.0, 0.6, seed=7, actor="a", style="y"))
+    fit = fit_blink_posterior(takes, seed=0, pooling="style", nsteps=900, burn=200, n_draws=400)
+    post = fit.posterior
+    assert (NEW_SPEAKER, "x") in post.keys and (NEW_SPEAKER, "y") in post.keys
+    m = post.mean_interval().mean(0)
+    ka, kb, kn = (post.group_index(g) for g in (("a", "x"), ("b", "x"), (NEW_SPEAKER, "x")))
+    assert m[ka] < m[kn] < m[kb]
+    # the new speaker is less certain than either actor (the actor spread is added)
+    spread = np.log(post.mean_interval()).std(0)
+    assert spread[kn] > max(spread[ka], spread[kb])
+    assert len(sample_blink_onsets(post, duration=10.0, group=(NEW_SPEAKER, "x"), seed=1)) > 0

@@ -175,7 +175,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
 
         takes = blink_takes(fs, utterances)
         if takes:
-            bf = fit_blink_posterior(takes, seed=seed)
+            bf = fit_blink_posterior(takes, seed=seed, pooling="style")
             blinks = bf.posterior
             meta["blinks"] = {"settings": bf.settings, "warnings": list(bf.warnings),
                               "acceptance": np.asarray(bf.acceptance).tolist(), "wall_s": bf.wall_s}

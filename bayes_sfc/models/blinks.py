@@ -409,6 +409,10 @@ class BlinkFit(NamedTuple):
     settings: dict
 
 
+#: actor name of the style-level groups that predict a new speaker (``pooling="style"``)
+NEW_SPEAKER = "*"
+
+
 def _group_seed(seed: int, actor: str, style: str) -> np.random.SeedSequence:
     return np.random.SeedSequence([int(seed), zlib.crc32(actor.encode()), zlib.crc32(style.encode())])
 
@@ -459,7 +463,14 @@ def fit_blink_posterior(takes, *, family: str = "truncnorm", first: str = "renew
     first : "renewal" (default) or "stationary" (module docstring, "Censoring")
     min_interval : float
         Truncation of ``truncnorm`` (s); an observed interval at or below it raises ValueError.
-    pooling : "none" (default) or "actor"
+    pooling : "none" (default), "style" or "actor"
+        ``"style"``: empirical-Bayes partial pooling across the actors of a
+        style: all the style's takes (every actor) are fitted as one group, each
+        (actor, style) prior is centred on that pooled posterior (sd as for
+        ``"actor"``), and the result gains one group ``(NEW_SPEAKER, style)``
+        per style: the pooled draws plus an actor deviation ``N(0, POOL_SCALE)``
+        on each sampled parameter, the style-level prediction for a speaker
+        the model never saw.
         ``"actor"``: empirical-Bayes partial pooling across the styles of an
         actor.  All the actor's takes are first fitted as one group (with the
         base prior); each style's prior is then centred on that pooled
@@ -483,8 +494,8 @@ def fit_blink_posterior(takes, *, family: str = "truncnorm", first: str = "renew
     """
     if first not in FIRST_MODES:
         raise ValueError(f"first must be one of {FIRST_MODES}, got {first!r}")
-    if pooling not in ("none", "actor"):
-        raise ValueError(f"pooling must be 'none' or 'actor', got {pooling!r}")
+    if pooling not in ("none", "actor", "style"):
+        raise ValueError(f"pooling must be 'none', 'style' or 'actor', got {pooling!r}")
     fam = _family(family, min_interval)
     prior = PRIORS[family] if prior is None else tuple(tuple(map(float, p)) for p in prior)
     if burn >= nsteps:
@@ -509,6 +520,20 @@ def fit_blink_posterior(takes, *, family: str = "truncnorm", first: str = "renew
             for k in keys:
                 if k[0] == actor:
                     group_prior[k] = pp
+    new_speaker = {}
+    if pooling == "style":
+        for style in sorted({st for _, st in keys}):
+            pooled = [tk for (_, st), tks in groups.items() if st == style for tk in tks]
+            gd = _group_data(pooled, family, first, fam.a)
+            th, *_ = _run_group(gd, fam, first, prior, _group_seed(seed, "\x00pooled", style), **run)
+            mu, var = th.mean(axis=0), th.var(axis=0)
+            pp = tuple((float(mu[i]), float(math.sqrt(POOL_SCALE ** 2 + var[i]))) for i in range(2))
+            for k in keys:
+                if k[1] == style:
+                    group_prior[k] = pp
+            rng = np.random.default_rng(_group_seed(seed, NEW_SPEAKER, style))
+            new_speaker[style] = (th + POOL_SCALE * rng.standard_normal(th.shape), len(pooled),
+                                  int(sum(np.size(tk.onsets) for tk in pooled)))
     locs, scales, acc, tau, neff, notes = [], [], [], [], [], []
     n_takes, n_blinks = [], []
     for actor, style in keys:
@@ -528,6 +553,17 @@ def fit_blink_posterior(takes, *, family: str = "truncnorm", first: str = "renew
         acc.append(a)
         tau.append(t_ac)
         neff.append(kept * nwalkers / float(np.max(t_ac)) if np.all(np.isfinite(t_ac)) else float("nan"))
+    for style, (th, nt, nb) in sorted(new_speaker.items()):
+        loc, scale = fam.natural(th[:, 0], th[:, 1])
+        locs.append(loc)
+        scales.append(scale)
+        acc.append(float("nan"))
+        tau.append(np.full(2, np.nan))
+        neff.append(float("nan"))
+        n_takes.append(nt)
+        n_blinks.append(nb)
+        group_prior[(NEW_SPEAKER, style)] = prior
+    keys = keys + [(NEW_SPEAKER, st) for st in sorted(new_speaker)]
     for n in notes:
         warnings.warn(n, RuntimeWarning, stacklevel=2)
     S = min(len(v) for v in locs)

@@ -221,9 +221,13 @@ def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new
         if model.blinks is not None:
             from ..models.blinks import sample_blink_onsets
 
+            from ..models.blinks import NEW_SPEAKER
+
             keys = model.blinks.keys
-            group = (actor, style) if actor is not None and (actor, style) in keys else next(
-                (k for k in keys if k[1] == style), None)
+            # a known actor: its own (style-pooled) posterior; a new speaker: the style level; models fitted
+            # before style pooling have no style level and fall back to the first actor of the style
+            group = (actor, style) if actor is not None and (actor, style) in keys else (
+                (NEW_SPEAKER, style) if (NEW_SPEAKER, style) in keys else next((k for k in keys if k[1] == style), None))
             if group is not None:
                 onsets = sample_blink_onsets(model.blinks, duration=total_new, group=group,
                                              seed=_praat_seed(seed, 1000 + variant.index))
