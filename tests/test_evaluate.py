@@ -79,6 +79,13 @@ def test_metrics_are_consistent(evaluated):
     assert m["contours"]["melody"]["rmse_bayes"] < m["contours"]["melody"]["rmse_copy_neutral"]
     lr = m["listener"]["converted"]["lr_test_vs_real"]
     assert lr["n_synthetic"] == 12 and 0 <= lr["p_value"] <= 1
+    boot = lr["bootstrap_by_line"]
+    assert boot["n_lines"] == 2 and boot["G_interval"][0] <= boot["G_interval"][1]
+    assert 0 <= boot["share_p_above_0.05"] <= 1
+    # the oracle: every held-out real take rendered onto its neutral input (one response each)
+    assert m["listener"]["oracle"]["n"] == 12
+    assert m["listener"]["converted"]["accuracy_ratio_to_oracle"] >= 0
+    assert m["runs"]["generator"] == ["take model"]
 
 
 def test_same_seed_same_metrics(evaluated, tmp_path):
@@ -153,7 +160,7 @@ def test_summarise_variants_ratio_and_dedup():
     assert s["C"]["diversity_ratio"] == pytest.approx(2.0)
 
 
-def test_model_of_another_corpus_is_a_clear_error(setup, tmp_path, capsys):
+def test_corpus_of_new_sentences_is_evaluated(setup, tmp_path, capsys):
     from bayes_sfc.synthetic import generate_corpus
 
     other = generate_corpus(tmp_path / "other", seed=0, n_sentences=2)
@@ -162,7 +169,24 @@ def test_model_of_another_corpus_is_a_clear_error(setup, tmp_path, capsys):
             p.rename(p.with_name(p.name.replace("_s0", "_t0")))
     man = other / "manifest.csv"
     man.write_text(man.read_text().replace("_s0", "_t0").replace(",s0", ",t0"))
-    rc = main(["evaluate", "--model", str(setup["model"]), "--corpus", str(other), "--out", str(tmp_path / "e"),
-               "--quiet"])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and "none of the model's training sentences" in err[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rc = main(["evaluate", "--model", str(setup["model"]), "--corpus", str(other), "--out", str(tmp_path / "e"),
+                   "--samples", "2", "--draws", "40", "--quiet"])
+    assert rc == 0, capsys.readouterr().err
+    m = json.loads((tmp_path / "e" / "metrics.json").read_text())
+    # every take of the new corpus is held out; the listener was trained on the model's own training takes
+    assert m["runs"]["corpus_of_new_sentences"] == [True]
+    assert sorted(m["runs"]["held_out_sentences"][0]) == ["t00", "t01"]
+    assert m["runs"]["n_training_sentences"] == [3]
+    assert m["listener"]["real"]["n"] == 2 * 2 * 6
+
+
+def test_new_sentences_without_training_features_is_a_clear_error(setup, tmp_path, capsys):
+    from bayes_sfc.evaluation.evaluate import EvaluationError, training_features
+    from bayes_sfc.models.store import load_model
+
+    model = load_model(setup["model"])
+    model.meta["features"] = {**model.meta["features"], "path": str(tmp_path / "gone")}
+    with pytest.raises(EvaluationError, match="training features"):
+        training_features(model)

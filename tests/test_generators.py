@@ -32,7 +32,7 @@ def fs():
 def model(fs):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DiagnosticsWarning)
-        return fit_model(fs, seed=0, steps=1500, num_draws=200, baseline_steps=800)
+        return fit_model(fs, seed=0, steps=1500, num_draws=200, baseline_steps=800, inputs="ramps")
 
 
 def test_layout_is_vectorised(fs):
@@ -179,7 +179,7 @@ def test_same_seed_same_model_bytes(fs, tmp_path):
     for i in range(2):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DiagnosticsWarning)
-            m = fit_model(fs, seed=1, steps=200, num_draws=20, baseline_steps=100)
+            m = fit_model(fs, seed=1, steps=200, num_draws=20, baseline_steps=100, inputs="ramps")
         paths.append(save_model(m, tmp_path / f"m{i}"))
     for f in sorted(p.name for p in paths[0].iterdir()):
         assert (paths[0] / f).read_bytes() == (paths[1] / f).read_bytes(), f

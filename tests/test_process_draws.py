@@ -71,7 +71,7 @@ def test_variants_use_the_smaller_of_sigma_and_take_to_take_sd():
     fs = simulated_featureset(seed=2, takes=2, noise=0.3, lengths=(3, 5, 7))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        model = fit_model(fs, seed=0, steps=200, num_draws=20, gv=False, baseline=False)
+        model = fit_model(fs, seed=0, steps=200, num_draws=20, gv=False, baseline=False, inputs="ramps")
     assert model.meta["process"]["sd"]["melody"][0] == pytest.approx(0.3, rel=0.3)
     a = sample_variants(model, 5, style="happy", n_variants=40, seed=0, process=True)
     b = sample_variants(model, 5, style="happy", n_variants=40, seed=0, process=False)

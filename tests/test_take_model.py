@@ -225,3 +225,21 @@ def test_store_round_trip_and_dimension_check(tfs, fitted, tmp_path):
     with pytest.raises(ModelStoreError, match="expected"):
         _load_take(p, sha256_file(p), {**doc, "sentences": doc["sentences"] + ["extra"]})
     assert FittedModel.__dataclass_fields__["take"].default is None
+
+
+def test_prior_predictive_simulation_has_the_data_shape(tfs):
+    """SBC's simulator: a data set shaped like the real one (masks kept), reproducible by key."""
+    import jax
+
+    from bayes_sfc.evaluation.sbc_take import rank_uniformity, simulate_take_data
+
+    td = build_take_data(tfs, utterances=[k for k, u in enumerate(tfs.utterances) if u["sentence"] in ("s0", "s1")])
+    sim, truth = simulate_take_data(td, key=jax.random.PRNGKey(3))
+    assert sim.Y.shape == td.Y.shape and np.array_equal(sim.M, td.M)
+    assert np.all(sim.Y[~td.M] == 0) and np.all(np.isfinite(sim.Y)) and sim.Y[td.M].std() > 0
+    again, _ = simulate_take_data(td, key=jax.random.PRNGKey(3))
+    assert np.array_equal(again.Y, sim.Y)
+    assert truth["contours"].ndim == 1 and len(truth["thetas"]) == 3
+    u = rank_uniformity(np.arange(100) % 100, 99)
+    assert u["n"] == 100 and u["p_value"] > 0.5
+    assert rank_uniformity(np.zeros(100), 99)["p_value"] < 1e-6

@@ -58,6 +58,11 @@ class HeldoutRun:
 def heldout_split(model, fs) -> tuple[list[int], list[int], list[str]]:
     """(training utterances, held-out utterances, held-out sentences) of ``fs`` for ``model``.
 
+    A corpus that shares no sentence with the model's training corpus (new sentences kept
+    in a folder of their own) is held out whole: the training list is then empty and the
+    caller reads the training takes from the model's recorded feature set
+    (:func:`training_features`).
+
     Raises
     ------
     EvaluationError
@@ -68,10 +73,8 @@ def heldout_split(model, fs) -> tuple[list[int], list[int], list[str]]:
         raise EvaluationError(None, "the model does not record its training sentences (fitted by an older "
                                     "version?); refit it with `bayes-sfc fit`")
     sents = sorted({u["sentence"] for u in fs.utterances})
-    if not trained & set(sents):
-        raise EvaluationError(None, f"none of the model's training sentences is in corpus {fs.meta.get('corpus')!r} "
-                                    f"(the model was fitted on {model.meta.get('features', {}).get('corpus')!r}): "
-                                    "evaluate it on the corpus it was fitted on")
+    if not trained & set(sents):     # a corpus of new sentences only: every take is held out
+        return [], list(range(len(fs.utterances))), sents
     held = [s for s in sents if s not in trained]
     if not held:
         raise EvaluationError(None, f"the model was fitted on every sentence of corpus {fs.meta.get('corpus')!r}; "
@@ -81,6 +84,22 @@ def heldout_split(model, fs) -> tuple[list[int], list[int], list[str]]:
     return train, test, held
 
 
+def training_features(model):
+    """(feature set, utterance indices) the model was fitted on, from the path its manifest records."""
+    from ..features.featureset import load_features
+
+    path = (model.meta.get("features") or {}).get("path")
+    if not path or not Path(path).is_dir():
+        raise EvaluationError(None, "the corpus holds none of the model's training sentences, and the model's "
+                                    f"training features ({path or 'no path recorded'}) are not available to train "
+                                    "the listener: evaluate on the training corpus (held-out sentences) or keep "
+                                    "the features the model was fitted on")
+    fs = load_features(path)
+    ids = set(model.meta.get("training", {}).get("utterances") or [])
+    train = [k for k, u in enumerate(fs.utterances) if u["id"] in ids] if ids else list(range(len(fs.utterances)))
+    return fs, train
+
+
 def _bar(it, progress, desc, total):
     from ..progress import bar
 
@@ -88,8 +107,8 @@ def _bar(it, progress, desc, total):
 
 
 def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws: int = 300, workdir=None,
-                max_inputs: int | None = None, compare_no_process: bool = False, progress: bool = False
-                ) -> HeldoutRun:
+                max_inputs: int | None = None, compare_no_process: bool = False, oracle: bool = True,
+                progress: bool = False) -> HeldoutRun:
     """Evaluate ``model`` on the held-out sentences of ``fs`` (features of ``corpus``).
 
     Parameters
@@ -112,6 +131,10 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     compare_no_process : bool
         Also convert without process draws (set ``converted_no_process``), to
         show what the process draws change.
+    oracle : bool
+        Also render every held-out expressive take's own prosody onto its neutral
+        take (set ``oracle``, :mod:`bayes_sfc.evaluation.oracle`): the ceiling of
+        conversion through the same synthesis path.
     """
     import jax
 
@@ -119,8 +142,9 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     from ..corpus.export import write_utterance_textgrid
     from ..corpus.model import Corpus
     from ..features.extract import extract_features
-    from ..synthesis.convert import convert
+    from ..synthesis.convert import convert, load_neutral
     from .heldout import predict_heldout
+    from .oracle import oracle_variant
     from .listener import listen, take_statistics, train_listener
     from .variants_eval import real_spread, variant_rows
 
@@ -131,20 +155,24 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     unknown = sorted({fs.utterances[k]["style"] for k in test} - known)
     test_expr = [k for k in test if fs.utterances[k]["style"] != neutral and fs.utterances[k]["style"] in known]
     baselines = {"baseline": model.baseline} if model.baseline is not None else {}
-    preds = predict_heldout(fs, post, baselines, test_expr, key=jax.random.PRNGKey(seed), num_draws=num_draws)
+    preds = predict_heldout(fs, post, baselines, test_expr, key=jax.random.PRNGKey(seed), num_draws=num_draws,
+                            take=getattr(model, "take", None))
 
-    # the listener: real expressive takes of the training sentences
-    train_expr = [k for k in train if fs.utterances[k]["style"] != neutral]
-    styles = sorted({fs.utterances[k]["style"] for k in train_expr})
+    # the listener: real expressive takes of the training sentences (of this corpus, or of the model's
+    # training corpus when this one holds new sentences only)
+    fs_train, train_src = (fs, train) if train else training_features(model)
+    train_expr = [k for k in train_src if fs_train.utterances[k]["style"] != neutral]
+    styles = sorted({fs_train.utterances[k]["style"] for k in train_expr})
     if len(styles) < 2:
         raise EvaluationError(None, "the training sentences hold fewer than two expressive styles: "
                                     "no listener can be trained")
-    lis = train_listener(take_statistics(fs, train_expr), [fs.utterances[k]["style"] for k in train_expr],
-                         seed=seed)
+    lis = train_listener(take_statistics(fs_train, train_expr),
+                         [fs_train.utterances[k]["style"] for k in train_expr], seed=seed)
     real = [k for k in test_expr if fs.utterances[k]["style"] in styles]
     listener = {"real": {"truth": [fs.utterances[k]["style"] for k in real],
                          "answers": listen(lis, take_statistics(fs, real)).tolist() if real else [],
-                         "ids": [fs.utterances[k]["id"] for k in real]}}
+                         "ids": [fs.utterances[k]["id"] for k in real],
+                         "lines": [_line(fs.utterances[k]) for k in real]}}
 
     # conversions of the held-out neutral takes, into every style the listener knows
     by_id = {u.id: u for u in corpus}
@@ -152,9 +180,16 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     if max_inputs is not None:
         inputs = inputs[:max_inputs]
     conv_utts, conv_meta = [], []
+    counts: dict = {}
     sets = [("converted", {"method": "bayes"}), ("baseline", {"method": "baseline"})]
     if compare_no_process:
         sets.append(("converted_no_process", {"method": "bayes", "process": False}))
+    if oracle:
+        sets.append(("oracle", {"method": "given"}))
+    expr_of = {}
+    for k in test_expr:
+        u = fs.utterances[k]
+        expr_of.setdefault((u["actor"], u["sentence"], u["style"]), []).append(k)
     with tempfile.TemporaryDirectory(prefix="bayes_sfc_eval_") as tmpd:
         wd = Path(workdir) if workdir is not None else Path(tmpd)
         wd.mkdir(parents=True, exist_ok=True)
@@ -169,20 +204,21 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
                 for name, kw in sets:
                     if kw["method"] == "baseline" and (actor is None or not baselines):
                         continue
-                    out = wd / f"{_safe(utt.id)}__{s}__{name}"
-                    try:
-                        res = convert(model, wav=utt.audio, textgrid=tg, style=s, out=out, samples=samples,
-                                      seed=seed, actor=actor, inventory=utt.inventory, plot=False, force=True, **kw)
-                    except UnknownStyleError:     # the baseline has no network for this (actor, style)
-                        continue
-                    for j, v in enumerate(res.manifest["variants"]):
-                        cid = f"{utt.id}__{s}__{name}__{v['index']}"
-                        conv_utts.append(utterance_from_textgrid(
-                            id=cid, actor=u["actor"], style=s, sentence=u["sentence"], take=f"{name}{v['index']}",
-                            audio=out / f"{v['name']}.wav", textgrid=out / f"{v['name']}.TextGrid",
-                            inventory=utt.inventory))
-                        conv_meta.append({"input": k, "style": s, "method": name, "index": v["index"],
-                                          "first": j == 0})
+                    jobs = [(name, kw)]
+                    if kw["method"] == "given":     # the oracle: each real take of this line in style s
+                        inp = load_neutral(utt.audio, tg, inventory=utt.inventory)
+                        jobs = [(f"{name}_{e}", {**kw, "given": oracle_variant(fs, e, inp)})
+                                for e in expr_of.get((u["actor"], u["sentence"], s), [])]
+                    for jn, (jname, jkw) in enumerate(jobs):
+                        out = wd / f"{_safe(utt.id)}__{s}__{jname}"
+                        try:
+                            res = convert(model, wav=utt.audio, textgrid=tg, style=s, out=out, samples=samples,
+                                          seed=seed, actor=actor, inventory=utt.inventory, plot=False, force=True,
+                                          **jkw)
+                        except UnknownStyleError:     # the baseline has no network for this (actor, style)
+                            counts["skipped_unknown_style"] = counts.get("skipped_unknown_style", 0) + 1
+                            continue
+                        _collect(res, utt, u, k, s, name, jn, jname, conv_utts, conv_meta)
         fs_conv = None
         if conv_utts:
             fs_conv = extract_features(Corpus(conv_utts, name="conversions", neutral_style=neutral),
@@ -197,19 +233,43 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
             listener[name] = {"truth": [conv_meta[i]["style"] for i in rows],
                               "answers": [str(answers[i]) for i in rows],
                               "first_truth": [conv_meta[i]["style"] for i in first],
-                              "first_answers": [str(answers[i]) for i in first]}
+                              "first_answers": [str(answers[i]) for i in first],
+                              "first_lines": [_line(fs.utterances[conv_meta[i]["input"]]) for i in first]}
     variants = {name: variant_rows(fs, fs_conv, conv_meta, variants=name) if fs_conv is not None else []
                 for name, kw in sets if kw["method"] == "bayes"}
-    spreads = real_spread(fs)
-    info = {"held_out_sentences": held, "n_training_sentences": len({fs.utterances[k]["sentence"] for k in train}),
+    spreads = real_spread(fs_train, train_src)     # the real spread of the training sentences only
+    info = {"held_out_sentences": held,
+            "n_training_sentences": len({fs_train.utterances[k]["sentence"] for k in train_src}),
+            "corpus_of_new_sentences": not train,
             "n_heldout_expressive_takes": len(test_expr), "n_converted_inputs": len(inputs),
             "n_conversions": len(conv_meta), "listener_styles": styles, "styles_unknown_to_model": unknown,
-            "samples": samples, "num_draws": num_draws, "real_spread": spreads}
+            "samples": samples, "num_draws": num_draws, "real_spread": spreads,
+            "generator": "take model" if getattr(model, "take", None) is not None else "ramps-only generators",
+            "heldout_takes_without_neutral_input": list(preds.skipped), **counts}
     return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info)
 
 
+def _line(u: dict) -> str:
+    """The line a take belongs to (its actor and sentence): the cluster of the LR test's bootstrap."""
+    return f"{u['actor']}/{u['sentence']}"
+
+
+def _collect(res, utt, u, k, style, name, job, jname, conv_utts, conv_meta) -> None:
+    """Add the variants of one conversion to the corpus of converted takes to be measured."""
+    from ..corpus.assemble import utterance_from_textgrid
+
+    out = res.out
+    for j, v in enumerate(res.manifest["variants"]):
+        cid = f"{utt.id}__{style}__{jname}__{v['index']}"
+        conv_utts.append(utterance_from_textgrid(
+            id=cid, actor=u["actor"], style=style, sentence=u["sentence"], take=f"{jname}{v['index']}",
+            audio=out / f"{v['name']}.wav", textgrid=out / f"{v['name']}.TextGrid", inventory=utt.inventory))
+        conv_meta.append({"input": k, "style": style, "method": name, "index": v["index"],
+                          "first": j == 0 and job == 0, "line": f"{utt.id}__{style}"})
+
+
 def _set_order(name: str) -> tuple:
-    order = ["real", "converted", "baseline", "converted_no_process"]
+    order = ["real", "oracle", "converted", "baseline", "converted_no_process"]
     return (order.index(name) if name in order else len(order), name)
 
 
@@ -221,7 +281,7 @@ def summarise(runs: list[HeldoutRun], *, coverage_levels=(0.1, 0.2, 0.3, 0.4, 0.
               ) -> dict:
     """Pool runs (e.g. folds) and compute every metric (a JSON-able dict)."""
     from .heldout import score
-    from .listener import likelihood_ratio_test, scores
+    from .listener import likelihood_ratio_test, lr_test_bootstrap, scores
     from .variants_eval import summarise_variants
 
     preds = [r.predictions for r in runs]
@@ -247,6 +307,19 @@ def summarise(runs: list[HeldoutRun], *, coverage_levels=(0.1, 0.2, 0.3, 0.4, 0.
                                             "n_synthetic": len(ft), "n_real": lis["real"]["n"]}
             lis[name]["macro_f1_ratio_to_real"] = (lis[name]["macro_f1"] / lis["real"]["macro_f1"]
                                                    if lis["real"]["macro_f1"] > 0 else float("nan"))
+            if all("lines" in r.listener.get("real", {}) for r in runs):
+                fl = [x for r in runs for x in r.listener[name]["first_lines"]]
+                rl = [x for r in runs for x in r.listener["real"]["lines"]]
+                rt = [t for r in runs for t in r.listener["real"]["truth"]]
+                ra = [a for r in runs for a in r.listener["real"]["answers"]]
+                lis[name]["lr_test_vs_real"]["bootstrap_by_line"] = lr_test_bootstrap(
+                    ft, fa, fl, rt, ra, rl, styles, seed=0, n_boot=500)
+    for name in names:
+        if name in lis and name not in ("real", "oracle") and "oracle" in lis:
+            lis[name]["accuracy_ratio_to_oracle"] = (lis[name]["accuracy"] / lis["oracle"]["accuracy"]
+                                                     if lis["oracle"]["accuracy"] > 0 else float("nan"))
+            lis[name]["macro_f1_ratio_to_oracle"] = (lis[name]["macro_f1"] / lis["oracle"]["macro_f1"]
+                                                     if lis["oracle"]["macro_f1"] > 0 else float("nan"))
     info = {k: [r.info[k] for r in runs] for k in runs[0].info} if runs else {}
     return {"contours": contours, "calibration": calib, "listener": lis,
             "variants": summarise_variants([row for r in runs for row in r.variants.get("converted", [])], spreads),

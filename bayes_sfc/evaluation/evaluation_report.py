@@ -142,9 +142,19 @@ def headline(metrics: dict) -> list[dict]:
         rows.append({"check": "listener macro-F1 converted ≥ 0.9 × real",
                      "value": f"{_fmt(conv['macro_f1'], 2)} vs {_fmt(lis['real']['macro_f1'], 2)} (ratio {_fmt(r, 2)})",
                      "holds": bool(np.isfinite(r) and r >= 0.9)})
+        if "oracle" in lis:
+            ro = conv.get("accuracy_ratio_to_oracle", float("nan"))
+            rows.append({"check": "listener accuracy converted ≥ 0.9 × oracle (real prosody, same synthesis)",
+                         "value": f"{_fmt(conv.get('accuracy'), 2)} vs {_fmt(lis['oracle'].get('accuracy'), 2)} "
+                                  f"(ratio {_fmt(ro, 2)}; real takes {_fmt(lis['real'].get('accuracy'), 2)})",
+                         "holds": bool(np.isfinite(ro) and ro >= 0.9)})
         lr = conv.get("lr_test_vs_real", {})
+        bt = lr.get("bootstrap_by_line", {})
+        gi = bt.get("G_interval")
         rows.append({"check": "LR test converted vs real responses (p > 0.05: no detectable difference)",
-                     "value": f"G = {_fmt(lr.get('G'), 1)}, dof {lr.get('dof')}, p = {_fmt(lr.get('p_value'), 3)}",
+                     "value": f"G = {_fmt(lr.get('G'), 1)}, dof {lr.get('dof')}, p = {_fmt(lr.get('p_value'), 3)}"
+                              + (f"; G 95 % bootstrap by line [{_fmt(gi[0], 1)}, {_fmt(gi[1], 1)}], "
+                                 f"p > 0.05 in {_fmt(100 * bt['share_p_above_0.05'], 0)} % of resamples" if gi else ""),
                      "holds": bool(lr.get("p_value", 0) > 0.05)})
     if var:
         dr = var.get("diversity_ratio", float("nan"))
@@ -198,11 +208,20 @@ def markdown_section(m: dict, *, figures: dict | None = None, level: int = 2) ->
             L.append(f"| {name} | {r['n']} | {_fmt(r['macro_f1'], 2)} | "
                      + " | ".join(_fmt(r["f1"][s], 2) for s in r["labels"]) + " |")
         L.append("")
-        for name in ("converted", "baseline"):
+        L.append("Accuracy: " + "; ".join(f"{name} {_fmt(r.get('accuracy'), 2)}" for name, r in lis.items())
+                 + ".  The *oracle* renders each held-out real take's own measured prosody (f0 points, durations, "
+                   "energy) onto its neutral take through the conversion's synthesis path: the ceiling of a "
+                   "prosody-only conversion.")
+        L.append("")
+        for name in ("oracle", "converted", "baseline"):
             t = lis.get(name, {}).get("lr_test_vs_real")
             if t:
+                bt = t.get("bootstrap_by_line", {})
+                extra = (f"; bootstrap by line ({bt['n_lines']} lines, {bt['n_boot']} resamples): G 95 % "
+                         f"[{_fmt(bt['G_interval'][0], 1)}, {_fmt(bt['G_interval'][1], 1)}], p > 0.05 in "
+                         f"{_fmt(100 * bt['share_p_above_0.05'], 0)} %" if bt.get("G_interval") else "")
                 L.append(f"- LR test {name} vs real: G = {_fmt(t['G'], 2)}, dof {t['dof']}, p = {_fmt(t['p_value'], 4)} "
-                         f"({t['n_synthetic']} vs {t['n_real']} responses; {t['responses']})")
+                         f"({t['n_synthetic']} vs {t['n_real']} responses; {t['responses']}{extra})")
         L.append("")
         if "confusion" in figures:
             L += [f"![confusion matrices]({figures['confusion']})", ""]

@@ -6,6 +6,7 @@ quick smoke run with few steps; the committed report is the full one).
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 
@@ -13,15 +14,17 @@ import numpy as np
 
 from ..features.featureset import FeatureSet
 
+logger = logging.getLogger(__name__)
+
 __all__ = ["build_report", "lso_evaluation", "pooling_experiment", "prototype_coverage"]
 
 
 def _settings(fast: bool) -> dict:
     if fast:
-        return {"steps": 400, "baseline_steps": 400, "num_draws": 100, "nuts_warmup": 20, "nuts_samples": 20,
-                "nuts_depth": 4, "folds": 2}
-    return {"steps": 3000, "baseline_steps": 3000, "num_draws": 400, "nuts_warmup": 300, "nuts_samples": 300,
-            "nuts_depth": 8, "folds": 4}
+        return {"steps": 400, "take_steps": 300, "take_steps_embedded": 300, "baseline_steps": 400, "num_draws": 60,
+                "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "folds": 2}
+    return {"steps": 3000, "take_steps": 2000, "take_steps_embedded": 1200, "baseline_steps": 3000, "num_draws": 200,
+            "nuts_warmup": 300, "nuts_samples": 300, "nuts_depth": 6, "folds": 4}
 
 
 def _fit_both(fs: FeatureSet, train_utts, *, key, st: dict, prior: str = "hierarchical", baseline: bool = True):
@@ -65,7 +68,7 @@ def lso_evaluation(fs: FeatureSet, *, key, st: dict, progress: bool = False) -> 
         preds.append(predict_heldout(fs, post, base, tst, key=jax.random.fold_in(key, 100 + f),
                                      num_draws=st["num_draws"]))
         if progress:
-            print(f"  fold {f + 1}/{len(folds)}: held out {', '.join(test)} ({len(tst)} expressive takes)")
+            logger.info("fold %d/%d: held out %s (%d expressive takes)", f + 1, len(folds), ", ".join(test), len(tst))
     return {"folds": folds, "scores": score(preds), "timings": timings,
             "n_test_takes": int(sum(len(p.ids) for p in preds))}
 
@@ -167,30 +170,43 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
 
     from ..corpus.resolve import open_corpus
     from ..features.extract import extract_features
-    from ..synthetic import ensure_corpus, load_prototypes
+    from ..synthetic import NOISE, ensure_corpus, load_prototypes
+    from .heldout import sentence_folds
+    from .take_eval import actor_splits, compare_on_folds
+    from .take_report import noise_recovery, nuts_vs_svi, prototype_coverage_take
 
     st = _settings(fast)
     key = jax.random.PRNGKey(seed)
     m: dict = {"settings": st, "seed": seed}
+    cmp = dict(steps=st["steps"], take_steps=st["take_steps"], num_draws=st["num_draws"],
+               baseline_steps=st["baseline_steps"], progress=progress)
     if shared_data is not None and (shared_data / "emodb").is_dir():
         fs = extract_features(open_corpus(f"emodb:{shared_data / 'emodb'}"))
-        if progress:
-            print("EmoDB leave-sentences-out ...")
-        m["emodb_lso"] = lso_evaluation(fs, key=jax.random.fold_in(key, 1), st=st, progress=progress)
-        if progress:
-            print("EmoDB pooling experiment ...")
+        logger.info("EmoDB leave-sentences-out ...")
+        m["emodb_compare"] = compare_on_folds(fs, sentence_folds(fs, n_folds=st["folds"], seed=0), seed=seed, **cmp)
+        logger.info("EmoDB leave-one-actor-out (new speaker) ...")
+        m["emodb_new_speaker"] = compare_on_folds(fs, actor_splits(fs), seed=seed, new_actor=True, **cmp)
+        logger.info("EmoDB pooling experiment (ramps-only generators) ...")
         m["emodb_pooling"] = pooling_experiment(fs, key=jax.random.fold_in(key, 2), st=st, actor="09")
-        if progress:
-            print("EmoDB NUTS on the full set ...")
-        m["emodb_nuts"] = nuts_full(fs, key=jax.random.fold_in(key, 3), st=st)
+        logger.info("EmoDB: NUTS and SVI on the full set ...")
+        m["emodb_nuts"] = nuts_vs_svi(fs, key=jax.random.fold_in(key, 3), steps=st["take_steps"],
+                                      num_draws=st["num_draws"], num_warmup=st["nuts_warmup"],
+                                      num_samples=st["nuts_samples"], max_tree_depth=st["nuts_depth"])
     cdir = ensure_corpus(seed=seed)
     fs = extract_features(open_corpus(f"synthetic:{seed}"))
-    if progress:
-        print("embedded corpus ...")
-    m["synthetic_lso"] = lso_evaluation(fs, key=jax.random.fold_in(key, 4), st=st, progress=progress)
-    m["synthetic_prototypes"] = prototype_coverage(fs, load_prototypes(cdir), key=jax.random.fold_in(key, 5), st=st)
-    if progress:
-        print("embedded corpus pooling experiment ...")
+    truth = load_prototypes(cdir)
+    logger.info("embedded corpus ...")
+    emb = compare_on_folds(fs, sentence_folds(fs, n_folds=st["folds"], seed=0), seed=seed, keep_posteriors=True,
+                           **{**cmp, "take_steps": st["take_steps_embedded"]})
+    posts = emb.pop("posteriors")
+    m["synthetic_compare"] = emb
+    parts = [prototype_coverage_take(fs, truth, p, test, key=jax.random.fold_in(key, 5 + i),
+                                     num_draws=st["num_draws"]) for i, (p, test) in enumerate(posts)]
+    n = sum(p["n_takes"] for p in parts)
+    m["synthetic_prototypes_take"] = {"n_takes": n, **{g: float(sum(p[g] * p["n_takes"] for p in parts) / n)
+                                                       for g in ("melody", "rhythm", "energy")}}
+    m["synthetic_noise"] = noise_recovery(posts[0][0], NOISE)
+    logger.info("embedded corpus pooling experiment ...")
     m["synthetic_pooling"] = pooling_experiment(fs, key=jax.random.fold_in(key, 6), st=st, actor="female1")
     return m, markdown(m)
 
@@ -241,44 +257,33 @@ def _pooling_table(p: dict, where: str) -> list[str]:
 
 
 def markdown(m: dict) -> str:
+    from .take_report import comparison_markdown, nuts_markdown, ppc_markdown, prototype_markdown
+
+    st = m["settings"]
     L = ["# Contour generators: held-out evaluation", "",
-         f"Made by `bayes-sfc report generators --out reports`{' --fast' if m['settings']['folds'] == 2 else ''} "
-         f"(seed {m['seed']}; SVI {m['settings']['steps']} steps, baseline {m['settings']['baseline_steps']} steps).",
+         f"Made by `bayes-sfc report generators --out reports`{' --fast' if st['folds'] == 2 else ''} "
+         f"(seed {m['seed']}; take model SVI {st['take_steps']} steps ({st['take_steps_embedded']} on the embedded "
+         f"corpus), ramps-only generators {st['steps']} steps, baseline {st['baseline_steps']} steps, "
+         f"{st['num_draws']} posterior draws).",
          "Units: melody in semitones re the actor's register (over measured points only), rhythm in C, "
-         "energy in dB.  Every score is on sentences the models were not fitted on.", ""]
-    if "emodb_lso" in m:
-        e = m["emodb_lso"]
-        L += [f"## EmoDB, {len(e['folds'])}-fold leave-sentences-out ({e['n_test_takes']} held-out expressive takes)", ""]
-        L += _score_table(e["scores"]) + [""]
-        t = e["timings"]
-        svi = np.mean([x["svi_wall_s"] for x in t])
-        bl = np.mean([x["baseline_wall_s"] for x in t])
-        L += [f"Fit time per fold: SVI {svi:.1f} s (of which compile {np.mean([x['svi_compile_s'] for x in t]):.1f} s), "
-              f"baseline {bl:.1f} s; **SVI / baseline = {svi / bl:.2f}**.", ""]
-        L += _pooling_table(m["emodb_pooling"], "EmoDB")
-        n = m["emodb_nuts"]
-        d = n["diagnostics"]
-        L += ["", "## NUTS on the full EmoDB set", "",
-              f"{n['settings']['num_warmup']} + {n['settings']['num_samples']} draws × {n['settings']['num_chains']} chains, "
-              f"max tree depth {n['settings']['max_tree_depth']}: {n['wall_s']:.0f} s "
-              f"(**{n['wall_s'] / svi:.1f}× an SVI fit**); divergences {d['divergences']}; worst predictive r-hat "
-              f"{d['predictive_rhat_max']:.3f} (median {d['predictive_rhat_median']:.3f}); min predictive bulk ESS "
-              f"{d['predictive_ess_bulk_min']:.0f}; {100 * d['fraction_at_max_tree_depth']:.0f}% of steps at max depth.", ""]
-        for w in n["warnings"]:
-            L.append(f"- warning: {w}")
-        L.append("")
-    s = m["synthetic_lso"]
-    L += [f"## Embedded corpus, {len(s['folds'])}-fold leave-sentences-out ({s['n_test_takes']} held-out expressive takes)", ""]
-    L += _score_table(s["scores"]) + [""]
+         "energy in dB.  Every score is on sentences (or, for the new speaker, an actor) the models were not "
+         "fitted on; every predictor is scored on the same values: the held-out expressive takes that have a "
+         "neutral take of the same actor and sentence (the input of a conversion).", ""]
+    if "emodb_compare" in m:
+        e = m["emodb_compare"]
+        L += [f"## EmoDB, {len(e['folds'])}-fold leave-sentences-out", ""]
+        L += comparison_markdown(e, "Known actors")
+        L += ppc_markdown(e)
+        L += comparison_markdown(m["emodb_new_speaker"], "New speaker: leave-one-actor-out (no --actor)")
+        L += ["(For a new speaker the anchors are per style, over the training actor; the article's baseline "
+              "has no network for an actor it never saw.)", ""]
+        L += nuts_markdown(m["emodb_nuts"])
+        L += _pooling_table(m["emodb_pooling"], "EmoDB, ramps-only generators") + [""]
+    s_ = m["synthetic_compare"]
+    L += [f"## Embedded corpus, {len(s_['folds'])}-fold leave-sentences-out", ""]
+    L += comparison_markdown(s_, "Known actors")
+    L += ppc_markdown(s_)
+    L += prototype_markdown(m["synthetic_prototypes_take"], m["synthetic_noise"])
     if "synthetic_pooling" in m:
-        L += _pooling_table(m["synthetic_pooling"], "embedded corpus") + [""]
-    pc = m["synthetic_prototypes"]
-    L += ["## Embedded corpus: known prototypes inside the 90 % intervals of (style − neutral)", "",
-          f"Fitted on {pc['train_sentences']} sentences (lengths {pc['lengths_seen'][0]}–{pc['lengths_seen'][-1]}); "
-          "'unseen' are the lengths 1, 20, 21 of the extrapolation sentences.", "",
-          "| group | all | seen lengths | unseen lengths |", "|---|---|---|---|"]
-    for g in ("melody", "rhythm", "energy"):
-        r = pc[g]
-        L.append(f"| {g} | {_fmt(r['all'], 2)} | {_fmt(r['seen'], 2)} | {_fmt(r['unseen'], 2)} |")
-    L.append("")
+        L += _pooling_table(m["synthetic_pooling"], "embedded corpus, ramps-only generators") + [""]
     return "\n".join(L) + "\n"

@@ -58,15 +58,22 @@ class FoldPredictions:
     baseline_sd: dict = field(default_factory=dict)   # name -> group -> list of (n, D)
     copy_neutral: dict = field(default_factory=dict)
     ids: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)       # test takes left out (no neutral input for the take model)
 
     def add(self, name: str, group: str, value) -> None:
         getattr(self, name).setdefault(group, []).append(value)
 
 
-def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draws: int = 300) -> FoldPredictions:
+def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draws: int = 300,
+                    take=None) -> FoldPredictions:
     """Predictions of ``post`` (GeneratorPosterior) and of each baseline for the utterances ``test_utts``.
 
     ``baselines`` maps a name to a :class:`~bayes_sfc.models.baseline.BaselineModel` (or is None).
+    With ``take`` (a :class:`~bayes_sfc.models.take_posterior.TakePosterior`) the Bayesian
+    predictions of the acoustic groups are the take model's, from the neutral take of the
+    same actor and sentence (posterior mean, and whole predictive takes as draws); a test
+    take without such a neutral take is then left out for every predictor (its id goes to
+    ``FoldPredictions.skipped``).
     """
     baselines = baselines or {}
     import jax
@@ -79,6 +86,11 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
         if u["style"] == fs.neutral_style:
             neutral.setdefault((u["actor"], u["sentence"]), j)
     out = FoldPredictions()
+    ref = None
+    if take is not None:
+        from ..models.take_data import neutral_reference, paired_input
+
+        ref = neutral_reference(fs)
     # acoustic groups only: visual groups are scored by the visual report (their truth is motion)
     names = [(g, spec.name) for g, spec in enumerate(post.groups) if spec.name in GROUP_ARRAYS]
     for i, k in enumerate(test_utts):
@@ -88,6 +100,14 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
         mu, sig = predict_mean_std(post, n, u["actor"], u["style"], key=kk, num_draws=num_draws)
         noise = np.asarray(jax.random.normal(jax.random.fold_in(kk, 1), mu.shape))
         draws = mu + sig[:, None] * noise
+        take_mean = take_draws = None
+        if take is not None:
+            pi = paired_input(fs, k, ref) if u["style"] in take.styles else None
+            if pi is None:
+                out.skipped.append(u["id"])
+                continue
+            take_mean, take_draws = _take_predictions(take, pi[0], u, key=jax.random.fold_in(kk, 2),
+                                                      num_draws=num_draws)
         bpred = {}
         for bname, baseline in baselines.items():
             try:
@@ -102,8 +122,12 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
             D = v.shape[1]
             out.add("truth", name, v)
             out.add("mask", name, m)
-            out.add("bayes_mean", name, mu[:, :, g, :D].mean(0))
-            out.add("bayes_draws", name, draws[:, :, g, :D])
+            if take_mean is not None:
+                out.add("bayes_mean", name, take_mean[name])
+                out.add("bayes_draws", name, take_draws[name])
+            else:
+                out.add("bayes_mean", name, mu[:, :, g, :D].mean(0))
+                out.add("bayes_draws", name, draws[:, :, g, :D])
             for bname, (b, bsd) in bpred.items():
                 out.baselines.setdefault(bname, {}).setdefault(name, []).append(b[:, g, :D])
                 out.baseline_sd.setdefault(bname, {}).setdefault(name, []).append(np.broadcast_to(bsd[g, :D], (n, D)))
@@ -112,6 +136,23 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
             else:
                 out.add("copy_neutral", name, np.full((n, D), np.nan))
     return out
+
+
+def _take_predictions(take, inp, u, *, key, num_draws: int) -> tuple[dict, dict]:
+    """Take-model posterior mean (n, D) and predictive takes (S, n, D) per acoustic group (raw units, C)."""
+    import jax
+
+    from ..models.take_data import GROUP_SLICES, from_model_scale
+    from ..models.take_posterior import predict_take
+
+    actor = u["actor"] if u["actor"] in take.actors else None
+    from .take_eval import point_prediction
+
+    mu = predict_take(take, inp, actor=actor, style=u["style"], key=key, kind="mean", num_draws=num_draws)
+    raw = predict_take(take, inp, actor=actor, style=u["style"], key=jax.random.fold_in(key, 1), kind="take",
+                       num_draws=num_draws)
+    m, d = point_prediction(mu, raw), from_model_scale(raw)
+    return ({g: m[:, sl] for g, sl in GROUP_SLICES.items()}, {g: d[:, :, sl] for g, sl in GROUP_SLICES.items()})
 
 
 def _cat(lst, axis=0):

@@ -98,7 +98,9 @@ def scores(truth: Sequence[str], answers: Sequence[str], styles: Sequence[str]) 
 
     styles = list(styles)
     f1 = f1_score(list(truth), list(answers), labels=styles, average=None, zero_division=0)
-    return {"f1": {s: float(v) for s, v in zip(styles, f1)}, "macro_f1": float(np.mean(f1)),
+    acc = float(np.mean(np.asarray(list(truth), dtype=object) == np.asarray(list(answers), dtype=object))) \
+        if len(truth) else float("nan")
+    return {"f1": {s: float(v) for s, v in zip(styles, f1)}, "macro_f1": float(np.mean(f1)), "accuracy": acc,
             "confusion": confusion_matrix(list(truth), list(answers), labels=styles).tolist(), "labels": styles}
 
 
@@ -125,3 +127,39 @@ def likelihood_ratio_test(counts_a: np.ndarray, counts_b: np.ndarray) -> dict:
         dof += int(cols.sum()) - 1
     p = float(stats.chi2.sf(G, dof)) if dof > 0 else float("nan")
     return {"G": G, "dof": dof, "p_value": p}
+
+
+def lr_test_bootstrap(truth_a, answers_a, lines_a, truth_b, answers_b, lines_b, styles, *, seed: int = 0,
+                      n_boot: int = 1000, prob: float = 0.95) -> dict:
+    """Bootstrap interval of the G statistic of :func:`likelihood_ratio_test`, resampling whole lines.
+
+    Responses of one line (one sentence of one actor: its real takes, or its
+    conversions) are not independent, so lines — not responses — are drawn with
+    replacement, the same draw of lines for both tables.  Returns G's percentile
+    interval and the share of resamples with ``p > 0.05``.
+    """
+    from sklearn.metrics import confusion_matrix
+
+    styles = list(styles)
+    rng = np.random.default_rng(seed)
+    la, lb = np.asarray(lines_a, dtype=object), np.asarray(lines_b, dtype=object)
+    uniq = sorted(set(la.tolist()) | set(lb.tolist()))
+    ia = {c: np.flatnonzero(la == c) for c in uniq}
+    ib = {c: np.flatnonzero(lb == c) for c in uniq}
+    ta, aa, tb, ab = (np.asarray(x, dtype=object) for x in (truth_a, answers_a, truth_b, answers_b))
+    Gs, ps = [], []
+    for _ in range(int(n_boot)):
+        pick = rng.choice(len(uniq), len(uniq), replace=True)
+        sa = np.concatenate([ia[uniq[i]] for i in pick]).astype(int)
+        sb = np.concatenate([ib[uniq[i]] for i in pick]).astype(int)
+        if sa.size == 0 or sb.size == 0:
+            continue
+        r = likelihood_ratio_test(confusion_matrix(ta[sa].tolist(), aa[sa].tolist(), labels=styles),
+                                  confusion_matrix(tb[sb].tolist(), ab[sb].tolist(), labels=styles))
+        Gs.append(r["G"])
+        ps.append(r["p_value"])
+    if not Gs:
+        return {"n_boot": 0}
+    lo, hi = np.quantile(Gs, [(1 - prob) / 2, (1 + prob) / 2])
+    return {"n_boot": len(Gs), "n_lines": len(uniq), "G_interval": [float(lo), float(hi)], "prob": prob,
+            "share_p_above_0.05": float(np.mean(np.asarray(ps) > 0.05))}

@@ -21,11 +21,15 @@ interval coverage of syllable values and of utterance means.
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from ..features.featureset import FeatureSet
 from ..models.take_data import from_model_scale, neutral_reference, paired_input
 from .metrics import crps_samples, rmse
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["anchor_predictions", "energy_score", "take_fold", "score_fold_rows", "GROUP_COLUMNS"]
 
@@ -51,28 +55,35 @@ def energy_score(draws: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> floa
     return float(d1 - 0.5 * d2)
 
 
-def anchor_predictions(fs: FeatureSet, train: list[int], test: list[int]) -> dict:
-    """``constant`` and ``neutral_shift`` predictions (n, 5) raw for each test take with a neutral input."""
+def anchor_predictions(fs: FeatureSet, train: list[int], test: list[int], *, by_actor: bool = True) -> dict:
+    """``constant`` and ``neutral_shift`` predictions (n, 5) raw for each test take with a neutral input.
+
+    Groups are (actor, style), or the style alone with ``by_actor=False`` (a new speaker).
+    """
     ref = neutral_reference(fs)
     cons, shift = {}, {}
+
+    def grp(u):
+        return (u["actor"], u["style"]) if by_actor else u["style"]
+
     for k in train:
         u = fs.utterances[k]
         if u["style"] == fs.neutral_style:
             continue
         y = _raw(fs, k)
-        cons.setdefault((u["actor"], u["style"]), []).append(y)
+        cons.setdefault(grp(u), []).append(y)
         pi = paired_input(fs, k, ref)
         if pi is not None:
             x = from_model_scale(pi[0].x)
             xbar = np.nanmean(x[:, :3]) if np.isfinite(x[:, :3]).any() else 0.0
             x[:, :3] = np.where(np.isfinite(x[:, :3]), x[:, :3], xbar)
-            shift.setdefault((u["actor"], u["style"]), []).append(y - x)
+            shift.setdefault(grp(u), []).append(y - x)
     c_mean = {g: np.nanmean(np.concatenate(v), axis=0) for g, v in cons.items()}
     s_mean = {g: np.nanmean(np.concatenate(v), axis=0) for g, v in shift.items()}
     out = {"constant": {}, "neutral_shift": {}}
     for k in test:
         u = fs.utterances[k]
-        g = (u["actor"], u["style"])
+        g = grp(u)
         pi = paired_input(fs, k, ref)
         if u["style"] == fs.neutral_style or pi is None:
             continue
@@ -82,6 +93,18 @@ def anchor_predictions(fs: FeatureSet, train: list[int], test: list[int]) -> dic
         xbar = np.nanmean(x[:, :3]) if np.isfinite(x[:, :3]).any() else 0.0
         x[:, :3] = np.where(np.isfinite(x[:, :3]), x[:, :3], xbar)
         out["neutral_shift"][k] = x + s_mean.get(g, np.full(5, np.nan))[None]
+    return out
+
+
+def point_prediction(mean_draws: np.ndarray, take_draws: np.ndarray) -> np.ndarray:
+    """The posterior-mean take (n, 5), raw units with C, from mean-contour and predictive-take draws.
+
+    Linear outputs: the average of the contour means.  Rhythm is modelled as
+    ``log(1 + C)``, so the mean of C is the average of ``expm1`` over predictive
+    takes (``exp(μ + σ²/2) − 1``, not ``exp(μ) − 1``).
+    """
+    out = from_model_scale(mean_draws).mean(0)
+    out[:, 3] = from_model_scale(take_draws)[:, :, 3].mean(0)
     return out
 
 
@@ -103,7 +126,7 @@ def take_fold(fs: FeatureSet, post, test: list[int], *, key, num_draws: int = 20
         m = predict_take(post, pi[0], actor=actor, style=u["style"], key=kk, kind="mean", num_draws=num_draws)
         d = predict_take(post, pi[0], actor=actor, style=u["style"], key=jax.random.fold_in(kk, 1), kind="take",
                          num_draws=num_draws)
-        mean[k] = from_model_scale(m).mean(0)
+        mean[k] = point_prediction(m, d)
         draws[k] = from_model_scale(d)
     return {"mean": mean, "draws": draws}
 
@@ -175,12 +198,29 @@ def _ramps_predictions(fs: FeatureSet, post, baselines: dict, test: list[int], *
     return out
 
 
-def compare_on_folds(fs: FeatureSet, folds: list[list[str]], *, seed: int = 0, steps: int = 1500,
-                     take_steps: int | None = None, num_draws: int = 200, baseline_steps: int = 1500,
-                     config=None, new_actor: bool = False, progress: bool = False) -> dict:
-    """Leave-sentences-out comparison of every predictor (module docstring) on the same held-out values.
+def sentence_splits(fs: FeatureSet, folds: list[list[str]]) -> list[tuple[list[int], list[int]]]:
+    """(training, test) utterance lists of leave-sentences-out folds."""
+    return [([k for k, u in enumerate(fs.utterances) if u["sentence"] not in held],
+             [k for k, u in enumerate(fs.utterances) if u["sentence"] in held]) for held in folds]
 
-    Returns the pooled scores (:func:`score_fold_rows`), the number of takes scored and timings.
+
+def actor_splits(fs: FeatureSet) -> list[tuple[list[int], list[int]]]:
+    """(training, test) utterance lists of leave-one-actor-out folds (the new-speaker path)."""
+    return [([k for k, u in enumerate(fs.utterances) if u["actor"] != a],
+             [k for k, u in enumerate(fs.utterances) if u["actor"] == a]) for a in fs.actors]
+
+
+def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
+                     take_steps: int | None = None, num_draws: int = 200, baseline_steps: int = 1500,
+                     config=None, new_actor: bool = False, ramps_models: bool = True, keep_posteriors: bool = False,
+                     progress: bool = False) -> dict:
+    """Comparison of every predictor (module docstring) on the same held-out values.
+
+    ``folds`` is a list of held-out sentence lists (leave-sentences-out) or of
+    ``(train, test)`` utterance lists (e.g. :func:`actor_splits`; with
+    ``new_actor=True`` the test actor is predicted as a new speaker, and the
+    anchors are per style).  Returns the pooled scores (:func:`score_fold_rows`),
+    posterior predictive checks, the number of takes scored and timings.
     """
     import time
 
@@ -197,36 +237,144 @@ def compare_on_folds(fs: FeatureSet, folds: list[list[str]], *, seed: int = 0, s
     draws: dict = {}
     keys: list[int] = []
     timing = {"take_fit_s": [], "previous_fit_s": [], "baseline_fit_s": []}
-    for f, held in enumerate(folds):
+    fold_keys, posts = [], []
+    splits = folds if folds and isinstance(folds[0], tuple) else sentence_splits(fs, folds)
+    for f, (train, test) in enumerate(splits):
         kf = jax.random.fold_in(jax.random.PRNGKey(seed), f)
         k_take, k_prev, k_base, k_pred = jax.random.split(kf, 4)
-        train = [k for k, u in enumerate(fs.utterances) if u["sentence"] not in held]
-        test = [k for k, u in enumerate(fs.utterances) if u["sentence"] in held]
         t0 = time.perf_counter()
         post, _ = fit_take(build_take_data(fs, utterances=train), key=k_take, config=config or TakeConfig(),
                            steps=take_steps or steps, num_draws=num_draws, progress=progress)
         timing["take_fit_s"].append(time.perf_counter() - t0)
-        data = build_data(fs, utterances=train, groups=("melody", "rhythm", "energy"), actors=fs.actors,
-                          styles=fs.styles)
-        t0 = time.perf_counter()
-        prev, _ = fit_generators(data, key=k_prev, steps=steps, num_draws=num_draws)
-        timing["previous_fit_s"].append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        bases = {"baseline": fit_baseline(data, key=k_base, steps=baseline_steps)}
-        timing["baseline_fit_s"].append(time.perf_counter() - t0)
-        bases["baseline_wd1e-2"] = fit_baseline(data, key=k_base, steps=baseline_steps, weight_decay=1e-2)
-        an = anchor_predictions(fs, train, test)
+        if keep_posteriors:
+            posts.append((post, test))
+        if progress:
+            logger.info("fold %d/%d: take model fitted in %.0f s", f + 1, len(splits), timing["take_fit_s"][-1])
+        rp = {}
+        if ramps_models:
+            data = build_data(fs, utterances=train, groups=("melody", "rhythm", "energy"), actors=fs.actors,
+                              styles=fs.styles)
+            t0 = time.perf_counter()
+            prev, _ = fit_generators(data, key=k_prev, steps=steps, num_draws=num_draws)
+            timing["previous_fit_s"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            bases = {"baseline": fit_baseline(data, key=k_base, steps=baseline_steps)}
+            timing["baseline_fit_s"].append(time.perf_counter() - t0)
+            bases["baseline_wd1e-2"] = fit_baseline(data, key=k_base, steps=baseline_steps, weight_decay=1e-2)
+            rp = _ramps_predictions(fs, prev, bases, test, key=jax.random.fold_in(k_pred, 1), num_draws=num_draws)
+        an = anchor_predictions(fs, train, test, by_actor=not new_actor)
         tk = take_fold(fs, post, test, key=jax.random.fold_in(k_pred, 0), num_draws=num_draws, new_actor=new_actor)
-        rp = _ramps_predictions(fs, prev, bases, test, key=jax.random.fold_in(k_pred, 1), num_draws=num_draws)
+        fold_keys.append(([k for k in tk["mean"] if k in an["constant"]], train))
         for k in tk["mean"]:
             if k not in an["constant"]:
                 continue
             keys.append(k)
             for name, p in (("constant", an["constant"]), ("neutral_shift", an["neutral_shift"]),
-                            ("baseline", rp["baseline"]), ("baseline_wd1e-2", rp["baseline_wd1e-2"]),
-                            ("previous", rp["previous"]), ("take", tk["mean"])):
+                            *((n, rp[n]) for n in ("baseline", "baseline_wd1e-2", "previous") if n in rp),
+                            ("take", tk["mean"])):
                 preds.setdefault(name, {})[k] = p[k]
             draws.setdefault("take", {})[k] = tk["draws"][k]
-            draws.setdefault("previous", {})[k] = rp["previous_draws"][k]
-    return {"scores": score_fold_rows(fs, preds, draws, keys), "n_takes": len(keys),
-            "folds": [list(f) for f in folds], "timing": timing}
+            if "previous_draws" in rp:
+                draws.setdefault("previous", {})[k] = rp["previous_draws"][k]
+    ppc = {name: pool_checks([(len(fk), posterior_predictive_checks(fs, draws[name], fk, tr))
+                              for fk, tr in fold_keys if fk]) for name in draws}
+    return {"scores": score_fold_rows(fs, preds, draws, keys), "ppc": ppc, "n_takes": len(keys),
+            **({"posteriors": posts} if keep_posteriors else {}),
+            "folds": [sorted({fs.utterances[k]["sentence"] for k in te}) for _, te in splits], "timing": timing}
+
+
+def pool_checks(parts: list[tuple[int, dict]]) -> dict:
+    """Weighted mean (by held-out takes) of the numbers of several folds' :func:`posterior_predictive_checks`."""
+    if not parts:
+        return {}
+
+    def pool(xs):
+        if isinstance(xs[0][1], dict):
+            return {k: pool([(w, d[k]) for w, d in xs]) for k in xs[0][1]}
+        v = np.array([x for _, x in xs], float)
+        w = np.array([w for w, _ in xs], float)
+        ok = np.isfinite(v)
+        return float(np.sum(v[ok] * w[ok]) / np.sum(w[ok])) if ok.any() else float("nan")
+
+    return pool(parts)
+
+
+def utterance_stats(v: np.ndarray, expected: np.ndarray) -> dict:
+    """Utterance-level statistics of one take's (n, 5) raw values (f0 ×3 st, C, energy dB).
+
+    ``expected`` is the take's Δ' per syllable (s): the duration is Σ Δ'(1 + C).
+    """
+    f0 = v[:, :3]
+    ok = np.isfinite(f0)
+    cnt = ok.sum(1)
+    nuc = np.where(cnt > 0, np.where(ok, f0, 0.0).sum(1) / np.maximum(cnt, 1), np.nan)     # nucleus mean f0
+    mid = f0[:, 1]
+    both = np.isfinite(mid[1:]) & np.isfinite(mid[:-1])
+    jumps = np.diff(mid)[both]
+    dur = float(np.sum(expected * (1.0 + v[:, 3])))
+    fin = np.isfinite(nuc)
+    return {"f0_mean": float(np.mean(f0[ok])) if ok.any() else np.nan,
+            "f0_sd": float(np.std(nuc[fin])) if fin.sum() > 1 else np.nan,
+            "energy_mean": float(np.mean(v[:, 4])), "energy_sd": float(np.std(v[:, 4])),
+            "f0_jump_rms": float(np.sqrt(np.mean(jumps ** 2))) if jumps.size else np.nan,
+            "duration_s": dur, "rate_syl_per_s": float(v.shape[0] / dur) if dur > 0 else np.nan}
+
+
+def _pairwise_rms(draws: np.ndarray) -> float:
+    """Mean RMS difference between pairs of draws (S, m) over their finite entries."""
+    S = draws.shape[0]
+    d = []
+    for i in range(S):
+        for j in range(i + 1, S):
+            x = draws[i] - draws[j]
+            x = x[np.isfinite(x)]
+            if x.size:
+                d.append(np.sqrt(np.mean(x ** 2)))
+    return float(np.mean(d)) if d else float("nan")
+
+
+def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], train: list[int] | None = None,
+                                *, n_variants: int = 5) -> dict:
+    """Utterance-level PPC on held-out takes: the real statistic beside the model's predictive takes.
+
+    For every statistic of :func:`utterance_stats`: the mean over held-out takes of
+    the real value and of the model's (over its predictive draws), their ratio,
+    and the share of takes whose real value lies in the model's 90 % predictive
+    interval.  ``diversity``: mean pairwise RMS among ``n_variants`` draws of a
+    take, per feature, beside the spread of real repeated takes of the
+    *training* sentences (:func:`bayes_sfc.evaluation.variants_eval.real_spread`).
+    """
+    from .variants_eval import real_spread
+
+    real_rows, model_rows, inside = [], [], []
+    for k in keys:
+        sl = fs.utterance_slice(k)
+        exp = np.asarray(fs.arrays["expected"][sl], float)
+        t = utterance_stats(_raw(fs, k), exp)
+        sims = [utterance_stats(d, exp) for d in draws[k]]
+        real_rows.append(t)
+        model_rows.append({s: float(np.nanmean([x[s] for x in sims])) for s in t})
+        row = {}
+        for s in t:
+            vals = np.array([x[s] for x in sims], float)
+            vals = vals[np.isfinite(vals)]
+            row[s] = (np.quantile(vals, 0.05) <= t[s] <= np.quantile(vals, 0.95)) if vals.size and np.isfinite(t[s]) \
+                else np.nan
+        inside.append(row)
+    out = {}
+    for s in real_rows[0] if real_rows else []:
+        r = float(np.nanmean([x[s] for x in real_rows]))
+        m = float(np.nanmean([x[s] for x in model_rows]))
+        out[s] = {"real": r, "model": m, "ratio": m / r if r else float("nan"),
+                  "inside_90": float(np.nanmean([x[s] for x in inside]))}
+    div = {}
+    for name, cols in GROUP_COLUMNS.items():
+        div[name] = float(np.nanmean([_pairwise_rms(draws[k][:n_variants, :, cols].reshape(min(n_variants, len(draws[k])), -1))
+                                      for k in keys]))
+    spreads = real_spread(fs, train)
+    real_div = {g: float(np.nanmean([x[f] for x in spreads])) if spreads else float("nan")
+                for g, f in (("melody", "f0_st"), ("rhythm", "C"), ("energy", "energy_db"))}
+    out["diversity"] = {g: {"model": div[g], "real_repeated_takes": real_div[g],
+                            "ratio": div[g] / real_div[g] if real_div[g] else float("nan")} for g in div}
+    out["diversity"]["n_real_repeat_groups"] = len(spreads)
+    return out

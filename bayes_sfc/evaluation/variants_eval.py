@@ -96,10 +96,13 @@ def variant_rows(fs, fs_conv, conv_meta: list[dict], *, variants: str = "convert
     return rows
 
 
-def real_spread(fs) -> list[dict]:
-    """Mean pairwise distance between repeated real takes of one (actor, sentence, style)."""
+def real_spread(fs, utterances=None) -> list[dict]:
+    """Mean pairwise distance between repeated real takes of one (actor, sentence, style) (of ``utterances``)."""
     groups: dict = {}
+    use = None if utterances is None else set(int(k) for k in utterances)
     for k, u in enumerate(fs.utterances):
+        if use is not None and k not in use:
+            continue
         groups.setdefault((u["actor"], u["sentence"], u["style"], u["n_syllables"]), []).append(k)
     out = []
     for (a, s, st, n), ks in sorted(groups.items()):

@@ -26,7 +26,7 @@ __all__ = ["take_model_data", "fit_take", "contour_draws"]
 import os
 
 #: length classes of the takes (fewer: faster compile, more padding)
-N_BUCKETS = int(os.environ.get("BAYES_SFC_TAKE_BUCKETS", "2"))
+N_BUCKETS = int(os.environ.get("BAYES_SFC_TAKE_BUCKETS", "1"))
 
 
 def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
@@ -42,30 +42,40 @@ def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
             "n_actors": len(td.actors), "n_sentences": len(td.sentences)}
 
 
+def contour_values(p: dict, thetas: list, data: dict, config: TakeConfig):
+    """The contour means ``X θ`` of every training take and output, flattened (jnp; fixed order)."""
+    import jax.numpy as jnp
+
+    from ..models.take import _group_parts
+
+    out = []
+    for g in range(len(GROUPS)):
+        for bk in data["buckets"]:
+            full = dict(bk, M=jnp.broadcast_to(bk["row"][..., None], bk["M"].shape))
+            Xd = _group_parts(g, p, full, config, data["n_actors"], data["n_sentences"])[0]
+            out.append(jnp.einsum("unp,up->un", Xd, thetas[g][bk["style"]]).reshape(-1))
+    return jnp.concatenate(out)
+
+
 def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk: int = 50):
     """θ draws (one per posterior draw) and the conditional-mean contours of the training takes."""
     import jax
     import jax.numpy as jnp
 
-    from ..models.take import _group_parts, derived, style_stats
+    from ..models.take import derived, style_stats
 
     def one(d, k):
         p = derived(d, config)
-        thetas, means = [], []
+        thetas, mus = [], []
         for g in range(len(GROUPS)):
             _, Q, u, Lq, mean = style_stats(p, data, config, g)
             mu = mean[None] + jax.scipy.linalg.cho_solve((Lq, True), u[..., None])[..., 0]
             e = jax.random.normal(jax.random.fold_in(k, g), mu.shape)
             thetas.append(mu + jax.scipy.linalg.solve_triangular(jnp.swapaxes(Lq, -1, -2), e[..., None],
                                                                  lower=False)[..., 0])
-            # conditional-mean contour of each training take (the quantity convergence is judged on)
-            rows = []
-            for bk in data["buckets"]:
-                full = dict(bk, M=jnp.broadcast_to(bk["row"][..., None], bk["M"].shape))
-                Xd = _group_parts(g, p, full, config, data["n_actors"], data["n_sentences"])[0]
-                rows.append(jnp.einsum("unp,up->un", Xd, mu[bk["style"]]).reshape(-1))
-            means.append(jnp.concatenate(rows))
-        return thetas, jnp.concatenate(means)
+            mus.append(mu)
+        # conditional-mean contour of each training take (the quantity convergence is judged on)
+        return thetas, contour_values(p, mus, data, config)
 
     f = jax.jit(jax.vmap(one))
     S = draws["c0"].shape[0]

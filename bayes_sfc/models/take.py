@@ -14,9 +14,10 @@ is unvoiced)::
               + b[take, g] + ρ[take] · xc[n, d]  (f0 only)    take effects: offset / tempo, f0 range
               + e[n, d]                                       residual
 
-- ``h_g`` is a hidden layer of ``H`` logistic units of the six inputs ``P``
-  (the three ramps and the three position features of the neutral syllable),
-  one per feature group (melody, rhythm, energy), shared by all styles and actors.
+- ``h_g`` is a hidden layer of ``H`` logistic units of the inputs ``P``
+  (:func:`bayes_sfc.models.take_data.hidden_inputs`: the three ramps, the three
+  position features and the neutral syllable's own f0, C and energy), one per
+  feature group (melody, rhythm, energy), shared by all styles and actors.
   Hidden-unit symmetry makes pooling separate networks meaningless, so the
   hierarchy pools what refers to the shared units: the output layer.
 - **Hierarchy.**  Style level ``c[s] ~ N(c0, τ_cs)``, ``γ[s] ~ N(γ0, τ_γs)``,
@@ -52,7 +53,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["TakeConfig", "GROUPS", "take_model", "style_stats", "conditional_theta", "sd_table", "SD_NAMES",
+__all__ = ["TakeConfig", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats", "conditional_theta", "sd_table", "SD_NAMES",
            "hidden", "n_theta"]
 
 #: feature group -> (first output, number of outputs)
@@ -154,6 +155,45 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     eye = jnp.eye(N * Dg)
     B = B * (mf[:, :, None] * mf[:, None, :]) + eye * (1.0 - mf[:, None, :]) + 1e-5 * eye
     return Xd, zf, mf, B, mean.reshape(-1), var.reshape(-1)
+
+
+def prior_theta(params: dict, config: TakeConfig, A: int, J: int, key) -> list:
+    """One draw of every style's output layer θ from its prior given the global level: list of (S, p_g)."""
+    import jax
+    import jax.numpy as jnp
+
+    S = int(params["sd"].shape[1])
+    H = config.hidden
+    out = []
+    for g, (name, d0, Dg) in enumerate(GROUPS):
+        mean = jnp.concatenate([params["c0"][d0:d0 + Dg, None], params["g0"][d0:d0 + Dg, None],
+                                params["V0"][d0:d0 + Dg], jnp.zeros((Dg, 2 * A + J))], axis=1).reshape(-1)
+        t2 = (params["tau"][:, d0:d0 + Dg] ** 2).T
+        var = jnp.repeat(t2, np.array([1, 1, H, A, A, J]), axis=1, total_repeat_length=mean.size // Dg).reshape(-1)
+        out.append(mean[None] + jnp.sqrt(var)[None] * jax.random.normal(jax.random.fold_in(key, g), (S, mean.size)))
+    return out
+
+
+def simulate_bucket(params: dict, bk: dict, config: TakeConfig, A: int, J: int, thetas: list, key):
+    """Simulate the expressive values (U, N, 5), model scale, of one bucket's takes given θ (e.g. from
+    :func:`prior_theta`): the contour mean plus take effects and residual path drawn from each take's covariance."""
+    import jax
+    import jax.numpy as jnp
+
+    U, N, _ = bk["Y"].shape
+    full = dict(bk, M=jnp.broadcast_to(bk["row"][..., None], bk["M"].shape))
+    ys = []
+    for g, (name, d0, Dg) in enumerate(GROUPS):
+        Xd, _, _, B, _, _ = _group_parts(g, params, full, config, A, J)
+        z = jnp.einsum("unp,up->un", Xd, jnp.asarray(thetas[g])[bk["style"]])
+        z = z + jnp.einsum("unm,um->un", jnp.linalg.cholesky(B),
+                           jax.random.normal(jax.random.fold_in(key, g), z.shape))
+        x = bk["X"][..., d0:d0 + Dg]
+        xm = bk["XM"][..., d0:d0 + Dg] & bk["row"][..., None]
+        xbar = (x * xm).sum((1, 2)) / jnp.maximum(xm.sum((1, 2)), 1)
+        xc = jnp.where(xm, x - xbar[:, None, None], 0.0)
+        ys.append(z.reshape(U, N, Dg) + xbar[:, None, None] + xc)
+    return jnp.concatenate(ys, axis=-1)
 
 
 def style_stats(params: dict, data: dict, config: TakeConfig, g: int):

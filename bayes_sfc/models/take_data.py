@@ -18,9 +18,9 @@ Outputs ``D = 5``: the three f0 points (semitones re register), rhythm as
 ``log(1 + C)`` (nearly Gaussian, where C itself is skewed), and energy (dB re
 register).  Values are divided by one scale per output (the sd of the training
 values; the f0 points share one), not centred: the model reads the neutral
-values on the same scale.  The inputs of the hidden layer are the three ramps and
-the three position features of the *neutral* syllable
-(:mod:`bayes_sfc.features.positions`).
+values on the same scale.  The inputs of the hidden layer are the three ramps, the
+three position features (:mod:`bayes_sfc.features.positions`) and the values
+of the *neutral* syllable (:func:`hidden_inputs`).
 
 Takes are laid out as ``(U, N, ...)`` (U takes, N syllables, padded and
 masked) with a style, actor and sentence index each; :func:`buckets` splits them
@@ -51,7 +51,7 @@ class TakeInput(NamedTuple):
     """What the model reads of one take to predict (one neutral take, mapped to the output syllables)."""
 
     x: np.ndarray       # (n, 5) neutral values on the model's (raw) scale: f0 st, log(1+C), energy; NaN masked
-    P: np.ndarray       # (n, 6) hidden-layer inputs: ramps + position features
+    P: np.ndarray       # (n, R_IN) hidden-layer inputs: ramps, position features, neutral values
 
 
 class TakeData(NamedTuple):
@@ -61,7 +61,7 @@ class TakeData(NamedTuple):
     M: np.ndarray          # (U, N, 5) bool observed
     X: np.ndarray          # (U, N, 5) neutral values / scale, 0 where unobserved
     XM: np.ndarray         # (U, N, 5) bool neutral observed
-    P: np.ndarray          # (U, N, 6) hidden-layer inputs
+    P: np.ndarray          # (U, N, R_IN) hidden-layer inputs
     length: np.ndarray     # (U,) syllables of each take
     style: np.ndarray      # (U,) style index
     actor: np.ndarray      # (U,) actor index
@@ -146,10 +146,38 @@ def _positions(fs: FeatureSet, k: int) -> np.ndarray:
     return np.column_stack([np.full(n, np.nan), np.full(n, np.nan), to / PAUSE_SCALE])
 
 
+#: fixed divisors of the neutral values the hidden layer reads (st, log(1 + C), dB): about one sd each
+NEUTRAL_INPUT_SCALES = (6.0, 0.4, 6.0)
+#: number of hidden-layer inputs: 3 ramps, 3 position features, 4 neutral values
+R_IN = 10
+
+
+def hidden_inputs(x_raw: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """(n, R_IN) inputs of the hidden layer from a neutral take's (n, 5) model-scale values and positions.
+
+    Besides the ramps and the position features, the hidden layer reads the
+    neutral syllable itself, centred on its utterance: the mean of its measured
+    f0 points, ``log(1 + C)`` and energy, each divided by
+    :data:`NEUTRAL_INPUT_SCALES`, and a voiced flag (f0 of an unvoiced nucleus
+    reads 0, its utterance mean).
+    """
+    x = np.asarray(x_raw, float)
+    n = x.shape[0]
+    ok3 = np.isfinite(x[:, :3])
+    cnt = ok3.sum(1)
+    f0 = np.where(cnt > 0, np.where(ok3, x[:, :3], 0.0).sum(1) / np.maximum(cnt, 1), np.nan)
+    voiced = np.isfinite(f0)
+    cols = []
+    for v, sc in ((f0, NEUTRAL_INPUT_SCALES[0]), (x[:, 3], NEUTRAL_INPUT_SCALES[1]), (x[:, 4], NEUTRAL_INPUT_SCALES[2])):
+        ok = np.isfinite(v)
+        c = np.where(ok, v - (v[ok].mean() if ok.any() else 0.0), 0.0) / sc
+        cols.append(c)
+    return np.column_stack([ramps(n), model_positions(positions), *cols, voiced.astype(float)])
+
+
 def take_input(x_raw: np.ndarray, positions: np.ndarray) -> TakeInput:
     """A :class:`TakeInput` from a neutral take's (n, 5) model-scale values and (n, 3) positions."""
-    n = x_raw.shape[0]
-    return TakeInput(x=np.asarray(x_raw, float), P=np.column_stack([ramps(n), model_positions(positions)]))
+    return TakeInput(x=np.asarray(x_raw, float), P=hidden_inputs(x_raw, positions))
 
 
 def neutral_reference(fs: FeatureSet, among=None) -> dict:
@@ -174,10 +202,7 @@ def paired_input(fs: FeatureSet, k: int, ref: dict) -> tuple[TakeInput, int] | N
     if len(idx) != u["n_syllables"]:      # no labels and different counts: relative position
         n, m = u["n_syllables"], fs.utterances[j]["n_syllables"]
         idx = np.minimum(((np.arange(n) + 0.5) / n * m).astype(int), m - 1)
-    x = _raw_values(fs, j)[idx]
-    pos = _positions(fs, j)[idx]
-    n = u["n_syllables"]
-    return TakeInput(x=x, P=np.column_stack([ramps(n), model_positions(pos)])), j
+    return take_input(_raw_values(fs, j)[idx], _positions(fs, j)[idx]), j
 
 
 def build_take_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None, actors=None, styles=None,
@@ -221,7 +246,7 @@ def build_take_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None, 
     M = np.zeros((U, N, 5), bool)
     X = np.zeros((U, N, 5))
     XM = np.zeros((U, N, 5), bool)
-    P = np.zeros((U, N, 6))
+    P = np.zeros((U, N, R_IN))
     length = np.zeros(U, np.int32)
     style, actor, sent = (np.zeros(U, np.int32) for _ in range(3))
     utt = np.zeros(U, np.int32)

@@ -249,7 +249,8 @@ def _warp_motion(motion, timing, total_new: float):
 
 def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: int = 0, actor: str | None = None,
             motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
-            model_path=None, progress: bool = False, method: str = "bayes", process: bool = True) -> ConversionResult:
+            model_path=None, progress: bool = False, method: str = "bayes", process: bool = True,
+            given=None) -> ConversionResult:
     """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
 
     Parameters
@@ -269,8 +270,12 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
         from the style level).
     motion : path, optional
         Motion CSV of the neutral take, warped onto each variant's timing.
-    method : {"bayes", "baseline"}
-        Posterior variants, or the deterministic baseline's single contour.
+    method : {"bayes", "baseline", "given"}
+        Posterior variants, the deterministic baseline's single contour, or
+        the contours of ``given`` (e.g. the evaluation's oracle: a real take's
+        own prosody, :mod:`bayes_sfc.evaluation.oracle`).
+    given : Variant, optional
+        The variant rendered by ``method="given"``.
     process : bool
         Add the process draws (take-level residual variation) to each variant
         (:mod:`bayes_sfc.synthesis.variants`); False gives noise-free posterior contours.
@@ -319,8 +324,12 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
         neutral = neutral_take_input(inp, model) if getattr(model, "take", None) is not None else None
         variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv,
                                    process=process, neutral=neutral)
+    elif method == "given":
+        if given is None or given.contours["melody"].shape[0] != n:
+            raise InputError(None, f"method 'given' needs a variant of the input's {n} syllables")
+        variants = [given]
     else:
-        raise InputError(None, f"unknown conversion method {method!r} (bayes or baseline)")
+        raise InputError(None, f"unknown conversion method {method!r} (bayes, baseline or given)")
     manifest = {
         "kind": "bayes_sfc.conversion", "package_version": __version__, "style": style, "method": method,
         "actor": actor or "(new speaker: style-level posterior)", "seed": seed,

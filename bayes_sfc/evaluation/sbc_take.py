@@ -1,0 +1,99 @@
+"""Simulation-based calibration of the take model (Talts et al. 2018).
+
+Each replication draws every parameter from the prior, simulates expressive
+takes *at the shape of a real data set* (its takes, lengths, neutral inputs and
+unvoiced masks: :func:`bayes_sfc.models.take.simulate_bucket`), refits the
+model to the simulated values, and ranks the true value of each quantity among
+the posterior draws.  With a calibrated posterior the ranks are uniform; the
+χ² test over 10 bins is reported per quantity:
+
+- ``style_offset``: the style-level offset ``c[s, d]`` of every style and output;
+- ``style_gain``: the style-level gain ``γ[s, d]`` on the neutral's own contour;
+- ``scales``: the global log-sds ``ls_mu`` (residuals, take effects, range);
+- ``contours``: the contour means of a fixed random subset of the training
+  takes' values.
+
+Posterior draws are thinned to ``num_draws`` (ranks 0 … num_draws).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from ..models.take import GROUPS, TakeConfig, n_theta
+from ..models.take_data import TakeData, buckets
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["simulate_take_data", "run_sbc", "rank_uniformity"]
+
+
+def simulate_take_data(td: TakeData, *, key, config: TakeConfig = TakeConfig()) -> tuple[TakeData, dict]:
+    """One prior-predictive data set at the shape of ``td``: (simulated TakeData, the true values)."""
+    import jax
+    import jax.numpy as jnp
+    from numpyro.infer import Predictive
+
+    from ..inference.take_fit import N_BUCKETS, contour_values, take_model_data
+    from ..models.take import derived, prior_theta, simulate_bucket, take_model
+
+    data = take_model_data(td)
+    k_prior, k_theta, k_sim = jax.random.split(key, 3)
+    prior = Predictive(take_model, num_samples=1)(k_prior, data=data, config=config)
+    draw = {k: v[0] for k, v in prior.items() if k != "marginal"}
+    p = derived(draw, config)
+    A, J = data["n_actors"], data["n_sentences"]
+    thetas = prior_theta(p, config, A, J, k_theta)
+    Y = np.zeros_like(td.Y)
+    for b, (bk_np, bk) in enumerate(zip(buckets(td, n_buckets=N_BUCKETS), data["buckets"])):
+        y = np.asarray(simulate_bucket(p, bk, config, A, J, thetas, jax.random.fold_in(k_sim, b)))
+        Y[bk_np["take"], :y.shape[1]] = y                 # model units (values / scale), like td.Y
+    Y = np.where(td.M, Y, 0.0)
+    sim = td._replace(Y=Y)
+    truth = {"draw": {k: np.asarray(v) for k, v in draw.items()}, "thetas": [np.asarray(t) for t in thetas],
+             "contours": np.asarray(contour_values(p, thetas, take_model_data(sim), config))}
+    return sim, truth
+
+
+def rank_uniformity(ranks: np.ndarray, n_draws: int, *, bins: int = 10) -> dict:
+    """χ² test that ranks in 0 … n_draws are uniform (counts in ``bins`` bins)."""
+    from scipy import stats
+
+    r = np.asarray(ranks, float).ravel()
+    counts, _ = np.histogram(r / (n_draws + 1), bins=bins, range=(0.0, 1.0))
+    chi = stats.chisquare(counts)
+    return {"n": int(r.size), "counts": counts.tolist(), "chi2": float(chi.statistic), "p_value": float(chi.pvalue)}
+
+
+def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_draws: int = 99,
+            n_contour_values: int = 40, config: TakeConfig = TakeConfig(), progress: bool = False) -> dict:
+    """SBC of the SVI fit of the take model at the shape of ``td`` (module docstring)."""
+    import jax
+
+    from ..inference.take_fit import fit_take
+    from ..progress import bar
+
+    A, J = len(td.actors), len(td.sentences)
+    q = n_theta(config, A, J)
+    rng = np.random.default_rng(0)
+    ranks = {"style_offset": [], "style_gain": [], "scales": [], "contours": []}
+    pick = None
+    for i in bar(range(n_datasets), desc="SBC", unit="data set", enabled=progress):
+        ki = jax.random.fold_in(key, i)
+        sim, truth = simulate_take_data(td, key=ki, config=config)
+        post, diag = fit_take(sim, key=jax.random.fold_in(ki, 1), steps=steps, num_draws=num_draws, config=config)
+        for g, (name, d0, Dg) in enumerate(GROUPS):
+            th = post.draws[f"theta_{name}"]                   # (S, styles, Dg·q)
+            tt = truth["thetas"][g]                            # (styles, Dg·q)
+            for d in range(Dg):
+                for col, what in ((d * q + 0, "style_offset"), (d * q + 1, "style_gain")):
+                    ranks[what].append((th[:, :, col] < tt[None, :, col]).sum(0))
+        ranks["scales"].append((post.draws["ls_mu"] < truth["draw"]["ls_mu"][None]).sum(0))
+        c = diag["contours"]
+        if pick is None:
+            pick = rng.choice(c.shape[1], min(n_contour_values, c.shape[1]), replace=False)
+        ranks["contours"].append((c[:, pick] < truth["contours"][None, pick]).sum(0))
+    return {"n_datasets": n_datasets, "steps": steps, "num_draws": num_draws,
+            **{k: rank_uniformity(np.concatenate([np.ravel(x) for x in v]), num_draws) for k, v in ranks.items()}}

@@ -1,0 +1,210 @@
+"""Sections of the generators report about the take model (:mod:`bayes_sfc.models.take`).
+
+- the comparison table: constant per group, neutral + group shift, the article's
+  baseline (both regularisations), the previous (ramps-only) model and the take
+  model on the same held-out values (:func:`bayes_sfc.evaluation.take_eval.compare_on_folds`);
+- posterior predictive checks of utterance-level statistics and the variants'
+  diversity against real repeated takes;
+- the new-speaker path (leave-one-actor-out);
+- NUTS on the full set (convergence on predicted contours) and SVI's 90 %
+  intervals against NUTS's;
+- on the embedded corpus: the known prototypes inside the 90 % intervals and
+  the recovery of the known take-noise scales.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..features.featureset import FeatureSet
+
+__all__ = ["nuts_vs_svi", "prototype_coverage_take", "noise_recovery", "comparison_markdown", "ppc_markdown",
+           "nuts_markdown", "prototype_markdown"]
+
+PREDICTORS = (("constant", "constant per (actor, style)"), ("neutral_shift", "neutral + group shift"),
+              ("baseline", "article baseline (wd 1e-4)"), ("baseline_wd1e-2", "article baseline (wd 1e-2)"),
+              ("previous", "previous model (ramps only)"), ("take", "take model"))
+
+
+def _fmt(x, p: int = 3) -> str:
+    return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{p}f}"
+
+
+def nuts_vs_svi(fs: FeatureSet, *, key, steps: int, num_draws: int, num_warmup: int, num_samples: int,
+                max_tree_depth: int, config=None) -> dict:
+    """Fit the full set by SVI and by NUTS; NUTS convergence, timings, and SVI's intervals vs NUTS's.
+
+    ``interval_agreement``: the share of NUTS's draws of each predicted contour
+    value that fall inside SVI's 90 % interval of it (90 % when the two agree).
+    """
+    import jax
+
+    from ..inference.take_fit import fit_take
+    from ..models.take import TakeConfig
+    from ..models.take_data import build_take_data
+
+    td = build_take_data(fs)
+    k1, k2 = jax.random.split(key)
+    cfg = config or TakeConfig()
+    t0 = time.perf_counter()
+    _, d_svi = fit_take(td, key=k1, method="svi", steps=steps, num_draws=num_draws, config=cfg)
+    t_svi = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    _, d_nuts = fit_take(td, key=k2, method="nuts", num_warmup=num_warmup, num_samples=num_samples,
+                         max_tree_depth=max_tree_depth, config=cfg)
+    t_nuts = time.perf_counter() - t0
+    cs, cn = d_svi["contours"], d_nuts["contours"]
+    lo, hi = np.quantile(cs, [0.05, 0.95], axis=0)
+    inside = ((cn >= lo[None]) & (cn <= hi[None])).mean(0)
+    lo_n, hi_n = np.quantile(cn, [0.05, 0.95], axis=0)
+    width = float(np.mean(hi - lo) / np.mean(hi_n - lo_n))
+    keep = ("divergences", "mean_steps", "max_steps", "at_max_depth", "rhat_max", "rhat_q99", "ess_bulk_min",
+            "ess_bulk_q01", "n_contour_values")
+    return {"svi_wall_s": t_svi, "nuts_wall_s": t_nuts, "nuts_over_svi": t_nuts / t_svi,
+            "nuts": {k: d_nuts[k] for k in keep if k in d_nuts}, "nuts_settings": d_nuts["settings"],
+            "interval_agreement": float(inside.mean()), "interval_agreement_q05": float(np.quantile(inside, 0.05)),
+            "svi_over_nuts_interval_width": width, "n_takes": int(td.length.size)}
+
+
+def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], *, key, num_draws: int = 200) -> dict:
+    """Share of the embedded corpus's known prototype deltas inside the take model's 90 % intervals.
+
+    For every test expressive take, the draws of the contour mean minus the
+    neutral input (mean kind: no take effects) against the noise-free prototype
+    (style − neutral) of that take.
+    """
+    import jax
+
+    from ..models.take_data import from_model_scale, neutral_reference, paired_input
+    from ..models.take_posterior import predict_take
+
+    keys = {"melody": ("f0_delta_st_prototype", slice(0, 3)), "rhythm": ("deltaC_prototype", slice(3, 4)),
+            "energy": ("energy_delta_db_prototype", slice(4, 5))}
+    ref = neutral_reference(fs)
+    inside = {g: [] for g in keys}
+    n_takes = 0
+    for i, k in enumerate(test):
+        u = fs.utterances[k]
+        t = truth["takes"].get(u["id"])
+        if t is None or "deltaC_prototype" not in t or u["style"] not in post.styles:
+            continue
+        pi = paired_input(fs, k, ref)
+        if pi is None:
+            continue
+        n_takes += 1
+        m = from_model_scale(predict_take(post, pi[0], actor=u["actor"], style=u["style"],
+                                          key=jax.random.fold_in(key, i), kind="mean", num_draws=num_draws))
+        x = from_model_scale(pi[0].x[None])[0]
+        for g, (name, sl) in keys.items():
+            proto = np.asarray(t[name], float).reshape(u["n_syllables"], -1)
+            base = x[:, sl]
+            if g == "melody":          # unvoiced neutral points: the model reads their utterance mean
+                base = np.where(np.isfinite(base), base, np.nanmean(base))
+            d = m[:, :, sl] - base[None]
+            lo, hi = np.quantile(d, [0.05, 0.95], axis=0)
+            ok = np.isfinite(proto) & np.isfinite(lo)
+            inside[g].append(((proto >= lo) & (proto <= hi))[ok])
+    return {"n_takes": n_takes, **{g: float(np.concatenate(v).mean()) if v else None for g, v in inside.items()}}
+
+
+def noise_recovery(post, noise: dict) -> dict:
+    """The take model's posterior of the take-noise sds (median over actors, styles and draws) beside the truth."""
+    from ..models.take import SD_NAMES, derived
+
+    import jax.numpy as jnp
+
+    sd = np.stack([np.asarray(derived({k: jnp.asarray(v[i]) for k, v in post.draws.items()
+                                       if not k.startswith("theta_")}, post.config)["sd"])
+                   for i in range(post.num_draws)])                       # (S, A, S_styles, 9)
+    units = np.array([post.scale[0]] * 3 + [post.scale[3], post.scale[4], post.scale[0], post.scale[3],
+                                              post.scale[4], 1.0])
+    sd = sd * units
+    med = np.median(sd, axis=(1, 2))
+    q = {n: [float(np.quantile(med[:, j], 0.05)), float(np.median(med[:, j])), float(np.quantile(med[:, j], 0.95))]
+         for j, n in enumerate(SD_NAMES)}
+    truth = {"take_f0_offset": noise.get("melody_take_sd"), "resid_f0_50": noise.get("melody_point_sd"),
+             "resid_log1p_C": noise.get("rhythm_sd"), "resid_energy": noise.get("energy_sd")}
+    return {"posterior_5_50_95": q, "truth": truth,
+            "note": "the range gain take_f0_range is unitless (a gain on the neutral's own contour); the truth is "
+                    "the noise the generator added, before PSOLA and re-measurement add their own"}
+
+
+def comparison_markdown(r: dict, title: str) -> list[str]:
+    sc = r["scores"]
+    names = [(k, lbl) for k, lbl in PREDICTORS if any(f"rmse_{k}" in v for v in sc.values())]
+    L = [f"### {title} ({r['n_takes']} held-out expressive takes)", "",
+         "RMSE of the point prediction on the same held-out values (f0 st over measured points, C, energy dB); "
+         "the last column is the take model's ratio to the best of the simple anchors and the regularised baseline:", "",
+         "| group | n | " + " | ".join(lbl for _, lbl in names) + " | take / best anchor |",
+         "|---|---|" + "---|" * len(names) + "---|"]
+    for g, v in sc.items():
+        best = min(v.get(f"rmse_{k}", np.inf) for k in ("constant", "neutral_shift", "baseline_wd1e-2")
+                   if np.isfinite(v.get(f"rmse_{k}", np.nan)))
+        L.append(f"| {g} | {v['n_values']} | " + " | ".join(_fmt(v.get(f"rmse_{k}")) for k, _ in names)
+                 + f" | {_fmt(v['rmse_take'] / best if best else float('nan'))} |")
+    L += ["", "Distributional scores of the predictive takes (CRPS, energy score: lower is better) and interval "
+          "coverage of syllable values and of utterance means:", "",
+          "| group | model | CRPS | energy score | cov50 | cov90 | utterance cov50 | utterance cov90 |",
+          "|---|---|---|---|---|---|---|---|"]
+    for g, v in sc.items():
+        for m in ("previous", "take"):
+            if f"crps_{m}" in v:
+                L.append(f"| {g} | {m} | {_fmt(v[f'crps_{m}'])} | {_fmt(v[f'energy_score_{m}'])} | "
+                         f"{_fmt(v[f'coverage50_{m}'], 2)} | {_fmt(v[f'coverage90_{m}'], 2)} | "
+                         f"{_fmt(v[f'utt_coverage50_{m}'], 2)} | {_fmt(v[f'utt_coverage90_{m}'], 2)} |")
+    t = r["timing"]
+    if t.get("baseline_fit_s"):
+        tk, bl = np.mean(t["take_fit_s"][1:] or t["take_fit_s"]), np.mean(t["baseline_fit_s"])
+        L += ["", f"Fit time per fold (after the first, which compiles): take model {tk:.1f} s, previous model "
+              f"{np.mean(t['previous_fit_s']):.1f} s, baseline {bl:.1f} s: **take / baseline = {tk / bl:.1f}**."]
+    return L + [""]
+
+
+def ppc_markdown(r: dict) -> list[str]:
+    L = ["Posterior predictive checks on the held-out takes (mean of the real statistic, mean of the model's "
+         "predictive takes, ratio, share of takes whose real value is inside the model's 90 % predictive interval):", "",
+         "| statistic | model | real | model | ratio | inside 90 % |", "|---|---|---|---|---|---|"]
+    for m, p in r["ppc"].items():
+        for s, v in p.items():
+            if s == "diversity":
+                continue
+            L.append(f"| {s} | {m} | {_fmt(v['real'])} | {_fmt(v['model'])} | {_fmt(v['ratio'], 2)} | "
+                     f"{_fmt(v['inside_90'], 2)} |")
+    L += ["", "Diversity of 5 variants (mean pairwise RMS) against the spread of real repeated takes of the training "
+          "sentences:", "", "| group | model | variants | real repeated takes | ratio |", "|---|---|---|---|---|"]
+    for m, p in r["ppc"].items():
+        for g in ("melody", "rhythm", "energy"):
+            d = p["diversity"][g]
+            L.append(f"| {g} | {m} | {_fmt(d['model'])} | {_fmt(d['real_repeated_takes'])} | {_fmt(d['ratio'], 2)} |")
+    return L + [""]
+
+
+def nuts_markdown(n: dict) -> list[str]:
+    d = n["nuts"]
+    s = n["nuts_settings"]
+    return ["### NUTS on the full set (output layer and take effects integrated out)", "",
+            f"{s['num_warmup']} + {s['num_samples']} draws × {s['num_chains']} chains, max tree depth "
+            f"{s['max_tree_depth']}, {n['n_takes']} takes: {n['nuts_wall_s']:.0f} s (**{n['nuts_over_svi']:.1f}× the "
+            f"SVI fit**, {n['svi_wall_s']:.0f} s); divergences {d.get('divergences')}; mean leapfrog steps "
+            f"{_fmt(d.get('mean_steps'), 1)} (max {d.get('max_steps')}, {100 * d.get('at_max_depth', float('nan')):.0f} % "
+            f"at the maximum depth); over {d.get('n_contour_values')} predicted contour values: worst r-hat "
+            f"{_fmt(d.get('rhat_max'))} (99th percentile {_fmt(d.get('rhat_q99'))}), min bulk ESS "
+            f"{_fmt(d.get('ess_bulk_min'), 0)} (1st percentile {_fmt(d.get('ess_bulk_q01'), 0)}).", "",
+            f"SVI against NUTS: {100 * n['interval_agreement']:.1f} % of NUTS's draws of the predicted contours fall "
+            f"inside SVI's 90 % intervals (5th percentile over values {100 * n['interval_agreement_q05']:.1f} %); "
+            f"SVI's intervals are {n['svi_over_nuts_interval_width']:.2f}× as wide as NUTS's.", ""]
+
+
+def prototype_markdown(p: dict, noise: dict) -> list[str]:
+    L = ["### Embedded corpus: known truth", "",
+         f"Known prototypes (style − neutral, noise-free) inside the take model's 90 % intervals of the contour "
+         f"mean minus the neutral input, on {p['n_takes']} held-out takes: melody {_fmt(p['melody'], 2)}, rhythm "
+         f"{_fmt(p['rhythm'], 2)}, energy {_fmt(p['energy'], 2)}.", "",
+         "Take-noise scales (posterior median over actors and styles; 5 / 50 / 95 % over draws) beside the noise "
+         "the generator added:", "", "| sd | posterior 5 % | 50 % | 95 % | added by the generator |", "|---|---|---|---|---|"]
+    for name, q in noise["posterior_5_50_95"].items():
+        t = noise["truth"].get(name)
+        L.append(f"| {name} | {_fmt(q[0])} | {_fmt(q[1])} | {_fmt(q[2])} | {_fmt(t) if t is not None else ''} |")
+    return L + ["", f"({noise['note']}.)", ""]
