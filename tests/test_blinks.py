@@ -415,7 +415,7 @@ def test_actor_pooling_pulls_sparse_styles_to_the_actor():
     m_pool = np.median(pooled.posterior.mean_interval()[:, k])
     assert m_pool < m_none and m_pool < 4.0
     with pytest.raises(ValueError, match="pooling"):
-        fit_blink_posterior(rich, pooling="style")
+        fit_blink_posterior(rich, pooling="sentence")
 
 
 def test_style_pooling_gives_a_new_speaker_the_style_level():

@@ -177,7 +177,7 @@ def test_corpus_of_new_sentences_is_evaluated(setup, tmp_path, capsys):
     m = json.loads((tmp_path / "e" / "metrics.json").read_text())
     # every take of the new corpus is held out; the listener was trained on the model's own training takes
     assert m["runs"]["corpus_of_new_sentences"] == [True]
-    assert sorted(m["runs"]["held_out_sentences"][0]) == ["t00", "t01"]
+    assert sorted(m["runs"]["held_out_sentences"][0]) == ["t01", "t02"]
     assert m["runs"]["n_training_sentences"] == [3]
     assert m["listener"]["real"]["n"] == 2 * 2 * 6
 

@@ -243,3 +243,52 @@ def test_prior_predictive_simulation_has_the_data_shape(tfs):
     u = rank_uniformity(np.arange(100) % 100, 99)
     assert u["n"] == 100 and u["p_value"] > 0.5
     assert rank_uniformity(np.zeros(100), 99)["p_value"] < 1e-6
+
+
+def test_position_features_from_words_and_pauses():
+    from bayes_sfc.corpus.model import Phone, Syllable, Utterance
+    from bayes_sfc.features.positions import PAUSE_SCALE, model_positions, position_features
+
+    def syl(t, word, pause=0.0):
+        return Syllable(phones=(Phone("a", t, t + 0.1),), nucleus=0, word=word, pause_after=pause)
+
+    sy = (syl(0.0, 0), syl(0.1, 0, 0.2), syl(0.4, 1), syl(0.5, 2), syl(0.6, 2))
+    utt = Utterance(id="u", actor="a", style="neutral", sentence="s", take="1", audio=Path("u.wav"),
+                    phones=tuple(p for s in sy for p in s.phones), syllables=sy)
+    pos = position_features(utt)
+    assert pos[:, 0].tolist() == [1, 0, 1, 1, 0] and pos[:, 1].tolist() == [0, 1, 1, 0, 1]
+    assert (pos[:, 2] * PAUSE_SCALE).tolist() == [1, 0, 2, 1, 0]
+    no_words = Utterance(id="v", actor="a", style="neutral", sentence="s", take="1", audio=Path("v.wav"),
+                         phones=utt.phones, syllables=tuple(Syllable(s.phones, 0, None, s.pause_after) for s in sy))
+    p2 = position_features(no_words)
+    assert np.isnan(p2[:, :2]).all() and np.array_equal(p2[:, 2], pos[:, 2])
+    assert np.all(model_positions(p2)[:, :2] == 0.5)
+
+
+def test_variant_keys_depend_on_the_style():
+    import jax  # noqa: F401
+
+    from bayes_sfc.synthesis.variants import variant_key
+
+    k = lambda *a: np.asarray(variant_key(*a)).tolist()  # noqa: E731
+    assert k(0, 1, "anger") == k(0, 1, "anger") != k(0, 1, "sadness")
+    assert k(0, 1, "anger") != k(0, 2, "anger") and k(0, 1) != k(0, 1, "anger")
+
+
+def test_comparison_on_folds_scores_every_predictor_on_the_same_values(tfs):
+    """compare_on_folds: anchors and take model on the same held-out takes; PPC and report tables build."""
+    from bayes_sfc.evaluation.take_eval import compare_on_folds
+    from bayes_sfc.evaluation.take_report import comparison_markdown, ppc_markdown
+
+    r = compare_on_folds(tfs, [["s8", "s9"]], steps=200, take_steps=300, num_draws=40, ramps_models=False)
+    n_expr = sum(u["sentence"] in ("s8", "s9") and u["style"] != "neutral" for u in tfs.utterances)
+    assert r["n_takes"] == n_expr
+    mel = r["scores"]["melody"]
+    # the simulated styles scale the neutral's own contour: the take model beats both anchors
+    assert mel["rmse_take"] < mel["rmse_neutral_shift"] < mel["rmse_constant"]
+    assert 0 <= mel["coverage50_take"] <= mel["coverage90_take"] <= 1
+    ppc = r["ppc"]["take"]
+    assert set(ppc) >= {"f0_mean", "f0_jump_rms", "duration_s", "rate_syl_per_s", "diversity"}
+    assert ppc["duration_s"]["real"] > 0 and 0 <= ppc["f0_mean"]["inside_90"] <= 1
+    md = "\n".join(comparison_markdown(r, "simulated") + ppc_markdown(r))
+    assert "take model" in md and "| melody |" in md

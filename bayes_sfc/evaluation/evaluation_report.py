@@ -23,10 +23,10 @@ VAR_UNITS = {"f0_st": "st", "C": "", "energy_db": "dB"}
 
 def _settings(fast: bool) -> dict:
     if fast:
-        return {"steps": 300, "num_draws": 100, "gv_warmup": 40, "gv_samples": 40, "baseline_steps": 300,
+        return {"steps": 300, "take_steps": 300, "num_draws": 100, "gv_warmup": 40, "gv_samples": 40, "baseline_steps": 300,
                 "samples": 3, "emodb_folds": 3, "emodb_folds_used": 1, "max_inputs": 2, "synthetic_heldout": 3,
                 "sbc_draws": 49}
-    return {"steps": 3000, "num_draws": 400, "gv_warmup": 300, "gv_samples": 300, "baseline_steps": 3000,
+    return {"steps": 3000, "take_steps": 2000, "num_draws": 400, "gv_warmup": 300, "gv_samples": 300, "baseline_steps": 3000,
             "samples": 5, "emodb_folds": 4, "emodb_folds_used": 4, "max_inputs": None, "synthetic_heldout": 6,
             "sbc_draws": 199}
 
@@ -270,7 +270,8 @@ def _fit(fs, train, *, seed: int, st: dict):
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         model = fit_model(fs, seed=seed, steps=st["steps"], num_draws=st["num_draws"], utterances=train,
-                          gv_warmup=st["gv_warmup"], gv_samples=st["gv_samples"], baseline_steps=st["baseline_steps"])
+                          gv_warmup=st["gv_warmup"], gv_samples=st["gv_samples"], baseline_steps=st["baseline_steps"],
+                          take_steps=st["take_steps"])
     msgs = sorted({str(x.message) for x in w if "Diagnostics" in type(x.message).__name__})
     return model, {"fit_wall_s": time.perf_counter() - t0, "warnings": msgs}
 
@@ -287,7 +288,8 @@ def emodb_evaluation(corpus, fs, *, st: dict, seed: int, progress: bool = False)
         model, info = _fit(fs, train, seed=seed + f, st=st)
         t0 = time.perf_counter()
         runs.append(run_heldout(model, fs, corpus, samples=st["samples"], seed=seed + f, num_draws=st["num_draws"],
-                                max_inputs=st["max_inputs"], compare_no_process=True, progress=progress))
+                                max_inputs=st["max_inputs"], compare_no_process=model.take is None,
+                                progress=progress))
         info.update(fold=f, test_sentences=test, evaluate_wall_s=time.perf_counter() - t0)
         fits.append(info)
         if progress:
@@ -313,7 +315,7 @@ def embedded_evaluation(corpus, fs, truth: dict, *, st: dict, seed: int, progres
     model, info = _fit(fs, train, seed=seed, st=st)
     t0 = time.perf_counter()
     run = run_heldout(model, fs, corpus, samples=st["samples"], seed=seed, num_draws=st["num_draws"],
-                      max_inputs=st["max_inputs"], compare_no_process=True, progress=progress)
+                      max_inputs=st["max_inputs"], compare_no_process=model.take is None, progress=progress)
     info.update(test_sentences=test, extrapolation_sentences=list(EXTRAPOLATION_SENTENCES),
                 evaluate_wall_s=time.perf_counter() - t0)
     m = summarise([run])

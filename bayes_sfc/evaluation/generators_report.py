@@ -22,9 +22,9 @@ __all__ = ["build_report", "lso_evaluation", "pooling_experiment", "prototype_co
 def _settings(fast: bool) -> dict:
     if fast:
         return {"steps": 400, "take_steps": 300, "take_steps_embedded": 300, "baseline_steps": 400, "num_draws": 60,
-                "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "folds": 2}
-    return {"steps": 3000, "take_steps": 2000, "take_steps_embedded": 1200, "baseline_steps": 3000, "num_draws": 200,
-            "nuts_warmup": 300, "nuts_samples": 300, "nuts_depth": 6, "folds": 4}
+                "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "folds": 2, "folds_embedded": 2}
+    return {"steps": 3000, "take_steps": 2000, "take_steps_embedded": 800, "baseline_steps": 3000, "num_draws": 200,
+            "nuts_warmup": 200, "nuts_samples": 200, "nuts_depth": 5, "folds": 4, "folds_embedded": 2}
 
 
 def _fit_both(fs: FeatureSet, train_utts, *, key, st: dict, prior: str = "hierarchical", baseline: bool = True):
@@ -186,8 +186,6 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
         m["emodb_compare"] = compare_on_folds(fs, sentence_folds(fs, n_folds=st["folds"], seed=0), seed=seed, **cmp)
         logger.info("EmoDB leave-one-actor-out (new speaker) ...")
         m["emodb_new_speaker"] = compare_on_folds(fs, actor_splits(fs), seed=seed, new_actor=True, **cmp)
-        logger.info("EmoDB pooling experiment (ramps-only generators) ...")
-        m["emodb_pooling"] = pooling_experiment(fs, key=jax.random.fold_in(key, 2), st=st, actor="09")
         logger.info("EmoDB: NUTS and SVI on the full set ...")
         m["emodb_nuts"] = nuts_vs_svi(fs, key=jax.random.fold_in(key, 3), steps=st["take_steps"],
                                       num_draws=st["num_draws"], num_warmup=st["nuts_warmup"],
@@ -196,7 +194,7 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
     fs = extract_features(open_corpus(f"synthetic:{seed}"))
     truth = load_prototypes(cdir)
     logger.info("embedded corpus ...")
-    emb = compare_on_folds(fs, sentence_folds(fs, n_folds=st["folds"], seed=0), seed=seed, keep_posteriors=True,
+    emb = compare_on_folds(fs, sentence_folds(fs, n_folds=st["folds_embedded"], seed=0), seed=seed, keep_posteriors=True,
                            **{**cmp, "take_steps": st["take_steps_embedded"]})
     posts = emb.pop("posteriors")
     m["synthetic_compare"] = emb
@@ -206,8 +204,8 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
     m["synthetic_prototypes_take"] = {"n_takes": n, **{g: float(sum(p[g] * p["n_takes"] for p in parts) / n)
                                                        for g in ("melody", "rhythm", "energy")}}
     m["synthetic_noise"] = noise_recovery(posts[0][0], NOISE)
-    logger.info("embedded corpus pooling experiment ...")
-    m["synthetic_pooling"] = pooling_experiment(fs, key=jax.random.fold_in(key, 6), st=st, actor="female1")
+    # the pooling experiment of the ramps-only generators (pooling_experiment) is no longer run by default:
+    # it is about the previous model; the take model's own pooling experiment is still to be written
     return m, markdown(m)
 
 
@@ -278,7 +276,8 @@ def markdown(m: dict) -> str:
         L += ["(For a new speaker the anchors are per style, over the training actor; the article's baseline "
               "has no network for an actor it never saw.)", ""]
         L += nuts_markdown(m["emodb_nuts"])
-        L += _pooling_table(m["emodb_pooling"], "EmoDB, ramps-only generators") + [""]
+        if "emodb_pooling" in m:
+            L += _pooling_table(m["emodb_pooling"], "EmoDB, ramps-only generators") + [""]
     s_ = m["synthetic_compare"]
     L += [f"## Embedded corpus, {len(s_['folds'])}-fold leave-sentences-out", ""]
     L += comparison_markdown(s_, "Known actors")

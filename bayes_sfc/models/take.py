@@ -84,30 +84,32 @@ def hidden(P, W1, b1):
     return jax.nn.sigmoid(jnp.einsum("...r,grh->...gh", P, W1) + b1)
 
 
-def sd_table(ls_mu, ls_tau, ls_eta, ls_eps):
+def sd_table(ls_mu, ls_tau, ls_eta, ls_eps, xp=None):
     """(A, S, 9) take-level sds from the log-scale hierarchy."""
-    import jax.numpy as jnp
+    if xp is None:
+        import jax.numpy as xp
+    return xp.exp(ls_mu + ls_tau[0] * ls_eta[None] + ls_tau[1] * ls_eps)
 
-    return jnp.exp(ls_mu + ls_tau[0] * ls_eta[None] + ls_tau[1] * ls_eps)
 
-
-def _ar1(phi, N: int):
-    import jax.numpy as jnp
-
-    k = jnp.abs(jnp.arange(N)[:, None] - jnp.arange(N)[None, :])
-    sign = jnp.where(k % 2 == 0, 1.0, jnp.sign(phi))
-    return sign * jnp.abs(phi) ** k
+def _ar1(phi, N: int, xp=None):
+    if xp is None:
+        import jax.numpy as xp
+    k = xp.abs(xp.arange(N)[:, None] - xp.arange(N)[None, :])
+    sign = xp.where(k % 2 == 0, 1.0, xp.sign(phi))
+    return sign * xp.abs(phi) ** k
 
 
 def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: int, *, actor_on: float = 1.0,
-                 sentence_on: float = 1.0):
+                 sentence_on: float = 1.0, xp=None):
     """Design, target, mask and take covariance of feature group ``g`` for the takes of one bucket.
 
     Returns X (U, n·Dg, Dg·q), z (U, n·Dg), m (U, n·Dg), B (U, n·Dg, n·Dg), the prior mean
-    (Dg·q,) and the prior variance (Dg·q,) of θ.
+    (Dg·q,) and the prior variance (Dg·q,) of θ.  ``xp`` is the array module (default
+    ``jax.numpy``; ``numpy`` gives the same values with no compilation, for few draws).
     """
-    import jax
-    import jax.numpy as jnp
+    if xp is None:
+        import jax.numpy as xp
+    jnp = xp
 
     name, d0, Dg = GROUPS[g]
     U, N, _ = bk["Y"].shape
@@ -120,10 +122,11 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     xbar = (x * xm).sum((1, 2)) / jnp.maximum(xm.sum((1, 2)), 1)          # (U,)
     xc = jnp.where(xm, x - xbar[:, None, None], 0.0)                      # (U, N, Dg)
     z = jnp.where(m, y - xbar[:, None, None] - xc, 0.0)
-    h = hidden(bk["P"], params["W1"], params["b1"])[..., g, :]             # (U, N, H)
+    a_ = xp.einsum("...r,rh->...h", bk["P"], params["W1"][g]) + params["b1"][g]
+    h = 1.0 / (1.0 + xp.exp(-a_))                                           # (U, N, H) logistic hidden units
     # actor_on / sentence_on = 0: a new actor / sentence (its deviations are drawn apart, see predict_take)
-    oa = actor_on * jax.nn.one_hot(bk["actor"], A)[:, None, None, :]       # (U, 1, 1, A)
-    oj = sentence_on * jax.nn.one_hot(bk["sentence"], J)[:, None, None, :]
+    oa = actor_on * (bk["actor"][:, None] == xp.arange(A)[None]).astype(xp.float32)[:, None, None, :]   # (U,1,1,A)
+    oj = sentence_on * (bk["sentence"][:, None] == xp.arange(J)[None]).astype(xp.float32)[:, None, None, :]
     xcd = xc[..., None]
     shape = xc.shape
     phi = jnp.concatenate([jnp.ones(shape + (1,)), xcd, jnp.broadcast_to(h[:, :, None, :], shape + (H,)),
@@ -138,10 +141,10 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     mean = jnp.concatenate([params["c0"][d0:d0 + Dg, None], params["g0"][d0:d0 + Dg, None],
                             params["V0"][d0:d0 + Dg], jnp.zeros((Dg, 2 * A + J))], axis=1)
     t2 = (params["tau"][:, d0:d0 + Dg] ** 2).T                                 # (Dg, 6)
-    var = jnp.repeat(t2, np.array([1, 1, H, A, A, J]), axis=1, total_repeat_length=q)
+    var = jnp.repeat(t2, np.array([1, 1, H, A, A, J]), axis=1)
     sd = bk["sd"] if "sd" in bk else params["sd"][bk["actor"], bk["style"]]    # (U, 9)
     s_e = sd[:, d0:d0 + Dg]
-    R = _ar1(params["phi"][g], N)
+    R = _ar1(params["phi"][g], N, xp)
     if Dg == 3:
         C3 = params["L3"] @ params["L3"].T
         Ce = s_e[:, :, None] * C3 * s_e[:, None, :]
@@ -266,16 +269,16 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
     numpyro.factor("marginal", total)
 
 
-def derived(draw: dict, config: TakeConfig) -> dict:
-    """The deterministic parameters of one draw of the sampled sites (jnp)."""
-    import jax.numpy as jnp
-
+def derived(draw: dict, config: TakeConfig, xp=None) -> dict:
+    """The deterministic parameters of one draw of the sampled sites (``xp``: jax.numpy by default, or numpy)."""
+    if xp is None:
+        import jax.numpy as xp
     H = config.hidden
-    tau_scale = jnp.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5])[:, None]
+    tau_scale = xp.asarray(np.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5])[:, None])
     return {"W1": config.w1_scale * draw["W1"], "b1": config.w1_scale * draw["b1"], "c0": draw["c0"],
             "g0": draw["g0"], "V0": draw["V0"], "tau": tau_scale * draw["tau_raw"],
             "phi": -0.5 + 1.45 * draw["phi_raw"], "L3": draw["L3"],
-            "sd": sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], draw["ls_eps"])}
+            "sd": sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], draw["ls_eps"], xp)}
 
 
 def conditional_theta(draw: dict, data: dict, config: TakeConfig, key):

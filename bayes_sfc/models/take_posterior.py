@@ -107,6 +107,49 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
     return jax.jit(f)
 
 
+#: at most this many draws are predicted with numpy (no compilation: a conversion's few variants start fast);
+#: more go through one jitted, draw-vectorised program.  The two paths draw different random numbers for the
+#: same key, and the choice depends only on the number of draws, so the same call gives the same bytes.
+NUMPY_MAX_DRAWS = 8
+
+
+def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, key) -> np.ndarray:
+    """The numpy twin of :func:`_predict_fn` (same model code, ``xp=numpy``)."""
+    import jax
+
+    from .take import _group_parts, derived, sd_table
+
+    A, J, S = len(post.actors), len(post.sentences), len(post.styles)
+    s = int(bk["style"][0])
+    out = []
+    for j, i in enumerate(idx):
+        rng = np.random.default_rng(np.asarray(jax.random.fold_in(key, j)).astype(np.uint64).tolist())
+        draw = {k: np.asarray(post.draws[k][i], float) for k in SITES}
+        p = derived(draw, post.config, xp=np)
+        sd_new = sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], rng.standard_normal((A, S, 9)),
+                          xp=np)[0, s]
+        on = float(known)
+        sd = on * p["sd"][int(bk["actor"][0]), s] + (1.0 - on) * sd_new
+        parts = []
+        for g, (name, d0, Dg) in enumerate(GROUPS):
+            Xd, _, _, B, _, var = _group_parts(g, p, dict(bk, sd=sd[None]), post.config, A, J, actor_on=on,
+                                               sentence_on=0.0, xp=np)
+            mu = Xd[0] @ np.asarray(post.draws[f"theta_{name}"][i, s], float)
+            if kind == "take":
+                q = var.shape[0] // Dg
+                t = p["tau"][:, d0:d0 + Dg]
+                n_pad = Xd.shape[1] // Dg
+                xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, np.arange(Dg), np.arange(Dg) * q + 1]
+                beta = t[5] * rng.standard_normal(Dg)
+                dc = (1.0 - on) * t[3] * rng.standard_normal(Dg)
+                dg = (1.0 - on) * t[4] * rng.standard_normal(Dg)
+                mu = mu + (beta + dc + dg * xc).reshape(-1)
+                mu = mu + np.linalg.cholesky(B[0]) @ rng.standard_normal(B.shape[-1])
+            parts.append(mu.reshape(-1, Dg))
+        out.append(np.concatenate(parts, axis=-1))
+    return np.stack(out)
+
+
 def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, style: str, key,
                  kind: str = "mean", draw_indices=None, num_draws: int | None = None) -> np.ndarray:
     """Draws (S', n, 5) of an expressive take of ``style`` from the neutral input ``inp``.
@@ -153,11 +196,15 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
           "XM": jnp.asarray(XM), "P": jnp.asarray(P, jnp.float32), "row": jnp.asarray(row),
           "style": jnp.array([s], jnp.int32), "actor": jnp.array([a], jnp.int32),
           "sentence": jnp.zeros(1, jnp.int32)}
-    draws = {k: jnp.asarray(post.draws[k][idx]) for k in SITES}
-    thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in GROUPS]
-    keys = jax.vmap(lambda i: jax.random.fold_in(k_draw, i))(jnp.arange(len(idx)))
-    fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind)
-    dev = np.asarray(fn(draws, thetas, bk, float(known), keys))[:, :n]          # (S', n, 5), model units
+    if len(idx) <= NUMPY_MAX_DRAWS:
+        bk_np = {k: np.asarray(v) for k, v in bk.items()}
+        dev = _predict_numpy(post, idx, bk_np, known, kind, k_draw)[:, :n]
+    else:
+        draws = {k: jnp.asarray(post.draws[k][idx]) for k in SITES}
+        thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in GROUPS]
+        keys = jax.vmap(lambda i: jax.random.fold_in(k_draw, i))(jnp.arange(len(idx)))
+        fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind)
+        dev = np.asarray(fn(draws, thetas, bk, float(known), keys))[:, :n]      # (S', n, 5), model units
     # back to raw units: y = x̄ + xc + deviation, where x̄ is the neutral mean of each group
     base = np.zeros((n, 5))
     for name, d0, Dg in GROUPS:
