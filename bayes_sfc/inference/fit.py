@@ -149,6 +149,10 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
                                               (range(len(fs.utterances)) if utterances is None else utterances)),
                          "sentences": sorted({fs.utterances[k]["sentence"] for k in
                                               (range(len(fs.utterances)) if utterances is None else utterances)})}}
+    from ..models.process import take_to_take_sd
+
+    # scale of the process draws of the ramps-only generators' variants (the take model needs none)
+    meta["process"] = take_to_take_sd(fs, utterances)
     meta["inputs"] = inputs
     take = None
     if inputs == "neutral":
