@@ -14,6 +14,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="takes whose phone durations define the expected syllable duration (default all)")
     p.add_argument("--visual", action="store_true",
                    help="also extract visual features (differential motion, NMF, blinks) from the motion files")
+    p.add_argument("--voice-quality", action="store_true",
+                   help="also measure voice quality per nucleus (spectral tilt, H1-H2, HNR, F1-F3)")
     p.add_argument("--channel-map", default="auto", help="channel map of the motion files (auto, arkit, facegood, or a JSON file)")
     add_inventory(p)
     add_force(p)
@@ -34,7 +36,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     corpus = open_corpus(args.corpus, progress=not args.quiet, inventory=args.inventory)
     fs = extract_all(corpus, settings=AcousticSettings(phone_means=args.phone_means), visual=args.visual,
-                     channel_map=args.channel_map, progress=not args.quiet)
+                     channel_map=args.channel_map, progress=not args.quiet, voice_quality=args.voice_quality)
     save_features(fs, out, force=args.force)
     print(summary_text(fs))
     print(f"wrote {out} in {time.perf_counter() - t0:.1f} s")

@@ -77,8 +77,8 @@ def _provenance(corpus: Corpus) -> list[dict]:
 
 
 def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(),
-                     progress: bool = False, hash_files: bool = True, reference: FeatureSet | None = None
-                     ) -> FeatureSet:
+                     progress: bool = False, hash_files: bool = True, reference: FeatureSet | None = None,
+                     voice_quality: bool = False) -> FeatureSet:
     """Measure melody, rhythm and energy of every syllable of every take.
 
     Parameters
@@ -114,7 +114,7 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
     if reference is not None:   # the reference's means; labels it never saw keep this corpus's own
         means.update(reference.meta["phone_means_s"])
 
-    tracks, energies = [], []
+    tracks, energies, vqs = [], [], []
     for u in _bar(corpus, progress, "features", len(corpus)):
         y, sr, snd = _sound(u)
         lo, hi = ranges[u.actor]
@@ -125,6 +125,11 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         tracks.append(tr)
         energies.append(np.array([nucleus_energy(y, sr, s.nucleus_phone.start, s.nucleus_phone.end)
                                   for s in u.syllables]))
+        if voice_quality:
+            from .voice_quality import voice_quality_features
+
+            vqs.append(voice_quality_features(y, sr, [(s.nucleus_phone.start, s.nucleus_phone.end)
+                                                      for s in u.syllables], tr, path=u.audio)[0])
 
     actors_meta = {}
     for actor in corpus.actors:
@@ -163,6 +168,9 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         cols["nucleus"].append(nuc)
         cols["bounds"].append(np.array([[s.start, s.end] for s in u.syllables]))
         cols["positions"].append(position_features(u))
+        if voice_quality:
+            cols["vq"].append(vqs[k])
+            cols["vq_mask"].append(np.isfinite(vqs[k]))
         utt_rows.append({"id": u.id, "actor": u.actor, "style": u.style, "sentence": u.sentence, "take": u.take,
                          "n_syllables": n, "audio": str(u.audio),
                          "alignment": None if u.textgrid is None else str(u.textgrid),
@@ -181,14 +189,20 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         "f0_unit": "semitones re actor register (median neutral f0)",
         "sources": _provenance(corpus) if hash_files else [],
     }
+    if voice_quality:
+        from .voice_quality import VQ_NAMES
+
+        meta["voice_quality"] = {"names": list(VQ_NAMES), "pitch_track": "second-pass Praat pitch",
+                                 "max_formant_hz": 5500.0}
     return FeatureSet(arrays=arrays, utterances=utt_rows, meta=meta)
 
 
 def extract_all(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(), visual: bool = True,
                 channel_map: str = "auto", n_components: int = 8, seed: int = 0, progress: bool = False,
-                hash_files: bool = True) -> FeatureSet:
-    """Acoustic features, plus visual features and blinks when the corpus has motion files."""
-    fs = extract_features(corpus, settings=settings, progress=progress, hash_files=hash_files)
+                hash_files: bool = True, voice_quality: bool = False) -> FeatureSet:
+    """Acoustic features (and voice quality if asked), plus visual features and blinks when the corpus has motion files."""
+    fs = extract_features(corpus, settings=settings, progress=progress, hash_files=hash_files,
+                          voice_quality=voice_quality)
     if visual and any(u.motion is not None for u in corpus):
         from .visual import add_visual, extract_visual
 

@@ -31,6 +31,10 @@ name            shape     meaning
 ``positions``   (S, 3)    word-initial, word-final, syllables to the next pause
                           (:mod:`bayes_sfc.features.positions`; optional: sets
                           saved before it was added lack it)
+``vq``          (S, 9)    voice quality per nucleus (optional, ``extract
+                          --voice-quality``; columns
+                          :data:`bayes_sfc.features.voice_quality.VQ_NAMES`)
+``vq_mask``     (S, 9)    True where ``vq`` was measured (NaN elsewhere)
 ==============  ========  ===============================================
 """
 
@@ -57,7 +61,7 @@ ARRAY_SPECS = {  # name -> (trailing shape, dtype kind)
     "duration": ((), "f"), "pause_after": ((), "f"), "nucleus": ((2,), "f"), "bounds": ((2,), "f"),
 }
 #: arrays a feature set may lack (written by later versions; readers derive a fall-back)
-OPTIONAL_ARRAYS = {"positions": ((3,), "f")}
+OPTIONAL_ARRAYS = {"positions": ((3,), "f"), "vq": ((9,), "f"), "vq_mask": ((9,), "b")}
 UTT_COLUMNS = ("id", "actor", "style", "sentence", "take", "n_syllables", "audio", "alignment", "motion")
 
 #: feature groups the generators model: name -> (array, columns)
@@ -151,6 +155,8 @@ class FeatureSet:
             if name.startswith(("vis_", "nmf_")):   # visual rows have their own table
                 continue
             dims = ("syllable",) + {3: ("point",), 2: ("edge",)}.get(arr.shape[1], ()) if arr.ndim == 2 else ("syllable",)
+            if name in ("vq", "vq_mask"):
+                dims = ("syllable", "vq_feature")
             if name == "ramps":
                 dims = ("syllable", "ramp")
             data[name] = (dims, arr)
