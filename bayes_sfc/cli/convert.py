@@ -21,6 +21,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="variants without process draws (only the posterior uncertainty of the mean contour)")
     p.add_argument("--method", choices=("bayes", "baseline"), default="bayes",
                    help="posterior variants (default) or the deterministic baseline's single contour (needs --actor)")
+    p.add_argument("--vocoder", choices=("psola", "world"), default="psola",
+                   help="resynthesis: Praat overlap-add (default) or the WORLD vocoder")
     add_inventory(p)
     add_seed(p)
     add_force(p)
@@ -37,7 +39,7 @@ def run(args) -> int:
     res = convert(model, wav=args.wav, textgrid=args.textgrid, motion=args.motion, style=args.style,
                   samples=args.samples, actor=args.actor, out=args.out, seed=args.seed, force=args.force,
                   inventory=args.inventory, gv=not args.no_gv, model_path=args.model, progress=not args.quiet,
-                  method=args.method, process=not args.no_process)
+                  method=args.method, process=not args.no_process, vocoder=args.vocoder)
     m = res.manifest
     print(f"{len(m['variants'])} variants of {m['input']['n_syllables']} syllables in style {m['style']!r} "
           f"({m['actor']}), input register {m['input']['register_hz']:.1f} Hz:")

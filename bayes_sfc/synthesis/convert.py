@@ -10,7 +10,10 @@
    in semitones between the points (held before the first / after the last) and
    written to a PitchTier at every 10 ms frame of the input's voiced part;
 3. **speech**: Praat's Manipulation with that PitchTier and the duration tier,
-   overlap-add resynthesis (:func:`bayes_sfc.synthesis.psola.resynthesise`);
+   overlap-add resynthesis (:func:`bayes_sfc.synthesis.psola.resynthesise`), or,
+   with ``vocoder="world"``, the WORLD vocoder with the same pitch points and
+   warp (:func:`bayes_sfc.synthesis.world.world_resynthesise`; a take WORLD
+   cannot analyse is an error naming the file, not a fall-back);
 4. **energy**: per-syllable gains, crossfaded over 20 ms across boundaries,
    so that each nucleus reaches ``E_ref + E_pred`` dB (``E_ref`` the input's
    register energy: the median of its nucleus energies), which is the
@@ -152,7 +155,11 @@ def _measure_range(inp: NeutralInput, f0_st: np.ndarray) -> tuple[float, float]:
     return (max(30.0, min(inp.pitch_range[0], bottom)), min(1500.0, max(inp.pitch_range[1], top)))
 
 
-def _render(inp: NeutralInput, variant, model, *, praat_seed: int):
+#: Resynthesis back-ends of :func:`convert` (``--vocoder``).
+VOCODERS = ("psola", "world")
+
+
+def _render(inp: NeutralInput, variant, model, *, praat_seed: int, vocoder: str = "psola", world_analysis=None):
     from .durations import plan_durations
     from .psola import match_energy, resynthesise
 
@@ -161,8 +168,14 @@ def _render(inp: NeutralInput, variant, model, *, praat_seed: int):
     timing = plan_durations(inp.utt, variant.contours["rhythm"][:, 0], meta.get("phone_means_s", {}),
                             total=inp.duration, r=st.get("r", 0.6), D=st.get("D", 0.19))
     pt, hz = _pitch_points(inp, variant.contours["melody"])
-    y = resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp, floor=inp.pitch_range[0],
-                     ceiling=inp.pitch_range[1], praat_seed=praat_seed)
+    if vocoder == "world":
+        from .world import world_resynthesise
+
+        y = world_resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp,
+                               analysis=world_analysis, path=inp.utt.audio)
+    else:
+        y = resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp, floor=inp.pitch_range[0],
+                         ceiling=inp.pitch_range[1], praat_seed=praat_seed)
     w = timing.warp
     syl = inp.utt.syllables
     seg = np.array([w.forward(s.start) for s in syl] + [w.forward(syl[-1].end)])
@@ -245,7 +258,8 @@ def _warp_motion(motion, timing, total_new: float):
 
 def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: int = 0, actor: str | None = None,
             motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
-            model_path=None, progress: bool = False, method: str = "bayes", process: bool = True) -> ConversionResult:
+            model_path=None, progress: bool = False, method: str = "bayes", process: bool = True,
+            vocoder: str = "psola") -> ConversionResult:
     """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
 
     Parameters
@@ -270,6 +284,9 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
     process : bool
         Add the process draws (take-level residual variation) to each variant
         (:mod:`bayes_sfc.synthesis.variants`); False gives noise-free posterior contours.
+    vocoder : {"psola", "world"}
+        Praat overlap-add (default) or the WORLD vocoder
+        (:mod:`bayes_sfc.synthesis.world`); recorded in the manifest.
 
     Returns
     -------
@@ -292,6 +309,8 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
         model = load_model(model_path)
     if samples < 1:
         raise InputError(None, f"--samples must be at least 1, got {samples}")
+    if vocoder not in VOCODERS:
+        raise InputError(None, f"unknown vocoder {vocoder!r} ({' or '.join(VOCODERS)})")
     post = model.generators
     post.check_style(style)
     if actor is not None and actor not in post.actors:
@@ -304,6 +323,12 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
         from ..corpus.motion import check_motion_length
 
         check_motion_length(mot, inp.duration, path=motion)
+    world_analysis = None
+    if vocoder == "world":     # analysed once, before anything is written: a take WORLD cannot use fails here
+        from .world import world_analyse
+
+        world_analysis = world_analyse(inp.samples, inp.sr, f0_floor=inp.pitch_range[0],
+                                       f0_ceil=inp.pitch_range[1], path=wav)
     n = inp.utt.n_syllables
     if method == "baseline":     # the article's deterministic method: one contour, point GV
         if actor is None:
@@ -319,6 +344,7 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
         raise InputError(None, f"unknown conversion method {method!r} (bayes or baseline)")
     manifest = {
         "kind": "bayes_sfc.conversion", "package_version": __version__, "style": style, "method": method,
+        "vocoder": vocoder,
         "actor": actor or "(new speaker: style-level posterior)", "seed": seed,
         "generator": ("take model (reads the neutral take)" if getattr(model, "take", None) is not None
                       and method == "bayes" else "ramps-only generators"),
@@ -338,7 +364,8 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
         with atomic_dir(out, force=force) as tmp:
             for v in bar(variants, desc="variants", unit="variant", enabled=progress):
                 name = variant_name(v.index, len(variants))
-                y, timing, gains, e_target = _render(inp, v, model, praat_seed=_praat_seed(seed, v.index))
+                y, timing, gains, e_target = _render(inp, v, model, praat_seed=_praat_seed(seed, v.index),
+                                                     vocoder=vocoder, world_analysis=world_analysis)
                 peak = float(np.max(np.abs(y))) if len(y) else 0.0
                 # peak limiting: a variant louder than full scale is scaled down as a whole (its energy
                 # contour is kept; the global gain is recorded) instead of being clipped

@@ -1,0 +1,242 @@
+"""WORLD vocoder backend: new f0, new timing and a smooth spectral-envelope change.
+
+Same role as :func:`bayes_sfc.synthesis.psola.resynthesise` (Praat overlap-add),
+through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
+
+1. **analysis** on a 5 ms frame grid: f0 by DIO refined by StoneMask (default,
+   fast) or Harvest (``f0_method="harvest"``, slower, more robust), spectral
+   envelope by CheapTrick, aperiodicity by D4C;
+2. **f0**: the target contour, given like the PSOLA path's PitchTier as points
+   (times on the *original* axis, Hz), is interpolated in log-Hz at every frame
+   that WORLD found voiced (held before the first / after the last point);
+   unvoiced frames stay unvoiced;
+3. **timing**: the output frame at new time ``t`` reads the analysis at original
+   time ``warp.inverse(t)`` (:class:`~bayes_sfc.synthesis.psola.Warp`, the duration
+   plan of :func:`bayes_sfc.synthesis.durations.plan_durations`); the envelope is
+   interpolated between frames in log power, the aperiodicity linearly, f0 in log-Hz
+   (voicing from the nearer frame).  The output lasts ``round(warp.new_total · sr)``
+   samples exactly;
+4. **voice quality** (optional, each given per syllable nucleus at ``times``,
+   original axis, and interpolated linearly between nuclei, held outside):
+
+   * ``tilt_db_per_oct``: a gain of ``tilt · log2(f / 1 kHz)`` dB on the envelope
+     (frequencies below 50 Hz get the 50 Hz gain): positive tilts brighten;
+   * ``formant_warp``: the envelope is read at ``f / α`` (α > 1 raises every
+     formant by the factor α, a shorter vocal tract);
+   * ``aperiodicity_db``: added to the aperiodicity in dB (capped at 0 dB):
+     positive is breathier;
+5. **synthesis** by WORLD.
+
+Bad input is an :class:`~bayes_sfc.errors.AudioError` naming the file, never a
+silent fall-back: a take shorter than :data:`MIN_DURATION` or one where WORLD
+finds fewer than :data:`MIN_VOICED_FRAMES` voiced frames (silence, noise,
+whisper) cannot be vocoded (use ``--vocoder psola``).
+
+Examples
+--------
+>>> import numpy as np
+>>> from bayes_sfc.synthesis.world import identity_warp, world_resynthesise
+>>> sr = 16000; t = np.arange(int(0.5 * sr)) / sr
+>>> y = 0.3 * sum(0.6 ** k * np.sin(2 * np.pi * 140 * (k + 1) * t) for k in range(8))
+>>> z = world_resynthesise(y, sr, pitch_t=[0.25], pitch_hz=[140.0], warp=identity_warp(0.5))
+>>> len(z) == len(y)
+True
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from ..errors import AudioError
+from .psola import Warp
+
+__all__ = ["MIN_DURATION", "MIN_VOICED_FRAMES", "FRAME_PERIOD_MS", "TILT_REF_HZ", "WorldAnalysis", "identity_warp",
+           "world_analyse", "world_resynthesise", "tilt_gain_db"]
+
+log = logging.getLogger(__name__)
+
+#: Shorter takes are refused (s).
+MIN_DURATION = 0.1
+#: Fewer voiced WORLD frames (5 ms each) than this: refused.
+MIN_VOICED_FRAMES = 10
+FRAME_PERIOD_MS = 5.0
+#: The tilt change pivots here (Hz): its gain is 0 dB at 1 kHz.
+TILT_REF_HZ = 1000.0
+
+
+class WorldAnalysis:
+    """f0 (Hz, 0 unvoiced), spectral envelope (frames × bins, power), aperiodicity and frame times."""
+
+    def __init__(self, f0, sp, ap, times, sr, fft_size):
+        self.f0, self.sp, self.ap, self.times, self.sr, self.fft_size = f0, sp, ap, times, sr, fft_size
+
+    @property
+    def freqs(self) -> np.ndarray:
+        return np.arange(self.sp.shape[1]) * self.sr / self.fft_size
+
+
+def identity_warp(total: float) -> Warp:
+    """A :class:`Warp` that changes nothing (one segment stretched by 1).
+
+    Examples
+    --------
+    >>> float(identity_warp(1.0).forward(0.5))
+    0.5
+    """
+    from .psola import RAMP
+
+    return Warp([RAMP, total - RAMP], [1.0], total)
+
+
+def world_analyse(y: np.ndarray, sr: int, *, f0_floor: float = 60.0, f0_ceil: float = 600.0,
+                  f0_method: str = "dio", path=None) -> WorldAnalysis:
+    """WORLD analysis of a mono take; :class:`AudioError` (naming ``path``) when it cannot be vocoded."""
+    import pyworld as pw
+
+    y = np.ascontiguousarray(np.asarray(y, dtype=np.float64))
+    name = "the take" if path is None else "it"
+    if y.ndim != 1:
+        raise AudioError(path, "WORLD needs mono audio")
+    dur = len(y) / float(sr)
+    if dur < MIN_DURATION:
+        raise AudioError(path, f"too short for WORLD analysis: {1000 * dur:.0f} ms, at least "
+                               f"{1000 * MIN_DURATION:.0f} ms needed (use --vocoder psola?)")
+    if not np.all(np.isfinite(y)):
+        raise AudioError(path, "audio holds NaN or infinite samples")
+    f0_floor = float(max(f0_floor, 40.0))
+    f0_ceil = float(min(max(f0_ceil, f0_floor * 2), sr / 4))
+    if f0_method == "harvest":
+        f0, t = pw.harvest(y, sr, f0_floor=f0_floor, f0_ceil=f0_ceil, frame_period=FRAME_PERIOD_MS)
+    elif f0_method == "dio":
+        f0, t = pw.dio(y, sr, f0_floor=f0_floor, f0_ceil=f0_ceil, frame_period=FRAME_PERIOD_MS)
+        f0 = pw.stonemask(y, f0, t, sr)
+    else:
+        raise ValueError(f"f0_method must be 'dio' or 'harvest', got {f0_method!r}")
+    nv = int(np.sum(f0 > 0))
+    if nv < MIN_VOICED_FRAMES:
+        raise AudioError(path, f"WORLD found {nv} voiced frame(s) in {name} (at least {MIN_VOICED_FRAMES} needed): "
+                               "silence, noise or whisper cannot be vocoded (use --vocoder psola?)")
+    fft_size = pw.get_cheaptrick_fft_size(sr, f0_floor)
+    sp = pw.cheaptrick(y, f0, t, sr, f0_floor=f0_floor, fft_size=fft_size)
+    ap = pw.d4c(y, f0, t, sr, fft_size=fft_size)
+    return WorldAnalysis(f0, sp, ap, t, int(sr), fft_size)
+
+
+def tilt_gain_db(freqs: np.ndarray, tilt_db_per_oct: float) -> np.ndarray:
+    """Gain (dB) of a tilt change: ``tilt · log2(max(f, 50) / 1000)``.
+
+    Examples
+    --------
+    >>> tilt_gain_db(np.array([500.0, 1000.0, 2000.0]), 3.0).tolist()
+    [-3.0, 0.0, 3.0]
+    """
+    return float(tilt_db_per_oct) * np.log2(np.maximum(np.asarray(freqs, float), 50.0) / TILT_REF_HZ)
+
+
+def _per_frame(values, times, at: np.ndarray, default: float) -> np.ndarray:
+    """A per-nucleus change (scalar or at ``times``) at every frame time ``at`` (linear, held outside)."""
+    if values is None:
+        return np.full(len(at), default)
+    v = np.atleast_1d(np.asarray(values, float)).ravel()
+    if v.size == 1:
+        return np.full(len(at), float(v[0]))
+    if times is None:
+        raise ValueError("a per-nucleus change needs its times (nucleus centres, original axis)")
+    tt = np.asarray(times, float).ravel()
+    if tt.shape != v.shape:
+        raise ValueError(f"times has {tt.size} values but the change has {v.size}")
+    o = np.argsort(tt)
+    return np.interp(at, tt[o], v[o])
+
+
+def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp, tilt_db_per_oct=None,
+                       formant_warp=None, aperiodicity_db=None, times=None, f0_floor: float = 60.0,
+                       f0_ceil: float = 600.0, f0_method: str = "dio", path=None,
+                       analysis: WorldAnalysis | None = None) -> np.ndarray:
+    """WORLD resynthesis of ``y`` with a new f0 contour, the Warp and optional envelope changes.
+
+    Parameters
+    ----------
+    y, sr : the take (mono) and its rate
+    pitch_t, pitch_hz : target pitch points (original times, Hz); empty keeps WORLD's own f0
+    warp : Warp
+        Original → new time (:func:`identity_warp` for none).
+    tilt_db_per_oct, formant_warp, aperiodicity_db : (n,) or scalar, optional
+        Changes per syllable nucleus (see the module docstring), at ``times``.
+    times : (n,) nucleus times (original axis), needed when a change has several values
+    f0_floor, f0_ceil : analysis pitch range (Hz)
+    f0_method : {"dio", "harvest"}
+    path : file named in errors
+    analysis : WorldAnalysis, optional
+        Reuse an analysis of ``y`` (the same take rendered several times).
+
+    Returns
+    -------
+    (round(warp.new_total · sr),) float array
+
+    Raises
+    ------
+    AudioError
+        Too short, or no voicing WORLD can use (:func:`world_analyse`).
+
+    Examples
+    --------
+    >>> sr = 16000; t = np.arange(int(0.6 * sr)) / sr
+    >>> y = 0.3 * sum(0.6 ** k * np.sin(2 * np.pi * 120 * (k + 1) * t) for k in range(8))
+    >>> w = Warp([0.1, 0.5], [1.5], 0.6)
+    >>> len(world_resynthesise(y, sr, pitch_t=[], pitch_hz=[], warp=w)) == round(w.new_total * sr)
+    True
+    """
+    import pyworld as pw
+
+    a = analysis if analysis is not None else world_analyse(y, sr, f0_floor=f0_floor, f0_ceil=f0_ceil,
+                                                              f0_method=f0_method, path=path)
+    fp = FRAME_PERIOD_MS / 1000.0
+    n_out = int(round(warp.new_total * sr))
+    t_new = np.arange(int(np.ceil(n_out / (sr * fp))) + 1) * fp
+    u = np.clip(warp.inverse(t_new), 0.0, a.times[-1])
+    # frame interpolation on the original axis
+    pos = u / fp
+    i0 = np.clip(np.floor(pos).astype(int), 0, len(a.times) - 1)
+    i1 = np.clip(i0 + 1, 0, len(a.times) - 1)
+    w1 = np.clip(pos - i0, 0.0, 1.0)[:, None]
+    logsp = np.log(np.maximum(a.sp, 1e-30))
+    sp = np.exp((1 - w1) * logsp[i0] + w1 * logsp[i1])
+    ap = (1 - w1) * a.ap[i0] + w1 * a.ap[i1]
+    near = np.where(w1[:, 0] < 0.5, i0, i1)
+    voiced = a.f0[near] > 0
+    pt = np.asarray(pitch_t, float).ravel()
+    ph = np.asarray(pitch_hz, float).ravel()
+    if pt.size:
+        ok = np.isfinite(ph) & (ph > 0)
+        o = np.argsort(pt[ok])
+        f0 = np.exp(np.interp(u, pt[ok][o], np.log(ph[ok][o])))
+    else:
+        lf = np.where(a.f0 > 0, np.log(np.maximum(a.f0, 1e-6)), np.nan)
+        vt = np.flatnonzero(a.f0 > 0)
+        f0 = np.exp(np.interp(pos, vt, lf[vt]))
+    f0 = np.where(voiced, f0, 0.0)
+    # per-frame voice-quality changes
+    f = a.freqs
+    if tilt_db_per_oct is not None:
+        tilt = _per_frame(tilt_db_per_oct, times, u, 0.0)
+        sp = sp * 10.0 ** (tilt[:, None] * np.log2(np.maximum(f, 50.0) / TILT_REF_HZ)[None] / 10.0)
+    if formant_warp is not None:
+        alpha = _per_frame(formant_warp, times, u, 1.0)
+        if np.any(alpha <= 0):
+            raise ValueError("formant warp factors must be positive")
+        logs = np.log(sp)
+        for j in np.flatnonzero(np.abs(alpha - 1.0) > 1e-6):
+            logs[j] = np.interp(f / alpha[j], f, logs[j])
+        sp = np.exp(logs)
+    if aperiodicity_db is not None:
+        d = _per_frame(aperiodicity_db, times, u, 0.0)
+        ap = np.minimum(ap * 10.0 ** (d[:, None] / 20.0), 1.0)
+    ap = np.clip(ap, 1e-6, 1.0)
+    out = pw.synthesize(np.ascontiguousarray(f0), np.ascontiguousarray(sp), np.ascontiguousarray(ap), sr,
+                        FRAME_PERIOD_MS)
+    if len(out) < n_out:
+        out = np.concatenate([out, np.zeros(n_out - len(out))])
+    return np.asarray(out[:n_out], float)
