@@ -1,4 +1,4 @@
-"""``bayes-sfc report features|generators|conversion|visual|evaluation|audition --out DIR``: regenerate a report in ``reports/``."""
+"""``bayes-sfc report features|generators|conversion|visual|evaluation|audition|voice-quality --out DIR``: regenerate a report in ``reports/``."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ from .options import add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("which", choices=("features", "generators", "conversion", "visual", "evaluation", "audition"), help="which report")
+    p.add_argument("which", choices=("features", "generators", "conversion", "visual", "evaluation", "audition",
+                                          "voice-quality"), help="which report")
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default reports)")
     p.add_argument("--shared-data", default=None, metavar="DIR",
                    help="real data folder (default ../shared/data beside the current folder, if present)")
@@ -40,6 +41,12 @@ def run(args) -> int:
         metrics, md, _ = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
                                       progress=not args.quiet)
         names = ("metrics.json", "evaluation.md")
+    elif args.which == "voice-quality":     # voice_quality.md + voice_quality.json
+        from ..evaluation.voice_quality_report import build_report
+
+        metrics, md = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
+                                   progress=not args.quiet)
+        names = ("voice_quality.json", "voice_quality.md")
     else:
         if args.which == "features":
             from ..evaluation.features_report import build_report
