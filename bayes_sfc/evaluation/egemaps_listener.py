@@ -265,9 +265,11 @@ def train_egemaps_listener(X: np.ndarray, y: Sequence[str], *, speakers: Sequenc
     idx, names = _resolve_columns(columns, X.shape[1])
     codes = {s: i for i, s in enumerate(sorted({str(v) for v in speakers}))}
     Xc = _with_codes(X, speakers, codes)
-    pipe = Pipeline([("speaker_z", SpeakerScaler(columns=idx)),
-                     ("logreg", LogisticRegression(max_iter=5000, random_state=seed))])
-    gs = GridSearchCV(pipe, {"logreg__C": list(Cs)}, cv=LeaveOneGroupOut(), scoring="f1_macro", refit=True,
+    lr = LogisticRegression(max_iter=5000, random_state=seed)
+    # scikit-learn >= 1.10 spells the strength alpha = 1/C (C is deprecated there): same model
+    key, grid = ("alpha", [1.0 / c for c in Cs]) if "alpha" in lr.get_params() else ("C", list(Cs))
+    pipe = Pipeline([("speaker_z", SpeakerScaler(columns=idx)), ("logreg", lr)])
+    gs = GridSearchCV(pipe, {f"logreg__{key}": grid}, cv=LeaveOneGroupOut(), scoring="f1_macro", refit=True,
                       error_score=np.nan)
     with np.errstate(all="ignore"):
         import warnings
@@ -275,8 +277,11 @@ def train_egemaps_listener(X: np.ndarray, y: Sequence[str], *, speakers: Sequenc
         with warnings.catch_warnings():      # a CV fold may lack a style: its F1 is 0 by definition
             warnings.simplefilter("ignore")
             gs.fit(Xc, y, groups=groups)
-    cv = {float(c): float(v) for c, v in zip(gs.cv_results_["param_logreg__C"], gs.cv_results_["mean_test_score"])}
-    C = float(gs.best_params_["logreg__C"])
+    to_C = (lambda a: 1.0 / float(a)) if key == "alpha" else float
+    cv = {to_C(c): float(v) for c, v in zip(gs.cv_results_[f"param_logreg__{key}"], gs.cv_results_["mean_test_score"])}
+    C = to_C(gs.best_params_[f"logreg__{key}"])
+    C = min(Cs, key=lambda c: abs(c - C))      # the grid's own value (1/(1/C) may differ in the last bit)
+    cv = {min(Cs, key=lambda c: abs(c - k)): v for k, v in cv.items()}
     log.info("eGeMAPS listener: C=%g chosen by leave-one-sentence-out (%d sentences)", C, len(set(groups.tolist())))
     best = gs.best_estimator_
     return EgemapsListener(model=best, styles=tuple(best.classes_), columns=idx, names=names,

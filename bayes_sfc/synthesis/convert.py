@@ -303,14 +303,14 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
     from .variants import sample_variants
 
     seed = check_seed(seed)
+    if vocoder not in VOCODERS:
+        raise InputError(None, f"unknown vocoder {vocoder!r} ({' or '.join(VOCODERS)})")
     out = check_output(out, force=force, what="output folder")
     if isinstance(model, (str, Path)):
         model_path = Path(model)
         model = load_model(model_path)
     if samples < 1:
         raise InputError(None, f"--samples must be at least 1, got {samples}")
-    if vocoder not in VOCODERS:
-        raise InputError(None, f"unknown vocoder {vocoder!r} ({' or '.join(VOCODERS)})")
     post = model.generators
     post.check_style(style)
     if actor is not None and actor not in post.actors:
