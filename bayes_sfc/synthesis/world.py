@@ -28,9 +28,11 @@ through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
 5. **synthesis** by WORLD.
 
 Bad input is an :class:`~bayes_sfc.errors.AudioError` naming the file, never a
-silent fall-back: a take shorter than :data:`MIN_DURATION` or one where WORLD
-finds fewer than :data:`MIN_VOICED_FRAMES` voiced frames (silence, noise,
-whisper) cannot be vocoded (use ``--vocoder psola``).
+silent fall-back: a take shorter than :data:`MIN_DURATION`, or one where WORLD
+finds fewer than :data:`MIN_VOICED_FRAMES` voiced frames or fewer than
+:data:`MIN_VOICED_FRACTION` of its frames voiced (silence, noise, whisper: DIO
+finds up to 15 % "voiced" frames in white noise, real EmoDB takes have 36 % or
+more), cannot be vocoded (use ``--vocoder psola``).
 
 Examples
 --------
@@ -52,7 +54,7 @@ import numpy as np
 from ..errors import AudioError
 from .psola import Warp
 
-__all__ = ["MIN_DURATION", "MIN_VOICED_FRAMES", "FRAME_PERIOD_MS", "TILT_REF_HZ", "WorldAnalysis", "identity_warp",
+__all__ = ["MIN_DURATION", "MIN_VOICED_FRAMES", "MIN_VOICED_FRACTION", "FRAME_PERIOD_MS", "TILT_REF_HZ", "WorldAnalysis", "identity_warp",
            "world_analyse", "world_resynthesise", "tilt_gain_db"]
 
 log = logging.getLogger(__name__)
@@ -61,6 +63,8 @@ log = logging.getLogger(__name__)
 MIN_DURATION = 0.1
 #: Fewer voiced WORLD frames (5 ms each) than this: refused.
 MIN_VOICED_FRAMES = 10
+#: Fewer voiced WORLD frames than this fraction of all frames: refused (too noisy).
+MIN_VOICED_FRACTION = 0.2
 FRAME_PERIOD_MS = 5.0
 #: The tilt change pivots here (Hz): its gain is 0 dB at 1 kHz.
 TILT_REF_HZ = 1000.0
@@ -115,8 +119,9 @@ def world_analyse(y: np.ndarray, sr: int, *, f0_floor: float = 60.0, f0_ceil: fl
     else:
         raise ValueError(f"f0_method must be 'dio' or 'harvest', got {f0_method!r}")
     nv = int(np.sum(f0 > 0))
-    if nv < MIN_VOICED_FRAMES:
-        raise AudioError(path, f"WORLD found {nv} voiced frame(s) in {name} (at least {MIN_VOICED_FRAMES} needed): "
+    need = max(MIN_VOICED_FRAMES, int(np.ceil(MIN_VOICED_FRACTION * len(f0))))
+    if nv < need:
+        raise AudioError(path, f"WORLD found {nv} voiced frame(s) of {len(f0)} in {name} (at least {need} needed): "
                                "silence, noise or whisper cannot be vocoded (use --vocoder psola?)")
     fft_size = pw.get_cheaptrick_fft_size(sr, f0_floor)
     sp = pw.cheaptrick(y, f0, t, sr, f0_floor=f0_floor, fft_size=fft_size)

@@ -1,0 +1,152 @@
+"""The WORLD vocoder backend: copy synthesis, f0 and time changes, envelope changes, bad input, convert wiring."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from bayes_sfc.errors import AudioError, InputError
+from bayes_sfc.features.acoustic import measure_pitch
+from bayes_sfc.features.voice_quality import VQ_NAMES, voice_quality_features
+from bayes_sfc.synthesis.psola import Warp, sound
+from bayes_sfc.synthesis.world import identity_warp, world_analyse, world_resynthesise
+
+from conftest import TOY_SR, toy_signal, write_toy_textgrid
+from test_voice_quality import vowel
+
+SR = 16000
+I = {n: i for i, n in enumerate(VQ_NAMES)}
+
+
+def glide(dur=0.6, f0=(130.0, 170.0)):
+    t = np.arange(int(dur * SR)) / SR
+    f = np.linspace(*f0, len(t))
+    ph = 2 * np.pi * np.cumsum(f) / SR
+    y = sum(0.7 ** k * np.sin((k + 1) * ph) for k in range(12))
+    return 0.3 * y / np.max(np.abs(y))
+
+
+def _track(y):
+    return measure_pitch(sound(y, SR), floor=75.0, ceiling=500.0)
+
+
+def test_copy_synthesis_keeps_f0_and_duration():
+    y = glide()
+    tr = _track(y)
+    pt, ph = tr.times[tr.voiced], tr.f0[tr.voiced]
+    z = world_resynthesise(y, SR, pitch_t=pt, pitch_hz=ph, warp=identity_warp(len(y) / SR))
+    assert len(z) == len(y)
+    tz = _track(z)
+    m = tr.voiced & tz.voiced
+    assert m.sum() > 0.8 * tr.voiced.sum()
+    assert np.median(np.abs(12 * np.log2(tz.f0[m] / tr.f0[m]))) < 0.2      # a fraction of a semitone
+    assert abs(10 * np.log10(np.mean(z ** 2) / np.mean(y ** 2))) < 3.0
+
+
+def test_pitch_shift_and_warp():
+    y = glide()
+    tr = _track(y)
+    pt, ph = tr.times[tr.voiced], tr.f0[tr.voiced] * 2 ** (3 / 12)
+    w = Warp([0.1, 0.5], [1.5], 0.6)
+    z = world_resynthesise(y, SR, pitch_t=pt, pitch_hz=ph, warp=w)
+    assert len(z) == round(w.new_total * SR) and w.new_total == pytest.approx(0.8, abs=1e-3)
+    tz = _track(z)
+    # the output at new time t is the input at original time w.inverse(t), 3 st higher
+    t = tz.times[tz.voiced]
+    u = w.inverse(t)
+    ok = (u > tr.times[tr.voiced][0]) & (u < tr.times[tr.voiced][-1])
+    ref = np.interp(u[ok], tr.times[tr.voiced], tr.f0[tr.voiced])
+    assert np.median(12 * np.log2(tz.f0[tz.voiced][ok] / ref)) == pytest.approx(3.0, abs=0.25)
+    # own f0 (no points) also works
+    assert len(world_resynthesise(y, SR, pitch_t=[], pitch_hz=[], warp=w)) == len(z)
+
+
+def test_tilt_formant_and_aperiodicity_changes():
+    y = vowel(dur=0.6)
+    w = identity_warp(0.6)
+    tr = _track(y)
+    nuc = [(0.2, 0.4)]
+    an = world_analyse(y, SR)
+    kw = dict(pitch_t=tr.times[tr.voiced], pitch_hz=tr.f0[tr.voiced], warp=w, analysis=an)
+    base = voice_quality_features(world_resynthesise(y, SR, **kw), SR, nuc, tr)[0][0]
+    bright = voice_quality_features(world_resynthesise(y, SR, tilt_db_per_oct=4.0, **kw), SR, nuc, tr)[0][0]
+    assert bright[I["alpha_ratio_db"]] < base[I["alpha_ratio_db"]] - 2       # positive tilt brightens
+    up = voice_quality_features(world_resynthesise(y, SR, formant_warp=1.2, **kw), SR, nuc, tr)[0][0]
+    assert up[I["f1_hz"]] / base[I["f1_hz"]] == pytest.approx(1.2, abs=0.08)
+    breathy = voice_quality_features(world_resynthesise(y, SR, aperiodicity_db=25.0, **kw), SR, nuc, tr)[0][0]
+    assert breathy[I["hnr_db"]] < base[I["hnr_db"]] - 5
+    # per-nucleus values need their times
+    with pytest.raises(ValueError, match="times"):
+        world_resynthesise(y, SR, tilt_db_per_oct=[1.0, 2.0], **kw)
+    z = world_resynthesise(y, SR, tilt_db_per_oct=[-2.0, 2.0], times=[0.1, 0.5], **kw)
+    assert len(z) == len(y)
+
+
+def test_bad_input_is_one_line_naming_the_file():
+    with pytest.raises(AudioError, match=r"take\.wav: too short for WORLD analysis: 50 ms") as e:
+        world_analyse(glide(dur=0.05), SR, path="take.wav")
+    assert "\n" not in str(e.value)
+    with pytest.raises(AudioError, match=r"quiet\.wav: WORLD found 0 voiced frame") as e:
+        world_analyse(np.zeros(SR // 2), SR, path="quiet.wav")
+    assert "\n" not in str(e.value)
+    noise = 0.1 * np.random.default_rng(0).standard_normal(SR)
+    with pytest.raises(AudioError, match="noise.wav: WORLD found"):
+        world_analyse(noise, SR, path="noise.wav")
+    with pytest.raises(AudioError, match="NaN"):
+        world_analyse(np.full(SR, np.nan), SR, path="nan.wav")
+
+
+def test_render_with_either_vocoder_and_manifest_option(tmp_path):
+    """``_render`` with ``vocoder="world"``: same timing and energy matching as PSOLA."""
+    import soundfile as sf
+
+    from bayes_sfc.synthesis.convert import VOCODERS, _render, convert, load_neutral
+    from bayes_sfc.synthesis.world import world_analyse as analyse
+
+    wav, tg = tmp_path / "toy.wav", tmp_path / "toy.TextGrid"
+    sf.write(str(wav), toy_signal(), TOY_SR)
+    write_toy_textgrid(tg)
+    inp = load_neutral(wav, tg)
+    n = inp.utt.n_syllables
+    variant = SimpleNamespace(contours={"rhythm": np.full((n, 1), 0.3), "melody": inp.f0_st + 2.0,
+                                        "energy": (inp.energy_db - inp.energy_ref_db)[:, None]})
+    from bayes_sfc.features.acoustic import phone_means
+
+    model = SimpleNamespace(meta={"phone_means_s": phone_means([inp.utt])})
+    out = {}
+    for v in VOCODERS:
+        an = analyse(inp.samples, inp.sr, path=wav) if v == "world" else None
+        y, timing, gains, target = _render(inp, variant, model, praat_seed=1, vocoder=v, world_analysis=an)
+        out[v] = (y, timing)
+    assert len(out["world"][0]) == len(out["psola"][0])
+    from bayes_sfc.synthesis.psola import nucleus_energy_db
+
+    y, timing = out["world"]
+    e = nucleus_energy_db(y, TOY_SR, *timing.warp.forward(np.array(
+        [[s.nucleus_phone.start, s.nucleus_phone.end] for s in inp.utt.syllables]).T))
+    assert np.max(np.abs(e - (inp.energy_ref_db + variant.contours["energy"][:, 0]))) < 1.0
+    with pytest.raises(InputError, match="unknown vocoder 'straight'"):
+        convert(None, wav=wav, textgrid=tg, style="joy", out=tmp_path / "o", vocoder="straight")
+
+
+@pytest.mark.slow
+def test_convert_with_world_records_the_vocoder(tmp_path):
+    """End to end on the tiny fitted model (shared with other test files): the manifest names the vocoder."""
+    import json
+
+    import soundfile as sf
+    from tinymodel import take, tiny_model
+
+    from bayes_sfc.synthesis.convert import convert
+
+    t = tiny_model()
+    w, tg, _ = take()
+    res = convert(t["model"], wav=w, textgrid=tg, style="ironic", samples=1, seed=0, out=tmp_path / "o",
+                  model_path=t["model_dir"], vocoder="world", plot=False)
+    man = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert man["vocoder"] == "world" and res.manifest["vocoder"] == "world"
+    y, sr = sf.read(str(tmp_path / "o" / f"{man['variants'][0]['name']}.wav"))
+    assert len(y) / sr == pytest.approx(man["variants"][0]["durations"]["total_s"], abs=1e-3)
+    assert man["variants"][0]["measured"]["f0_rms_diff_st"] < 1.5
