@@ -234,3 +234,13 @@ def test_cli_knows_the_options():
     a = p.parse_args(["convert", "--model", "m", "--wav", "w", "--textgrid", "t", "--attitude", "joy",
                       "--out", "o", "--vocoder", "world"])
     assert a.vocoder == "world"
+
+
+@pytest.mark.parametrize("name", ["bayes_sfc.features.voice_quality", "bayes_sfc.synthesis.world",
+                                  "bayes_sfc.evaluation.egemaps_listener"])
+def test_examples(name):
+    import doctest
+    import importlib
+
+    res = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert res.failed == 0 and res.attempted > 0

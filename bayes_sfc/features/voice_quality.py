@@ -147,8 +147,6 @@ def voice_quality_features(y: np.ndarray, sr: float, nuclei: Sequence[tuple[floa
     import parselmouth
     from parselmouth.praat import call
 
-    from ..synthesis.psola import sound
-
     y = np.asarray(y, float)
     nuc = np.asarray(nuclei, float).reshape(-1, 2)
     out = np.full((len(nuc), len(VQ_NAMES)), np.nan)
@@ -156,7 +154,7 @@ def voice_quality_features(y: np.ndarray, sr: float, nuclei: Sequence[tuple[floa
         return out, VQ_NAMES
     if y.ndim != 1 or len(y) == 0:
         raise InputError(path, "voice quality needs a non-empty mono signal")
-    snd = sound(y, sr)
+    snd = parselmouth.Sound(y, sampling_frequency=float(sr))
     tr = _pitch(snd, pitch_track_or_params)
     floor = 75.0 if hasattr(pitch_track_or_params, "f0") else float(pitch_track_or_params[0])
     try:
