@@ -244,3 +244,19 @@ def test_examples(name):
 
     res = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert res.failed == 0 and res.attempted > 0
+
+
+def test_emodb_functionals_and_copies(emodb_dir):
+    """A few real takes: 88 finite functionals; WORLD and PSOLA copies keep the length (report §3)."""
+    from bayes_sfc.corpus.resolve import open_corpus
+    from bayes_sfc.evaluation.egemaps_listener import egemaps_functionals
+    from bayes_sfc.evaluation.voice_quality_report import _copies
+
+    c = open_corpus(f"emodb:{emodb_dir}")
+    X = egemaps_functionals([u.audio for u in c[:3]])
+    assert X.shape == (3, 88) and np.isfinite(X).all()
+    y, zw, zp, sr = _copies(c[0])
+    assert len(zw) == len(y) == len(zp)
+    F = egemaps_functionals([zw, zp], sr=sr)
+    sd = X.std(axis=0) + 1e-9
+    assert np.isfinite(F).all() and np.mean(np.abs(F[1] - X[0]) / sd) < 2.0
