@@ -38,6 +38,8 @@ def test_copy_synthesis_keeps_f0_and_duration():
     pt, ph = tr.times[tr.voiced], tr.f0[tr.voiced]
     z = world_resynthesise(y, SR, pitch_t=pt, pitch_hz=ph, warp=identity_warp(len(y) / SR))
     assert len(z) == len(y)
+    # deterministic: the same call gives the same samples (WORLD reseeds its noise per synthesis)
+    assert np.array_equal(z, world_resynthesise(y, SR, pitch_t=pt, pitch_hz=ph, warp=identity_warp(len(y) / SR)))
     tz = _track(z)
     m = tr.voiced & tz.voiced
     assert m.sum() > 0.8 * tr.voiced.sum()
