@@ -329,7 +329,10 @@ def _argv_for(cmd: str, tmp_path: Path) -> list:
             "evaluate": ["evaluate", "--model", "m", "--corpus", "c", "--out", tmp_path / "o"],
             "demo": ["demo", "--out", tmp_path / "o"], "report": ["report", "features", "--out", tmp_path / "o"],
             "render": ["render", "x.csv", "--out", tmp_path / "o.gif"],
-            "extract": ["extract", "c", "--out", tmp_path / "o"]}[cmd]
+            "extract": ["extract", "c", "--out", tmp_path / "o"],
+            "convert-batch": ["convert-batch", "s.csv", "--model", "m", "--out", tmp_path / "o"],
+            "audition": ["audition", "d", "--out", tmp_path / "o"],
+            "export": ["export", "x.csv", "--out", tmp_path / "o.csv"]}[cmd]
 
 
 def test_8_evaluate_draws_zero_and_negative_max_inputs(tmp_path, capsys):
