@@ -118,12 +118,25 @@ def variants_figure(model, inp, rendered, *, style: str, actor: str | None, seed
 
     n = inp.utt.n_syllables
     x = (np.arange(n)[:, None] + np.asarray(POINT_COORDS)[None]).ravel()
-    ds = predict_contours(model.generators, n, actor=actor, style=style, key=jax.random.PRNGKey(seed),
-                          num_draws=band_draws)
-    v = ds["melody"].values.reshape(band_draws, -1)
+    take = getattr(model, "take", None)
+    if take is not None:       # the take model's contour mean given this neutral input
+        from .models.take_posterior import predict_take
+        from .synthesis.convert import neutral_take_input
+
+        v = predict_take(take, neutral_take_input(inp, model), actor=actor, style=style,
+                         key=jax.random.PRNGKey(seed), kind="mean", num_draws=band_draws)[:, :, :3]
+        band_label = "90 % band of the take model's contour mean (no take effects)"
+        line_label = "lines: variant targets, posterior-predictive takes"
+    else:
+        ds = predict_contours(model.generators, n, actor=actor, style=style, key=jax.random.PRNGKey(seed),
+                              num_draws=band_draws)
+        v = ds["melody"].values
+        band_label = "90 % band of the mean contour (before GV and process draws)"
+        line_label = "lines: targets after GV"
+    v = v.reshape(v.shape[0], -1)
     lo, hi = np.quantile(v, [0.05, 0.95], axis=0)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5))
-    a1.fill_between(x, lo, hi, color="0.8", lw=0, label="90 % band of the mean contour (before GV and process draws)")
+    a1.fill_between(x, lo, hi, color="0.8", lw=0, label=band_label)
     a1.plot(x, inp.f0_st.ravel(), "k--", lw=1.2, label="neutral input")
     cmap = plt.get_cmap("tab10")
     for j, (var, timing, meas, y) in enumerate(rendered):
@@ -138,7 +151,7 @@ def variants_figure(model, inp, rendered, *, style: str, actor: str | None, seed
     a2.plot(tr0.times, f0, ".", color="k", ms=2, label="neutral input")
     a1.set_xlabel("syllable (20/50/80 % of each nucleus)")
     a1.set_ylabel("f0 (st re input register)")
-    a1.set_title(f"{style}: {len(rendered)} variants (lines: targets after GV; dots: measured on the output)")
+    a1.set_title(f"{style}: {len(rendered)} variants ({line_label}; dots: measured on the output)")
     a1.legend(fontsize=7, ncol=3)
     a1.grid(alpha=0.3)
     a2.set_xlabel("time (s)")

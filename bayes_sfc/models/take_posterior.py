@@ -107,10 +107,11 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
     return jax.jit(f)
 
 
-#: at most this many draws are predicted with numpy (no compilation: a conversion's few variants start fast);
-#: more go through one jitted, draw-vectorised program.  The two paths draw different random numbers for the
-#: same key, and the choice depends only on the number of draws, so the same call gives the same bytes.
-NUMPY_MAX_DRAWS = 8
+#: at most this many draws are predicted with numpy (no compilation: about 4 ms a draw, where one compile of the
+#: jitted program costs seconds per size class); more go through one jitted, draw-vectorised program.  The two
+#: paths draw different random numbers for the same key, and the choice depends only on the number of draws, so
+#: the same call gives the same bytes.
+NUMPY_MAX_DRAWS = 256
 
 
 def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, key) -> np.ndarray:
