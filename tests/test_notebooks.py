@@ -111,7 +111,7 @@ print(_json.dumps({
     print(f"03_evaluation.ipynb ran in {wall:.1f} s")
     assert r["fast"] and r["work_is_tmp"]
     assert r["held_out"] and not set(r["held_out"]) & set(r["trained"])
-    assert r["sets"] == ["baseline", "converted", "real"]
+    assert r["sets"] == ["baseline", "converted", "oracle", "real"]
     assert r["n_conv"] == r["n_real"] * r["samples"]     # one converted line per held-out real take here
     assert r["axes"] == [6, 3, 3] and r["best_le_mean"]
     assert not any(cwd.iterdir()), "the notebook wrote into its working directory"
