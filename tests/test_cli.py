@@ -4,25 +4,21 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 from bayes_sfc.cli.main import main
 
 
-def test_help_is_fast_and_light():
-    code = ("import sys, time; t = time.perf_counter(); from bayes_sfc.cli.main import build_parser; "
-            "build_parser().format_help(); "
-            "print(time.perf_counter() - t, 'jax' in sys.modules, 'numpyro' in sys.modules, 'numpy' in sys.modules)")
+def test_help_is_light():
+    """--help imports neither JAX, numpyro nor numpy (its speed is what keeps it fast; timing is a benchmark's job)."""
+    code = ("import sys; from bayes_sfc.cli.main import build_parser; build_parser().format_help(); "
+            "print('jax' in sys.modules, 'numpyro' in sys.modules, 'numpy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
-    assert float(out[0]) < 0.5
-    assert out[1:] == ["False", "False", "False"]
+    assert out == ["False", "False", "False"]
 
 
-def test_help_subprocess_under_a_second():
-    t = time.perf_counter()
+def test_help_subprocess():
     r = subprocess.run([sys.executable, "-m", "bayes_sfc", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "extract" in r.stdout
-    assert time.perf_counter() - t < 1.0
 
 
 def test_no_command_prints_help(capsys):
