@@ -71,10 +71,10 @@ def run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
         if args.no_motion:
-            model = fit_model(fs, seed=args.seed, steps=6000, utterances=train, progress=not args.quiet,
+            model = fit_model(fs, seed=args.seed, steps=6000, utterances=train, progress=not args.quiet, take_steps=1500,
                               features_path=(out / "features").resolve())
         else:   # 7 feature groups: fewer steps and GV draws keep the demo within a few minutes
-            model = fit_model(fs, seed=args.seed, steps=4000, utterances=train, progress=not args.quiet,
+            model = fit_model(fs, seed=args.seed, steps=4000, utterances=train, progress=not args.quiet, take_steps=1500,
                               baseline_steps=1000, gv_warmup=200, gv_samples=200,
                               features_path=(out / "features").resolve())
     save_model(model, out / "model", force=True)
