@@ -292,3 +292,61 @@ def test_comparison_on_folds_scores_every_predictor_on_the_same_values(tfs):
     assert ppc["duration_s"]["real"] > 0 and 0 <= ppc["f0_mean"]["inside_90"] <= 1
     md = "\n".join(comparison_markdown(r, "simulated") + ppc_markdown(r))
     assert "take model" in md and "| melody |" in md
+
+
+def test_kalman_whitening_equals_the_dense_cholesky(tfs):
+    """The likelihood's Kalman filter gives the dense Cholesky whitening, log det and gradient."""
+    import jax
+    import jax.numpy as jnp
+    from jax.scipy.linalg import solve_triangular
+
+    from bayes_sfc.inference.take_fit import take_model_data
+    from bayes_sfc.models.take import TakeConfig, _group_parts, derived, style_stats_all
+    from bayes_sfc.models.take_posterior import SITES
+
+    td = build_take_data(take_featureset(n_sentences=3))
+    data = take_model_data(td, n_buckets=2)
+    config = TakeConfig(hidden=3)
+    key = jax.random.PRNGKey(4)
+    shapes = {"W1": (3, td.P.shape[-1], 3), "b1": (3, 3), "c0": (5,), "g0": (5,), "V0": (5, 3), "tau_raw": (6, 5),
+              "ls_mu": (9,), "ls_tau_raw": (2, 9), "ls_eta": (len(td.styles), 9),
+              "ls_eps": (len(td.actors), len(td.styles), 9)}
+    draw = {k: 0.3 * jax.random.normal(jax.random.fold_in(key, i), s) for i, (k, s) in enumerate(shapes.items())}
+    draw["tau_raw"] = jnp.abs(draw["tau_raw"]) + 0.5
+    draw["ls_tau_raw"] = jnp.abs(draw["ls_tau_raw"])
+    draw["phi_raw"] = jnp.array([0.8, 0.3, 0.6])
+    draw["L3"] = jnp.linalg.cholesky(jnp.array([[1.0, 0.8, 0.5], [0.8, 1.0, 0.8], [0.5, 0.8, 1.0]]))
+    assert set(draw) == set(SITES)
+    S, A, J = data["n_styles"], data["n_actors"], data["n_sentences"]
+
+    def dense_ll(p):
+        total = 0.0
+        for g in range(3):
+            acc = [0.0] * 5
+            for bk in data["buckets"]:
+                Xd, z, m, B, mean, var = _group_parts(g, p, bk, config, A, J)
+                L = jnp.linalg.cholesky(B)
+                W = solve_triangular(L, Xd, lower=True)
+                r = solve_triangular(L, (z - Xd @ mean)[..., None], lower=True)[..., 0]
+                seg = lambda v, bk=bk: jax.ops.segment_sum(v, bk["style"], num_segments=S)   # noqa: E731
+                parts = (jnp.einsum("unp,unq->upq", W, W), jnp.einsum("unp,un->up", W, r), jnp.sum(r ** 2, -1),
+                         2 * jnp.sum(jnp.log(jnp.diagonal(L, axis1=-2, axis2=-1)), -1), m.sum(-1))
+                acc = [a + seg(v) for a, v in zip(acc, parts)]
+            Q = acc[0] + jnp.diag(1.0 / var)
+            Lq = jnp.linalg.cholesky(Q)
+            v = solve_triangular(Lq, acc[1][..., None], lower=True)[..., 0]
+            total = total - 0.5 * jnp.sum(acc[2] - jnp.sum(v ** 2, -1) + acc[3] + jnp.sum(jnp.log(var))
+                                          + 2 * jnp.sum(jnp.log(jnp.diagonal(Lq, axis1=-2, axis2=-1)), -1)
+                                          + acc[4] * jnp.log(2 * jnp.pi))
+        return total
+
+    def kalman_ll(p):
+        return sum(jnp.sum(st[0]) for st in style_stats_all(p, data, config, need_factor=False))
+
+    p = derived(draw, config)
+    a, b = float(kalman_ll(p)), float(dense_ll(p))
+    assert abs(a - b) < 1e-4 * abs(b), (a, b)
+    ga, gb = jax.grad(kalman_ll)(p), jax.grad(dense_ll)(p)
+    scale = max(float(np.abs(np.asarray(v)).max()) for v in gb.values())      # float32 sums of large terms
+    for k in ga:
+        assert np.allclose(np.asarray(ga[k]), np.asarray(gb[k]), rtol=2e-3, atol=1e-4 * scale), k

@@ -62,13 +62,12 @@ def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk:
     import jax
     import jax.numpy as jnp
 
-    from ..models.take import derived, style_stats
+    from ..models.take import derived, style_stats_all
 
     def one(d, k):
         p = derived(d, config)
         thetas, mus = [], []
-        for g in range(len(GROUPS)):
-            _, Q, u, Lq, mean = style_stats(p, data, config, g)
+        for g, (_, Q, u, Lq, mean) in enumerate(style_stats_all(p, data, config)):
             mu = mean[None] + jax.scipy.linalg.cho_solve((Lq, True), u[..., None])[..., 0]
             e = jax.random.normal(jax.random.fold_in(k, g), mu.shape)
             thetas.append(mu + jax.scipy.linalg.solve_triangular(jnp.swapaxes(Lq, -1, -2), e[..., None],
