@@ -298,10 +298,9 @@ def test_kalman_whitening_equals_the_dense_cholesky(tfs):
     """The likelihood's Kalman filter gives the dense Cholesky whitening, log det and gradient."""
     import jax
     import jax.numpy as jnp
-    from jax.scipy.linalg import solve_triangular
 
     from bayes_sfc.inference.take_fit import take_model_data
-    from bayes_sfc.models.take import TakeConfig, _group_parts, derived, style_stats_all
+    from bayes_sfc.models.take import TakeConfig, dense_marginal_ll, derived, marginal_ll
     from bayes_sfc.models.take_posterior import SITES
 
     td = build_take_data(take_featureset(n_sentences=3))
@@ -317,31 +316,12 @@ def test_kalman_whitening_equals_the_dense_cholesky(tfs):
     draw["phi_raw"] = jnp.array([0.8, 0.3, 0.6])
     draw["L3"] = jnp.linalg.cholesky(jnp.array([[1.0, 0.8, 0.5], [0.8, 1.0, 0.8], [0.5, 0.8, 1.0]]))
     assert set(draw) == set(SITES)
-    S, A, J = data["n_styles"], data["n_actors"], data["n_sentences"]
 
     def dense_ll(p):
-        total = 0.0
-        for g in range(3):
-            acc = [0.0] * 5
-            for bk in data["buckets"]:
-                Xd, z, m, B, mean, var = _group_parts(g, p, bk, config, A, J)
-                L = jnp.linalg.cholesky(B)
-                W = solve_triangular(L, Xd, lower=True)
-                r = solve_triangular(L, (z - Xd @ mean)[..., None], lower=True)[..., 0]
-                seg = lambda v, bk=bk: jax.ops.segment_sum(v, bk["style"], num_segments=S)   # noqa: E731
-                parts = (jnp.einsum("unp,unq->upq", W, W), jnp.einsum("unp,un->up", W, r), jnp.sum(r ** 2, -1),
-                         2 * jnp.sum(jnp.log(jnp.diagonal(L, axis1=-2, axis2=-1)), -1), m.sum(-1))
-                acc = [a + seg(v) for a, v in zip(acc, parts)]
-            Q = acc[0] + jnp.diag(1.0 / var)
-            Lq = jnp.linalg.cholesky(Q)
-            v = solve_triangular(Lq, acc[1][..., None], lower=True)[..., 0]
-            total = total - 0.5 * jnp.sum(acc[2] - jnp.sum(v ** 2, -1) + acc[3] + jnp.sum(jnp.log(var))
-                                          + 2 * jnp.sum(jnp.log(jnp.diagonal(Lq, axis1=-2, axis2=-1)), -1)
-                                          + acc[4] * jnp.log(2 * jnp.pi))
-        return total
+        return dense_marginal_ll(p, data, config)
 
     def kalman_ll(p):
-        return sum(jnp.sum(st[0]) for st in style_stats_all(p, data, config, need_factor=False))
+        return marginal_ll(p, data, config)
 
     p = derived(draw, config)
     a, b = float(kalman_ll(p)), float(dense_ll(p))

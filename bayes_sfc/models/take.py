@@ -53,7 +53,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats", "style_stats_all", "conditional_theta", "sd_table", "SD_NAMES",
+__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "SD_NAMES",
            "hidden", "n_theta"]
 
 #: feature group -> (first output, number of outputs)
@@ -397,6 +397,43 @@ def style_stats_all(params: dict, data: dict, config: TakeConfig, *, need_factor
     return out
 
 
+def dense_marginal_ll(params: dict, data: dict, config: TakeConfig):
+    """The collapsed log likelihood by dense per-take Cholesky factors of :func:`dense_cov`.
+
+    The reference :func:`style_stats_all` is tested and benchmarked against (``benchmarks/
+    bench_take_likelihood.py``); O(n³) per take and slow to differentiate on CPU, so the model does not use it.
+    """
+    import jax
+    import jax.numpy as jnp
+    from jax.scipy.linalg import solve_triangular
+
+    S, A, J = data["n_styles"], data["n_actors"], data["n_sentences"]
+    total = 0.0
+    for g in range(len(GROUPS)):
+        acc = [0.0] * 5
+        for bk in data["buckets"]:
+            Xd, z, m, B, mean, var = _group_parts(g, params, bk, config, A, J)
+            L = jnp.linalg.cholesky(B)
+            W = solve_triangular(L, Xd, lower=True)
+            r = solve_triangular(L, (z - Xd @ mean)[..., None], lower=True)[..., 0]
+            seg = lambda v, bk=bk: jax.ops.segment_sum(v, bk["style"], num_segments=S)   # noqa: E731
+            parts = (jnp.einsum("unp,unq->upq", W, W), jnp.einsum("unp,un->up", W, r), jnp.sum(r ** 2, -1),
+                     2 * jnp.sum(jnp.log(jnp.diagonal(L, axis1=-2, axis2=-1)), -1), m.sum(-1))
+            acc = [a + seg(v) for a, v in zip(acc, parts)]
+        Q = acc[0] + jnp.diag(1.0 / var)
+        Lq = jnp.linalg.cholesky(Q)
+        v = solve_triangular(Lq, acc[1][..., None], lower=True)[..., 0]
+        total = total - 0.5 * jnp.sum(acc[2] - jnp.sum(v ** 2, -1) + acc[3] + jnp.sum(jnp.log(var))
+                                      + 2 * jnp.sum(jnp.log(jnp.diagonal(Lq, axis1=-2, axis2=-1)), -1)
+                                      + acc[4] * jnp.log(2 * jnp.pi))
+    return total
+
+
+def marginal_ll(params: dict, data: dict, config: TakeConfig):
+    """The collapsed log likelihood of every take (output layer and take effects integrated out)."""
+    return sum(st[0].sum() for st in style_stats_all(params, data, config, need_factor=False))
+
+
 def style_stats(params: dict, data: dict, config: TakeConfig, g: int):
     """:func:`style_stats_all` for one group ``g``."""
     return style_stats_all(params, data, config)[g]
@@ -433,8 +470,7 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
     L3 = numpyro.sample("L3", dist.LKJCholesky(3, concentration=2.0))
     params = {"W1": W1, "b1": b1, "c0": c0, "g0": g0, "V0": V0, "tau": tau, "phi": phi, "L3": L3,
               "sd": sd_table(ls_mu, ls_tau, ls_eta, ls_eps)}
-    total = sum(jnp.sum(st[0]) for st in style_stats_all(params, data, config, need_factor=False))
-    numpyro.factor("marginal", total)
+    numpyro.factor("marginal", marginal_ll(params, data, config))
 
 
 def derived(draw: dict, config: TakeConfig, xp=None) -> dict:
