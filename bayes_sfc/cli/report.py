@@ -1,4 +1,4 @@
-"""``bayes-sfc report features|generators|conversion|visual|evaluation|audition|voice-quality --out DIR``: regenerate a report in ``reports/``."""
+"""``bayes-sfc report features|generators|sbc|conversion|visual|evaluation|audition|voice-quality --out DIR``: regenerate a report in ``reports/``."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from .options import add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("which", choices=("features", "generators", "conversion", "visual", "evaluation", "audition",
-                                          "voice-quality"), help="which report")
+    p.add_argument("which", choices=("features", "generators", "sbc", "conversion", "visual", "evaluation",
+                                     "audition", "voice-quality"), help="which report")
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default reports)")
     p.add_argument("--shared-data", default=None, metavar="DIR",
                    help="real data folder (default ../shared/data beside the current folder, if present)")
@@ -56,6 +56,11 @@ def run(args) -> int:
             from ..audition.report import build_report
 
             metrics, md = build_report(out=out, seed=args.seed, fast=args.fast, progress=not args.quiet)
+        elif args.which == "sbc":     # sbc.md + sbc.json + sbc_ranks.png
+            from ..evaluation.sbc_report import build_report
+
+            metrics, md = build_report(shared_data=shared, out=out, seed=args.seed, fast=args.fast,
+                                       progress=not args.quiet)
         elif args.which in ("conversion", "visual"):
             if args.which == "conversion":
                 from ..evaluation.conversion_report import build_report

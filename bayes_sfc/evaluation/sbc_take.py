@@ -68,32 +68,58 @@ def rank_uniformity(ranks: np.ndarray, n_draws: int, *, bins: int = 10) -> dict:
 
 
 def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_draws: int = 99,
-            n_contour_values: int = 40, config: TakeConfig = TakeConfig(), progress: bool = False) -> dict:
-    """SBC of the SVI fit of the take model at the shape of ``td`` (module docstring)."""
-    import jax
+            n_contour_values: int = 40, config: TakeConfig = TakeConfig(), batch: int = 10,
+            progress: bool = False) -> dict:
+    """SBC of the SVI fit of the take model at the shape of ``td`` (module docstring).
 
-    from ..inference.take_fit import fit_take
+    The data sets are refitted ``batch`` at a time in one vectorised program
+    (:func:`bayes_sfc.inference.svi.fit_svi_batched`, the same guide and optimiser as
+    :func:`~bayes_sfc.inference.take_fit.fit_take`); data set *i* is simulated and fitted with keys
+    derived from ``fold_in(key, i)``, so the same ``key`` and ``batch`` give the same ranks.
+    """
+    from functools import partial
+
+    import jax
+    import jax.numpy as jnp
+
+    from ..inference.svi import fit_svi_batched
+    from ..inference.take_fit import _theta_and_contours, take_model_data
+    from ..models.take import take_model
+    from ..models.take_posterior import SITES
     from ..progress import bar
 
     A, J = len(td.actors), len(td.sentences)
     q = n_theta(config, A, J)
     rng = np.random.default_rng(0)
     ranks = {"style_offset": [], "style_gain": [], "scales": [], "contours": []}
+    base = take_model_data(td)
+    model = partial(take_model, config=config)
+
+    def make_kwargs(ys):
+        return {"data": {**base, "buckets": [dict(bk, Y=y) for bk, y in zip(base["buckets"], ys)]}}
+
     pick = None
-    for i in bar(range(n_datasets), desc="SBC", unit="data set", enabled=progress):
-        ki = jax.random.fold_in(key, i)
-        sim, truth = simulate_take_data(td, key=ki, config=config)
-        post, diag = fit_take(sim, key=jax.random.fold_in(ki, 1), steps=steps, num_draws=num_draws, config=config)
-        for g, (name, d0, Dg) in enumerate(GROUPS):
-            th = post.draws[f"theta_{name}"]                   # (S, styles, Dg·q)
-            tt = truth["thetas"][g]                            # (styles, Dg·q)
-            for d in range(Dg):
-                for col, what in ((d * q + 0, "style_offset"), (d * q + 1, "style_gain")):
-                    ranks[what].append((th[:, :, col] < tt[None, :, col]).sum(0))
-        ranks["scales"].append((post.draws["ls_mu"] < truth["draw"]["ls_mu"][None]).sum(0))
-        c = diag["contours"]
-        if pick is None:
-            pick = rng.choice(c.shape[1], min(n_contour_values, c.shape[1]), replace=False)
-        ranks["contours"].append((c[:, pick] < truth["contours"][None, pick]).sum(0))
-    return {"n_datasets": n_datasets, "steps": steps, "num_draws": num_draws,
+    with bar(total=n_datasets, desc="SBC", unit="data set", enabled=progress) as pb:
+        for start in range(0, n_datasets, batch):
+            ids = list(range(start, min(n_datasets, start + batch)))
+            sims, truths = zip(*[simulate_take_data(td, key=jax.random.fold_in(key, i), config=config) for i in ids])
+            ys = [jnp.stack([take_model_data(sim)["buckets"][b]["Y"] for sim in sims])
+                  for b in range(len(base["buckets"]))]
+            fit_keys = jnp.stack([jax.random.fold_in(jax.random.fold_in(key, i), 1) for i in ids])
+            fits = fit_svi_batched(model, make_kwargs, ys, keys=fit_keys, steps=steps, num_draws=num_draws)
+            for j, (i, truth, draws) in enumerate(zip(ids, truths, fits)):
+                data = make_kwargs([y[j] for y in ys])["data"]
+                thetas, c = _theta_and_contours({k: draws[k] for k in SITES}, data, config,
+                                                jax.random.fold_in(jax.random.fold_in(key, i), 2))
+                for g, (name, d0, Dg) in enumerate(GROUPS):
+                    th, tt = thetas[g], truth["thetas"][g]              # (S, styles, Dg·q), (styles, Dg·q)
+                    for d in range(Dg):
+                        for col, what in ((d * q + 0, "style_offset"), (d * q + 1, "style_gain")):
+                            ranks[what].append((th[:, :, col] < tt[None, :, col]).sum(0))
+                ranks["scales"].append((draws["ls_mu"] < truth["draw"]["ls_mu"][None]).sum(0))
+                if pick is None:
+                    pick = rng.choice(c.shape[1], min(n_contour_values, c.shape[1]), replace=False)
+                ranks["contours"].append((c[:, pick] < truth["contours"][None, pick]).sum(0))
+            pb.update(len(ids))
+    return {"n_datasets": n_datasets, "steps": steps, "num_draws": num_draws, "batch": batch,
             **{k: rank_uniformity(np.concatenate([np.ravel(x) for x in v]), num_draws) for k, v in ranks.items()}}

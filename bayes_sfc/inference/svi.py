@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["SVIResult", "fit_svi"]
+__all__ = ["SVIResult", "fit_svi", "fit_svi_batched"]
 
 
 class SVIResult(NamedTuple):
@@ -83,3 +83,45 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     return SVIResult(draws=draws, losses=losses, compile_s=compile_s, run_s=run_s,
                      settings={"method": "svi", "steps": steps, "lr": lr, "num_draws": num_draws,
                                "guide": guide, "init_scale": init_scale})
+
+
+def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: float = 0.01, num_draws: int = 100,
+                    guide: str = "lowrank", init_scale: float = 0.05) -> list[dict]:
+    """:func:`fit_svi` on several data sets of one shape at once (``jax.vmap`` over the data sets).
+
+    ``batched`` is a pytree of arrays with a leading data-set axis, ``make_kwargs(one)`` turns one data
+    set's slice into the model's keyword arguments, ``keys`` holds one PRNG key per data set.  One
+    compiled program fits them all: for simulation-based calibration, where hundreds of refits of the
+    same shape would otherwise each pay the per-operation overhead of a small model.  Returns one
+    dict of numpy draws (site → (num_draws, ...)) per data set.  The same batch gives the same bytes;
+    the same data set in a batch of another size agrees only to rounding (vectorised reductions).
+    """
+    import jax
+    from numpyro.infer import SVI, init_to_median
+    from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal
+    from numpyro.optim import Adam
+
+    from .elbo import SortedTraceELBO
+
+    cls = {"normal": AutoNormal, "lowrank": AutoLowRankMultivariateNormal}.get(guide)
+    if cls is None:
+        raise ValueError(f"unknown guide {guide!r}")
+    g = cls(model, init_scale=init_scale, init_loc_fn=init_to_median(num_samples=15))
+    svi = SVI(model, g, Adam(lr), SortedTraceELBO())
+    first = jax.tree_util.tree_map(lambda x: x[0], batched)
+    svi.init(keys[0], **make_kwargs(first))          # the guide's prototype trace, once, unbatched
+    split = jax.vmap(jax.random.split)(keys)
+    state = jax.jit(jax.vmap(lambda k, b: svi.init(k, **make_kwargs(b))))(split[:, 0], batched)
+    chunk = min(200, max(1, steps))
+
+    def body(st, b):
+        return jax.vmap(lambda s, bb: svi.update(s, **make_kwargs(bb)))(st, b)
+
+    run_chunk = jax.jit(lambda st, b: jax.lax.scan(lambda s, _: body(s, b), st, None, length=chunk))
+    for _ in range(int(np.ceil(steps / chunk))):
+        state, _ = run_chunk(state, batched)
+    params = jax.vmap(svi.get_params)(state)
+    draws = jax.jit(jax.vmap(lambda k, p: g.sample_posterior(k, p, sample_shape=(num_draws,))))(split[:, 1], params)
+    draws = {k: np.asarray(v) for k, v in jax.device_get(draws).items()}
+    n = int(np.asarray(keys).shape[0])
+    return [{k: v[i] for k, v in draws.items()} for i in range(n)]

@@ -12,7 +12,7 @@ r-hat is meaningless under hidden-unit symmetry.
 from __future__ import annotations
 
 import time
-from functools import partial
+from functools import lru_cache, partial
 
 import numpy as np
 
@@ -57,14 +57,17 @@ def contour_values(p: dict, thetas: list, data: dict, config: TakeConfig):
     return jnp.concatenate(out)
 
 
-def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk: int = 50):
-    """θ draws (one per posterior draw) and the conditional-mean contours of the training takes."""
+@lru_cache(maxsize=8)
+def _theta_fn(config: TakeConfig, n_styles: int, n_actors: int, n_sentences: int):
+    """Jitted, draw-vectorised θ draw and conditional-mean contours; the data is an argument, so one
+    compiled program serves every data set of the same shape (refits, SBC)."""
     import jax
     import jax.numpy as jnp
 
     from ..models.take import derived, style_stats_all
 
-    def one(d, k):
+    def one(d, k, buckets_):
+        data = {"buckets": buckets_, "n_styles": n_styles, "n_actors": n_actors, "n_sentences": n_sentences}
         p = derived(d, config)
         thetas, mus = [], []
         for g, (_, Q, u, Lq, mean) in enumerate(style_stats_all(p, data, config)):
@@ -76,15 +79,25 @@ def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk:
         # conditional-mean contour of each training take (the quantity convergence is judged on)
         return thetas, contour_values(p, mus, data, config)
 
-    f = jax.jit(jax.vmap(one))
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
+
+
+def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk: int = 50):
+    """θ draws (one per posterior draw) and the conditional-mean contours of the training takes."""
+    import jax
+    import jax.numpy as jnp
+
+    f = _theta_fn(config, data["n_styles"], data["n_actors"], data["n_sentences"])
     S = draws["c0"].shape[0]
     keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(S))
     th_parts, c_parts = [], []
+    chunk = min(chunk, S)
     for a in range(0, S, chunk):
-        sl = slice(a, min(S, a + chunk))
-        th, c = f({k: jnp.asarray(v[sl]) for k, v in draws.items()}, keys[sl])
-        th_parts.append([np.asarray(t) for t in th])
-        c_parts.append(np.asarray(c))
+        idx = np.minimum(np.arange(a, a + chunk), S - 1)          # the last chunk padded: one compiled shape
+        n = min(chunk, S - a)
+        th, c = f({k: jnp.asarray(np.asarray(v)[idx]) for k, v in draws.items()}, keys[idx], data["buckets"])
+        th_parts.append([np.asarray(t)[:n] for t in th])
+        c_parts.append(np.asarray(c)[:n])
     thetas = [np.concatenate([p[g] for p in th_parts]) for g in range(len(GROUPS))]
     return thetas, np.concatenate(c_parts)
 
@@ -101,8 +114,15 @@ def contour_draws(post: TakePosterior, td: TakeData) -> np.ndarray:
 def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = TakeConfig(), steps: int = 3000,
              lr: float = 0.01, num_draws: int = 400, num_warmup: int = 500, num_samples: int = 500,
              num_chains: int = 2, max_tree_depth: int = 7, guide: str = "lowrank", progress: bool = False,
-             neutral_style: str = "neutral") -> tuple[TakePosterior, dict]:
+             neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True
+             ) -> tuple[TakePosterior, dict]:
     """Fit the take model to ``td`` by SVI or NUTS.
+
+    For NUTS, ``nuts_init="svi"`` (default) starts each chain at a different draw of an SVI fit of
+    ``steps`` steps (``"prior"``: at a draw from the prior); ``dense_mass`` adapts a dense mass matrix
+    (a few hundred parameters, strongly correlated through the hidden layer).  Starting from SVI
+    draws places the chains in the SVI fit's mode: their r-hat then measures mixing within it, not
+    whether other modes of the hidden layer exist.
 
     Returns
     -------
@@ -129,8 +149,25 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     elif method == "nuts":
         from .nuts import fit_nuts
 
+        init = None
+        if nuts_init == "svi":
+            import jax.numpy as jnp
+            from numpyro.infer.util import unconstrain_fn
+
+            from .svi import fit_svi
+
+            k_svi, k_fit = jax.random.split(k_fit)
+            sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, lr=lr, num_draws=num_chains, guide=guide,
+                         progress=progress)
+            per_chain = [unconstrain_fn(model, (), {"data": data}, {k: jnp.asarray(sv.draws[k][c]) for k in SITES})
+                         for c in range(num_chains)]
+            init = {k: jnp.stack([pc[k] for pc in per_chain]) for k in per_chain[0]}
+            diag["svi_init_s"] = sv.compile_s + sv.run_s
+        elif nuts_init != "prior":
+            raise ValueError(f"nuts_init must be 'svi' or 'prior', got {nuts_init!r}")
         res = fit_nuts(model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
-                       num_chains=num_chains, max_tree_depth=max_tree_depth, progress=progress)
+                       num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
+                       init_params=init, progress=progress)
         draws = {k: res.draws[k] for k in SITES}
         st = res.sample_stats
         diag.update(settings=res.settings, divergences=int(np.sum(st["diverging"])),
