@@ -330,3 +330,26 @@ def test_kalman_whitening_equals_the_dense_cholesky(tfs):
     scale = max(float(np.abs(np.asarray(v)).max()) for v in gb.values())      # float32 sums of large terms
     for k in ga:
         assert np.allclose(np.asarray(ga[k]), np.asarray(gb[k]), rtol=2e-3, atol=1e-4 * scale), k
+
+
+def test_sbc_ranks_every_quantity_of_every_refit(tmp_path):
+    """Batched SBC refits: ranks in 0 … num_draws for every quantity, and the report renders them."""
+    import jax
+
+    from bayes_sfc.evaluation.sbc_report import markdown, ranks_figure
+    from bayes_sfc.evaluation.sbc_take import run_sbc
+    from bayes_sfc.models.take import n_theta, TakeConfig
+
+    td = build_take_data(take_featureset(n_sentences=3))
+    res = run_sbc(td, key=jax.random.PRNGKey(1), n_datasets=2, steps=40, num_draws=9, batch=2,
+                  config=TakeConfig(hidden=3), n_contour_values=10)
+    S = len(td.styles)
+    assert res["style_offset"]["n"] == 2 * S * 5 and res["style_gain"]["n"] == 2 * S * 5
+    assert res["scales"]["n"] == 2 * 9 and res["contours"]["n"] == 2 * 10
+    for k in ("style_offset", "style_gain", "scales", "contours"):
+        assert sum(res[k]["counts"]) == res[k]["n"] and 0.0 <= res[k]["p_value"] <= 1.0
+    assert n_theta(TakeConfig(hidden=3), len(td.actors), len(td.sentences)) > 2
+    ranks_figure(res, tmp_path / "r.png")
+    md = markdown({"settings": {"n_datasets": 2, "steps": 40, "num_draws": 9}, "seed": 1, "shape": "a test set",
+                   "n_takes": int(td.length.size), "sbc": res, "wall_s": 1.0})
+    assert (tmp_path / "r.png").stat().st_size > 1000 and "| style-level offset" in md

@@ -125,9 +125,10 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
                  sentence_on: float = 1.0, xp=None, dense: bool = True):
     """Design, target, mask and take covariance of feature group ``g`` for the takes of one bucket.
 
-    Returns X (U, n·Dg, Dg·q), z (U, n·Dg), m (U, n·Dg), the covariance (``dense=True``: the matrix
-    B (U, n·Dg, n·Dg); else a :class:`TakeCov`), the prior mean (Dg·q,) and the prior variance (Dg·q,) of
-    θ.  ``xp`` is the array module (default ``jax.numpy``; ``numpy`` gives the same values with no
+    Returns X (U, n·Dg, Dg·q), z (U, n·Dg), m (U, n·Dg), the covariance B (U, n·Dg, n·Dg), the prior
+    mean (Dg·q,) and the prior variance (Dg·q,) of θ.  With ``dense=False`` (jax only): the compressed
+    design (U, n·Dg, Dg·(2 + H)), z, m, a :class:`TakeCov`, the prior mean and variance, and the
+    expansion ``E`` (U, 2 + H, q) from compressed to full columns (per output).  ``xp`` is the array module (default ``jax.numpy``; ``numpy`` gives the same values with no
     compilation, for few draws).
     """
     if xp is None:
@@ -156,10 +157,23 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
                            jnp.broadcast_to(oa, shape + (A,)), oa * xcd,
                            jnp.broadcast_to(oj, shape + (J,))], axis=-1)     # (U, N, Dg, q)
     q = phi.shape[-1]
-    Xd = (phi[..., None, :] * jnp.eye(Dg)[:, :, None]).reshape(U, N * Dg, Dg * q)   # row (n, d), column (d', k)
     mf = m.reshape(U, N * Dg)
-    Xd = Xd * mf[..., None]
     zf = z.reshape(U, N * Dg)
+    if dense:
+        Xd = (phi[..., None, :] * jnp.eye(Dg)[:, :, None]).reshape(U, N * Dg, Dg * q)   # row (n, d), column (d', k)
+        Xd = Xd * mf[..., None]
+    else:
+        # A take has one actor and one sentence: its design has only 2 + H distinct columns per output (1, xc,
+        # h), the others are copies of them (actor offset and sentence effect = 1, actor gain = xc) or 0.
+        # Whitening is per take, so it is applied to the distinct columns only and expanded afterwards
+        # (``E``: compressed column → full column), 4× fewer columns on EmoDB.
+        qc = 2 + H
+        pc = phi[..., :qc]
+        Xd = (pc[..., None, :] * jnp.eye(Dg)[:, :, None]).reshape(U, N * Dg, Dg * qc) * mf[..., None]
+        E = jnp.zeros((U, qc, q))
+        E = E.at[:, 0, 0].set(1.0).at[:, 1, 1].set(1.0).at[:, 2:qc, 2:qc].set(jnp.eye(H))
+        E = E.at[:, 0, 2 + H:2 + H + A].set(oa[:, 0, 0]).at[:, 1, 2 + H + A:2 + H + 2 * A].set(oa[:, 0, 0])
+        E = E.at[:, 0, 2 + H + 2 * A:].set(oj[:, 0, 0])
     # prior of θ per output: mean (c0, γ0, V0, 0…), variance (τ_cs², τ_γs², τ_V², τ_ca², τ_γa², σ_β²)
     mean = jnp.concatenate([params["c0"][d0:d0 + Dg, None], params["g0"][d0:d0 + Dg, None],
                             params["V0"][d0:d0 + Dg], jnp.zeros((Dg, 2 * A + J))], axis=1)
@@ -175,8 +189,8 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     cov = TakeCov(Ce=Ce, phi=params["phi"][g], off_sd=sd[:, 5 + g], rng_sd=sd[:, 8] if Dg == 3 else 0.0 * sd[:, 8],
                   xc=xc, m=m)
     if dense:
-        cov = dense_cov(cov, xp=xp)
-    return Xd, zf, mf, cov, mean.reshape(-1), var.reshape(-1)
+        return Xd, zf, mf, dense_cov(cov, xp=xp), mean.reshape(-1), var.reshape(-1)
+    return Xd, zf, mf, cov, mean.reshape(-1), var.reshape(-1), E
 
 
 def dense_cov(cov: TakeCov, xp=None):
@@ -298,25 +312,25 @@ def _pad_group(cov: TakeCov, cols, C: int):
 def _whitened_groups(params: dict, bk: dict, config: TakeConfig, A: int, J: int):
     """Whitened design and target of every group for one bucket, by one Kalman scan over all three groups.
 
-    Returns a list over groups of (W (U, n·Dg, p), whitened z (U, n·Dg), log det B (U,), mask, prior mean,
-    prior variance).  The groups are independent; stacking them (padded to three outputs) makes one
+    Returns a list over groups of (compressed W (U, n·Dg, Dg·(2 + H)), whitened z (U, n·Dg), log det B
+    (U,), mask, prior mean, prior variance, expansion E (U, 2 + H, q)).  The groups are independent; stacking them (padded to three outputs) makes one
     compiled scan instead of three, which is most of the compile time.
     """
     import jax.numpy as jnp
 
     parts = [_group_parts(g, params, bk, config, A, J, dense=False) for g in range(len(GROUPS))]
-    cols = [jnp.concatenate([Xd, z[..., None]], axis=-1) for Xd, z, _, _, _, _ in parts]
+    cols = [jnp.concatenate([pt[0], pt[1][..., None]], axis=-1) for pt in parts]
     C = max(c.shape[-1] for c in cols)
     padded = [_pad_group(pt[3], c, C) for pt, c in zip(parts, cols)]
     U = cols[0].shape[0]
     cov = TakeCov(*[jnp.concatenate([pc[0][i] for pc in padded], axis=0) for i in range(len(TakeCov._fields))])
     W, ld = whiten(cov, jnp.concatenate([pc[1] for pc in padded], axis=0))
     out = []
-    for g, ((name, d0, Dg), (Xd, z, m, _, mean, var)) in enumerate(zip(GROUPS, parts)):
-        N = Xd.shape[1] // Dg
+    for g, ((name, d0, Dg), (Xc, z, m, _, mean, var, E)) in enumerate(zip(GROUPS, parts)):
+        N = Xc.shape[1] // Dg
         Wg = W[g * U:(g + 1) * U].reshape(U, N, 3, C)[:, :, :Dg].reshape(U, N * Dg, C)
-        p = Xd.shape[-1]
-        out.append((Wg[..., :p], Wg[..., p], ld[g * U:(g + 1) * U], m, mean, var))
+        p = Xc.shape[-1]
+        out.append((Wg[..., :p], Wg[..., p], ld[g * U:(g + 1) * U], m, mean, var, E))
     return out
 
 
@@ -376,11 +390,19 @@ def style_stats_all(params: dict, data: dict, config: TakeConfig, *, need_factor
     vars_ = [None] * G
     for bk in data["buckets"]:
         seg = lambda v, bk=bk: jax.ops.segment_sum(v, bk["style"], num_segments=S)   # noqa: E731
-        for g, (W, wz, ld, m, mean, var) in enumerate(_whitened_groups(params, bk, config, A, J)):
-            r = wz - W @ mean
+        for g, (Wc, wz, ld, m, mean, var, E) in enumerate(_whitened_groups(params, bk, config, A, J)):
+            U, _, Dqc = Wc.shape
+            Dg = GROUPS[g][2]
+            qc, q = E.shape[1], E.shape[2]
+            # full W = Wc (I_Dg ⊗ E): r = wz − W mean, WᵀW and Wᵀr expanded from the compressed products
+            Em = jnp.einsum("ukq,dq->udk", E, mean.reshape(Dg, q)).reshape(U, Dqc)
+            r = wz - jnp.einsum("unk,uk->un", Wc, Em)
+            Gc = jnp.einsum("unp,unq->upq", Wc, Wc).reshape(U, Dg, qc, Dg, qc)
+            WtW = jnp.einsum("uka,udkel,ulb->udaeb", E, Gc, E).reshape(U, Dg * q, Dg * q)
+            Wr = jnp.einsum("unp,un->up", Wc, r).reshape(U, Dg, qc)
             a = acc[g]
-            a["WtW"] = a["WtW"] + seg(jnp.einsum("unp,unq->upq", W, W))
-            a["u"] = a["u"] + seg(jnp.einsum("unp,un->up", W, r))
+            a["WtW"] = a["WtW"] + seg(WtW)
+            a["u"] = a["u"] + seg(jnp.einsum("uka,udk->uda", E, Wr).reshape(U, Dg * q))
             a["rr"] = a["rr"] + seg(jnp.sum(r ** 2, -1))
             a["ld"] = a["ld"] + seg(ld)
             a["n"] = a["n"] + seg(m.sum(-1))
