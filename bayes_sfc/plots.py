@@ -107,8 +107,15 @@ def posterior_bands(post, *, n_syllables: int, actor: str | None, key, styles=No
     return fig
 
 
-def variants_figure(model, inp, rendered, *, style: str, actor: str | None, seed: int, band_draws: int = 200):
-    """Variants' f0 over the posterior band and the neutral contour (stylised points and tracks)."""
+def variants_figure(model, inp, rendered, *, style: str | None, actor: str | None, seed: int, band_draws: int = 200,
+                    intensity: float = 1.0, blend=None):
+    """Variants' f0 over the posterior band and the neutral contour (stylised points and tracks).
+
+    ``intensity`` and ``blend`` (take model only) are those of the conversion
+    (:func:`bayes_sfc.models.take_posterior.predict_take`): the band is the
+    contour mean at that intensity / blend.
+    """
+    from .synthesis.control import mix_label
     import jax
     import matplotlib.pyplot as plt
 
@@ -123,8 +130,9 @@ def variants_figure(model, inp, rendered, *, style: str, actor: str | None, seed
         from .models.take_posterior import predict_take
         from .synthesis.convert import neutral_take_input
 
-        v = predict_take(take, neutral_take_input(inp, model), actor=actor, style=style,
-                         key=jax.random.PRNGKey(seed), kind="mean", num_draws=band_draws)[:, :, :3]
+        v = predict_take(take, neutral_take_input(inp, model), actor=actor, style=None if blend else style,
+                         key=jax.random.PRNGKey(seed), kind="mean", num_draws=band_draws, intensity=intensity,
+                         blend=blend)[:, :, :3]
         band_label = "90 % band of the take model's contour mean (no take effects)"
         line_label = "lines: variant targets, posterior-predictive takes"
     else:
@@ -151,7 +159,8 @@ def variants_figure(model, inp, rendered, *, style: str, actor: str | None, seed
     a2.plot(tr0.times, f0, ".", color="k", ms=2, label="neutral input")
     a1.set_xlabel("syllable (20/50/80 % of each nucleus)")
     a1.set_ylabel("f0 (st re input register)")
-    a1.set_title(f"{style}: {len(rendered)} variants ({line_label}; dots: measured on the output)")
+    title = mix_label(style, blend) + ("" if intensity == 1.0 else f", intensity {intensity:g}")
+    a1.set_title(f"{title}: {len(rendered)} variants ({line_label}; dots: measured on the output)")
     a1.legend(fontsize=7, ncol=3)
     a1.grid(alpha=0.3)
     a2.set_xlabel("time (s)")

@@ -1,4 +1,4 @@
-"""``bayes-sfc convert --model M --wav W --textgrid T --attitude A --samples N --out DIR``."""
+"""``bayes-sfc convert --model M --wav W --textgrid T (--attitude A | --blend A:W,B:W) [--intensity X] --samples N --out DIR``."""
 
 from __future__ import annotations
 
@@ -12,7 +12,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wav", required=True, metavar="W", help="neutral take (wav, any rate; multi-channel is mixed to mono)")
     p.add_argument("--textgrid", required=True, metavar="T", help="its phone alignment (TextGrid)")
     p.add_argument("--motion", default=None, metavar="CSV", help="its motion (CSV: time + channels), warped per variant")
-    p.add_argument("--attitude", "--style", dest="style", required=True, metavar="A", help="target attitude (style)")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--attitude", "--style", dest="style", metavar="A", help="target attitude (style)")
+    g.add_argument("--blend", default=None, metavar="A:W,B:W",
+                   help="a blend of attitudes at the style level of the posterior, e.g. doubtful:0.6,ironic:0.4 "
+                        "(weights >= 0, normalised to sum to 1; take model only)")
+    p.add_argument("--intensity", default="1", metavar="X",
+                   help="scale of the style's departure from neutral: 0 = neutral, 1 = the style (default), "
+                        "up to 1.5 (take model only)")
     add_number(p, "convert", "--samples", default=5, help="number of variants (default 5)")
     p.add_argument("--actor", default=None, help="use this training actor's generators (default: a new speaker)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -31,17 +38,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     from ..io import check_output
+    from ..synthesis.control import check_intensity, parse_blend
+
+    # cheap checks first: a bad value fails before the model is loaded
+    intensity = check_intensity(args.intensity)
+    blend = parse_blend(args.blend) if args.blend is not None else None
+    check_output(args.out, force=args.force, what="output folder")    # before loading anything
     from ..models.store import load_model
     from ..synthesis.convert import convert
 
-    check_output(args.out, force=args.force, what="output folder")    # before loading anything
     model = load_model(args.model)
     res = convert(model, wav=args.wav, textgrid=args.textgrid, motion=args.motion, style=args.style,
                   samples=args.samples, actor=args.actor, out=args.out, seed=args.seed, force=args.force,
                   inventory=args.inventory, gv=not args.no_gv, model_path=args.model, progress=not args.quiet,
-                  method=args.method, process=not args.no_process, vocoder=args.vocoder)
+                  method=args.method, process=not args.no_process, vocoder=args.vocoder, intensity=intensity,
+                  blend=blend)
     m = res.manifest
-    print(f"{len(m['variants'])} variants of {m['input']['n_syllables']} syllables in style {m['style']!r} "
+    control = "" if m.get("intensity", 1.0) == 1.0 else f" at intensity {m['intensity']:g}"
+    print(f"{len(m['variants'])} variants of {m['input']['n_syllables']} syllables in style {m['style']!r}{control} "
           f"({m['actor']}), input register {m['input']['register_hz']:.1f} Hz:")
     for v in m["variants"]:
         print(f"  {v['name']}: {v['durations']['total_s']:.2f} s, f0 off target by "

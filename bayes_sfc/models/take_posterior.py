@@ -14,6 +14,16 @@ expressive take's values:
   for a new actor fresh actor deviations and sds from the style level, and a
   take-level offset, tempo, f0 range gain and residual path drawn from the
   take's covariance.  These are the variants.
+
+**Control** (``intensity``, ``blend``).  The model's mean of an expressive value
+is the neutral's own value plus ``X θ_s`` (design ``X``, output layer ``θ_s`` of
+style ``s``), so the style's *departure from neutral* is linear in ``θ_s``:
+``intensity`` multiplies ``θ_s`` (and the fresh sentence × style and new-actor
+deviations), 0 giving the neutral contour and 1 the style; ``blend`` replaces
+``θ_s`` by a convex combination ``Σ_k w_k θ_k`` of the styles' output layers of
+the *same* posterior draw (and the take-level sds by the same combination of the
+styles' sds).  Both leave the posterior draw, the hidden layer and the random
+numbers unchanged, so one key gives comparable takes across intensities and blends.
 """
 
 from __future__ import annotations
@@ -27,7 +37,7 @@ from ..errors import UnknownStyleError
 from .take import GROUPS, TakeConfig
 from .take_data import TakeInput
 
-__all__ = ["TakePosterior", "predict_take", "SITES"]
+__all__ = ["TakePosterior", "predict_take", "style_weights", "INTENSITY_MAX", "SITES"]
 
 #: the sampled sites of :func:`bayes_sfc.models.take.take_model`
 SITES = ("W1", "b1", "c0", "g0", "V0", "tau_raw", "ls_mu", "ls_tau_raw", "ls_eta", "ls_eps", "phi_raw", "L3")
@@ -71,29 +81,28 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
 
     from .take import _group_parts, derived, sd_table
 
-    def one(draw, thetas, bk, actor_on, key):
+    def one(draw, thetas, bk, actor_on, key, w, k):
         p = derived(draw, config)
-        s = bk["style"][0]
         keys = jax.random.split(key, 4)
-        # a new actor: its deviations and sds drawn around the style level
+        # a new actor: its deviations and sds drawn around the style level; a blend mixes the styles' sds
         eps = jax.random.normal(keys[0], (A, S, 9))
-        sd_new = sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], eps)[0, s]
-        sd_known = p["sd"][bk["actor"][0], s]
+        sd_new = w @ sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], eps)[0]
+        sd_known = w @ p["sd"][bk["actor"][0]]
         sd = actor_on * sd_known + (1.0 - actor_on) * sd_new
         outs = []
         for g, (name, d0, Dg) in enumerate(GROUPS):
             b = dict(bk, sd=sd[None])
             Xd, _, _, B, mean, var = _group_parts(g, p, b, config, A, J, actor_on=actor_on, sentence_on=0.0)
-            th = thetas[g][s]
+            th = k * (w @ thetas[g])                                          # style level: blend, intensity
             mu = Xd[0] @ th                                                   # (n·Dg,)
             if kind == "take":
                 q = var.shape[0] // Dg
                 t = p["tau"][:, d0:d0 + Dg]                                   # (6, Dg)
                 kg = jax.random.split(jax.random.fold_in(keys[1], g), 3)
                 # fresh sentence × style effect, and for a new actor fresh deviations (offset, gain)
-                beta = t[5] * jax.random.normal(kg[0], (Dg,))
-                dc = (1.0 - actor_on) * t[3] * jax.random.normal(kg[1], (Dg,))
-                dg = (1.0 - actor_on) * t[4] * jax.random.normal(kg[2], (Dg,))
+                beta = k * t[5] * jax.random.normal(kg[0], (Dg,))
+                dc = k * (1.0 - actor_on) * t[3] * jax.random.normal(kg[1], (Dg,))
+                dg = k * (1.0 - actor_on) * t[4] * jax.random.normal(kg[2], (Dg,))
                 xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, jnp.arange(Dg), jnp.arange(Dg) * q + 1]  # (n, Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
                 L = jnp.linalg.cholesky(B[0])
@@ -101,8 +110,8 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
             outs.append(mu.reshape(n_pad, Dg))
         return jnp.concatenate(outs, axis=-1)                                 # (n, 5) deviation from x̄ + xc
 
-    def f(draws, thetas, bk, actor_on, keys):
-        return jax.vmap(one, in_axes=(0, 0, None, None, 0))(draws, thetas, bk, actor_on, keys)
+    def f(draws, thetas, bk, actor_on, keys, w, k):
+        return jax.vmap(one, in_axes=(0, 0, None, None, 0, None, None))(draws, thetas, bk, actor_on, keys, w, k)
 
     return jax.jit(f)
 
@@ -114,36 +123,36 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
 NUMPY_MAX_DRAWS = 256
 
 
-def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, key) -> np.ndarray:
+def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, key, w: np.ndarray,
+                   k: float) -> np.ndarray:
     """The numpy twin of :func:`_predict_fn` (same model code, ``xp=numpy``)."""
     import jax
 
     from .take import _group_parts, derived, sd_table
 
     A, J, S = len(post.actors), len(post.sentences), len(post.styles)
-    s = int(bk["style"][0])
     out = []
     for j, i in enumerate(idx):
         rng = np.random.default_rng(np.asarray(jax.random.fold_in(key, j)).astype(np.uint64).tolist())
         draw = {k: np.asarray(post.draws[k][i], float) for k in SITES}
         p = derived(draw, post.config, xp=np)
-        sd_new = sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], rng.standard_normal((A, S, 9)),
-                          xp=np)[0, s]
+        sd_new = w @ sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"],
+                              rng.standard_normal((A, S, 9)), xp=np)[0]
         on = float(known)
-        sd = on * p["sd"][int(bk["actor"][0]), s] + (1.0 - on) * sd_new
+        sd = on * (w @ p["sd"][int(bk["actor"][0])]) + (1.0 - on) * sd_new
         parts = []
         for g, (name, d0, Dg) in enumerate(GROUPS):
             Xd, _, _, B, _, var = _group_parts(g, p, dict(bk, sd=sd[None]), post.config, A, J, actor_on=on,
                                                sentence_on=0.0, xp=np)
-            mu = Xd[0] @ np.asarray(post.draws[f"theta_{name}"][i, s], float)
+            mu = Xd[0] @ (k * (w @ np.asarray(post.draws[f"theta_{name}"][i], float)))
             if kind == "take":
                 q = var.shape[0] // Dg
                 t = p["tau"][:, d0:d0 + Dg]
                 n_pad = Xd.shape[1] // Dg
                 xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, np.arange(Dg), np.arange(Dg) * q + 1]
-                beta = t[5] * rng.standard_normal(Dg)
-                dc = (1.0 - on) * t[3] * rng.standard_normal(Dg)
-                dg = (1.0 - on) * t[4] * rng.standard_normal(Dg)
+                beta = k * t[5] * rng.standard_normal(Dg)
+                dc = k * (1.0 - on) * t[3] * rng.standard_normal(Dg)
+                dg = k * (1.0 - on) * t[4] * rng.standard_normal(Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
                 mu = mu + np.linalg.cholesky(B[0]) @ rng.standard_normal(B.shape[-1])
             parts.append(mu.reshape(-1, Dg))
@@ -151,14 +160,92 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, k
     return np.stack(out)
 
 
-def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, style: str, key,
-                 kind: str = "mean", draw_indices=None, num_draws: int | None = None) -> np.ndarray:
+def style_weights(post: TakePosterior, *, style: str | None = None, blend=None) -> np.ndarray:
+    """The weight of every style of ``post`` (n_styles,): one style, or a blend of several.
+
+    Parameters
+    ----------
+    post : TakePosterior
+    style : str, optional
+        One style (weight 1); used when ``blend`` is None.
+    blend : mapping of str to float, optional
+        Style -> weight, weights >= 0 and not all 0; they are normalised to sum
+        to 1 (``{"doubtful": 3, "ironic": 1}`` is a 0.75 / 0.25 blend).
+
+    Returns
+    -------
+    numpy.ndarray
+
+    Raises
+    ------
+    UnknownStyleError
+        A style the model does not know (the message lists the known ones).
+    ValueError
+        Negative, non-finite or all-zero weights, or neither ``style`` nor ``blend``.
+    """
+    w = np.zeros(len(post.styles))
+    if blend is None:
+        if style is None:
+            raise ValueError("give a style or a blend")
+        w[post.check_style(style)] = 1.0
+        return w
+    for name, x in dict(blend).items():
+        x = float(x)
+        if not np.isfinite(x) or x < 0:
+            raise ValueError(f"blend weight of {name!r} must be a finite number >= 0, got {x}")
+        w[post.check_style(name)] += x
+    if w.sum() <= 0:
+        raise ValueError("blend weights are all 0")
+    return w / w.sum()
+
+
+#: the largest ``intensity`` :func:`predict_take` accepts (beyond it the take leaves what the styles were fitted on)
+INTENSITY_MAX = 1.5
+
+
+def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, style: str | None, key,
+                 kind: str = "mean", draw_indices=None, num_draws: int | None = None, intensity: float = 1.0,
+                 blend=None) -> np.ndarray:
     """Draws (S', n, 5) of an expressive take of ``style`` from the neutral input ``inp``.
 
-    Values are on the raw model scale (f0 points in semitones re register,
-    ``log(1 + C)``, energy dB re register; :func:`bayes_sfc.models.take_data.from_model_scale`
-    gives C).  ``actor=None`` (or an actor unknown to the model) predicts a new
-    speaker from the style level.  ``kind`` is ``"mean"`` or ``"take"`` (module docstring).
+    Parameters
+    ----------
+    post : TakePosterior
+    inp : TakeInput
+        The neutral take (:func:`bayes_sfc.models.take_data.take_input`).
+    actor : str or None
+        A training actor; None (or an actor unknown to the model) predicts a new
+        speaker from the style level.
+    style : str or None
+        Target style (None when ``blend`` is given).
+    key : jax PRNG key
+    kind : {"mean", "take"}
+        Contour means or whole new takes (module docstring).
+    draw_indices : sequence of int, optional
+        Posterior draws to use (default all, or ``num_draws`` resampled with ``key``).
+    num_draws : int, optional
+    intensity : float
+        Scales the style's departure from neutral, 0 … :data:`INTENSITY_MAX`:
+        the output layer θ of the style (offset, gain on the neutral contour,
+        shape from position, actor deviations) and, for ``kind="take"``, the
+        fresh sentence × style effect and new-actor deviations are multiplied by
+        it.  The take-level effects and the residual (how one take differs from
+        another) keep their sds, so ``intensity=0`` gives the neutral input's own
+        values plus take-to-take noise (``kind="mean"``: exactly the neutral values).
+    blend : mapping of str to float, optional
+        Style -> weight (normalised to sum to 1; :func:`style_weights`).  Within
+        each posterior draw, θ is the weighted mean of the styles' θ and the
+        take-level sds the weighted mean of the styles' sds: a blend at the
+        style level of the posterior, not a mix of finished contours.
+
+    Returns
+    -------
+    numpy.ndarray
+        Raw model scale (f0 points in semitones re register, ``log(1 + C)``,
+        energy dB re register; :func:`bayes_sfc.models.take_data.from_model_scale`
+        gives C).  With the same ``key`` and draws, a blend and its styles use
+        the same random numbers, so ``kind="mean"`` blends are exactly the
+        weighted means of their styles' means.
     """
     from ..jaxconfig import configure
 
@@ -170,7 +257,11 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
 
     if kind not in ("mean", "take"):
         raise ValueError(f"kind must be 'mean' or 'take', got {kind!r}")
-    s = post.check_style(style)
+    w = style_weights(post, style=style, blend=blend)
+    intensity = float(intensity)
+    if not (0.0 <= intensity <= INTENSITY_MAX):
+        raise ValueError(f"intensity must be in [0, {INTENSITY_MAX}], got {intensity}")
+    s = int(np.argmax(w))          # the style of the bucket (unused by the prediction: `w` picks θ and sds)
     known = actor is not None and actor in post.actors
     a = post.actors.index(actor) if known else 0
     k_pick, k_draw = jax.random.split(key)
@@ -199,13 +290,14 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
           "sentence": jnp.zeros(1, jnp.int32)}
     if len(idx) <= NUMPY_MAX_DRAWS:
         bk_np = {k: np.asarray(v) for k, v in bk.items()}
-        dev = _predict_numpy(post, idx, bk_np, known, kind, k_draw)[:, :n]
+        dev = _predict_numpy(post, idx, bk_np, known, kind, k_draw, w, intensity)[:, :n]
     else:
         draws = {k: jnp.asarray(post.draws[k][idx]) for k in SITES}
         thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in GROUPS]
         keys = jax.vmap(lambda i: jax.random.fold_in(k_draw, i))(jnp.arange(len(idx)))
         fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind)
-        dev = np.asarray(fn(draws, thetas, bk, float(known), keys))[:, :n]      # (S', n, 5), model units
+        dev = np.asarray(fn(draws, thetas, bk, float(known), keys, jnp.asarray(w, jnp.float32),
+                            jnp.float32(intensity)))[:, :n]                   # (S', n, 5), model units
     # back to raw units: y = x̄ + xc + deviation, where x̄ is the neutral mean of each group
     base = np.zeros((n, 5))
     for name, d0, Dg in GROUPS:

@@ -260,10 +260,10 @@ def _warp_motion(motion, timing, total_new: float):
     return Motion(times=t_new, values=motion.sample(u), channels=motion.channels)
 
 
-def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: int = 0, actor: str | None = None,
+def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, seed: int = 0, actor: str | None = None,
             motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
             model_path=None, progress: bool = False, method: str = "bayes", process: bool = True,
-            given=None, vocoder: str = "psola") -> ConversionResult:
+            given=None, vocoder: str = "psola", intensity: float = 1.0, blend=None) -> ConversionResult:
     """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
 
     Parameters
@@ -295,6 +295,13 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
     vocoder : {"psola", "world"}
         Praat overlap-add (default) or the WORLD vocoder
         (:mod:`bayes_sfc.synthesis.world`); recorded in the manifest.
+    intensity : float
+        0 … 1.5, the style's departure from neutral (0 = the neutral contour
+        plus take-to-take noise, 1 = the style; take model only,
+        :mod:`bayes_sfc.synthesis.variants` "Control").
+    blend : mapping of str to float, optional
+        Style -> weight (normalised to sum to 1): a blend at the style level
+        of the posterior; ``style`` is then None (or ignored).  Take model only.
 
     Returns
     -------
@@ -319,8 +326,22 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
         model = load_model(model_path)
     if samples < 1:
         raise InputError(None, f"--samples must be at least 1, got {samples}")
+    from .control import check_intensity, mix_label, normalise_blend
+
+    intensity = check_intensity(intensity)
+    if blend is not None:
+        blend = normalise_blend(blend)
+        style = next(iter(blend)) if len(blend) == 1 else None     # a blend of one style is that style
+        blend = None if style is not None else blend
+    elif style is None:
+        raise InputError(None, "give an attitude (--attitude) or a blend (--blend)")
     post = model.generators
-    post.check_style(style)
+    for st in (blend or {style: 1.0}):
+        post.check_style(st)
+    if (intensity != 1.0 or blend is not None) and (method != "bayes" or getattr(model, "take", None) is None):
+        raise InputError(None, "--intensity and --blend need the posterior variants of a take model "
+                               "(method bayes, a model fitted with --inputs neutral)")
+    label = mix_label(style, blend)
     if actor is not None and actor not in post.actors:
         raise UnknownStyleError(None, f"unknown actor {actor!r}; known actors: {', '.join(post.actors)} "
                                       "(or leave --actor out for a new speaker)")
@@ -347,7 +368,7 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
     elif method == "bayes":
         neutral = neutral_take_input(inp, model) if getattr(model, "take", None) is not None else None
         variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv,
-                                   process=process, neutral=neutral)
+                                   process=process, neutral=neutral, intensity=intensity, blend=blend)
     elif method == "given":
         if given is None or given.contours["melody"].shape[0] != n:
             raise InputError(None, f"method 'given' needs a variant of the input's {n} syllables")
@@ -355,7 +376,8 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
     else:
         raise InputError(None, f"unknown conversion method {method!r} (bayes, baseline or given)")
     manifest = {
-        "kind": "bayes_sfc.conversion", "package_version": __version__, "style": style, "method": method,
+        "kind": "bayes_sfc.conversion", "package_version": __version__, "style": label, "method": method,
+        "intensity": intensity, "blend": blend,
         "vocoder": vocoder,
         "actor": actor or "(new speaker: style-level posterior)", "seed": seed,
         "generator": ("take model (reads the neutral take)" if getattr(model, "take", None) is not None
@@ -401,7 +423,9 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
                 write_textgrid(tmp / f"{name}.TextGrid", xmax=xmax, tiers=tiers)
                 files = [f"{name}.wav", f"{name}.TextGrid"]
                 if mot is not None:
-                    wm = _variant_motion(model, mot, inp, v, timing, len(y) / inp.sr, style=style, actor=actor,
+                    # blink rates of a blend: those of its heaviest style
+                    wm = _variant_motion(model, mot, inp, v, timing, len(y) / inp.sr,
+                                         style=style or max(blend, key=blend.get), actor=actor,
                                          seed=seed)
                     (tmp / f"{name}.csv").write_text(motion_csv_text(wm.times, wm.values, wm.channels), encoding="utf-8")
                     files.append(f"{name}.csv")
@@ -413,7 +437,7 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
                 phone_durs = [[p.label, p.start, p.end] for p in timing.phones]
                 manifest["variants"].append({
                     "name": name, "index": v.index, "posterior_draw": v.draw, "files": files,
-                    "key": (f"fold_in(fold_in(PRNGKey({seed}), crc32({style!r})), {v.index})"
+                    "key": (f"fold_in(fold_in(PRNGKey({seed}), crc32({label!r})), {v.index})"
                             if getattr(model, "take", None) is not None and method == "bayes"
                             else f"fold_in(PRNGKey({seed}), {v.index})"), "gv_target": {k: x.tolist() for k, x in v.gv_target.items()},
                     "predicted": {"f0_st": f0_t.tolist(), "C": v.contours["rhythm"][:, 0].tolist(),
@@ -431,7 +455,8 @@ def convert(model, *, wav, textgrid, style: str, out, samples: int = 5, seed: in
             if plot:
                 from ..plots import save_figure, variants_figure
 
-                fig = variants_figure(model, inp, rendered, style=style, actor=actor, seed=seed)
+                fig = variants_figure(model, inp, rendered, style=style, actor=actor, seed=seed,
+                                      intensity=intensity, blend=blend)
                 save_figure(fig, tmp / "variants_f0.png")
             for vm in manifest["variants"]:
                 vm["sha256"] = {f: sha256_file(tmp / f) for f in vm["files"]}

@@ -48,6 +48,24 @@ the middle of those proportions.  Without process draws, variants differ only
 by the posterior uncertainty of the mean contour, much less than real
 repetitions do (``bayes-sfc report evaluation``: diversity ratio).  Visual
 groups get no process draw (their variants are posterior draws + GV).
+
+**Control** (take model only; ``intensity``, ``blend``; ``convert --intensity
+--blend``).  ``intensity`` X in [0, 1.5] scales the style's departure from the
+neutral take at the style level of the posterior: the take model's output layer
+θ of the style (and the sentence × style and new-actor deviations) is multiplied
+by X, while the take-level effects and the residual path keep their sds, so X = 0
+is the neutral contour plus take-to-take noise and X = 1 the style
+(:func:`bayes_sfc.models.take_posterior.predict_take`).  ``blend`` (weights
+normalised to sum to 1, :mod:`bayes_sfc.synthesis.control`) replaces θ by the
+weighted mean of the styles' θ *within one posterior draw*, and the take-level
+sds by the weighted mean of their sds.  A blend's variant keys fold in the
+blend's canonical text (``doubtful:0.6,ironic:0.4``) instead of a style name;
+intensity does not change the keys, so the variants of one seed at X = 0, 0.5, 1
+share their posterior draw and random numbers and differ only by X.  Visual
+groups (ramps-only generators): a blend weights the styles' contours of the same
+draw (the output is affine in the output layer, so this is the blended layer's
+output), GV targets likewise; intensity multiplies the differential contour
+after GV.  Models without a take model reject both controls.
 """
 
 from __future__ import annotations
@@ -109,15 +127,17 @@ def process_draw(sd: np.ndarray, n_syllables: int, *, key, offset_share: float =
     return np.repeat(z, points, axis=1) * sd[None, :]
 
 
-def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = None, n_variants: int = 5,
+def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | None = None, n_variants: int = 5,
                     seed: int = 0, gv: bool = True, first: int = 1, process: bool = True,
-                    offset_share: float = OFFSET_SHARE, neutral=None) -> list[Variant]:
+                    offset_share: float = OFFSET_SHARE, neutral=None, intensity: float = 1.0,
+                    blend=None) -> list[Variant]:
     """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
 
     Parameters
     ----------
     model : FittedModel
-    style : str
+    style : str or None
+        Target style (None when ``blend`` is given).
     actor : str, optional
         A training actor, or None for a new speaker (the style-level posterior).
     gv : bool
@@ -130,7 +150,25 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
         The neutral take being converted (:func:`bayes_sfc.models.take_data.take_input`).
         With a take model, the acoustic groups are drawn from it (module docstring);
         ``gv``, ``process`` and ``offset_share`` then apply to visual groups only.
+    intensity : float
+        0 … 1.5: scales the style's departure from neutral (module docstring
+        "Control"); needs a take model (``neutral`` given) unless it is 1.
+    blend : mapping of str to float, optional
+        Style -> weight (normalised): a blend of styles at the style level of
+        the posterior (module docstring "Control"); needs a take model.
+
+    Returns
+    -------
+    list of Variant
+
+    Raises
+    ------
+    UnknownStyleError
+        A style (or blend style) the model does not know.
+    InputError
+        Intensity out of range, bad blend weights, or a control without a take model.
     """
+    from .control import check_intensity, mix_label, normalise_blend
     import jax
 
     from ..models.gv import group_index as gv_group_index
@@ -140,32 +178,52 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
     from ..models.data import VISUAL_GROUPS
 
     post = model.generators
-    s_idx = post.check_style(style)
+    intensity = check_intensity(intensity)
+    mix = {style: 1.0} if blend is None else normalise_blend(blend)
+    for st in mix:
+        post.check_style(st)
+    label = mix_label(style, blend)
+    if len(mix) == 1:
+        style, blend = next(iter(mix)), None
     visual = any(g.name in VISUAL_GROUPS for g in post.groups)
     positions = np.arange(-1, n_syllables + 1) if visual else np.arange(n_syllables)
     real = slice(1, n_syllables + 1) if visual else slice(0, n_syllables)
     take = getattr(model, "take", None) if neutral is not None else None
     if take is not None:
-        take.check_style(style)
+        for st in mix:
+            take.check_style(st)
+    elif intensity != 1.0 or blend is not None:
+        from ..errors import InputError
+
+        raise InputError(None, "--intensity and --blend need a take model (fitted with --inputs neutral, "
+                               "the default) and the neutral take")
     # with a take model the ramps-only generators are still asked for the visual groups, if any
     need_gen = take is None or any(g.name not in TAKE_GROUPS for g in post.groups)
     out = []
     for i in range(first, first + n_variants):
-        key = variant_key(seed, i, style if take is not None else None)
+        key = variant_key(seed, i, label if take is not None else None)
         k_draw, k_pred, k_gv = jax.random.split(key, 3)
         d = int(jax.random.randint(k_draw, (), 0, post.num_draws))
-        if need_gen:
-            mu, sig = predict_mean_std(post, n_syllables, actor, style, key=k_pred, draw_indices=[d],
-                                       positions=positions)
-            mu, sig = mu[0], np.asarray(sig[0])                       # (rows, G, D), (G, D)
-        k_proc = jax.random.fold_in(key, 7)      # its own key: the other draws do not depend on `process`
         target = None
-        if need_gen and gv and model.gv is not None:
-            gi = gv_group_index(model.gv, actor, style) if actor is not None else None
-            target = np.asarray(sample_target_variance(model.gv, style_index=s_idx, group_index=gi, key=k_gv))
+        if need_gen:
+            # a blend of the ramps-only generators (visual groups): the same draw and key for every style,
+            # weighted; their output is affine in the style's output layer, so this is the blended layer's output
+            mu = sig = 0.0
+            for st, w in mix.items():
+                m_, s_ = predict_mean_std(post, n_syllables, actor, st, key=k_pred, draw_indices=[d],
+                                          positions=positions)
+                mu, sig = mu + w * m_[0], sig + w * np.asarray(s_[0])     # (rows, G, D), (G, D)
+            if gv and model.gv is not None:
+                target = 0.0
+                for st, w in mix.items():
+                    gi = gv_group_index(model.gv, actor, st) if actor is not None else None
+                    target = target + w * np.asarray(sample_target_variance(
+                        model.gv, style_index=post.check_style(st), group_index=gi, key=k_gv))
+        k_proc = jax.random.fold_in(key, 7)      # its own key: the other draws do not depend on `process`
         contours, before, tv = {}, {}, {}
         if take is not None:
-            contours, before, tv, d = _take_contours(take, neutral, actor=actor, style=style, key=key)
+            contours, before, tv, d = _take_contours(take, neutral, actor=actor, style=style, key=key,
+                                                     intensity=intensity, blend=blend)
         for g, spec in enumerate(post.groups):
             if take is not None and spec.name in TAKE_GROUPS:
                 continue
@@ -189,6 +247,10 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
             else:
                 contours[spec.name] = c
                 tv[spec.name] = np.full(spec.dim, np.nan)
+            if spec.name in VISUAL_GROUPS and intensity != 1.0:
+                # visual contours are departures from the neutral motion already: scaled after GV
+                # (which would otherwise restore their variance)
+                contours[spec.name] = intensity * contours[spec.name]
         out.append(Variant(index=i, draw=d, contours=contours, before_gv=before, gv_target=tv))
     return out
 
@@ -197,7 +259,7 @@ def sample_variants(model, n_syllables: int, *, style: str, actor: str | None = 
 TAKE_GROUPS = ("melody", "rhythm", "energy")
 
 
-def _take_contours(take, neutral, *, actor, style, key):
+def _take_contours(take, neutral, *, actor, style, key, intensity: float = 1.0, blend=None):
     """Acoustic contours of one take-model variant: (contours, before_gv, gv_target, posterior draw)."""
     import jax
 
@@ -206,8 +268,8 @@ def _take_contours(take, neutral, *, actor, style, key):
 
     k_draw, k_take = jax.random.split(jax.random.fold_in(key, 101))
     d = int(jax.random.randint(k_draw, (), 0, take.num_draws))
-    y = from_model_scale(predict_take(take, neutral, actor=actor, style=style, key=k_take, kind="take",
-                                      draw_indices=[d])[0])
+    y = from_model_scale(predict_take(take, neutral, actor=actor, style=None if blend else style, key=k_take,
+                                      kind="take", draw_indices=[d], intensity=intensity, blend=blend)[0])
     contours = {g: y[:, sl] for g, sl in GROUP_SLICES.items()}
     before = {g: v.copy() for g, v in contours.items()}
     tv = {g: np.full(v.shape[1], np.nan) for g, v in contours.items()}
