@@ -143,3 +143,42 @@ def test_blend_unknown_style(take_fit):
     post, inp = take_fit
     with pytest.raises(UnknownStyleError, match="known styles"):
         _pred(post, inp, blend={"happy": 0.5, "bored": 0.5})
+
+
+# --- conversion, CLI and audition page (the tiny embedded-corpus model) ----------------------------------
+
+@pytest.mark.slow
+def test_blend_and_intensity_conversion_and_audition_page(tmp_path):
+    import json
+
+    from tinymodel import tiny_conversion
+
+    from bayes_sfc.audition import build_audition
+
+    d = tiny_conversion(None, samples=2, intensity=0.5, blend={"ironic": 3, "doubtful": 1}, motion=False)
+    m = json.loads((d / "manifest.json").read_text())
+    assert m["intensity"] == 0.5 and m["blend"] == {"ironic": 0.75, "doubtful": 0.25}
+    assert m["style"] == "ironic:0.75,doubtful:0.25"
+    assert "crc32('ironic:0.75,doubtful:0.25')" in m["variants"][0]["key"]
+    plain = json.loads((tiny_conversion("ironic", samples=2, motion=False) / "manifest.json").read_text())
+    assert plain["intensity"] == 1.0 and plain["blend"] is None
+    build_audition([d], tmp_path / "page", video=False)
+    html = (tmp_path / "page" / "index.html").read_text()
+    assert "intensity <b>0.5</b>" in html and "<b>ironic</b> 75 %" in html and "<b>doubtful</b> 25 %" in html
+    assert html.count("at intensity 0.5") == 2            # on every variant's card
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("extra, needle", [(["--blend", "ironic:0.5,bored:0.5"], "unknown style 'bored'"),
+                                           (["--attitude", "bored"], "unknown style 'bored'")])
+def test_cli_unknown_blend_style_is_one_line(tmp_path, capsys, extra, needle):
+    from tinymodel import take, tiny_model
+
+    from bayes_sfc.cli.main import main
+
+    w, tg, _ = take()
+    rc = main(["convert", "--model", str(tiny_model()["model_dir"]), "--wav", str(w), "--textgrid", str(tg),
+               "--out", str(tmp_path / "out"), "--quiet", "--intensity", "0.5", *extra])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and needle in err[0], err
+    assert not (tmp_path / "out").exists()

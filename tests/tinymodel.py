@@ -51,17 +51,17 @@ def take(uid: str = TAKE) -> tuple[Path, Path, Path]:
     return d / f"{uid}.wav", d / f"{uid}.TextGrid", d / f"{uid}.csv"
 
 
-def tiny_conversion(style: str = "ironic", *, uid: str = TAKE, samples: int = 2, seed: int = 0,
-                    motion: bool = True) -> Path:
+def tiny_conversion(style: str | None = "ironic", *, uid: str = TAKE, samples: int = 2, seed: int = 0,
+                    motion: bool = True, intensity: float = 1.0, blend: dict | None = None) -> Path:
     """Folder of a cached conversion of the tiny model (do not modify it: copy it first)."""
-    key = ("conv", style, uid, samples, seed, motion)
+    key = ("conv", style, uid, samples, seed, motion, intensity, tuple(sorted((blend or {}).items())))
     if key not in _CACHE:
         from bayes_sfc.synthesis.convert import convert
 
         t = tiny_model()
         w, tg, m = take(uid)
-        out = _root() / f"conv_{style}_{uid}_{samples}_{seed}_{int(motion)}"
+        out = _root() / f"conv_{len(_CACHE)}_{style}_{uid}_{samples}_{seed}_{int(motion)}"
         convert(t["model"], wav=w, textgrid=tg, motion=m if motion else None, style=style, samples=samples,
-                seed=seed, out=out, model_path=t["model_dir"])
+                seed=seed, out=out, model_path=t["model_dir"], intensity=intensity, blend=blend)
         _CACHE[key] = out
     return _CACHE[key]

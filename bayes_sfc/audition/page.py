@@ -219,7 +219,10 @@ def build_audition(dirs, out, *, seed: int = 0, force: bool = False, video: bool
                 rel = f"lines/{i:02d}_{safe}"         # a plain name: links need no URL escaping
                 dst = tmp / rel
                 dst.mkdir(parents=True)
+                intensity = m.get("intensity")
                 line = {"title": c.path.resolve().name, "style": m.get("style"), "method": m.get("method", "bayes"),
+                        "intensity": 1.0 if intensity is None else float(intensity),
+                        "blend": [(k, float(w)) for k, w in (m.get("blend") or {}).items()],
                         "process_draws": m.get("process_draws"), "actor": m.get("actor"), "seed": m.get("seed"),
                         "n_syllables": m["input"].get("n_syllables"),
                         "syllables": " ".join(m["input"].get("syllables") or []),

@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import UnknownStyleError
 from ..features.ramps import ramps_at
 from .data import GroupSpec, Scaler
-from .generators import Dims, GeneratorConfig
+from .generator_types import Dims, GeneratorConfig
 
 __all__ = ["GeneratorPosterior", "predict_contours", "predict_mean_std", "POINT_COORDS"]
 

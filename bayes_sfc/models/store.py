@@ -32,7 +32,7 @@ from .. import SCHEMA_VERSION, __version__
 from ..errors import InputError
 from ..io import atomic_dir, read_manifest, sha256_file, sha256_json
 from .data import GroupSpec, Scaler
-from .generators import Dims, GeneratorConfig
+from .generator_types import Dims, GeneratorConfig
 from .posterior import GeneratorPosterior
 
 __all__ = ["FittedModel", "ModelStoreError", "save_model", "load_model", "KIND"]
@@ -151,7 +151,7 @@ CHECKSUM_FIELD = "manifest_sha256"
 
 def _check_dims(post: GeneratorPosterior, man: Path, npz: Path) -> None:
     """Every dimension in model.json against the others and against the arrays (one line naming the file)."""
-    from .generators import z_size
+    from .generator_types import z_size
 
     d, cfg = post.dims, post.config
     if not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in d):
