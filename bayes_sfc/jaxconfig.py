@@ -8,6 +8,10 @@
   (default ``~/.cache/bayes_sfc/jax``) so a second process reuses compiled code;
   set ``BAYES_SFC_JAX_CACHE=0`` to turn it off.
 - 64-bit floats stay off (SPEC §6: 1.6× slower for no accuracy gain).
+- ``BAYES_SFC_CACHE_STATS=PATH``: count the persistent cache's hits and misses
+  in this process (JAX logs one line per compile request) and write them as
+  JSON to ``PATH`` at exit — how ``benchmarks/bench_cold_start.py`` and
+  ``tests/test_cold_start.py`` measure hits over fresh processes.
 
 Call :func:`configure` before the first ``import jax``; importing
 :mod:`bayes_sfc.models` or :mod:`bayes_sfc.inference` does it.  If JAX was
@@ -36,11 +40,58 @@ def settings() -> dict:
     return dict(_STATE)
 
 
+#: compiled programs that took at least this long (s) go into the persistent cache (``BAYES_SFC_JAX_CACHE_MIN_S``)
+CACHE_MIN_COMPILE_S = 0.0
+
+
+def _min_compile_s() -> float:
+    try:
+        return float(os.environ.get("BAYES_SFC_JAX_CACHE_MIN_S", CACHE_MIN_COMPILE_S))
+    except ValueError:
+        return CACHE_MIN_COMPILE_S
+
+
+def _count_cache_events(path: str) -> None:
+    """Count JAX's persistent-cache hit / miss log lines; write ``{"hits", "misses", "modules"}`` to ``path`` at exit."""
+    import atexit
+    import json
+    import logging
+
+    counts = {"hits": 0, "misses": 0, "missed_modules": []}
+
+    class _Count(logging.Handler):
+        def emit(self, record):
+            msg = record.getMessage()
+            if msg.startswith("Persistent compilation cache hit"):
+                counts["hits"] += 1
+            elif msg.startswith("PERSISTENT COMPILATION CACHE MISS"):
+                counts["misses"] += 1
+                counts["missed_modules"].append(msg.split("'")[1] if "'" in msg else msg)
+
+    log = logging.getLogger("jax._src.compiler")
+    log.addHandler(_Count(level=logging.DEBUG))
+    log.setLevel(logging.DEBUG)
+    log.propagate = False           # the counted debug lines are not printed
+
+    def _write():
+        from pathlib import Path
+
+        p = Path(path)
+        tmp = p.with_name(f".{p.name}.tmp")
+        tmp.write_text(json.dumps(counts) + "\n", encoding="utf-8")
+        tmp.replace(p)
+
+    atexit.register(_write)
+
+
 def configure() -> None:
     global _DONE
     if _DONE:
         return
     import sys
+
+    if os.environ.get("BAYES_SFC_CACHE_STATS"):
+        _count_cache_events(os.environ["BAYES_SFC_CACHE_STATS"])
 
     _STATE["jax_imported_before"] = "jax" in sys.modules
     flags = os.environ.get("XLA_FLAGS", "")
@@ -53,7 +104,7 @@ def configure() -> None:
         try:
             d.mkdir(parents=True, exist_ok=True)
             jax.config.update("jax_compilation_cache_dir", str(d))
-            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+            jax.config.update("jax_persistent_cache_min_compile_time_secs", _min_compile_s())
             _STATE["compilation_cache"] = str(d)
         except OSError:
             pass

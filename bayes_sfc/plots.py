@@ -151,17 +151,20 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
         c = cmap(j % 10)
         a1.plot(x, var.contours["melody"].ravel(), "-", color=c, lw=1.2, label=f"variant {var.index} target")
         a1.plot(x, meas["f0_st"].ravel(), "o", color=c, ms=3)
-        tr = measure_pitch(sound(y, inp.sr), floor=inp.pitch_range[0], ceiling=inp.pitch_range[1])
-        f = np.where(tr.voiced, 12 * np.log2(np.maximum(tr.f0, 1e-9) / inp.register_hz), np.nan)
-        a2.plot(tr.times, f, ".", color=c, ms=2)
-    tr0 = measure_pitch(sound(inp.samples, inp.sr), floor=inp.pitch_range[0], ceiling=inp.pitch_range[1])
-    f0 = np.where(tr0.voiced, 12 * np.log2(np.maximum(tr0.f0, 1e-9) / inp.register_hz), np.nan)
-    a2.plot(tr0.times, f0, ".", color="k", ms=2, label="neutral input")
+        if "track" in meas:      # the voiced frames convert measured already (no second pitch pass)
+            t_v, hz_v = meas["track"]
+        else:
+            tr = measure_pitch(sound(y, inp.sr), floor=inp.pitch_range[0], ceiling=inp.pitch_range[1])
+            t_v, hz_v = tr.times[tr.voiced], tr.f0[tr.voiced]
+        a2.plot(t_v, 12 * np.log2(np.maximum(hz_v, 1e-9) / inp.register_hz), ".", color=c, ms=2)
+    # the input's voiced frames from its analysis (load_neutral's second pitch pass, same range)
+    a2.plot(inp.pitch_t, 12 * np.log2(np.maximum(inp.pitch_hz, 1e-9) / inp.register_hz), ".", color="k", ms=2,
+            label="neutral input")
     a1.set_xlabel("syllable (20/50/80 % of each nucleus)")
     a1.set_ylabel("f0 (st re input register)")
     title = mix_label(style, blend) + ("" if intensity == 1.0 else f", intensity {intensity:g}")
     a1.set_title(f"{title}: {len(rendered)} variants ({line_label}; dots: measured on the output)")
-    a1.legend(fontsize=7, ncol=3)
+    a1.legend(fontsize=7, ncol=3, loc="upper left")     # a fixed place: "best" searches over every line
     a1.grid(alpha=0.3)
     a2.set_xlabel("time (s)")
     a2.set_ylabel("f0 (st re input register)")

@@ -37,7 +37,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 NOTEBOOKS = ("01_variants.ipynb", "02_uncertainty.ipynb", "03_evaluation.ipynb")
 #: embedded audio is resampled to at most this rate (prosody needs no more)
-AUDIO_RATE = 16000
+AUDIO_RATE = 8000
 #: embedded PNG figures are scaled down to at most this width (pixels)
 MAX_WIDTH = 900
 #: a committed notebook must stay under this size (bytes; tests/test_notebooks.py checks it)

@@ -1,8 +1,11 @@
 """The notebooks in notebooks/ run end to end (fast settings) and their final checks pass.
 
 Each notebook is executed with nbclient in a fresh ``python3`` kernel, with
-``BAYES_SFC_NOTEBOOK_FAST=1`` (tiny fits), in a temporary working directory; the
-notebooks write their outputs into temporary folders only.  After the run the
+``BAYES_SFC_NOTEBOOK_FAST=1`` (tiny fits), in a temporary working directory, its
+committed outputs cleared first; the notebooks write their outputs into
+temporary folders only.  The committed notebooks themselves carry the outputs
+of one full-settings run (``python notebooks/run_all.py``) and stay small:
+:func:`test_committed_notebooks_read_without_running` checks that (not slow).  After the run the
 test inspects variables of the live kernel (e.g. the number of variants written,
 the rows of the forest plot), so a notebook that runs but shows the wrong thing
 fails too.
@@ -37,8 +40,9 @@ def _run(name: str, tmp_path: Path, monkeypatch, checks: str) -> tuple[dict, flo
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.delenv("BAYES_SFC_MODEL", raising=False)
     nb = nbformat.read(NOTEBOOKS / name, as_version=4)
-    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), \
-        f"{name} is committed with outputs: clear them"
+    for c in nb.cells:                      # committed with the outputs of a full run: executed from scratch here
+        if c.cell_type == "code":
+            c.outputs, c.execution_count = [], None
     nb.cells.append(nbformat.v4.new_code_cell(checks))
     client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT, kernel_name="python3",
                                      resources={"metadata": {"path": str(cwd)}})
@@ -47,6 +51,33 @@ def _run(name: str, tmp_path: Path, monkeypatch, checks: str) -> tuple[dict, flo
     wall = time.perf_counter() - t0
     out = "".join(o.get("text", "") for o in nb.cells[-1].outputs if o.get("output_type") == "stream")
     return json.loads(out.strip().splitlines()[-1]), wall, cwd
+
+
+#: what the committed outputs of each notebook must contain: (PNG figures at least, audio players at least)
+COMMITTED = {"01_variants.ipynb": (2, 4), "02_uncertainty.ipynb": (3, 0), "03_evaluation.ipynb": (3, 0)}
+
+
+@pytest.mark.parametrize("name", sorted(COMMITTED))
+def test_committed_notebooks_read_without_running(name):
+    import sys
+
+    sys.path.insert(0, str(NOTEBOOKS))
+    from run_all import MAX_BYTES
+
+    path = NOTEBOOKS / name
+    nb = nbformat.read(path, as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert all(c.execution_count is not None for c in code), f"{name}: not every cell was run"
+    assert not [o for c in code for o in c.outputs if o.get("output_type") == "error"], f"{name}: a cell failed"
+    data = [o.get("data", {}) for c in code for o in c.outputs]
+    pngs = sum("image/png" in d for d in data)
+    audio = sum("data:audio/wav;base64," in "".join(d.get("text/html", "")) for d in data)
+    n_png, n_audio = COMMITTED[name]
+    assert pngs >= n_png and audio >= n_audio, (name, pngs, audio)
+    meta = nb.metadata.get("bayes_sfc", {})
+    assert isinstance(meta.get("fast"), bool) and meta.get("command", "").startswith("python notebooks/run_all.py"), \
+        f"{name}: outputs not written by notebooks/run_all.py (it records its settings)"
+    assert path.stat().st_size < MAX_BYTES, f"{name} is {path.stat().st_size / 1e6:.1f} MB"
 
 
 @pytest.mark.slow

@@ -132,8 +132,10 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, k
 
     A, J, S = len(post.actors), len(post.sentences), len(post.styles)
     out = []
+    # the per-draw keys fold_in(key, j), all in one call (one compiled program, the same bits as one by one)
+    seeds = np.asarray(jax.vmap(lambda j: jax.random.fold_in(key, j))(np.arange(len(idx), dtype=np.uint32)))
     for j, i in enumerate(idx):
-        rng = np.random.default_rng(np.asarray(jax.random.fold_in(key, j)).astype(np.uint64).tolist())
+        rng = np.random.default_rng(seeds[j].astype(np.uint64).tolist())
         draw = {k: np.asarray(post.draws[k][i], float) for k in SITES}
         p = derived(draw, post.config, xp=np)
         sd_new = w @ sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"],

@@ -145,7 +145,8 @@ def _measure(y: np.ndarray, sr: int, timing, register_hz: float, pitch_range) ->
     tr = measure_pitch(sound(y, sr), floor=pitch_range[0], ceiling=pitch_range[1])
     f0 = np.stack([stylise_f0(tr, a, b, register_hz, settings=st) for a, b in timing.nuclei])
     en = np.array([nucleus_energy(y, sr, a, b) for a, b in timing.nuclei])
-    return {"f0_st": f0, "energy_db": en}
+    # the pitch track too: the variants figure draws it (no second pitch pass)
+    return {"f0_st": f0, "energy_db": en, "track": (tr.times[tr.voiced], tr.f0[tr.voiced])}
 
 
 def _measure_range(inp: NeutralInput, f0_st: np.ndarray) -> tuple[float, float]:
