@@ -13,14 +13,15 @@ __all__ = ["style_f0_by_length", "save_figure"]
 
 
 def save_figure(fig, path: str | Path, *, dpi: int = 110) -> Path:
-    """Save ``fig`` atomically (PNG unless the suffix says otherwise) and close it."""
-    import matplotlib.pyplot as plt
+    """Save ``fig`` atomically (PNG unless the suffix says otherwise) and close it (if pyplot manages it)."""
+    import sys
 
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png", metadata={"Software": None}
                     if path.suffix in ("", ".png") else None)
-    plt.close(fig)
+    if "matplotlib.pyplot" in sys.modules:      # a figure made without pyplot needs no closing
+        sys.modules["matplotlib.pyplot"].close(fig)
     return path
 
 
@@ -117,7 +118,8 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
     """
     from .synthesis.control import mix_label
     import jax
-    import matplotlib.pyplot as plt
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure       # no pyplot: a third of a second less at a cold start
 
     from .features.acoustic import measure_pitch
     from .models.posterior import POINT_COORDS, predict_contours
@@ -143,10 +145,11 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
         line_label = "lines: targets after GV"
     v = v.reshape(v.shape[0], -1)
     lo, hi = np.quantile(v, [0.05, 0.95], axis=0)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5))
+    fig = Figure(figsize=(9, 6.5))
+    a1, a2 = fig.subplots(2, 1)
     a1.fill_between(x, lo, hi, color="0.8", lw=0, label=band_label)
     a1.plot(x, inp.f0_st.ravel(), "k--", lw=1.2, label="neutral input")
-    cmap = plt.get_cmap("tab10")
+    cmap = colormaps["tab10"]
     for j, (var, timing, meas, y) in enumerate(rendered):
         c = cmap(j % 10)
         a1.plot(x, var.contours["melody"].ravel(), "-", color=c, lw=1.2, label=f"variant {var.index} target")
@@ -164,7 +167,7 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
     a1.set_ylabel("f0 (st re input register)")
     title = mix_label(style, blend) + ("" if intensity == 1.0 else f", intensity {intensity:g}")
     a1.set_title(f"{title}: {len(rendered)} variants ({line_label}; dots: measured on the output)")
-    a1.legend(fontsize=7, ncol=3, loc="upper left")     # a fixed place: "best" searches over every line
+    a1.legend(fontsize=7, ncol=3)
     a1.grid(alpha=0.3)
     a2.set_xlabel("time (s)")
     a2.set_ylabel("f0 (st re input register)")

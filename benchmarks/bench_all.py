@@ -7,7 +7,10 @@
 3. short NUTS run / SVI fit (same cold process; settings printed);
 4. ``convert`` of 5 variants / the Praat calls inside it (the input's pitch
    passes, then per variant the overlap-add resynthesis and the pitch pass on
-   its output), same inputs, timed alone;
+   its output), same inputs, timed alone; a fresh ``bayes-sfc convert`` process
+   (warm persistent cache, median of 4, and the first process with an empty
+   cache) / the same Praat calls, and the cache hit rate over those processes
+   (``bench_cold_start.py``);
 5. contour draws of one line: 1000 draws / 1 draw and / 100 draws, warm, and the
    cost per draw at 1000 / at 1;
 6. feature extraction / audio duration (real-time factor) and / the bare Praat
@@ -31,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import tempfile
 import time
@@ -39,6 +43,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from bench_cold_start import cold_start_timings, hit_rate  # noqa: E402
 from bench_convert import convert_timings, draw_timings, neutral_take, take_files  # noqa: E402
 from bench_extraction import EMODB, extraction_timings  # noqa: E402
 from bench_fit import fit_timings_subprocess  # noqa: E402
@@ -105,6 +110,13 @@ def run(a: argparse.Namespace) -> tuple[list[tuple[str, str, float, str]], dict]
         wav, tg = take_files(take, tmp)
         c = convert_timings(model, wav, tg, style=style, actor=None, seed=a.seed, repeat=a.repeat)
         raw["convert"] = c
+        log("cold start: 5 fresh `bayes-sfc convert --samples 5` processes, fresh compilation cache")
+        from bayes_sfc.models.store import save_model
+
+        mdir = save_model(model, Path(tmp) / "model")
+        cs = cold_start_timings(mdir, wav, tg, style=style, seed=a.seed, processes=5, repeat=min(a.repeat, 3),
+                                model=model)
+        raw["cold_start"] = cs
 
     log(f"contour draws, {c['n_syllables']} syllables")
     n = c["n_syllables"]
@@ -133,6 +145,13 @@ def run(a: argparse.Namespace) -> tuple[list[tuple[str, str, float, str]], dict]
          f"{c['duration_s']:.2f} s line, new speaker"),
         ("convert_plot_over_praat", "4b same, with the variants figure", c["convert_plot"] / c["praat"],
          f"{c['convert_plot'] * 1e3:.0f} ms"),
+        ("convert_cold_over_praat", "4c fresh convert process (warm cache) / Praat", statistics.median(cs["cold_s"]) / cs["praat_s"],
+         f"median {statistics.median(cs['cold_s']):.2f} s over {len(cs['cold_s'])} processes; first process "
+         f"(empty cache) {cs['first_process_s']:.2f} s = {cs['first_process_s'] / cs['praat_s']:.1f} x Praat; "
+         f"warm {cs['warm_s']:.2f} s = {cs['warm_s'] / cs['praat_s']:.1f} x Praat"),
+        ("cache_hit_rate", "4d persistent-cache hit rate, processes 2-5", (lambda h, r: h / r if r else float("nan"))(*hit_rate(cs["cache"])),
+         "{}/{} compile requests hit; bayes-sfc --help median {:.3f} s".format(*hit_rate(cs["cache"]),
+                                                                             statistics.median(cs["help_s"]))),
         ("draws_1000_over_1", "5  1000 draws / 1 draw (warm)", w1000 / w1,
          f"{w1000 * 1e3:.1f} ms vs {w1 * 1e3:.2f} ms; {c['n_syllables']} syllables, new speaker"),
         ("draws_1000_over_100", "5b 1000 draws / 100 draws (warm)", w1000 / w100, f"100 draws {w100 * 1e3:.2f} ms"),
