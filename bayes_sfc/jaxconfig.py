@@ -52,18 +52,19 @@ def _min_compile_s() -> float:
 
 
 def _count_cache_events(path: str) -> None:
-    """Count JAX's persistent-cache hit / miss log lines; write ``{"hits", "misses", "modules"}`` to ``path`` at exit."""
+    """Count JAX's persistent-cache hit / miss log lines; write the counts and module names to ``path`` at exit."""
     import atexit
     import json
     import logging
 
-    counts = {"hits": 0, "misses": 0, "missed_modules": []}
+    counts = {"hits": 0, "misses": 0, "missed_modules": [], "hit_modules": []}
 
     class _Count(logging.Handler):
         def emit(self, record):
             msg = record.getMessage()
             if msg.startswith("Persistent compilation cache hit"):
                 counts["hits"] += 1
+                counts["hit_modules"].append(msg.split("'")[1] if "'" in msg else msg)
             elif msg.startswith("PERSISTENT COMPILATION CACHE MISS"):
                 counts["misses"] += 1
                 counts["missed_modules"].append(msg.split("'")[1] if "'" in msg else msg)

@@ -123,17 +123,39 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
 NUMPY_MAX_DRAWS = 256
 
 
-def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, key, w: np.ndarray,
-                   k: float) -> np.ndarray:
-    """The numpy twin of :func:`_predict_fn` (same model code, ``xp=numpy``)."""
-    import jax
+@lru_cache(maxsize=32)
+def _plan_fn(S_all: int, num_draws: int | None, n_keys: int):
+    """One compiled program (persistently cached) for the random bookkeeping of :func:`predict_take`.
 
+    From ``key``: ``k_pick, k_draw = split(key)``, the draws picked with
+    ``choice(k_pick, S_all, (num_draws,))`` (if ``num_draws``) and the per-draw
+    keys ``fold_in(k_draw, j)``, ``j < n_keys``.  The same bits as the eager
+    calls one by one, in one program instead of about ten (each costs a trace
+    and a cache look-up in a fresh process).
+    """
+    from ..jaxconfig import configure
+
+    configure()
+    import jax
+    import jax.numpy as jnp
+
+    def f(key):
+        k_pick, k_draw = jax.random.split(key)
+        idx = (jnp.zeros(0, jnp.int32) if num_draws is None
+               else jax.random.choice(k_pick, S_all, (num_draws,), replace=num_draws > S_all))
+        keys = jax.vmap(lambda j: jax.random.fold_in(k_draw, j))(jnp.arange(n_keys, dtype=jnp.uint32))
+        return idx, keys
+
+    return jax.jit(f)
+
+
+def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, seeds: np.ndarray, w: np.ndarray,
+                   k: float) -> np.ndarray:
+    """The numpy twin of :func:`_predict_fn` (same model code, ``xp=numpy``); ``seeds`` (S', 2): per-draw keys."""
     from .take import _group_parts, derived, sd_table
 
     A, J, S = len(post.actors), len(post.sentences), len(post.styles)
     out = []
-    # the per-draw keys fold_in(key, j), all in one call (one compiled program, the same bits as one by one)
-    seeds = np.asarray(jax.vmap(lambda j: jax.random.fold_in(key, j))(np.arange(len(idx), dtype=np.uint32)))
     for j, i in enumerate(idx):
         rng = np.random.default_rng(seeds[j].astype(np.uint64).tolist())
         draw = {k: np.asarray(post.draws[k][i], float) for k in SITES}
@@ -266,14 +288,18 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
     s = int(np.argmax(w))          # the style of the bucket (unused by the prediction: `w` picks θ and sds)
     known = actor is not None and actor in post.actors
     a = post.actors.index(actor) if known else 0
-    k_pick, k_draw = jax.random.split(key)
     S_all = post.num_draws
+    if draw_indices is not None:
+        n_keys, pick = len(draw_indices), None
+    else:
+        n_keys, pick = (S_all, None) if num_draws is None else (int(num_draws), int(num_draws))
+    picked, keys = _plan_fn(S_all, pick, n_keys)(key)
     if draw_indices is not None:
         idx = np.asarray(draw_indices, int)
     elif num_draws is None:
         idx = np.arange(S_all)
     else:
-        idx = np.asarray(jax.random.choice(k_pick, S_all, (num_draws,), replace=num_draws > S_all))
+        idx = np.asarray(picked)
     n = inp.x.shape[0]
     n_pad = _pad(n)
     xs = inp.x / post.scale
@@ -286,17 +312,16 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
     row = np.zeros((1, n_pad), bool)
     row[0, :n] = True
     M = np.broadcast_to(row[..., None], (1, n_pad, 5))
-    bk = {"Y": jnp.zeros((1, n_pad, 5), jnp.float32), "M": jnp.asarray(M), "X": jnp.asarray(X, jnp.float32),
-          "XM": jnp.asarray(XM), "P": jnp.asarray(P, jnp.float32), "row": jnp.asarray(row),
-          "style": jnp.array([s], jnp.int32), "actor": jnp.array([a], jnp.int32),
-          "sentence": jnp.zeros(1, jnp.int32)}
+    # numpy arrays with the dtypes the jitted program takes (no eager JAX op: each would be a compile request)
+    bk = {"Y": np.zeros((1, n_pad, 5), np.float32), "M": np.array(M), "X": X.astype(np.float32),
+          "XM": XM, "P": P.astype(np.float32), "row": row, "style": np.array([s], np.int32),
+          "actor": np.array([a], np.int32), "sentence": np.zeros(1, np.int32)}
     if len(idx) <= NUMPY_MAX_DRAWS:
-        bk_np = {k: np.asarray(v) for k, v in bk.items()}
-        dev = _predict_numpy(post, idx, bk_np, known, kind, k_draw, w, intensity)[:, :n]
+        dev = _predict_numpy(post, idx, bk, known, kind, np.asarray(keys), w, intensity)[:, :n]
     else:
+        bk = {k: jnp.asarray(v) for k, v in bk.items()}
         draws = {k: jnp.asarray(post.draws[k][idx]) for k in SITES}
         thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in GROUPS]
-        keys = jax.vmap(lambda i: jax.random.fold_in(k_draw, i))(jnp.arange(len(idx)))
         fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind)
         dev = np.asarray(fn(draws, thetas, bk, float(known), keys, jnp.asarray(w, jnp.float32),
                             jnp.float32(intensity)))[:, :n]                   # (S', n, 5), model units

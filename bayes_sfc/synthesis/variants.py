@@ -70,6 +70,7 @@ after GV.  Models without a take model reject both controls.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -200,10 +201,12 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
     # with a take model the ramps-only generators are still asked for the visual groups, if any
     need_gen = take is None or any(g.name not in TAKE_GROUPS for g in post.groups)
     out = []
-    for i in range(first, first + n_variants):
-        key = variant_key(seed, i, label if take is not None else None)
-        k_draw, k_pred, k_gv = jax.random.split(key, 3)
-        d = int(jax.random.randint(k_draw, (), 0, post.num_draws))
+    # every variant's keys and draw indices in one compiled program (the same bits as variant_key & co.)
+    plan = _variant_plan(seed, label if take is not None else None, np.arange(first, first + n_variants),
+                         n_gen=post.num_draws, n_take=take.num_draws if take is not None else 1)
+    for j, i in enumerate(range(first, first + n_variants)):
+        k_pred, k_gv, k_proc, k_take = (plan[name][j] for name in ("k_pred", "k_gv", "k_proc", "k_take"))
+        d = int(plan["d"][j])
         target = None
         if need_gen:
             # a blend of the ramps-only generators (visual groups): the same draw and key for every style,
@@ -219,11 +222,11 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
                     gi = gv_group_index(model.gv, actor, st) if actor is not None else None
                     target = target + w * np.asarray(sample_target_variance(
                         model.gv, style_index=post.check_style(st), group_index=gi, key=k_gv))
-        k_proc = jax.random.fold_in(key, 7)      # its own key: the other draws do not depend on `process`
         contours, before, tv = {}, {}, {}
         if take is not None:
-            contours, before, tv, d = _take_contours(take, neutral, actor=actor, style=style, key=key,
-                                                     intensity=intensity, blend=blend)
+            d = int(plan["d_take"][j])
+            contours, before, tv = _take_contours(take, neutral, actor=actor, style=style, key=k_take, draw=d,
+                                                  intensity=intensity, blend=blend)
         for g, spec in enumerate(post.groups):
             if take is not None and spec.name in TAKE_GROUPS:
                 continue
@@ -259,21 +262,52 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
 TAKE_GROUPS = ("melody", "rhythm", "energy")
 
 
-def _take_contours(take, neutral, *, actor, style, key, intensity: float = 1.0, blend=None):
-    """Acoustic contours of one take-model variant: (contours, before_gv, gv_target, posterior draw)."""
+def _variant_plan(seed: int, label: str | None, indices: np.ndarray, *, n_gen: int, n_take: int) -> dict:
+    """Keys and posterior draws of variants ``indices``, as :func:`variant_key` and the splits below give them.
+
+    Per variant ``i`` with ``key = variant_key(seed, i, label)``: ``k_draw, k_pred, k_gv = split(key, 3)``,
+    ``d = randint(k_draw, 0, n_gen)``, ``k_proc = fold_in(key, 7)`` (its own key: the other draws do not
+    depend on ``process``), and for the take model ``k_d, k_take = split(fold_in(key, 101))``,
+    ``d_take = randint(k_d, 0, n_take)``.  One compiled program for all of them (cached persistently):
+    a fresh process traces and looks up one program instead of a dozen.
+    """
     import jax
 
+    base = jax.random.PRNGKey(seed)
+    return {k: np.asarray(v) for k, v in
+            _plan_fn(None if label is None else style_code(label), int(n_gen), int(n_take))(
+                base, np.asarray(indices, np.uint32)).items()}
+
+
+@lru_cache(maxsize=16)
+def _plan_fn(code: int | None, n_gen: int, n_take: int):
+    from ..jaxconfig import configure
+
+    configure()
+    import jax
+
+    def one(base, i):
+        key = jax.random.fold_in(base if code is None else jax.random.fold_in(base, code), i)
+        k_draw, k_pred, k_gv = jax.random.split(key, 3)
+        k_d, k_take = jax.random.split(jax.random.fold_in(key, 101))
+        return {"k_pred": k_pred, "k_gv": k_gv, "d": jax.random.randint(k_draw, (), 0, n_gen),
+                "k_proc": jax.random.fold_in(key, 7), "k_take": k_take,
+                "d_take": jax.random.randint(k_d, (), 0, n_take)}
+
+    return jax.jit(jax.vmap(one, in_axes=(None, 0)))
+
+
+def _take_contours(take, neutral, *, actor, style, key, draw: int, intensity: float = 1.0, blend=None):
+    """Acoustic contours of one take-model variant (posterior draw ``draw``): (contours, before_gv, gv_target)."""
     from ..models.take_data import GROUP_SLICES, from_model_scale
     from ..models.take_posterior import predict_take
 
-    k_draw, k_take = jax.random.split(jax.random.fold_in(key, 101))
-    d = int(jax.random.randint(k_draw, (), 0, take.num_draws))
-    y = from_model_scale(predict_take(take, neutral, actor=actor, style=None if blend else style, key=k_take,
-                                      kind="take", draw_indices=[d], intensity=intensity, blend=blend)[0])
+    y = from_model_scale(predict_take(take, neutral, actor=actor, style=None if blend else style, key=key,
+                                      kind="take", draw_indices=[draw], intensity=intensity, blend=blend)[0])
     contours = {g: y[:, sl] for g, sl in GROUP_SLICES.items()}
     before = {g: v.copy() for g, v in contours.items()}
     tv = {g: np.full(v.shape[1], np.nan) for g, v in contours.items()}
-    return contours, before, tv, d
+    return contours, before, tv
 
 
 def baseline_variant(model, n_syllables: int, *, style: str, actor: str, gv: bool = True) -> Variant:
