@@ -6,7 +6,7 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench notebooks clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_all.py
+
+# run the three notebooks and write them back with small, commit-ready outputs (notebooks/README.md); FAST=1 for the tiny settings
+notebooks: $(STAMP)
+	$(BIN)/python notebooks/run_all.py $(if $(FAST),--fast,)
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache
