@@ -9,6 +9,17 @@ draw.  This module only parses and checks the user's values.
 Blend weights are **normalised** to sum to 1 (``doubtful:3,ironic:1`` is the
 same blend as ``doubtful:0.75,ironic:0.25``); they must be >= 0 and not all 0,
 and a style may appear once.  A blend of one style is that style.
+
+Examples
+--------
+>>> parse_blend("doubtful:3,ironic:1")
+{'doubtful': 0.75, 'ironic': 0.25}
+>>> blend_label({"doubtful": 0.6, "ironic": 0.4})
+'doubtful:0.6,ironic:0.4'
+>>> mix_label(None, {"ironic": 2.0})
+'ironic'
+>>> check_intensity("1.5")
+1.5
 """
 
 from __future__ import annotations
