@@ -289,7 +289,8 @@ def test_comparison_on_folds_scores_every_predictor_on_the_same_values(tfs):
     assert 0 <= mel["coverage50_take"] <= mel["coverage90_take"] <= 1
     ppc = r["ppc"]["take"]
     assert set(ppc) >= {"f0_mean", "f0_jump_rms", "duration_s", "rate_syl_per_s", "diversity"}
-    assert ppc["duration_s"]["real"] > 0 and 0 <= ppc["f0_mean"]["inside_90"] <= 1
+    assert ppc["duration_s"]["real"] > 0          # a take's spoken duration, not a timing
+    assert 0 <= ppc["f0_mean"]["inside_90"] <= 1
     md = "\n".join(comparison_markdown(r, "simulated") + ppc_markdown(r))
     assert "take model" in md and "| melody |" in md
 
