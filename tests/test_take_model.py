@@ -350,7 +350,7 @@ def test_sbc_ranks_every_quantity_of_every_refit(tmp_path):
     for k in ("style_offset", "style_gain", "scales", "contours"):
         assert sum(res[k]["counts"]) == res[k]["n"] and 0.0 <= res[k]["p_value"] <= 1.0
     assert n_theta(TakeConfig(hidden=3), len(td.actors), len(td.sentences)) > 2
-    ranks_figure(res, tmp_path / "r.png")
+    ranks_figure(res, tmp_path / "new" / "r.png")          # the report folder need not exist yet
     md = markdown({"settings": {"n_datasets": 2, "steps": 40, "num_draws": 9}, "seed": 1, "shape": "a test set",
                    "n_takes": int(td.length.size), "sbc": res, "wall_s": 1.0})
-    assert (tmp_path / "r.png").stat().st_size > 1000 and "| style-level offset" in md
+    assert (tmp_path / "new" / "r.png").stat().st_size > 1000 and "| style-level offset" in md

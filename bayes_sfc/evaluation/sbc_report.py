@@ -35,8 +35,11 @@ def _settings(fast: bool) -> dict:
 
 
 def ranks_figure(res: dict, path: Path) -> None:
-    """One rank histogram per quantity (counts in 10 bins, the uniform expectation dashed)."""
+    """One rank histogram per quantity (counts in 10 bins, the uniform expectation dashed), written
+    atomically to ``path`` (its folder is made if missing)."""
     import matplotlib
+
+    from ..io import atomic_path
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -51,7 +54,8 @@ def ranks_figure(res: dict, path: Path) -> None:
         ax.set_xticklabels(["0", "1"])
         ax.set_xlabel("normalised rank", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
     plt.close(fig)
 
 
