@@ -53,7 +53,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "SD_NAMES",
+__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "SD_NAMES",
            "hidden", "n_theta"]
 
 #: feature group -> (first output, number of outputs)
@@ -454,11 +454,6 @@ def dense_marginal_ll(params: dict, data: dict, config: TakeConfig):
 def marginal_ll(params: dict, data: dict, config: TakeConfig):
     """The collapsed log likelihood of every take (output layer and take effects integrated out)."""
     return sum(st[0].sum() for st in style_stats_all(params, data, config, need_factor=False))
-
-
-def style_stats(params: dict, data: dict, config: TakeConfig, g: int):
-    """:func:`style_stats_all` for one group ``g``."""
-    return style_stats_all(params, data, config)[g]
 
 
 def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
