@@ -333,7 +333,7 @@ def test_kalman_whitening_equals_the_dense_cholesky(tfs):
         assert np.allclose(np.asarray(ga[k]), np.asarray(gb[k]), rtol=2e-3, atol=1e-4 * scale), k
 
 
-def test_sbc_ranks_every_quantity_of_every_refit(tmp_path):
+def test_sbc_ranks_every_quantity_of_every_refit(tmp_path, monkeypatch):
     """Batched SBC refits: ranks in 0 … num_draws for every quantity, and the report renders them."""
     import jax
 
@@ -342,9 +342,20 @@ def test_sbc_ranks_every_quantity_of_every_refit(tmp_path):
     from bayes_sfc.models.take import n_theta, TakeConfig
 
     td = build_take_data(take_featureset(n_sentences=3))
-    res = run_sbc(td, key=jax.random.PRNGKey(1), n_datasets=2, steps=40, num_draws=9, batch=2,
-                  config=TakeConfig(hidden=3), n_contour_values=10)
+    ck = tmp_path / "ck.npz"
+    kw = dict(key=jax.random.PRNGKey(1), n_datasets=2, steps=40, num_draws=9, batch=1,
+              config=TakeConfig(hidden=3), n_contour_values=10)
+    res = run_sbc(td, checkpoint=ck, **kw)
     S = len(td.styles)
+    # resumed from the checkpoint: no refit at all, the same ranks
+    def no_fit(*a, **k):
+        raise AssertionError("a finished data set was refitted")
+
+    monkeypatch.setattr("bayes_sfc.inference.svi.fit_svi_batched", no_fit)
+    again = run_sbc(td, checkpoint=ck, **kw)
+    assert again.pop("resumed") == 2 and res.pop("resumed") == 0 and again == res
+    with np.load(ck) as z:
+        assert z["ids"].tolist() == [0, 1] and z["contours"].shape == (2, 10)
     assert res["style_offset"]["n"] == 2 * S * 5 and res["style_gain"]["n"] == 2 * S * 5
     assert res["scales"]["n"] == 2 * 9 and res["contours"]["n"] == 2 * 10
     for k in ("style_offset", "style_gain", "scales", "contours"):

@@ -2,7 +2,8 @@
 
 Fits a small model on the embedded corpus (the first 6 sentences; 3 with
 ``fast``), converts the neutral take of the held-out sentence (with its
-motion) into two styles, 3 variants each, builds the audition page with
+motion) into three lines of 3 variants each (:data:`LINES`: a style, the other at
+intensity 0.5, and a blend, so the page shows the controls), builds the audition page with
 :func:`bayes_sfc.audition.build_audition` in a temporary folder, loads it in
 headless Chromium (every media element must report a finite duration) and
 writes ``audition_screenshot.png`` (and ``audition_abx_screenshot.png``) into
@@ -22,6 +23,8 @@ from pathlib import Path
 log = logging.getLogger(__name__)
 
 STYLES = ("doubtful", "scandalized")
+#: the lines of the page: (style, intensity, blend); the last two show the controls (issue 12, item 4)
+LINES = ((STYLES[0], 1.0, None), (STYLES[1], 0.5, None), (STYLES[0], 1.0, {STYLES[0]: 0.6, STYLES[1]: 0.4}))
 
 
 def build_report(*, out, seed: int = 0, fast: bool = False, progress: bool = False) -> tuple[dict, str]:
@@ -56,16 +59,18 @@ def build_report(*, out, seed: int = 0, fast: bool = False, progress: bool = Fal
         mdir = save_model(model, tmp / "model")
         take = next(u for u in corpus if u.sentence == held and u.style == corpus.neutral_style)
         convs = []
-        for s in STYLES:
+        for n, (s, intensity, blend) in enumerate(LINES):
             r = convert(model, wav=take.audio, textgrid=take.textgrid, motion=take.motion, style=s, samples=3,
-                        seed=seed, out=tmp / f"convert_{s}", model_path=mdir, progress=progress)
+                        seed=seed, out=tmp / f"convert_{n}_{s}", model_path=mdir, progress=progress,
+                        intensity=intensity, blend=blend)
             convs.append(r.out)
         page = build_audition(convs, tmp / "audition", seed=seed, progress=progress)
         items, ready = media_durations(dump_dom(page.out / "index.html", budget_ms=8000))
         ok = [it for it in items if it["duration"] is not None and math.isfinite(it["duration"]) and it["duration"] > 0]
-        shot = screenshot(page.out / "index.html", out / "audition_screenshot.png", width=1280, height=1500)
+        shot = screenshot(page.out / "index.html", out / "audition_screenshot.png", width=1280, height=2400)
         abx = screenshot(page.out / "abx.html", out / "audition_abx_screenshot.png", width=1000, height=900)
     metrics = {"sentences": n_sent, "steps": steps, "held_out": held, "take": take.id, "styles": list(STYLES),
+               "lines": [{"style": s, "intensity": i, "blend": b} for s, i, b in LINES],
                "variants_per_style": 3, "media_elements": len(items), "media_with_duration": len(ok),
                "face_previews": page.videos, "abx_trials": page.trials, "seed": seed, "fast": fast,
                "elapsed_s": time.perf_counter() - t0, "screenshots": [shot.name, abx.name]}
@@ -73,8 +78,10 @@ def build_report(*, out, seed: int = 0, fast: bool = False, progress: bool = Fal
         "# Audition page", "",
         f"Made by `bayes-sfc report audition --out {out}`{' --fast' if fast else ''} (seed {seed}).", "",
         f"A model fitted on the first {n_sent} sentences of the embedded corpus but `{held}` ({steps} SVI steps) "
-        f"converted the held-out neutral take `{take.id}` (with its motion) into {', '.join(STYLES)}, "
-        "3 variants each; `bayes-sfc audition` made the page, headless Chromium loaded it.", "",
+        f"converted the held-out neutral take `{take.id}` (with its motion) into three lines, 3 variants each: "
+        + "; ".join(f"{s} at intensity {i:g}" + ("" if not b else " blended " + " / ".join(f"{k} {w:g}" for k, w in b.items()))
+                    for s, i, b in LINES)
+        + ". `bayes-sfc audition` made the page, headless Chromium loaded it.", "",
         f"- media elements on the page: {len(items)}; with a finite duration > 0 once loaded: {len(ok)} "
         f"(`body[data-media]` = {ready});",
         f"- face previews (MP4 with the variant's audio): {page.videos}; blind A/B/X trials: {page.trials};",

@@ -74,7 +74,9 @@ def markdown(m: dict) -> str:
           "Reading: with a calibrated posterior every row is flat.  Too many extreme ranks (both end bins "
           "high) mean the intervals are too narrow; a tilt means a bias.  SVI with a low-rank guide is an "
           "approximation, so some miscalibration of the scales is expected; the rows say how much.",
-          f"Wall time: {m['wall_s']:.0f} s.", ""]
+          f"Wall time: {m['wall_s']:.0f} s"
+          + (f" (a resumed run: {m['sbc']['resumed']} data sets came from its checkpoint)."
+             if m["sbc"].get("resumed") else "."), ""]
     return "\n".join(L)
 
 
@@ -104,9 +106,13 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
         spec, shape = f"synthetic:{seed}", "the embedded corpus"
     td = build_take_data(extract_features(open_corpus(spec), progress=progress))
     t0 = time.perf_counter()
+    # an interrupted run resumes from its checkpoint (removed once the report is complete)
+    ck = Path(out) / ".sbc_progress.npz"
+    Path(out).mkdir(parents=True, exist_ok=True)
     res = run_sbc(td, key=jax.random.PRNGKey(seed), n_datasets=st["n_datasets"], steps=st["steps"],
-                  num_draws=st["num_draws"], progress=progress)
+                  num_draws=st["num_draws"], progress=progress, checkpoint=ck)
     m = {"settings": st, "seed": seed, "shape": shape, "n_takes": int(td.length.size), "sbc": res,
          "wall_s": time.perf_counter() - t0}
     ranks_figure(res, Path(out) / "sbc_ranks.png")
+    ck.unlink(missing_ok=True)
     return m, markdown(m)

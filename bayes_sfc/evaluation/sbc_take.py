@@ -67,15 +67,56 @@ def rank_uniformity(ranks: np.ndarray, n_draws: int, *, bins: int = 10) -> dict:
     return {"n": int(r.size), "counts": counts.tolist(), "chi2": float(chi.statistic), "p_value": float(chi.pvalue)}
 
 
+def _load_checkpoint(path, meta: dict) -> dict[int, dict]:
+    """Ranks of the data sets a previous run with the same settings finished (``{}`` if none)."""
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        return {}
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            saved = json.loads(str(z["meta"]))
+            if saved != meta:
+                logger.warning("%s: SBC checkpoint of other settings, starting afresh", path)
+                return {}
+            ids = z["ids"].tolist()
+            return {i: {k: z[k][n] for k in _QUANTITIES} for n, i in enumerate(ids)}
+    except (OSError, ValueError, KeyError) as e:
+        logger.warning("%s: unreadable SBC checkpoint (%s), starting afresh", path, e)
+        return {}
+
+
+def _save_checkpoint(path, meta: dict, done: dict[int, dict]) -> None:
+    import io
+    import json
+
+    from ..io import atomic_write_bytes
+
+    ids = sorted(done)
+    buf = io.BytesIO()
+    np.savez(buf, meta=np.asarray(json.dumps(meta, sort_keys=True)), ids=np.asarray(ids, np.int64),
+             **{k: np.stack([done[i][k] for i in ids]) for k in _QUANTITIES})
+    atomic_write_bytes(path, buf.getvalue())
+
+
+_QUANTITIES = ("style_offset", "style_gain", "scales", "contours")
+
+
 def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_draws: int = 99,
             n_contour_values: int = 40, config: TakeConfig = TakeConfig(), batch: int = 10,
-            progress: bool = False) -> dict:
+            progress: bool = False, checkpoint=None) -> dict:
     """SBC of the SVI fit of the take model at the shape of ``td`` (module docstring).
 
     The data sets are refitted ``batch`` at a time in one vectorised program
     (:func:`bayes_sfc.inference.svi.fit_svi_batched`, the same guide and optimiser as
     :func:`~bayes_sfc.inference.take_fit.fit_take`); data set *i* is simulated and fitted with keys
     derived from ``fold_in(key, i)``, so the same ``key`` and ``batch`` give the same ranks.
+
+    ``checkpoint`` (a path): the ranks of every finished batch are saved there (npz, written
+    atomically), and a run with the same key, settings and data shape resumes from it, skipping the
+    data sets already done; a checkpoint of other settings is ignored (and replaced).
     """
     from functools import partial
 
@@ -91,9 +132,14 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
     A, J = len(td.actors), len(td.sentences)
     q = n_theta(config, A, J)
     rng = np.random.default_rng(0)
-    ranks = {"style_offset": [], "style_gain": [], "scales": [], "contours": []}
     base = take_model_data(td)
     model = partial(take_model, config=config)
+    meta = {"key": np.asarray(jax.random.key_data(key) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+                              else key).tolist(),
+            "steps": steps, "num_draws": num_draws, "n_contour_values": n_contour_values, "batch": batch,
+            "config": list(config), "shape": [int(td.Y.shape[0]), int(td.Y.shape[1]), A, J, len(td.styles)]}
+    done = _load_checkpoint(checkpoint, meta) if checkpoint is not None else {}
+    resumed = sum(i in done for i in range(n_datasets))
 
     def make_kwargs(ys):
         return {"data": {**base, "buckets": [dict(bk, Y=y) for bk, y in zip(base["buckets"], ys)]}}
@@ -102,6 +148,9 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
     with bar(total=n_datasets, desc="SBC", unit="data set", enabled=progress) as pb:
         for start in range(0, n_datasets, batch):
             ids = list(range(start, min(n_datasets, start + batch)))
+            if all(i in done for i in ids):
+                pb.update(len(ids))
+                continue
             sims, truths = zip(*[simulate_take_data(td, key=jax.random.fold_in(key, i), config=config) for i in ids])
             ys = [jnp.stack([take_model_data(sim)["buckets"][b]["Y"] for sim in sims])
                   for b in range(len(base["buckets"]))]
@@ -111,15 +160,21 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
                 data = make_kwargs([y[j] for y in ys])["data"]
                 thetas, c = _theta_and_contours({k: draws[k] for k in SITES}, data, config,
                                                 jax.random.fold_in(jax.random.fold_in(key, i), 2))
+                r = {"style_offset": [], "style_gain": []}
                 for g, (name, d0, Dg) in enumerate(GROUPS):
                     th, tt = thetas[g], truth["thetas"][g]              # (S, styles, Dg·q), (styles, Dg·q)
                     for d in range(Dg):
                         for col, what in ((d * q + 0, "style_offset"), (d * q + 1, "style_gain")):
-                            ranks[what].append((th[:, :, col] < tt[None, :, col]).sum(0))
-                ranks["scales"].append((draws["ls_mu"] < truth["draw"]["ls_mu"][None]).sum(0))
+                            r[what].append((th[:, :, col] < tt[None, :, col]).sum(0))
                 if pick is None:
                     pick = rng.choice(c.shape[1], min(n_contour_values, c.shape[1]), replace=False)
-                ranks["contours"].append((c[:, pick] < truth["contours"][None, pick]).sum(0))
+                done[i] = {"style_offset": np.concatenate(r["style_offset"]),
+                           "style_gain": np.concatenate(r["style_gain"]),
+                           "scales": (draws["ls_mu"] < truth["draw"]["ls_mu"][None]).sum(0),
+                           "contours": (c[:, pick] < truth["contours"][None, pick]).sum(0)}
+            if checkpoint is not None:
+                _save_checkpoint(checkpoint, meta, done)
             pb.update(len(ids))
-    return {"n_datasets": n_datasets, "steps": steps, "num_draws": num_draws, "batch": batch,
+    ranks = {k: [done[i][k] for i in range(n_datasets)] for k in _QUANTITIES}
+    return {"n_datasets": n_datasets, "steps": steps, "num_draws": num_draws, "batch": batch, "resumed": resumed,
             **{k: rank_uniformity(np.concatenate([np.ravel(x) for x in v]), num_draws) for k, v in ranks.items()}}

@@ -114,8 +114,8 @@ def contour_draws(post: TakePosterior, td: TakeData) -> np.ndarray:
 def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = TakeConfig(), steps: int = 3000,
              lr: float = 0.01, num_draws: int = 400, num_warmup: int = 500, num_samples: int = 500,
              num_chains: int = 2, max_tree_depth: int = 7, guide: str = "lowrank", progress: bool = False,
-             neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True
-             ) -> tuple[TakePosterior, dict]:
+             neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
+             nuts_hidden: str = "sample") -> tuple[TakePosterior, dict]:
     """Fit the take model to ``td`` by SVI or NUTS.
 
     For NUTS, ``nuts_init="svi"`` (default) starts each chain at a different draw of an SVI fit of
@@ -123,6 +123,13 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     (a few hundred parameters, strongly correlated through the hidden layer).  Starting from SVI
     draws places the chains in the SVI fit's mode: their r-hat then measures mixing within it, not
     whether other modes of the hidden layer exist.
+
+    ``nuts_hidden="svi"`` holds the hidden layer (``W1``, ``b1``) at the SVI fit's posterior mean and
+    runs NUTS on the rest (global level, scales, correlations): a posterior *given* the hidden layer,
+    whose r-hat says nothing about the hidden layer's own uncertainty (which the SVI guide carries).
+    Hidden-unit symmetry and the sigmoid's flat regions make the full joint a poor target for NUTS
+    (every step at the maximum tree depth); given the hidden layer, what remains is a smooth
+    hierarchical posterior over scales.  ``"sample"`` (default) samples everything.
 
     Returns
     -------
@@ -149,26 +156,40 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     elif method == "nuts":
         from .nuts import fit_nuts
 
-        init = None
-        if nuts_init == "svi":
-            import jax.numpy as jnp
+        import jax.numpy as jnp
+        from numpyro.handlers import condition
+
+        if nuts_hidden not in ("sample", "svi"):
+            raise ValueError(f"nuts_hidden must be 'sample' or 'svi', got {nuts_hidden!r}")
+        if nuts_init not in ("svi", "prior"):
+            raise ValueError(f"nuts_init must be 'svi' or 'prior', got {nuts_init!r}")
+        init, fixed, sampled, nuts_model = None, {}, SITES, model
+        if nuts_init == "svi" or nuts_hidden == "svi":
             from numpyro.infer.util import unconstrain_fn
 
             from .svi import fit_svi
 
             k_svi, k_fit = jax.random.split(k_fit)
-            sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, lr=lr, num_draws=num_chains, guide=guide,
+            sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, lr=lr,
+                         num_draws=max(num_chains, 200 if nuts_hidden == "svi" else 0), guide=guide,
                          progress=progress)
-            per_chain = [unconstrain_fn(model, (), {"data": data}, {k: jnp.asarray(sv.draws[k][c]) for k in SITES})
-                         for c in range(num_chains)]
-            init = {k: jnp.stack([pc[k] for pc in per_chain]) for k in per_chain[0]}
             diag["svi_init_s"] = sv.compile_s + sv.run_s
-        elif nuts_init != "prior":
-            raise ValueError(f"nuts_init must be 'svi' or 'prior', got {nuts_init!r}")
-        res = fit_nuts(model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
+            if nuts_hidden == "svi":
+                fixed = {k: jnp.asarray(np.mean(sv.draws[k], axis=0)) for k in ("W1", "b1")}
+                sampled = tuple(k for k in SITES if k not in fixed)
+                nuts_model = condition(model, data=fixed)
+            if nuts_init == "svi":
+                per_chain = [unconstrain_fn(nuts_model, (), {"data": data},
+                                            {k: jnp.asarray(sv.draws[k][c]) for k in sampled})
+                             for c in range(num_chains)]
+                init = {k: jnp.stack([pc[k] for pc in per_chain]) for k in per_chain[0]}
+        res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
                        num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
                        init_params=init, progress=progress)
-        draws = {k: res.draws[k] for k in SITES}
+        n_draws = res.draws["c0"].shape[0]
+        draws = {k: (np.broadcast_to(np.asarray(fixed[k]), (n_draws,) + fixed[k].shape) if k in fixed
+                     else res.draws[k]) for k in SITES}
+        diag["hidden"] = nuts_hidden
         st = res.sample_stats
         diag.update(settings=res.settings, divergences=int(np.sum(st["diverging"])),
                     mean_steps=float(np.mean(st["num_steps"])), max_steps=int(np.max(st["num_steps"])),
