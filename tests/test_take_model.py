@@ -365,3 +365,25 @@ def test_sbc_ranks_every_quantity_of_every_refit(tmp_path, monkeypatch):
     md = markdown({"settings": {"n_datasets": 2, "steps": 40, "num_draws": 9}, "seed": 1, "shape": "a test set",
                    "n_takes": int(td.length.size), "sbc": res, "wall_s": 1.0})
     assert (tmp_path / "new" / "r.png").stat().st_size > 1000 and "| style-level offset" in md
+
+
+def test_centred_residual_sds_are_the_same_prior():
+    """sd_centring="residuals" reparametrises the residual log-sds: the prior over the sds must not change."""
+    import jax
+    from numpyro.infer import Predictive
+
+    from bayes_sfc.inference.take_fit import take_model_data
+    from bayes_sfc.models.take import TakeConfig, derived, take_model
+
+    td = build_take_data(take_featureset(n_sentences=3))
+    data = take_model_data(td)
+    logs = {}
+    for c in ("none", "residuals"):
+        cfg = TakeConfig(hidden=2, sd_centring=c)
+        pr = Predictive(take_model, num_samples=3000)(jax.random.PRNGKey(5), data=data, config=cfg)
+        sd = np.asarray(jax.vmap(lambda d: derived(d, cfg)["sd"])({k: v for k, v in pr.items() if k != "marginal"}))
+        logs[c] = np.log(sd).reshape(sd.shape[0], -1, 9)         # (draws, cells, 9)
+    a, b = logs["none"], logs["residuals"]
+    for f in (lambda x: x.mean(0), lambda x: x.std(0)):         # per cell and sd: location and spread
+        se = np.sqrt(2.0 / a.shape[0]) * a.std(0) * 4 + 0.02
+        assert np.all(np.abs(f(a) - f(b)) < se)

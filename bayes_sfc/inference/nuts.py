@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["NUTSResult", "fit_nuts"]
+__all__ = ["NUTSResult", "fit_nuts", "unconstrained_covariance"]
 
 
 class NUTSResult(NamedTuple):
@@ -21,7 +21,8 @@ class NUTSResult(NamedTuple):
 
 def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_samples: int = 300,
              num_chains: int = 2, max_tree_depth: int = 8, target_accept: float = 0.9,
-             dense_mass: bool = False, init_params: dict | None = None, progress: bool = False) -> NUTSResult:
+             dense_mass: bool = False, init_params: dict | None = None, inverse_mass_matrix=None,
+             progress: bool = False) -> NUTSResult:
     """Run NUTS with ``num_chains`` vectorised chains; return draws on the host.
 
     A fresh :class:`numpyro.infer.MCMC` is built for every run (SPEC §6) and the
@@ -29,13 +30,15 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
     jitted work.  ``max_tree_depth`` bounds the cost of a step (BNN posteriors
     otherwise hit 1023 leapfrog steps, SPEC §6).  ``dense_mass`` adapts a dense
     mass matrix; ``init_params`` are unconstrained start values with a leading
-    chain axis (default: a draw from the prior per chain).
+    chain axis (default: a draw from the prior per chain).  ``inverse_mass_matrix`` is the
+    starting value of the (adapted) inverse mass matrix, over the unconstrained sites flattened in
+    sorted site-name order (:func:`unconstrained_covariance` makes one from draws); default identity.
     """
     import jax
     from numpyro.infer import MCMC, NUTS, init_to_sample
 
     kernel = NUTS(model, max_tree_depth=max_tree_depth, target_accept_prob=target_accept,
-                  init_strategy=init_to_sample, dense_mass=dense_mass)
+                  init_strategy=init_to_sample, dense_mass=dense_mass, inverse_mass_matrix=inverse_mass_matrix)
     mcmc = MCMC(kernel, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                 chain_method="vectorized", progress_bar=progress)
     t0 = time.perf_counter()
@@ -49,4 +52,35 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
                       settings={"method": "nuts", "num_warmup": num_warmup, "num_samples": num_samples,
                                 "num_chains": num_chains, "max_tree_depth": max_tree_depth,
                                 "target_accept": target_accept, "dense_mass": dense_mass,
-                                "init": "given" if init_params is not None else "prior"}, mcmc=mcmc)
+                                "init": "given" if init_params is not None else "prior",
+                                "mass_init": "given" if inverse_mass_matrix is not None else "identity"}, mcmc=mcmc)
+
+
+def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shrink: float = 0.1,
+                             dense: bool = True) -> np.ndarray:
+    """Covariance of posterior ``draws`` (site → (S, ...), constrained) in NUTS's unconstrained space.
+
+    The sites are mapped by the inverse of their support's bijection (``biject_to``, read from one
+    trace of ``model``) and flattened in sorted site-name order, the order NUTS uses for its mass
+    matrix.  ``shrink`` pulls the off-diagonal part toward 0 (``(1 − λ) S + λ diag S``), which keeps
+    the matrix well conditioned when the draws are few.  Used to start NUTS's mass-matrix adaptation
+    at an SVI fit's covariance instead of the identity, so the first warm-up window is not spent at
+    the maximum tree depth.  ``dense=False``: the diagonal only.
+    """
+    import jax
+    import jax.numpy as jnp
+    from numpyro import handlers
+    from numpyro.distributions.transforms import biject_to
+
+    tr = handlers.trace(handlers.seed(model, key)).get_trace(**model_kwargs)
+    cols = []
+    for name in sorted(draws):
+        site = tr[name]
+        v = jnp.asarray(draws[name])
+        u = biject_to(site["fn"].support).inv(v)
+        cols.append(np.asarray(u, np.float64).reshape(v.shape[0], -1))
+    X = np.concatenate(cols, axis=1)
+    S = np.cov(X, rowvar=False)
+    d = np.diag(np.diag(S))
+    out = (1.0 - shrink) * S + shrink * d if dense else np.diag(S)
+    return out + 1e-6 * (np.eye(X.shape[1]) if dense else 1.0)

@@ -115,7 +115,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
              lr: float = 0.01, num_draws: int = 400, num_warmup: int = 500, num_samples: int = 500,
              num_chains: int = 2, max_tree_depth: int = 7, guide: str = "lowrank", progress: bool = False,
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
-             nuts_hidden: str = "sample") -> tuple[TakePosterior, dict]:
+             nuts_hidden: str = "sample", nuts_mass: str = "identity") -> tuple[TakePosterior, dict]:
     """Fit the take model to ``td`` by SVI or NUTS.
 
     For NUTS, ``nuts_init="svi"`` (default) starts each chain at a different draw of an SVI fit of
@@ -127,9 +127,10 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     ``nuts_hidden="svi"`` holds the hidden layer (``W1``, ``b1``) at the SVI fit's posterior mean and
     runs NUTS on the rest (global level, scales, correlations): a posterior *given* the hidden layer,
     whose r-hat says nothing about the hidden layer's own uncertainty (which the SVI guide carries).
-    Hidden-unit symmetry and the sigmoid's flat regions make the full joint a poor target for NUTS
-    (every step at the maximum tree depth); given the hidden layer, what remains is a smooth
-    hierarchical posterior over scales.  ``"sample"`` (default) samples everything.
+    It removes hidden-unit symmetry from what NUTS sees; on EmoDB the rest still ran at the maximum
+    tree depth (issue 10 notes: negative curvature along the θ-prior sds ``tau``).  ``"sample"``
+    (default) samples everything.  ``nuts_mass="svi"`` starts the mass-matrix adaptation at the
+    covariance of the SVI draws in unconstrained space instead of the identity (default).
 
     Returns
     -------
@@ -154,7 +155,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
         draws = {k: res.draws[k] for k in SITES}
         diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
     elif method == "nuts":
-        from .nuts import fit_nuts
+        from .nuts import fit_nuts, unconstrained_covariance
 
         import jax.numpy as jnp
         from numpyro.handlers import condition
@@ -171,8 +172,8 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
 
             k_svi, k_fit = jax.random.split(k_fit)
             sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, lr=lr,
-                         num_draws=max(num_chains, 200 if nuts_hidden == "svi" else 0), guide=guide,
-                         progress=progress)
+                         num_draws=max(num_chains, 1000 if (nuts_hidden == "svi" or nuts_mass == "svi") else 0),
+                         guide=guide, progress=progress)
             diag["svi_init_s"] = sv.compile_s + sv.run_s
             if nuts_hidden == "svi":
                 fixed = {k: jnp.asarray(np.mean(sv.draws[k], axis=0)) for k in ("W1", "b1")}
@@ -183,9 +184,17 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
                                             {k: jnp.asarray(sv.draws[k][c]) for k in sampled})
                              for c in range(num_chains)]
                 init = {k: jnp.stack([pc[k] for pc in per_chain]) for k in per_chain[0]}
+        imm = None
+        if nuts_mass == "svi":
+            if nuts_init != "svi" and nuts_hidden != "svi":
+                raise ValueError("nuts_mass='svi' needs an SVI fit (nuts_init='svi' or nuts_hidden='svi')")
+            imm = unconstrained_covariance(nuts_model, {"data": data}, {k: sv.draws[k] for k in sampled},
+                                           key=k_svi, dense=dense_mass)
+        elif nuts_mass != "identity":
+            raise ValueError(f"nuts_mass must be 'svi' or 'identity', got {nuts_mass!r}")
         res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
                        num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
-                       init_params=init, progress=progress)
+                       init_params=init, inverse_mass_matrix=imm, progress=progress)
         n_draws = res.draws["c0"].shape[0]
         draws = {k: (np.broadcast_to(np.asarray(fixed[k]), (n_draws,) + fixed[k].shape) if k in fixed
                      else res.draws[k]) for k in SITES}

@@ -33,7 +33,8 @@ is unvoiced)::
   across the three f0 points (3 × 3 correlation, LKJ prior) and along the
   syllables (AR(1), one coefficient per feature group).  The nine take-level sds
   (five residual sds, three offset sds, the range sd) are per (actor, style),
-  pooled on the log scale: ``log σ[a, s] = μ + τ_s η[s] + τ_a ε[a, s]``.
+  pooled on the log scale: ``log σ[a, s] = μ + τ_s η[s] + τ_a ε[a, s]``, the
+  residual sds optionally parametrised centred (``TakeConfig.sd_centring``, :func:`sd_levels`).
 - **Integrated out.**  Given the hidden layer and the scales, everything in the
   first four lines is linear with a Gaussian prior, and the take effects and the
   residual are Gaussian: the output-layer parameters ``θ_s = (c, γ, V, δc, δγ, β)``
@@ -53,7 +54,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "SD_NAMES",
+__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "new_actor_sd", "SD_NAMES",
            "hidden", "n_theta"]
 
 #: feature group -> (first output, number of outputs)
@@ -69,6 +70,25 @@ class TakeConfig(NamedTuple):
     hidden: int = 8
     w1_scale: float = 1.0
     inputs: str = "neutral"          # the take model reads the neutral take (the article's mode is "ramps")
+    sd_centring: str = "none"        # which log-sd levels are centred (:func:`sd_levels`): "none" or "residuals"
+
+
+#: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
+#: with a take holds some 20 syllables × its outputs of residuals, so its residual sd is well identified and
+#: a non-centred ``μ + τ ε`` ties ``τ`` and ``ε`` into a curved ridge; a take offset or range gain is one
+#: value per take, weakly identified, and stays non-centred (the usual funnel otherwise).  The same model
+#: either way (same prior, same likelihood); only what the samplers see differs.  Not the default: on
+#: EmoDB it did not, by itself, bring NUTS below the maximum tree depth (issue 10 notes), and the
+#: measured SVI figures were made with ``"none"``.
+CENTRED_SDS = np.arange(9) < 5
+
+
+def _centred(config: "TakeConfig", xp):
+    if config.sd_centring == "residuals":
+        return xp.asarray(CENTRED_SDS)
+    if config.sd_centring == "none":
+        return xp.zeros(9, bool)
+    raise ValueError(f"sd_centring must be 'residuals' or 'none', got {config.sd_centring!r}")
 
 
 def n_theta(config: TakeConfig, A: int, J: int) -> int:
@@ -84,11 +104,33 @@ def hidden(P, W1, b1):
     return jax.nn.sigmoid(jnp.einsum("...r,grh->...gh", P, W1) + b1)
 
 
-def sd_table(ls_mu, ls_tau, ls_eta, ls_eps, xp=None):
+def sd_levels(ls_mu, ls_tau, ls_eta, ls_eps, centred, xp=None):
+    """Log-sds per style (S, 9) and per (actor, style) (A, S, 9) from the sampled ``ls_eta``, ``ls_eps``.
+
+    ``log σ_s = μ + τ_s η_s`` and ``log σ_as = log σ_s + τ_a ε_as`` for the non-centred sds; where
+    ``centred`` (9,) is true, ``η`` and ``ε`` *are* those log-sds (their priors in :func:`take_model`
+    are then ``N(μ, τ_s)`` and ``N(log σ_s, τ_a)``): the same model, another parametrisation.
+    """
+    if xp is None:
+        import jax.numpy as xp
+    style = xp.where(centred, ls_eta, ls_mu + ls_tau[0] * ls_eta)
+    return style, xp.where(centred, ls_eps, style[None] + ls_tau[1] * ls_eps)
+
+
+def sd_table(ls_mu, ls_tau, ls_eta, ls_eps, centred=CENTRED_SDS, xp=None):
     """(A, S, 9) take-level sds from the log-scale hierarchy."""
     if xp is None:
         import jax.numpy as xp
-    return xp.exp(ls_mu + ls_tau[0] * ls_eta[None] + ls_tau[1] * ls_eps)
+    return xp.exp(sd_levels(ls_mu, ls_tau, ls_eta, ls_eps, xp.asarray(centred), xp=xp)[1])
+
+
+def new_actor_sd(draw: dict, config: "TakeConfig", z, xp=None):
+    """(S, 9) sds of a new actor: ``exp(log σ_s + τ_a z)`` with ``z`` (S, 9) standard normal."""
+    if xp is None:
+        import jax.numpy as xp
+    ls_tau = 0.5 * draw["ls_tau_raw"]
+    style, _ = sd_levels(draw["ls_mu"], ls_tau, draw["ls_eta"], draw["ls_eps"], _centred(config, xp), xp=xp)
+    return xp.exp(style + ls_tau[1] * z)
 
 
 def _ar1(phi, N: int, xp=None):
@@ -480,13 +522,17 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
     tau = tau_scale * numpyro.sample("tau_raw", dist.HalfNormal(1.0).expand([6, 5]).to_event(2))
     ls_mu = numpyro.sample("ls_mu", dist.Normal(jnp.log(jnp.asarray(_SD_PRIOR)), 1.0).to_event(1))
     ls_tau = 0.5 * numpyro.sample("ls_tau_raw", dist.HalfNormal(1.0).expand([2, 9]).to_event(2))
-    ls_eta = numpyro.sample("ls_eta", dist.Normal(0.0, 1.0).expand([S, 9]).to_event(2))
-    ls_eps = numpyro.sample("ls_eps", dist.Normal(0.0, 1.0).expand([A, S, 9]).to_event(3))
+    c = _centred(config, jnp)
+    ls_eta = numpyro.sample("ls_eta", dist.Normal(jnp.where(c, ls_mu, 0.0),
+                                                  jnp.where(c, ls_tau[0], 1.0)).expand([S, 9]).to_event(2))
+    style_ls = jnp.where(c, ls_eta, ls_mu + ls_tau[0] * ls_eta)
+    ls_eps = numpyro.sample("ls_eps", dist.Normal(jnp.where(c, style_ls, 0.0)[None],
+                                                  jnp.where(c, ls_tau[1], 1.0)).expand([A, S, 9]).to_event(3))
     u_phi = numpyro.sample("phi_raw", dist.Beta(2.0, 2.0).expand([G]).to_event(1))
     phi = -0.5 + 1.45 * u_phi
     L3 = numpyro.sample("L3", dist.LKJCholesky(3, concentration=2.0))
     params = {"W1": W1, "b1": b1, "c0": c0, "g0": g0, "V0": V0, "tau": tau, "phi": phi, "L3": L3,
-              "sd": sd_table(ls_mu, ls_tau, ls_eta, ls_eps)}
+              "sd": sd_table(ls_mu, ls_tau, ls_eta, ls_eps, c)}
     numpyro.factor("marginal", marginal_ll(params, data, config))
 
 
@@ -499,7 +545,8 @@ def derived(draw: dict, config: TakeConfig, xp=None) -> dict:
     return {"W1": config.w1_scale * draw["W1"], "b1": config.w1_scale * draw["b1"], "c0": draw["c0"],
             "g0": draw["g0"], "V0": draw["V0"], "tau": tau_scale * draw["tau_raw"],
             "phi": -0.5 + 1.45 * draw["phi_raw"], "L3": draw["L3"],
-            "sd": sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], draw["ls_eps"], xp)}
+            "sd": sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], draw["ls_eps"],
+                           _centred(config, xp), xp=xp)}
 
 
 def conditional_theta(draw: dict, data: dict, config: TakeConfig, key):

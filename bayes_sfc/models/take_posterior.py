@@ -79,14 +79,13 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
     import jax
     import jax.numpy as jnp
 
-    from .take import _group_parts, derived, sd_table
+    from .take import _group_parts, derived, new_actor_sd
 
     def one(draw, thetas, bk, actor_on, key, w, k):
         p = derived(draw, config)
         keys = jax.random.split(key, 4)
         # a new actor: its deviations and sds drawn around the style level; a blend mixes the styles' sds
-        eps = jax.random.normal(keys[0], (A, S, 9))
-        sd_new = w @ sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], eps)[0]
+        sd_new = w @ new_actor_sd(draw, config, jax.random.normal(keys[0], (A, S, 9))[0])
         sd_known = w @ p["sd"][bk["actor"][0]]
         sd = actor_on * sd_known + (1.0 - actor_on) * sd_new
         outs = []
@@ -152,7 +151,7 @@ def _plan_fn(S_all: int, num_draws: int | None, n_keys: int):
 def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, seeds: np.ndarray, w: np.ndarray,
                    k: float) -> np.ndarray:
     """The numpy twin of :func:`_predict_fn` (same model code, ``xp=numpy``); ``seeds`` (S', 2): per-draw keys."""
-    from .take import _group_parts, derived, sd_table
+    from .take import _group_parts, derived, new_actor_sd
 
     A, J, S = len(post.actors), len(post.sentences), len(post.styles)
     out = []
@@ -160,8 +159,7 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
         rng = np.random.default_rng(seeds[j].astype(np.uint64).tolist())
         draw = {k: np.asarray(post.draws[k][i], float) for k in SITES}
         p = derived(draw, post.config, xp=np)
-        sd_new = w @ sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"],
-                              rng.standard_normal((A, S, 9)), xp=np)[0]
+        sd_new = w @ new_actor_sd(draw, post.config, rng.standard_normal((A, S, 9))[0], xp=np)
         on = float(known)
         sd = on * (w @ p["sd"][int(bk["actor"][0])]) + (1.0 - on) * sd_new
         parts = []
