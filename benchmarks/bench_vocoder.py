@@ -19,7 +19,7 @@ from pathlib import Path
 
 
 def main(argv=None) -> int:
-    from bayes_sfc.evaluation.voice_quality_report import three_second_line, vocoder_speed
+    from bayes_sfc.reports.voice_quality import three_second_line, vocoder_speed
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=5)

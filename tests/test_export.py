@@ -91,7 +91,7 @@ def test_conversion_report_statistics():
     """The shape and spread statistics of the conversion report on hand-made contours."""
     import numpy as np
 
-    from bayes_sfc.evaluation.conversion_report import _sd_mean, _within_sd, _zigzag
+    from bayes_sfc.reports.conversion import _sd_mean, _within_sd, _zigzag
 
     line = np.array([[0.0, 1.0, 2.0], [2.0, 2.0, 2.0]])           # straight within each nucleus
     assert _zigzag(line) == 0.0

@@ -24,6 +24,7 @@ import soundfile as sf
 
 from bayes_sfc.cli.main import main
 from bayes_sfc.errors import InputError, OutputError
+from bayes_sfc.reports import Report
 
 from conftest import ROOT, TOY_SR, toy_signal
 from simulated import simulated_featureset
@@ -227,10 +228,10 @@ def test_3_libsndfile_error_becomes_output_error(tmp_path):
 # --- 5. report: output checked first, files all or none ------------------------------------------------
 
 def test_5_report_output_checked_before_the_work(tmp_path, capsys, monkeypatch):
-    import bayes_sfc.evaluation.features_report as fr
+    import bayes_sfc.reports.features as fr
 
     called = []
-    monkeypatch.setattr(fr, "build_report", lambda **k: called.append(1) or ({}, ""))
+    monkeypatch.setattr(fr, "build", lambda ctx: called.append(1) or Report({}, "", {}))
     (tmp_path / "file").write_text("x")
     rc, err = _cli(["report", "features", "--out", tmp_path / "file" / "reports", "--quiet"], capsys)
     _one_line(rc, err, "file", "not a folder")
@@ -244,9 +245,9 @@ def test_5_report_output_checked_before_the_work(tmp_path, capsys, monkeypatch):
 
 
 def test_5_report_files_all_or_none(tmp_path, capsys, monkeypatch):
-    import bayes_sfc.evaluation.features_report as fr
+    import bayes_sfc.reports.features as fr
 
-    monkeypatch.setattr(fr, "build_report", lambda **k: ({"a": 1.0}, "# features\n"))
+    monkeypatch.setattr(fr, "build", lambda ctx: Report({"a": 1.0}, "# features\n", {}))
     out = tmp_path / "reports"
     real = Path.write_text
 
@@ -580,9 +581,9 @@ def test_17_inventory_that_does_not_apply(tmp_path):
 
 
 def test_18_report_shared_data_not_found(tmp_path, capsys, monkeypatch):
-    import bayes_sfc.evaluation.features_report as fr
+    import bayes_sfc.reports.features as fr
 
-    monkeypatch.setattr(fr, "build_report", lambda **k: pytest.fail("the report must not run"))
+    monkeypatch.setattr(fr, "build", lambda ctx: pytest.fail("the report must not run"))
     rc, err = _cli(["report", "features", "--shared-data", tmp_path / "nonexistent", "--out", tmp_path / "r"], capsys)
     _one_line(rc, err, "nonexistent", "--shared-data: folder not found")
     assert _listing(tmp_path) == set()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bayes_sfc.corpus.directory import read_directory_corpus
-from bayes_sfc.evaluation.features_report import markdown, paired_deltas, rate_pair_section, synthetic_section
+from bayes_sfc.reports.features import markdown, paired_deltas, rate_pair_section, synthetic_section
 from bayes_sfc.features.extract import extract_features
 from bayes_sfc.synthetic import generate_corpus, load_prototypes
 

@@ -278,7 +278,7 @@ def test_variant_keys_depend_on_the_style():
 def test_comparison_on_folds_scores_every_predictor_on_the_same_values(tfs):
     """compare_on_folds: anchors and take model on the same held-out takes; PPC and report tables build."""
     from bayes_sfc.evaluation.take_eval import compare_on_folds
-    from bayes_sfc.evaluation.take_report import comparison_markdown, ppc_markdown
+    from bayes_sfc.reports.generators_take import comparison_markdown, ppc_markdown
 
     r = compare_on_folds(tfs, [["s8", "s9"]], steps=200, take_steps=300, num_draws=40, ramps_models=False)
     n_expr = sum(u["sentence"] in ("s8", "s9") and u["style"] != "neutral" for u in tfs.utterances)
@@ -337,9 +337,9 @@ def test_sbc_ranks_every_quantity_of_every_refit(tmp_path, monkeypatch):
     """Batched SBC refits: ranks in 0 … num_draws for every quantity, and the report renders them."""
     import jax
 
-    from bayes_sfc.evaluation.sbc_report import markdown, ranks_figure
     from bayes_sfc.evaluation.sbc_take import run_sbc
     from bayes_sfc.models.take import n_theta, TakeConfig
+    from bayes_sfc.reports.sbc import markdown, ranks_figure
 
     td = build_take_data(take_featureset(n_sentences=3))
     ck = tmp_path / "ck.npz"

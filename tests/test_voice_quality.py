@@ -217,10 +217,12 @@ def test_prosody_columns_and_functionals():
         egemaps_functionals([harmonic()])
 
 
-def test_report_without_data_measures_speed():
-    from bayes_sfc.evaluation.voice_quality_report import build_report
+def test_report_without_data_measures_speed(tmp_path):
+    from bayes_sfc.reports import ReportContext
+    from bayes_sfc.reports.voice_quality import build
 
-    metrics, md = build_report(shared_data=None)
+    metrics, md, figures = build(ReportContext(out=tmp_path, shared_data=None))
+    assert figures == {}
     assert metrics["emodb"] is None and metrics["speed"]["world_over_psola"] > 0
     assert "# Voice quality" in md and "EmoDB is absent" in md
 
@@ -250,7 +252,7 @@ def test_emodb_functionals_and_copies(emodb_dir):
     """A few real takes: 88 finite functionals; WORLD and PSOLA copies keep the length (report §3)."""
     from bayes_sfc.corpus.resolve import open_corpus
     from bayes_sfc.evaluation.egemaps_listener import egemaps_functionals
-    from bayes_sfc.evaluation.voice_quality_report import _copies
+    from bayes_sfc.reports.voice_quality import _copies
 
     c = open_corpus(f"emodb:{emodb_dir}")
     X = egemaps_functionals([u.audio for u in c[:3]])

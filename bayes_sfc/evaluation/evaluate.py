@@ -378,7 +378,8 @@ def evaluate(model, corpus_spec: str, *, out, samples: int = 5, seed: int = 0, n
     from ..errors import OutputError
     from ..io import atomic_dir, atomic_write_json, atomic_write_text
     from ..seeds import check_seed
-    from .evaluation_report import figures, markdown_section
+    from .figures import figures
+    from .tables import markdown_section
 
     seed = check_seed(seed)     # 0 … 2**32-1: larger seeds overflow PRNGKey
 

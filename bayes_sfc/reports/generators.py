@@ -13,10 +13,14 @@ from pathlib import Path
 import numpy as np
 
 from ..features.featureset import FeatureSet
+from .base import Report, ReportContext
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["build_report", "lso_evaluation", "pooling_experiment", "prototype_coverage"]
+__all__ = ["build", "FILES", "lso_evaluation", "pooling_experiment", "prototype_coverage"]
+
+#: (metrics file, markdown file) written by ``bayes-sfc report``
+FILES = ("generators.json", "generators.md")
 
 
 def _settings(fast: bool) -> dict:
@@ -56,7 +60,7 @@ def lso_evaluation(fs: FeatureSet, *, key, st: dict, progress: bool = False) -> 
     """Leave-sentences-out folds over all actors and styles."""
     import jax
 
-    from .heldout import predict_heldout, score, sentence_folds
+    from ..evaluation.heldout import predict_heldout, score, sentence_folds
 
     folds = sentence_folds(fs, n_folds=st["folds"], seed=0)
     preds, timings = [], []
@@ -77,7 +81,7 @@ def pooling_experiment(fs: FeatureSet, *, key, st: dict, actor: str, n_train_sen
     """Give ``actor`` only ``n_train_sentences`` training sentences; held-out error, pooled vs independent."""
     import jax
 
-    from .heldout import predict_heldout, score, sentence_folds
+    from ..evaluation.heldout import predict_heldout, score, sentence_folds
 
     folds = sentence_folds(fs, n_folds=st["folds"], seed=0)
     res = {"actor": actor, "n_train_sentences": n_train_sentences, "folds": []}
@@ -161,8 +165,9 @@ def nuts_full(fs: FeatureSet, *, key, st: dict) -> dict:
             "warnings": post.inference["warnings"]}
 
 
-def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bool = False,
-                 progress: bool = False) -> tuple[dict, str]:
+def build(ctx: ReportContext) -> Report:
+    """Every comparison of the module docstring that has its data (no figures)."""
+    shared_data, seed, fast, progress = ctx.shared_data, ctx.seed, ctx.fast, ctx.progress
     from ..jaxconfig import configure
 
     configure()
@@ -171,9 +176,9 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
     from ..corpus.resolve import open_corpus
     from ..features.extract import extract_features
     from ..synthetic import NOISE, ensure_corpus, load_prototypes
-    from .heldout import sentence_folds
-    from .take_eval import actor_splits, compare_on_folds
-    from .take_report import noise_recovery, nuts_vs_svi, prototype_coverage_take
+    from ..evaluation.heldout import sentence_folds
+    from ..evaluation.take_eval import actor_splits, compare_on_folds
+    from .generators_take import noise_recovery, nuts_vs_svi, prototype_coverage_take
 
     st = _settings(fast)
     key = jax.random.PRNGKey(seed)
@@ -206,7 +211,7 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
     m["synthetic_noise"] = noise_recovery(posts[0][0], NOISE)
     # the pooling experiment of the ramps-only generators (pooling_experiment) is no longer run by default:
     # it is about the previous model; the take model's own pooling experiment is still to be written
-    return m, markdown(m)
+    return Report(m, markdown(m), {})
 
 
 def _fmt(x, p=3):
@@ -255,7 +260,7 @@ def _pooling_table(p: dict, where: str) -> list[str]:
 
 
 def markdown(m: dict) -> str:
-    from .take_report import comparison_markdown, nuts_markdown, ppc_markdown, prototype_markdown
+    from .generators_take import comparison_markdown, nuts_markdown, ppc_markdown, prototype_markdown
 
     st = m["settings"]
     L = ["# Contour generators: held-out evaluation", "",

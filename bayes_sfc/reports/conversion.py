@@ -65,7 +65,12 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["build_report", "analyse_conversion", "repeated_take_spread", "markdown"]
+from .base import Report, ReportContext
+
+__all__ = ["build", "FILES", "analyse_conversion", "repeated_take_spread", "markdown"]
+
+#: (metrics file, markdown file) written by ``bayes-sfc report``
+FILES = ("conversion.json", "conversion.md")
 
 SAMPLES = 5
 
@@ -370,7 +375,7 @@ def _convert_and_analyse(model, *, wav, textgrid, style, actor, inventory, workd
 def emodb_conversions(fs, corpus, *, st: dict, seed: int, workdir: Path, progress: bool = False) -> dict:
     """Leave-sentences-out conversions of EmoDB's held-out neutral takes."""
     from ..corpus.export import write_utterance_textgrid
-    from .heldout import sentence_folds
+    from ..evaluation.heldout import sentence_folds
 
     folds = sentence_folds(fs, n_folds=st["emodb_folds"], seed=seed)[:st["emodb_folds_used"]]
     by_id = {u.id: u for u in corpus}
@@ -575,9 +580,9 @@ def _spread_comparison(convs: list[dict], real: list[dict]) -> list[dict]:
     return out
 
 
-def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bool = False,
-                 progress: bool = False) -> tuple[dict, str]:
-    """Run every conversion and measurement; return (metrics, markdown)."""
+def build(ctx: ReportContext) -> Report:
+    """Run every conversion and measurement; writes the variants figure into ``ctx.out``."""
+    shared_data, out, seed, fast, progress = ctx.shared_data, ctx.out, ctx.seed, ctx.fast, ctx.progress
     from ..jaxconfig import configure
 
     configure()
@@ -628,7 +633,7 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
                               for k in MEAN_KEYS}
     m["timings"]["total_s"] = time.perf_counter() - t_start
     md = markdown(_json_clean(m, digits=None))          # the markdown from full-precision values
-    return _json_clean(m), md
+    return Report(_json_clean(m), md, {"variants_f0": m["figure"]} if m["figure"] else {})
 
 
 #: what conversion.json keeps of each conversion's variants (the summaries pool all values): these

@@ -19,7 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["build_report", "markdown", "ranks_figure"]
+from .base import Report, ReportContext
+
+__all__ = ["build", "FILES", "markdown", "ranks_figure"]
+
+#: (metrics file, markdown file) written by ``bayes-sfc report``
+FILES = ("sbc.json", "sbc.md")
 
 log = logging.getLogger(__name__)
 
@@ -80,9 +85,9 @@ def markdown(m: dict) -> str:
     return "\n".join(L)
 
 
-def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bool = False,
-                 progress: bool = False) -> tuple[dict, str]:
-    """Run the SBC (module docstring); returns (metrics, markdown) and writes the rank figure into ``out``."""
+def build(ctx: ReportContext) -> Report:
+    """Run the SBC (module docstring); writes the rank figure into ``ctx.out``."""
+    shared_data, out, seed, fast, progress = ctx.shared_data, ctx.out, ctx.seed, ctx.fast, ctx.progress
     import time
 
     from ..jaxconfig import configure
@@ -93,7 +98,7 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
     from ..corpus.resolve import open_corpus
     from ..features.extract import extract_features
     from ..models.take_data import build_take_data
-    from .sbc_take import run_sbc
+    from ..evaluation.sbc_take import run_sbc
 
     st = _settings(fast)
     emodb = None if shared_data is None else Path(shared_data) / "emodb"
@@ -115,4 +120,4 @@ def build_report(*, shared_data: Path | None, out: Path, seed: int = 0, fast: bo
          "wall_s": time.perf_counter() - t0}
     ranks_figure(res, Path(out) / "sbc_ranks.png")
     ck.unlink(missing_ok=True)
-    return m, markdown(m)
+    return Report(m, markdown(m), {"ranks": "sbc_ranks.png"})

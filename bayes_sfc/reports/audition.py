@@ -20,6 +20,13 @@ import time
 import warnings
 from pathlib import Path
 
+from .base import Report, ReportContext
+
+__all__ = ["build", "FILES", "LINES", "STYLES"]
+
+#: (metrics file, markdown file) written by ``bayes-sfc report``
+FILES = ("audition.json", "audition.md")
+
 log = logging.getLogger(__name__)
 
 STYLES = ("doubtful", "scandalized")
@@ -27,8 +34,9 @@ STYLES = ("doubtful", "scandalized")
 LINES = ((STYLES[0], 1.0, None), (STYLES[1], 0.5, None), (STYLES[0], 1.0, {STYLES[0]: 0.6, STYLES[1]: 0.4}))
 
 
-def build_report(*, out, seed: int = 0, fast: bool = False, progress: bool = False) -> tuple[dict, str]:
-    """Write the screenshots into ``out``; return (metrics, markdown)."""
+def build(ctx: ReportContext) -> Report:
+    """Write the screenshots into ``ctx.out`` (module docstring)."""
+    seed, fast, progress = ctx.seed, ctx.fast, ctx.progress
     from ..corpus.directory import read_directory_corpus
     from ..errors import BayesSfcError
     from ..features.extract import extract_features
@@ -36,10 +44,10 @@ def build_report(*, out, seed: int = 0, fast: bool = False, progress: bool = Fal
     from ..models.store import save_model
     from ..synthesis.convert import convert
     from ..synthetic import generate_corpus
-    from .browser import dump_dom, find_chromium, media_durations, screenshot
-    from .page import build_audition
+    from ..audition.browser import dump_dom, find_chromium, media_durations, screenshot
+    from ..audition.page import build_audition
 
-    out = Path(out)
+    out = Path(ctx.out)
     exe = find_chromium()
     if exe is None:
         raise BayesSfcError("report audition needs headless Chromium (apt-get install chromium)")
@@ -88,5 +96,5 @@ def build_report(*, out, seed: int = 0, fast: bool = False, progress: bool = Fal
         "", "![audition page](audition_screenshot.png)", "",
         "The blind A/B/X page (labels hidden; answers downloaded as JSON):", "",
         "![A/B/X page](audition_abx_screenshot.png)", ""])
-    return metrics, md
+    return Report(metrics, md, {"page": shot.name, "abx": abx.name})
 

@@ -16,7 +16,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["motion_prototype_coverage", "blink_rate_coverage", "build_report", "markdown"]
+from .base import Report, ReportContext
+
+__all__ = ["motion_prototype_coverage", "blink_rate_coverage", "build", "FILES", "markdown"]
+
+#: (metrics file, markdown file) written by ``bayes-sfc report``
+FILES = ("visual.json", "visual.md")
 
 
 def motion_prototype_coverage(model, truth: dict, *, key, num_draws: int = 200) -> dict:
@@ -139,7 +144,9 @@ def _groups(channels) -> dict:
     return {g: [channels[i] for i in v] for g, v in idx.items() if v}
 
 
-def build_report(*, shared_data=None, out=None, seed: int = 0, fast: bool = False, progress: bool = False):
+def build(ctx: ReportContext) -> Report:
+    """FACEGOOD (when present) and the embedded corpus's motion and blinks (no figures)."""
+    shared_data, seed, fast, progress = ctx.shared_data, ctx.seed, ctx.fast, ctx.progress
     import warnings
 
     from ..jaxconfig import configure
@@ -165,7 +172,7 @@ def build_report(*, shared_data=None, out=None, seed: int = 0, fast: bool = Fals
          "motion": motion_prototype_coverage(model, truth, key=jax.random.PRNGKey(seed)),
          "blinks": blink_rate_coverage(model, truth), "fit": model.generators.inference["timing"],
          "gv": model.meta.get("gv"), "warnings": [str(w.message) for w in caught]}
-    return m, markdown(m)
+    return Report(m, markdown(m), {})
 
 
 def markdown(m: dict) -> str:

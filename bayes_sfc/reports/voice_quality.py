@@ -35,8 +35,13 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["EXPECTED", "build_report", "listener_section", "paired_vq_section", "copy_synthesis_section",
+from .base import Report, ReportContext
+
+__all__ = ["EXPECTED", "build", "FILES", "listener_section", "paired_vq_section", "copy_synthesis_section",
            "tilt_section", "vocoder_speed", "three_second_line"]
+
+#: (metrics file, markdown file) written by ``bayes-sfc report``
+FILES = ("voice_quality.json", "voice_quality.md")
 
 log = logging.getLogger(__name__)
 
@@ -80,7 +85,7 @@ def listener_section(corpus, X: np.ndarray, *, seed: int = 0, n_folds: int = 4) 
 
     Returns the metrics and, per fold, ``(test take indices, full listener, prosody listener)``.
     """
-    from .egemaps_listener import prosody_columns, egemaps_names, scores, sentence_folds, \
+    from ..evaluation.egemaps_listener import prosody_columns, egemaps_names, scores, sentence_folds, \
         listen_egemaps, train_egemaps_listener
 
     utts = list(corpus)
@@ -181,7 +186,7 @@ def _copies(utt, *, praat_seed: int = 0):
 def copy_synthesis_section(corpus, X: np.ndarray, per_fold: list, *, progress: bool = False,
                            max_takes: int | None = None) -> dict:
     """eGeMAPS distances of WORLD and PSOLA copies to the originals, and unchanged listener answers."""
-    from .egemaps_listener import egemaps_functionals, egemaps_names, likelihood_ratio_test, listen_egemaps, \
+    from ..evaluation.egemaps_listener import egemaps_functionals, egemaps_names, likelihood_ratio_test, listen_egemaps, \
         prosody_columns, scores
 
     utts = list(corpus)
@@ -334,13 +339,13 @@ def _f(x, d=2):
     return "–" if x is None or not np.isfinite(x) else f"{x:.{d}f}"
 
 
-def build_report(*, shared_data, out=None, seed: int = 0, fast: bool = False, progress: bool = False
-                 ) -> tuple[dict, str]:
-    """Measure everything in the module docstring; returns (metrics, markdown).
+def build(ctx: ReportContext) -> Report:
+    """Measure everything in the module docstring (no figures).
 
     ``fast`` keeps 12 copy-synthesised takes and 2 tilt takes (for tests).
     Without ``shared_data/emodb`` only the speed section is measured (on a toy line).
     """
+    shared_data, seed, fast, progress = ctx.shared_data, ctx.seed, ctx.fast, ctx.progress
     from ..corpus.resolve import open_corpus
     from ..features.extract import extract_features
 
@@ -355,9 +360,9 @@ def build_report(*, shared_data, out=None, seed: int = 0, fast: bool = False, pr
         metrics["emodb"] = None
         md += ["EmoDB is absent: only the speed section was measured (toy line).", ""]
         md += _speed_md(metrics["speed"])
-        return metrics, "\n".join(md) + "\n"
+        return Report(metrics, "\n".join(md) + "\n", {})
     corpus = open_corpus(f"emodb:{emodb}")
-    from .egemaps_listener import egemaps_functionals
+    from ..evaluation.egemaps_listener import egemaps_functionals
 
     X = egemaps_functionals([u.audio for u in corpus])
     lres, per_fold = listener_section(corpus, X, seed=seed)
@@ -438,7 +443,7 @@ def build_report(*, shared_data, out=None, seed: int = 0, fast: bool = False, pr
     md += ["", f"Correlation of the requested tilt (dB/octave) with the measured alpha-ratio change: "
                f"{T['corr_tilt_vs_measured_alpha']:.3f}.", ""]
     md += _speed_md(metrics["speed"])
-    return metrics, "\n".join(md) + "\n"
+    return Report(metrics, "\n".join(md) + "\n", {})
 
 
 def _speed_md(s: dict) -> list[str]:

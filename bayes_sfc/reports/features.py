@@ -19,8 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from ..features.featureset import FeatureSet
+from .base import Report, ReportContext
 
-__all__ = ["paired_deltas", "emodb_section", "rate_pair_section", "synthetic_section", "build_report"]
+__all__ = ["paired_deltas", "emodb_section", "rate_pair_section", "synthetic_section", "build", "FILES"]
+
+#: (metrics file, markdown file) written by ``bayes-sfc report``
+FILES = ("features.json", "features.md")
 
 
 def paired_deltas(fs: FeatureSet) -> list[dict]:
@@ -113,8 +117,9 @@ def synthetic_section(fs: FeatureSet, truth: dict) -> dict:
     return res
 
 
-def build_report(*, shared_data: Path | None, synthetic_seed: int = 0, progress: bool = False) -> tuple[dict, str]:
-    """Compute every section that has its data; return (metrics, markdown)."""
+def build(ctx: ReportContext) -> Report:
+    """Compute every section that has its data (no figures)."""
+    shared_data, synthetic_seed, progress = ctx.shared_data, ctx.seed, ctx.progress
     from ..corpus.resolve import open_corpus
     from ..features.extract import extract_features
     from ..synthetic import ensure_corpus, load_prototypes
@@ -129,7 +134,7 @@ def build_report(*, shared_data: Path | None, synthetic_seed: int = 0, progress:
     cdir = ensure_corpus(seed=synthetic_seed, progress=progress)
     fs = extract_features(open_corpus(f"synthetic:{synthetic_seed}", progress=progress), progress=progress)
     metrics["synthetic"] = synthetic_section(fs, load_prototypes(cdir))
-    return metrics, markdown(metrics)
+    return Report(metrics, markdown(metrics), {})
 
 
 def markdown(m: dict) -> str:

@@ -1,0 +1,145 @@
+"""Markdown tables of one held-out evaluation's metrics, and its headline checks.
+
+Used by ``bayes-sfc evaluate`` and the evaluation report (:mod:`bayes_sfc.reports.evaluation`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["markdown_section", "headline", "fmt", "GROUP_UNITS", "VAR_UNITS"]
+
+GROUP_UNITS = {"melody": "st", "rhythm": "", "energy": "dB"}
+VAR_UNITS = {"f0_st": "st", "C": "", "energy_db": "dB"}
+
+
+def fmt(x, p: int = 3) -> str:
+    """``x`` with ``p`` decimals; "–" for None and non-finite floats."""
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "–"
+    return f"{x:.{p}f}" if isinstance(x, float) else str(x)
+
+
+def headline(metrics: dict) -> list[dict]:
+    """The checks the evaluation issue asks about, with their values (nothing is hidden when they fail)."""
+    c = metrics.get("contours", {}).get("melody", {})
+    b = c.get("baseline", {})
+    lis = metrics.get("listener", {})
+    conv = lis.get("converted", {})
+    var = metrics.get("variants", {}).get("f0_st", {})
+    rows = []
+    if b:
+        rows.append({"check": "posterior-mean f0 RMSE ≤ baseline (st, same values)",
+                     "value": f"{fmt(b.get('rmse_bayes_same_rows'), 2)} vs {fmt(b.get('rmse'), 2)}",
+                     "holds": bool(b.get("rmse_bayes_same_rows", np.inf) <= b.get("rmse", -np.inf))})
+    if c:
+        cov = c.get("coverage90", float("nan"))
+        rows.append({"check": "f0 90 % interval coverage in [0.85, 0.95]", "value": fmt(cov, 3),
+                     "holds": bool(0.85 <= cov <= 0.95)})
+    if conv and "real" in lis:
+        r = conv.get("macro_f1_ratio_to_real", float("nan"))
+        rows.append({"check": "listener macro-F1 converted ≥ 0.9 × real",
+                     "value": f"{fmt(conv['macro_f1'], 2)} vs {fmt(lis['real']['macro_f1'], 2)} (ratio {fmt(r, 2)})",
+                     "holds": bool(np.isfinite(r) and r >= 0.9)})
+        if "oracle" in lis:
+            ro = conv.get("accuracy_ratio_to_oracle", float("nan"))
+            rows.append({"check": "listener accuracy converted ≥ 0.9 × oracle (real prosody, same synthesis)",
+                         "value": f"{fmt(conv.get('accuracy'), 2)} vs {fmt(lis['oracle'].get('accuracy'), 2)} "
+                                  f"(ratio {fmt(ro, 2)}; real takes {fmt(lis['real'].get('accuracy'), 2)})",
+                         "holds": bool(np.isfinite(ro) and ro >= 0.9)})
+        lr = conv.get("lr_test_vs_real", {})
+        bt = lr.get("bootstrap_by_line", {})
+        gi = bt.get("G_interval")
+        rows.append({"check": "LR test converted vs real responses (p > 0.05: no detectable difference)",
+                     "value": f"G = {fmt(lr.get('G'), 1)}, dof {lr.get('dof')}, p = {fmt(lr.get('p_value'), 3)}"
+                              + (f"; G 95 % bootstrap by line [{fmt(gi[0], 1)}, {fmt(gi[1], 1)}], "
+                                 f"p > 0.05 in {fmt(100 * bt['share_p_above_0.05'], 0)} % of resamples" if gi else ""),
+                     "holds": bool(lr.get("p_value", 0) > 0.05)})
+    if var:
+        dr = var.get("diversity_ratio", float("nan"))
+        rows.append({"check": "f0 diversity / real repeated-take spread in [0.5, 2]", "value": fmt(dr, 2),
+                     "holds": bool(np.isfinite(dr) and 0.5 <= dr <= 2)})
+    return rows
+
+
+def _headline_md(rows: list[dict]) -> list[str]:
+    out = ["| check | value | holds |", "|---|---|---|"]
+    out += [f"| {r['check']} | {r['value']} | {'yes' if r['holds'] else '**no**'} |" for r in rows]
+    return out
+
+
+def markdown_section(m: dict, *, figures: dict | None = None, level: int = 2) -> list[str]:
+    """Markdown tables (and figure links) of one evaluation's metrics."""
+    h = "#" * level
+    figures = figures or {}
+    L = [f"{h} Headline", ""] + _headline_md(headline(m)) + [""]
+    runs = m.get("runs", {})
+    if runs:
+        held = runs.get("held_out_sentences", [])
+        L += [f"Held-out sentences: {'; '.join(', '.join(x) for x in held)} "
+              f"({sum(runs.get('n_heldout_expressive_takes', []))} expressive takes scored; "
+              f"{sum(runs.get('n_converted_inputs', []))} neutral inputs converted, "
+              f"{sum(runs.get('n_conversions', []))} conversions).", ""]
+    L += [f"{h} Contours (held-out expressive takes)", "",
+          "| group | n | RMSE Bayes mean | RMSE baseline | RMSE copy-neutral | corr Bayes | corr baseline "
+          "| corr copy-neutral | cov50 | cov90 | CRPS Bayes | CRPS baseline |", "|---|" + "---|" * 11]
+    for g, r in m.get("contours", {}).items():
+        b = r.get("baseline", {})
+        u = GROUP_UNITS.get(g, "")
+        L.append(f"| {g}{' (' + u + ')' if u else ''} | {r['n_values']} | {fmt(r['rmse_bayes'])} | {fmt(b.get('rmse'))} | "
+                 f"{fmt(r['rmse_copy_neutral'])} | {fmt(r.get('corr_bayes'))} | {fmt(b.get('corr'))} | "
+                 f"{fmt(r.get('corr_copy_neutral'))} | {fmt(r['coverage50'])} | {fmt(r['coverage90'])} | "
+                 f"{fmt(r['crps_bayes'])} | {fmt(b.get('crps'))} |")
+    L += ["", "RMSE and correlation of the baseline are over the values it can predict (a (actor, style) it saw); "
+          "the Bayesian figures on those same values: "
+          + "; ".join(f"{g} {fmt(r.get('baseline', {}).get('rmse_bayes_same_rows'))}"
+                      for g, r in m.get("contours", {}).items()) + ".", ""]
+    if "calibration" in figures:
+        L += [f"![calibration]({figures['calibration']})", ""]
+    lis = m.get("listener", {})
+    if lis:
+        L += [f"{h} Automatic listener", "",
+              "Trained on the real expressive takes of the training sentences (statistics of "
+              "`bayes_sfc.evaluation.listener`), applied to held-out takes.", "",
+              "| stimuli | n | macro-F1 | " + " | ".join(f"F1 {s}" for s in lis[next(iter(lis))]["labels"]) + " |",
+              "|---|---|---|" + "---|" * len(lis[next(iter(lis))]["labels"])]
+        for name, r in lis.items():
+            L.append(f"| {name} | {r['n']} | {fmt(r['macro_f1'], 2)} | "
+                     + " | ".join(fmt(r["f1"][s], 2) for s in r["labels"]) + " |")
+        L.append("")
+        L.append("Accuracy: " + "; ".join(f"{name} {fmt(r.get('accuracy'), 2)}" for name, r in lis.items())
+                 + ".  The *oracle* renders each held-out real take's own measured prosody (f0 points, durations, "
+                   "energy) onto its neutral take through the conversion's synthesis path: the ceiling of a "
+                   "prosody-only conversion.")
+        L.append("")
+        for name in ("oracle", "converted", "baseline"):
+            t = lis.get(name, {}).get("lr_test_vs_real")
+            if t:
+                bt = t.get("bootstrap_by_line", {})
+                extra = (f"; bootstrap by line ({bt['n_lines']} lines, {bt['n_boot']} resamples): G 95 % "
+                         f"[{fmt(bt['G_interval'][0], 1)}, {fmt(bt['G_interval'][1], 1)}], p > 0.05 in "
+                         f"{fmt(100 * bt['share_p_above_0.05'], 0)} %" if bt.get("G_interval") else "")
+                L.append(f"- LR test {name} vs real: G = {fmt(t['G'], 2)}, dof {t['dof']}, p = {fmt(t['p_value'], 4)} "
+                         f"({t['n_synthetic']} vs {t['n_real']} responses; {t['responses']}{extra})")
+        L.append("")
+        if "confusion" in figures:
+            L += [f"![confusion matrices]({figures['confusion']})", ""]
+    var = m.get("variants", {})
+    if var.get("n_lines"):
+        L += [f"{h} Variants (measured on the converted audio)", "",
+              f"{var['n_lines']} converted lines of {var['n_variants']} variants, {var['n_lines_with_real_take']} "
+              f"with a real take of the same actor, sentence and style; real spread from "
+              f"{var['n_real_repeat_groups']} groups of repeated takes.", "",
+              "| feature | variants | copy-neutral | baseline | mean of N | error of mean | best of N | diversity "
+              "| real spread | diversity ratio |", "|---|" + "---|" * 9]
+        for f in VAR_UNITS:
+            for key, label in (("variants", "with process draws"), ("variants_no_process", "without process draws")):
+                if f in m.get(key, {}):
+                    d = m[key][f]
+                    L.append(f"| {f} | {label} | " + " | ".join(fmt(d.get(k)) for k in
+                             ("copy_neutral", "baseline", "mean_of_n", "of_mean", "best_of_n", "diversity",
+                              "real_spread", "diversity_ratio")) + " |")
+        L.append("")
+        if "variants" in figures:
+            L += [f"![variants]({figures['variants']})", ""]
+    return L
