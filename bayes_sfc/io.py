@@ -33,6 +33,7 @@ import re
 import secrets
 import shutil
 import stat
+import sys
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -45,7 +46,8 @@ except ImportError:  # pragma: no cover
     fcntl = None
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_path", "atomic_dir",
-           "atomic_files", "check_output", "probe_writable", "output_lock", "OutputExistsError", "TMP_TAG", "sha256_file"]
+           "atomic_files", "check_output", "probe_writable", "output_lock", "OutputExistsError", "TMP_TAG", "sha256_file",
+           "save_figure"]
 
 #: Tag of every temporary name this module makes (what the sweep of stale temporaries looks for).
 TMP_TAG = "bayes_sfc-tmp"
@@ -457,3 +459,14 @@ def read_manifest(path: str | Path, *, field: str, value: str, version: int, err
     if doc.get("schema_version") != version:
         raise error(path, f"schema version {doc.get('schema_version')!r} is not the supported {version}")
     return doc
+
+
+def save_figure(fig, path: str | Path, *, dpi: int = 110) -> Path:
+    """Save ``fig`` atomically (PNG unless the suffix says otherwise) and close it (if pyplot manages it)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png", metadata={"Software": None}
+                    if path.suffix in ("", ".png") else None)
+    if "matplotlib.pyplot" in sys.modules:      # a figure made without pyplot needs no closing
+        sys.modules["matplotlib.pyplot"].close(fig)
+    return path

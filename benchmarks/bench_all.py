@@ -71,8 +71,8 @@ def _options(argv=None) -> argparse.Namespace:
 
 def run(a: argparse.Namespace) -> tuple[list[tuple[str, str, float, str]], dict]:
     """Measure everything; returns the table rows (key, label, ratio, context) and the raw seconds."""
-    from bayes_sfc.corpus.resolve import open_corpus
     from bayes_sfc.features.featureset import save_features
+    from bayes_sfc.sources import open_corpus
 
     corpus = open_corpus(a.corpus)
     raw = {}

@@ -145,7 +145,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
 
-    from bayes_sfc.corpus.resolve import open_corpus
+    from bayes_sfc.sources import open_corpus
 
     corpus = open_corpus(f"synthetic:{a.seed}")
     take = neutral_take(corpus)

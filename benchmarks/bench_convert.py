@@ -146,8 +146,8 @@ def main() -> int:
     configure()
     import jax
 
-    from bayes_sfc.corpus.resolve import open_corpus
     from bayes_sfc.models.baseline import baseline_predict
+    from bayes_sfc.sources import open_corpus
 
     corpus = open_corpus(f"synthetic:{args.seed}")
     take = neutral_take(corpus)

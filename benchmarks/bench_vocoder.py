@@ -28,7 +28,7 @@ def main(argv=None) -> int:
     emodb = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "emodb"
     corpus = None
     if emodb.is_dir():
-        from bayes_sfc.corpus.resolve import open_corpus
+        from bayes_sfc.sources import open_corpus
 
         corpus = open_corpus(f"emodb:{emodb}")
     y, sr = three_second_line(corpus)

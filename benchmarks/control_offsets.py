@@ -59,8 +59,8 @@ def main(argv=None) -> int:
 
     import tempfile
 
-    from bayes_sfc.corpus.resolve import open_corpus
     from bayes_sfc.models.store import load_model
+    from bayes_sfc.sources import open_corpus
     from bayes_sfc.synthesis.convert import load_neutral
 
     model = load_model(a.model)

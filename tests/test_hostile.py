@@ -165,7 +165,7 @@ def test_2_seed_range_in_the_api(fitted, tmp_path):
     with pytest.raises(InputError, match="--seed"):
         convert(fitted["models"][0], wav="w", textgrid="t", style="happy", out=tmp_path / "o", seed=2 ** 63)
     with pytest.raises(InputError, match="synthetic corpus seed"):
-        from bayes_sfc.corpus.resolve import open_corpus
+        from bayes_sfc.sources import open_corpus
 
         open_corpus(f"synthetic:{2 ** 64}")
 
@@ -570,7 +570,7 @@ def test_17_unknown_inventory_rejected(spec, tmp_path, capsys):
 
 
 def test_17_inventory_that_does_not_apply(tmp_path):
-    from bayes_sfc.corpus.resolve import open_corpus
+    from bayes_sfc.sources import open_corpus
 
     with pytest.raises(InputError, match="--inventory fr-ipa does not apply: emodb corpora are labelled in de-sampa"):
         open_corpus(f"emodb:{tmp_path}", inventory="fr-ipa")

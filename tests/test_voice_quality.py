@@ -124,9 +124,9 @@ def test_paired_differential_aligns_with_the_neutral_take():
 
 def test_extract_with_voice_quality_on_emodb(emodb_dir):
     from bayes_sfc.corpus.model import Corpus
-    from bayes_sfc.corpus.resolve import open_corpus
     from bayes_sfc.features.extract import extract_features
     from bayes_sfc.features.voice_quality import paired_differential
+    from bayes_sfc.sources import open_corpus
 
     c = open_corpus(f"emodb:{emodb_dir}")
     keep = [u for u in c if u.actor == "03" and u.sentence == "a01" and u.style in ("neutral", "anger")][:3]
@@ -250,9 +250,9 @@ def test_examples(name):
 
 def test_emodb_functionals_and_copies(emodb_dir):
     """A few real takes: 88 finite functionals; WORLD and PSOLA copies keep the length (report §3)."""
-    from bayes_sfc.corpus.resolve import open_corpus
     from bayes_sfc.evaluation.egemaps_listener import egemaps_functionals
     from bayes_sfc.reports.voice_quality import _copies
+    from bayes_sfc.sources import open_corpus
 
     c = open_corpus(f"emodb:{emodb_dir}")
     X = egemaps_functionals([u.audio for u in c[:3]])

@@ -27,13 +27,13 @@ def run(args) -> int:
 
     import numpy as np
 
-    from ..corpus.resolve import open_corpus
     from ..errors import InputError
     from ..features.extract import extract_all
     from ..features.featureset import save_features
     from ..features.summary import summary_text
-    from ..io import atomic_write_text
-    from ..plots import save_figure, style_f0_by_length
+    from ..io import atomic_write_text, save_figure
+    from ..plots import style_f0_by_length
+    from ..sources import open_corpus
 
     from ..io import check_output
 

@@ -25,12 +25,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     import time
 
-    from ..corpus.resolve import open_corpus
     from ..features.acoustic import AcousticSettings
     from ..features.extract import extract_all
     from ..features.featureset import save_features
     from ..features.summary import summary_text
     from ..io import check_output
+    from ..sources import open_corpus
 
     out = check_output(args.out, force=args.force)
     t0 = time.perf_counter()

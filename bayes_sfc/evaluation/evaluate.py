@@ -348,10 +348,10 @@ def calibration_curves(preds, *, levels) -> dict:
 
 def load_for_evaluation(model_path, corpus_spec: str, *, inventory: str = "auto", progress: bool = False):
     """(model, corpus, features) with the corpus measured as the model's training features were."""
-    from ..corpus.resolve import open_corpus
     from ..features.acoustic import AcousticSettings
     from ..features.extract import extract_features
     from ..models.store import load_model
+    from ..sources import open_corpus
 
     model = load_model(model_path) if not hasattr(model_path, "generators") else model_path
     corpus = open_corpus(corpus_spec, progress=progress, inventory=inventory)

@@ -81,7 +81,7 @@ def variants_figure(metrics: dict):
 
 def figures(metrics: dict, folder: Path, *, prefix: str = "") -> dict:
     """Save the calibration, confusion and variant figures of one evaluation; returns {kind: file name}."""
-    from ..plots import save_figure
+    from ..io import save_figure
 
     folder = Path(folder)
     files = {}

@@ -3,7 +3,7 @@
 For a held-out expressive take and the neutral take of the same actor and
 sentence, the oracle *variant* carries the expressive take's measured
 per-syllable values, mapped onto the neutral take's syllables
-(:func:`bayes_sfc.models.take_data.align_syllables`):
+(:func:`bayes_sfc.features.align.align_syllables`):
 
 - melody: its stylised f0 points, moved from the actor's register to the
   input's register (the conversion turns semitones into Hz with the input's);
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..features.featureset import FeatureSet
-from ..models.take_data import align_syllables
+from ..features.align import align_syllables
 
 __all__ = ["oracle_variant"]
 

@@ -53,6 +53,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import InputError
+from .align import align_syllables
 
 __all__ = ["VQ_NAMES", "MIN_NUCLEUS", "MIN_VOICED_FRAMES", "voice_quality_features", "spectral_measures",
            "utterance_voice_quality", "paired_differential"]
@@ -209,12 +210,10 @@ def paired_differential(fs, k: int, *, neutral: int | None = None) -> np.ndarray
 
     The paired neutral take is the first neutral take (by take label) of the same
     actor and sentence; syllables are aligned by their text with
-    :func:`bayes_sfc.models.take_data.align_syllables`.  NaN where either is
+    :func:`bayes_sfc.features.align.align_syllables`.  NaN where either is
     masked.  Raises :class:`InputError` when the set has no ``vq`` array or the
     take has no paired neutral take.
     """
-    from ..models.take_data import align_syllables
-
     if "vq" not in fs.arrays:
         raise InputError(None, "the feature set has no voice-quality arrays (extract with --voice-quality)")
     u = fs.utterances[k]

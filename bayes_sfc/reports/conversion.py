@@ -586,8 +586,8 @@ def build(ctx: ReportContext) -> Report:
     from ..jaxconfig import configure
 
     configure()
-    from ..corpus.resolve import open_corpus
     from ..features.extract import extract_features
+    from ..sources import open_corpus
 
     st = _settings(fast)
     t_start = time.perf_counter()

@@ -121,8 +121,8 @@ def build(ctx: ReportContext) -> Report:
     from ..jaxconfig import configure
 
     configure()
-    from ..corpus.resolve import open_corpus
     from ..features.extract import extract_features
+    from ..sources import open_corpus
     from ..synthetic import ensure_corpus, load_prototypes
 
     st = _settings(fast)

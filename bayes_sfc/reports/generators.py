@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import logging
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -173,11 +172,11 @@ def build(ctx: ReportContext) -> Report:
     configure()
     import jax
 
-    from ..corpus.resolve import open_corpus
-    from ..features.extract import extract_features
-    from ..synthetic import NOISE, ensure_corpus, load_prototypes
     from ..evaluation.heldout import sentence_folds
     from ..evaluation.take_eval import actor_splits, compare_on_folds
+    from ..features.extract import extract_features
+    from ..sources import open_corpus
+    from ..synthetic import NOISE, ensure_corpus, load_prototypes
     from .generators_take import noise_recovery, nuts_vs_svi, prototype_coverage_take
 
     st = _settings(fast)

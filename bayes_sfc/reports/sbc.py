@@ -95,10 +95,10 @@ def build(ctx: ReportContext) -> Report:
     configure()
     import jax
 
-    from ..corpus.resolve import open_corpus
+    from ..evaluation.sbc_take import run_sbc
     from ..features.extract import extract_features
     from ..models.take_data import build_take_data
-    from ..evaluation.sbc_take import run_sbc
+    from ..sources import open_corpus
 
     st = _settings(fast)
     emodb = None if shared_data is None else Path(shared_data) / "emodb"

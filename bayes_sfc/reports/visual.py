@@ -154,9 +154,9 @@ def build(ctx: ReportContext) -> Report:
     configure()
     import jax
 
-    from ..corpus.resolve import open_corpus
     from ..features.extract import extract_all
     from ..inference.fit import DiagnosticsWarning, fit_model
+    from ..sources import open_corpus
     from ..synthetic import ensure_corpus, load_prototypes
 
     cdir = ensure_corpus(seed=seed)

@@ -346,8 +346,8 @@ def build(ctx: ReportContext) -> Report:
     Without ``shared_data/emodb`` only the speed section is measured (on a toy line).
     """
     shared_data, seed, fast, progress = ctx.shared_data, ctx.seed, ctx.fast, ctx.progress
-    from ..corpus.resolve import open_corpus
     from ..features.extract import extract_features
+    from ..sources import open_corpus
 
     emodb = None if shared_data is None else Path(shared_data) / "emodb"
     metrics: dict = {"seed": seed, "fast": bool(fast)}

@@ -1,9 +1,9 @@
 """Blink prototype, insertion into and removal from eyelid channels (SPEC §1 "Blinks").
 
-The prototype is the embedded corpus's own
-(:func:`bayes_sfc.synthetic.prototypes.blink_shape`, re-exported here as
-:func:`prototype_blink`): after Trutoiu et al. (cited by the article), a fast and
-full closure followed by a slower opening, 600 ms in all
+The prototype (:func:`blink_shape`, also :func:`prototype_blink`; the embedded
+corpus generator, :mod:`bayes_sfc.synthetic`, draws its blinks with it): after
+Trutoiu et al. (cited by the article), a fast and full closure followed by a
+slower opening, 600 ms in all
 (:data:`BLINK_DURATION`).  The closure is a raised sine reaching full closure
 after :data:`BLINK_CLOSING` = 100 ms (1/6 of the blink); the opening follows
 ``(1 − u)² (1 + 2u)`` over the remaining 500 ms.  Closure is 0 (open) .. 1
@@ -26,10 +26,30 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..synthetic.prototypes import BLINK_CLOSING, BLINK_DURATION, blink_shape
-
-__all__ = ["BLINK_DURATION", "BLINK_CLOSING", "prototype_blink", "blink_closure", "insert_blinks",
+__all__ = ["BLINK_DURATION", "BLINK_CLOSING", "blink_shape", "prototype_blink", "blink_closure", "insert_blinks",
            "remove_blinks", "blink_intervals"]
+
+
+#: Blink prototype: 600 ms, full closure reached after 100 ms, then a slower opening.
+BLINK_DURATION = 0.6
+BLINK_CLOSING = 0.1
+
+
+def blink_shape(tau: np.ndarray) -> np.ndarray:
+    """Eyelid closure (0 open .. 1 closed) ``tau`` seconds after a blink onset.
+
+    A fast raised-sine closing over :data:`BLINK_CLOSING` s, then an opening
+    that follows ``(1 - u) ** 2 * (1 + 2 u)`` (a smooth, slower release) until
+    :data:`BLINK_DURATION`; zero outside ``[0, BLINK_DURATION]``.
+    """
+    tau = np.asarray(tau, dtype=float)
+    out = np.zeros_like(tau)
+    c = (tau >= 0) & (tau < BLINK_CLOSING)
+    out[c] = np.sin(0.5 * np.pi * tau[c] / BLINK_CLOSING) ** 2
+    o = (tau >= BLINK_CLOSING) & (tau <= BLINK_DURATION)
+    u = (tau[o] - BLINK_CLOSING) / (BLINK_DURATION - BLINK_CLOSING)
+    out[o] = (1.0 - u) ** 2 * (1.0 + 2.0 * u)
+    return out
 
 
 def prototype_blink(tau) -> np.ndarray:

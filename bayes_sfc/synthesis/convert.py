@@ -454,10 +454,12 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
                 })
                 rendered.append((v, timing, meas, y))
             if plot:
-                from ..plots import save_figure, variants_figure
+                from ..io import save_figure
+                from .figure import variants_figure
 
+                take_in = neutral_take_input(inp, model) if getattr(model, "take", None) is not None else None
                 fig = variants_figure(model, inp, rendered, style=style, actor=actor, seed=seed,
-                                      intensity=intensity, blend=blend)
+                                      intensity=intensity, blend=blend, take_input=take_in)
                 save_figure(fig, tmp / "variants_f0.png")
             for vm in manifest["variants"]:
                 vm["sha256"] = {f: sha256_file(tmp / f) for f in vm["files"]}

@@ -42,6 +42,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+# the blink prototype is synthesis's (the generator blinks the way convert does); re-exported
+from ..synthesis.blinks import BLINK_CLOSING, BLINK_DURATION, blink_shape
+
 __all__ = [
     "Contour", "Actor", "StylePrototype", "ACTORS", "STYLES", "STYLE_NAMES", "NEUTRAL", "NOISE",
     "FINAL_WEIGHTS", "NUCLEUS_POINTS", "HEAD_CHANNELS", "UPPER_CHANNELS", "LOWER_CHANNELS",
@@ -78,28 +81,8 @@ LOWER_CHANNELS = (
 )
 MOTION_CHANNELS = HEAD_CHANNELS + UPPER_CHANNELS + LOWER_CHANNELS
 
-#: Blink prototype: 600 ms, full closure reached after 100 ms, then a slower opening.
-BLINK_DURATION = 0.6
-BLINK_CLOSING = 0.1
 #: Inter-blink intervals are drawn from a Gaussian truncated to values above this (s).
 BLINK_MIN_INTERVAL = 0.3
-
-
-def blink_shape(tau: np.ndarray) -> np.ndarray:
-    """Eyelid closure (0 open .. 1 closed) ``tau`` seconds after a blink onset.
-
-    A fast raised-sine closing over :data:`BLINK_CLOSING` s, then an opening
-    that follows ``(1 - u) ** 2 * (1 + 2 u)`` (a smooth, slower release) until
-    :data:`BLINK_DURATION`; zero outside ``[0, BLINK_DURATION]``.
-    """
-    tau = np.asarray(tau, dtype=float)
-    out = np.zeros_like(tau)
-    c = (tau >= 0) & (tau < BLINK_CLOSING)
-    out[c] = np.sin(0.5 * np.pi * tau[c] / BLINK_CLOSING) ** 2
-    o = (tau >= BLINK_CLOSING) & (tau <= BLINK_DURATION)
-    u = (tau[o] - BLINK_CLOSING) / (BLINK_DURATION - BLINK_CLOSING)
-    out[o] = (1.0 - u) ** 2 * (1.0 + 2.0 * u)
-    return out
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,4 +1,8 @@
-"""Open a corpus from the CLI's ``CORPUS`` argument.
+"""Open a corpus from the CLI's ``CORPUS`` argument (any source, the generated one included).
+
+It sits above :mod:`bayes_sfc.corpus` and :mod:`bayes_sfc.synthetic` (it may
+generate the embedded corpus), so that the corpus readers never import the
+generator.
 
 =====================  ==================================================
 spec                   corpus
@@ -14,8 +18,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
-from .model import Corpus
+from .corpus.model import Corpus
+from .errors import InputError
 
 __all__ = ["open_corpus"]
 
@@ -27,7 +31,7 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
     corpus: EmoDB labels are always ``de-sampa`` and the embedded corpus's
     ``fr-ipa``, so any other name is an error there, not silently ignored.
     """
-    from .inventory import get_inventory
+    from .corpus.inventory import get_inventory
 
     if inventory != "auto":
         get_inventory(inventory)            # unknown name: InventoryError listing the known ones
@@ -40,11 +44,11 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
         raise InputError(rest or None, f"--inventory {inventory} does not apply: {kind} corpora are labelled "
                                        f"in {fixed} (leave --inventory out or pass {fixed})")
     if kind == "emodb" and rest:
-        from .emodb import read_emodb
+        from .corpus.emodb import read_emodb
 
         return read_emodb(rest, progress=progress)
     if kind == "mfa-svg" and rest:
-        from .mfa_svg import svg_corpus
+        from .corpus.mfa_svg import svg_corpus
 
         return svg_corpus(rest)
     if kind == "synthetic":
@@ -52,15 +56,15 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
             seed = int(rest) if rest else 0
         except ValueError:
             raise InputError(spec, f"synthetic corpus seed must be an integer, got {rest!r}") from None
-        from ..seeds import SEED_MAX
+        from .seeds import SEED_MAX
 
         if not 0 <= seed <= SEED_MAX:
             raise InputError(spec, f"synthetic corpus seed must be an integer from 0 to {SEED_MAX}, got {seed}")
-        from ..synthetic import ensure_corpus
-        from .directory import read_directory_corpus
+        from .corpus.directory import read_directory_corpus
+        from .synthetic import ensure_corpus
 
         return read_directory_corpus(ensure_corpus(seed=seed, progress=progress), progress=progress)
-    from .directory import read_directory_corpus
+    from .corpus.directory import read_directory_corpus
 
     if not Path(spec).exists():
         raise InputError(spec, "corpus not found (expected a folder with a manifest, emodb:DIR, "
