@@ -44,3 +44,20 @@ def test_rate_pairs(fixtures_dir):
     fs = extract_features(svg_corpus(fixtures_dir / "mfa_rate_pairs"))
     r = rate_pair_section(fs)
     assert r["fast"]["mean_C"] < r["slow"]["mean_C"]
+
+
+def test_every_report_has_one_interface_and_keeps_its_file_names():
+    """``bayes-sfc report NAME`` looks NAME up in one table; each module has build(ctx) -> Report and FILES."""
+    import inspect
+
+    from bayes_sfc.cli.main import build_parser
+    from bayes_sfc.reports import REPORTS, builder, files
+
+    expected = {n: (f"{n.replace('-', '_')}.json", f"{n.replace('-', '_')}.md") for n in REPORTS}
+    expected["evaluation"] = ("metrics.json", "evaluation.md")      # the names reports/ has always had
+    assert set(REPORTS) == {"features", "generators", "sbc", "conversion", "visual", "evaluation", "audition",
+                            "voice-quality"}
+    for name in REPORTS:
+        assert files(name) == expected[name]
+        assert list(inspect.signature(builder(name)).parameters) == ["ctx"]
+        assert build_parser().parse_args(["report", name]).which == name
