@@ -9,7 +9,7 @@ from bayes_sfc.cli.main import main
 
 
 def test_help_is_light():
-    """--help imports neither JAX, numpyro nor numpy (its speed is what keeps it fast; timing is a benchmark's job)."""
+    """--help imports neither JAX, numpyro nor numpy (what keeps it fast; its time: benchmarks/bench_help.py)."""
     code = ("import sys; from bayes_sfc.cli.main import build_parser; build_parser().format_help(); "
             "print('jax' in sys.modules, 'numpyro' in sys.modules, 'numpy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
