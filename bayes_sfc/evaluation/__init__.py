@@ -1,1 +1,4 @@
-"""Evaluation: held-out metrics, calibration, reports."""
+"""Evaluation: held-out metrics, listeners, calibration and SBC, and the figures and tables of one evaluation.
+
+The reports built on them live in :mod:`bayes_sfc.reports` (which imports this package, never the reverse).
+"""
