@@ -455,7 +455,7 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
                 rendered.append((v, timing, meas, y))
             if plot:
                 from ..io import save_figure
-                from .figure import variants_figure
+                from .figure import variants_figure    # matplotlib: only when the figure is drawn
 
                 take_in = neutral_take_input(inp, model) if getattr(model, "take", None) is not None else None
                 fig = variants_figure(model, inp, rendered, style=style, actor=actor, seed=seed,
