@@ -19,7 +19,7 @@ from pathlib import Path
 
 
 def main(argv=None) -> int:
-    from bayes_sfc.evaluation.voice_quality_report import three_second_line, vocoder_speed
+    from bayes_sfc.reports.voice_quality import three_second_line, vocoder_speed
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=5)
@@ -28,7 +28,7 @@ def main(argv=None) -> int:
     emodb = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "emodb"
     corpus = None
     if emodb.is_dir():
-        from bayes_sfc.corpus.resolve import open_corpus
+        from bayes_sfc.sources import open_corpus
 
         corpus = open_corpus(f"emodb:{emodb}")
     y, sr = three_second_line(corpus)
