@@ -75,7 +75,7 @@ def build(ctx: ReportContext) -> Report:
         page = build_audition(convs, tmp / "audition", seed=seed, progress=progress)
         items, ready = media_durations(dump_dom(page.out / "index.html", budget_ms=8000))
         ok = [it for it in items if it["duration"] is not None and math.isfinite(it["duration"]) and it["duration"] > 0]
-        shot = screenshot(page.out / "index.html", out / "audition_screenshot.png", width=1280, height=2400)
+        shot = screenshot(page.out / "index.html", out / "audition_screenshot.png", width=1280, height=3900)
         abx = screenshot(page.out / "abx.html", out / "audition_abx_screenshot.png", width=1000, height=900)
     metrics = {"sentences": n_sent, "steps": steps, "held_out": held, "take": take.id, "styles": list(STYLES),
                "lines": [{"style": s, "intensity": i, "blend": b} for s, i, b in LINES],
@@ -87,7 +87,8 @@ def build(ctx: ReportContext) -> Report:
         f"Made by `bayes-sfc report audition --out {out}`{' --fast' if fast else ''} (seed {seed}).", "",
         f"A model fitted on the first {n_sent} sentences of the embedded corpus but `{held}` ({steps} SVI steps) "
         f"converted the held-out neutral take `{take.id}` (with its motion) into three lines, 3 variants each: "
-        + "; ".join(f"{s} at intensity {i:g}" + ("" if not b else " blended " + " / ".join(f"{k} {w:g}" for k, w in b.items()))
+        + "; ".join(("blend " + " / ".join(f"{k} {w:g}" for k, w in b.items()) if b else f"{s}")
+                    + f" at intensity {i:g}"
                     for s, i, b in LINES)
         + ". `bayes-sfc audition` made the page, headless Chromium loaded it.", "",
         f"- media elements on the page: {len(items)}; with a finite duration > 0 once loaded: {len(ok)} "

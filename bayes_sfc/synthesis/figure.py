@@ -71,7 +71,7 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
     a1.set_xlabel("syllable (20/50/80 % of each nucleus)")
     a1.set_ylabel("f0 (st re input register)")
     title = mix_label(style, blend) + ("" if intensity == 1.0 else f", intensity {intensity:g}")
-    a1.set_title(f"{title}: {len(rendered)} variants ({line_label}; dots: measured on the output)")
+    a1.set_title(f"{title}: {len(rendered)} variants\n({line_label}; dots: measured on the output)", fontsize=9)
     a1.legend(fontsize=7, ncol=3)
     a1.grid(alpha=0.3)
     a2.set_xlabel("time (s)")
