@@ -147,7 +147,9 @@ def main(argv=None) -> int:
         try:
             path, wall = run_notebook(name, fast=args.fast, timeout=args.timeout)
         except Exception as e:       # noqa: BLE001 - report and go on with the others
-            print(f"{name}: FAILED ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})", file=sys.stderr)
+            # the cell's own traceback is the end of the message (nbclient puts the cell source first)
+            tail = "\n".join(str(e).strip().splitlines()[-25:])
+            print(f"{name}: FAILED ({type(e).__name__})\n{tail}", file=sys.stderr)
             failed.append(name)
             continue
         size = path.stat().st_size

@@ -58,6 +58,7 @@ determinism
 from __future__ import annotations
 
 import json
+import logging
 import tempfile
 import time
 import warnings
@@ -66,6 +67,8 @@ from pathlib import Path
 import numpy as np
 
 from .base import Report, ReportContext
+
+log = logging.getLogger(__name__)
 
 __all__ = ["build", "FILES", "analyse_conversion", "repeated_take_spread", "markdown"]
 
@@ -400,7 +403,7 @@ def emodb_conversions(fs, corpus, *, st: dict, seed: int, workdir: Path, progres
                     workdir=workdir, seed=seed, samples=st["samples"],
                     meta={"dataset": "emodb", "take": utt.id, "sentence": u["sentence"], "fold": f}))
             if progress:
-                print(f"  EmoDB fold {f + 1}/{len(folds)}: {utt.id} -> {', '.join(styles)}")
+                log.info(f"  EmoDB fold {f + 1}/{len(folds)}: {utt.id} -> {', '.join(styles)}")
     return {"folds": fits, "conversions": convs}
 
 
@@ -429,7 +432,7 @@ def synthetic_conversions(fs, *, st: dict, seed: int, progress: bool = False) ->
                     inventory=u["inventory"], workdir=Path(wd), seed=seed, samples=st["samples"],
                     meta={"dataset": "embedded", "take": u["id"], "sentence": u["sentence"], "fold": 0}))
             if progress:
-                print(f"  embedded corpus: {u['id']} -> {', '.join(styles)}")
+                log.info(f"  embedded corpus: {u['id']} -> {', '.join(styles)}")
     return {"fit": info, "conversions": convs, "model": model}
 
 
@@ -601,7 +604,7 @@ def build(ctx: ReportContext) -> Report:
             corpus = open_corpus(f"emodb:{Path(shared_data) / 'emodb'}")
             fs = extract_features(corpus, hash_files=False)
             if progress:
-                print("EmoDB: leave-sentences-out conversions ...")
+                log.info("EmoDB: leave-sentences-out conversions ...")
             e = emodb_conversions(fs, corpus, st=st, seed=seed, workdir=wd, progress=progress)
             real = repeated_take_spread(fs)
             m["emodb"] = {"folds": e["folds"], "conversions": e["conversions"], "summary": _summaries(e["conversions"]),
@@ -610,7 +613,7 @@ def build(ctx: ReportContext) -> Report:
             m["timings"]["emodb_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         if progress:
-            print("embedded corpus: held-out conversions ...")
+            log.info("embedded corpus: held-out conversions ...")
         fs2 = extract_features(open_corpus(f"synthetic:{seed}"), hash_files=False)
         s = synthetic_conversions(fs2, st=st, seed=seed, progress=progress)
         m["embedded"] = {"fit": s["fit"], "conversions": s["conversions"], "summary": _summaries(s["conversions"]),

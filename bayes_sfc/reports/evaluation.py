@@ -8,6 +8,7 @@ for one model and one corpus.
 
 from __future__ import annotations
 
+import logging
 import time
 import warnings
 from pathlib import Path
@@ -17,6 +18,8 @@ import numpy as np
 from ..evaluation.figures import figures
 from ..evaluation.tables import fmt, markdown_section
 from .base import Report, ReportContext
+
+log = logging.getLogger(__name__)
 
 __all__ = ["build", "FILES", "emodb_evaluation", "embedded_evaluation", "markdown"]
 
@@ -81,7 +84,7 @@ def emodb_evaluation(corpus, fs, *, st: dict, seed: int, progress: bool = False)
         info.update(fold=f, test_sentences=test, evaluate_wall_s=time.perf_counter() - t0)
         fits.append(info)
         if progress:
-            print(f"  EmoDB fold {f + 1}/{len(folds)}: held out {', '.join(test)}")
+            log.info(f"  EmoDB fold {f + 1}/{len(folds)}: held out {', '.join(test)}")
     m = summarise(runs)
     m["folds"] = fits
     return m
@@ -134,7 +137,7 @@ def build(ctx: ReportContext) -> Report:
         corpus = open_corpus(f"emodb:{Path(shared_data) / 'emodb'}")
         fs = extract_features(corpus, hash_files=False)
         if progress:
-            print("EmoDB leave-sentences-out evaluation ...")
+            log.info("EmoDB leave-sentences-out evaluation ...")
         m["emodb"] = emodb_evaluation(corpus, fs, st=st, seed=seed, progress=progress)
         figs["emodb"] = figures(m["emodb"], out, prefix="eval_emodb_")
         m["timings"]["emodb_s"] = time.perf_counter() - t0
@@ -143,7 +146,7 @@ def build(ctx: ReportContext) -> Report:
     corpus = open_corpus(f"synthetic:{seed}")
     fs = extract_features(corpus, hash_files=False)
     if progress:
-        print("embedded corpus evaluation ...")
+        log.info("embedded corpus evaluation ...")
     m["embedded"] = embedded_evaluation(corpus, fs, load_prototypes(cdir), st=st, seed=seed, progress=progress)
     figs["embedded"] = figures(m["embedded"], out, prefix="eval_embedded_")
     m["timings"]["embedded_s"] = time.perf_counter() - t0
