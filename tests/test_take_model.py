@@ -387,3 +387,47 @@ def test_centred_residual_sds_are_the_same_prior():
     for f in (lambda x: x.mean(0), lambda x: x.std(0)):         # per cell and sd: location and spread
         se = np.sqrt(2.0 / a.shape[0]) * a.std(0) * 4 + 0.02
         assert np.all(np.abs(f(a) - f(b)) < se)
+
+
+def test_lognormal_scale_prior_has_the_halfnormal_median_and_no_mass_near_zero():
+    """scale_prior="lognormal" keeps HalfNormal(1)'s median but bounds the sds away from 0 (issue 10 notes)."""
+    import jax
+    from numpyro.infer import Predictive
+
+    from bayes_sfc.inference.take_fit import take_model_data
+    from bayes_sfc.models.take import TakeConfig, take_model
+
+    data = take_model_data(build_take_data(take_featureset(n_sentences=3)))
+    q = {}
+    for prior in ("halfnormal", "lognormal"):
+        pr = Predictive(take_model, num_samples=2000, return_sites=["tau_raw", "ls_tau_raw"])(
+            jax.random.PRNGKey(1), data=data, config=TakeConfig(hidden=2, scale_prior=prior))
+        v = np.concatenate([np.asarray(pr["tau_raw"]).ravel(), np.asarray(pr["ls_tau_raw"]).ravel()])
+        q[prior] = (np.median(v), np.mean(v < 0.1))
+    assert abs(q["halfnormal"][0] - 0.674) < 0.03 and abs(q["lognormal"][0] - 0.674) < 0.03
+    assert q["halfnormal"][1] > 0.05          # HalfNormal(1): 8 % of its mass below 0.1
+    assert q["lognormal"][1] < 0.001          # LogNormal(log 0.674, 0.5): 7e-5
+    with pytest.raises(ValueError, match="scale_prior"):
+        Predictive(take_model, num_samples=1)(jax.random.PRNGKey(0), data=data,
+                                              config=TakeConfig(hidden=2, scale_prior="flat"))
+
+
+@pytest.mark.slow
+def test_nuts_runs_in_double_precision_and_returns_float32_draws():
+    """NUTS on the collapsed take model runs under jax.enable_x64 (float32 gradients are too inexact for
+    its trajectories, issue 10 notes) and leaves the process in float32 afterwards."""
+    import jax
+    import jax.numpy as jnp
+
+    from bayes_sfc.inference.take_fit import fit_take
+    from bayes_sfc.models.take import TakeConfig
+
+    td = build_take_data(take_featureset(n_sentences=3))
+    post, diag = fit_take(td, key=jax.random.PRNGKey(0), method="nuts", config=TakeConfig(hidden=2), steps=200,
+                          num_warmup=30, num_samples=20, num_chains=2, max_tree_depth=4, nuts_hidden="svi")
+    assert diag["precision"] == "float64" and diag["hidden"] == "svi"
+    assert all(v.dtype == np.float32 and np.all(np.isfinite(v)) for v in post.draws.values())
+    assert post.draws["c0"].shape[0] == 40
+    assert jnp.zeros(1).dtype == jnp.float32                # the x64 switch did not leak out
+    with pytest.raises(ValueError, match="nuts_precision"):
+        fit_take(td, key=jax.random.PRNGKey(0), method="nuts", nuts_precision="half")

@@ -115,7 +115,8 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
              lr: float = 0.01, num_draws: int = 400, num_warmup: int = 500, num_samples: int = 500,
              num_chains: int = 2, max_tree_depth: int = 7, guide: str = "lowrank", progress: bool = False,
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
-             nuts_hidden: str = "sample", nuts_mass: str = "identity") -> tuple[TakePosterior, dict]:
+             nuts_hidden: str = "sample", nuts_mass: str = "identity",
+             nuts_precision: str = "float64") -> tuple[TakePosterior, dict]:
     """Fit the take model to ``td`` by SVI or NUTS.
 
     For NUTS, ``nuts_init="svi"`` (default) starts each chain at a different draw of an SVI fit of
@@ -131,6 +132,8 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     tree depth (issue 10 notes: negative curvature along the θ-prior sds ``tau``).  ``"sample"``
     (default) samples everything.  ``nuts_mass="svi"`` starts the mass-matrix adaptation at the
     covariance of the SVI draws in unconstrained space instead of the identity (default).
+    ``nuts_precision="float64"`` (default) runs NUTS in double precision (``jax.enable_x64``): in float32
+    the gradient of the collapsed likelihood is too inexact for long leapfrog trajectories (issue 10 notes).
 
     Returns
     -------
@@ -164,6 +167,12 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
             raise ValueError(f"nuts_hidden must be 'sample' or 'svi', got {nuts_hidden!r}")
         if nuts_init not in ("svi", "prior"):
             raise ValueError(f"nuts_init must be 'svi' or 'prior', got {nuts_init!r}")
+        if nuts_mass not in ("svi", "identity"):
+            raise ValueError(f"nuts_mass must be 'svi' or 'identity', got {nuts_mass!r}")
+        if nuts_mass == "svi" and nuts_init != "svi" and nuts_hidden != "svi":
+            raise ValueError("nuts_mass='svi' needs an SVI fit (nuts_init='svi' or nuts_hidden='svi')")
+        if nuts_precision not in ("float64", "float32"):
+            raise ValueError(f"nuts_precision must be 'float64' or 'float32', got {nuts_precision!r}")
         init, fixed, sampled, nuts_model = None, {}, SITES, model
         if nuts_init == "svi" or nuts_hidden == "svi":
             from numpyro.infer.util import unconstrain_fn
@@ -175,26 +184,31 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
                          num_draws=max(num_chains, 1000 if (nuts_hidden == "svi" or nuts_mass == "svi") else 0),
                          guide=guide, progress=progress)
             diag["svi_init_s"] = sv.compile_s + sv.run_s
+        # NUTS needs the potential's gradient to be exact to well below its energy-error tolerance; in float32
+        # the collapsed likelihood (Kalman filter, then uᵀQ⁻¹u − log det terms that cancel to a few units out
+        # of ~10⁵) is not: on EmoDB, leapfrog at step 0.05 under the SVI metric gave energy errors of 1–4 after
+        # 4 steps and NaN by 64, and step-size adaptation fell to ~2e-3 (every step at the maximum tree
+        # depth).  In float64 the same trajectories stay within 0.1–0.4 at step 0.1 (issue 10 notes).  SVI,
+        # a stochastic optimiser, keeps float32.
+        with jax.enable_x64(nuts_precision == "float64"):
             if nuts_hidden == "svi":
-                fixed = {k: jnp.asarray(np.mean(sv.draws[k], axis=0)) for k in ("W1", "b1")}
+                fixed = {k: jnp.asarray(np.mean(sv.draws[k], axis=0, dtype=np.float64)) for k in ("W1", "b1")}
                 sampled = tuple(k for k in SITES if k not in fixed)
                 nuts_model = condition(model, data=fixed)
             if nuts_init == "svi":
                 per_chain = [unconstrain_fn(nuts_model, (), {"data": data},
-                                            {k: jnp.asarray(sv.draws[k][c]) for k in sampled})
+                                            {k: jnp.asarray(np.asarray(sv.draws[k][c], np.float64))
+                                             for k in sampled})
                              for c in range(num_chains)]
                 init = {k: jnp.stack([pc[k] for pc in per_chain]) for k in per_chain[0]}
-        imm = None
-        if nuts_mass == "svi":
-            if nuts_init != "svi" and nuts_hidden != "svi":
-                raise ValueError("nuts_mass='svi' needs an SVI fit (nuts_init='svi' or nuts_hidden='svi')")
-            imm = unconstrained_covariance(nuts_model, {"data": data}, {k: sv.draws[k] for k in sampled},
-                                           key=k_svi, dense=dense_mass)
-        elif nuts_mass != "identity":
-            raise ValueError(f"nuts_mass must be 'svi' or 'identity', got {nuts_mass!r}")
-        res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
-                       num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
-                       init_params=init, inverse_mass_matrix=imm, progress=progress)
+            imm = None
+            if nuts_mass == "svi":
+                imm = unconstrained_covariance(nuts_model, {"data": data}, {k: sv.draws[k] for k in sampled},
+                                               key=k_svi, dense=dense_mass)
+            res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
+                           num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
+                           init_params=init, inverse_mass_matrix=imm, progress=progress)
+        diag["precision"] = nuts_precision
         n_draws = res.draws["c0"].shape[0]
         draws = {k: (np.broadcast_to(np.asarray(fixed[k]), (n_draws,) + fixed[k].shape) if k in fixed
                      else res.draws[k]) for k in SITES}

@@ -265,7 +265,7 @@ def _load_take(path: Path, checksum: str, tdoc: dict):
     arr = _load_npz(path, checksum)
     draws = {k[len("draw_"):]: v for k, v in arr.items() if k.startswith("draw_")}
     # models saved before the field existed were fitted with every log-sd non-centred (its default)
-    config = TakeConfig(**{"sd_centring": "none", **tdoc["config"]})
+    config = TakeConfig(**{"sd_centring": "none", "scale_prior": "halfnormal", **tdoc["config"]})
     S, A, J = len(tdoc["styles"]), len(tdoc["actors"]), len(tdoc["sentences"])
     missing = [k for k in SITES + tuple(f"theta_{g}" for g, _, _ in GROUPS) if k not in draws]
     if missing or "scale" not in arr or arr["scale"].shape != (5,):

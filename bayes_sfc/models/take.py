@@ -54,7 +54,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "new_actor_sd", "SD_NAMES",
+__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "scale_prior", "new_actor_sd", "SD_NAMES",
            "hidden", "n_theta"]
 
 #: feature group -> (first output, number of outputs)
@@ -71,6 +71,7 @@ class TakeConfig(NamedTuple):
     w1_scale: float = 1.0
     inputs: str = "neutral"          # the take model reads the neutral take (the article's mode is "ramps")
     sd_centring: str = "none"        # which log-sd levels are centred (:func:`sd_levels`): "none" or "residuals"
+    scale_prior: str = "halfnormal"  # prior of the hierarchy's sds ``tau_raw``, ``ls_tau_raw`` (:func:`scale_prior`)
 
 
 #: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
@@ -89,6 +90,30 @@ def _centred(config: "TakeConfig", xp):
     if config.sd_centring == "none":
         return xp.zeros(9, bool)
     raise ValueError(f"sd_centring must be 'residuals' or 'none', got {config.sd_centring!r}")
+
+
+#: spread (log scale) of the ``"lognormal"`` scale prior; its median is HalfNormal(1)'s (0.674)
+SCALE_LOG_SD = 0.5
+
+
+def scale_prior(config: "TakeConfig", shape):
+    """Prior of the raw hierarchy sds (``tau_raw``, ``ls_tau_raw``; multiplied by fixed scales in the model).
+
+    ``"halfnormal"``: HalfNormal(1).  In the unconstrained (log) space the samplers see, its density
+    falls only like ``exp(u)`` towards ``u → −∞``, and with the output layer integrated out the
+    marginal likelihood of a weakly identified sd (actor-level offsets with two actors) is flat or
+    convex there: the potential has flat and negative-curvature directions (measured on EmoDB at an SVI
+    draw: 14 negative Hessian eigenvalues, 95 % along these sds), and NUTS runs at its maximum tree depth.
+    ``"lognormal"``: LogNormal(log 0.674, 0.5), the same median; curvature ``1 / 0.5² = 4`` in log space
+    everywhere, which bounds those directions; 90 % of its mass in [0.30, 1.53].
+    """
+    import numpyro.distributions as dist
+
+    if config.scale_prior == "halfnormal":
+        return dist.HalfNormal(1.0).expand(list(shape)).to_event(len(shape))
+    if config.scale_prior == "lognormal":
+        return dist.LogNormal(float(np.log(0.674)), SCALE_LOG_SD).expand(list(shape)).to_event(len(shape))
+    raise ValueError(f"scale_prior must be 'halfnormal' or 'lognormal', got {config.scale_prior!r}")
 
 
 def n_theta(config: TakeConfig, A: int, J: int) -> int:
@@ -519,9 +544,9 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
     g0 = numpyro.sample("g0", dist.Normal(0.0, 0.5).expand([5]).to_event(1))
     V0 = numpyro.sample("V0", dist.Normal(0.0, 1.0 / np.sqrt(H)).expand([5, H]).to_event(2))
     tau_scale = jnp.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5])[:, None]
-    tau = tau_scale * numpyro.sample("tau_raw", dist.HalfNormal(1.0).expand([6, 5]).to_event(2))
+    tau = tau_scale * numpyro.sample("tau_raw", scale_prior(config, (6, 5)))
     ls_mu = numpyro.sample("ls_mu", dist.Normal(jnp.log(jnp.asarray(_SD_PRIOR)), 1.0).to_event(1))
-    ls_tau = 0.5 * numpyro.sample("ls_tau_raw", dist.HalfNormal(1.0).expand([2, 9]).to_event(2))
+    ls_tau = 0.5 * numpyro.sample("ls_tau_raw", scale_prior(config, (2, 9)))
     c = _centred(config, jnp)
     ls_eta = numpyro.sample("ls_eta", dist.Normal(jnp.where(c, ls_mu, 0.0),
                                                   jnp.where(c, ls_tau[0], 1.0)).expand([S, 9]).to_event(2))
