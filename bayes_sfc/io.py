@@ -20,12 +20,17 @@ Every output is also guarded against the hostile cases met in practice:
   error while writing becomes an :class:`~bayes_sfc.errors.OutputError` naming
   the output, and nothing is left behind;
 - ``force`` replaces a folder, a regular file or a symbolic link (the link, not
-  its target) without leaving the old one behind.
+  its target) without leaving the old one behind;
+- outputs get the usual modes of new files and folders (``0o666`` / ``0o777``
+  less the umask): the temporaries are created with those modes
+  (:func:`new_temp_file`, :func:`new_temp_dir`), so the process umask is never
+  read or changed.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
@@ -47,7 +52,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_path", "atomic_dir",
            "atomic_files", "check_output", "probe_writable", "output_lock", "OutputExistsError", "TMP_TAG", "sha256_file",
-           "save_figure"]
+           "save_figure", "new_temp_file", "new_temp_dir", "new_file_mode"]
 
 #: Tag of every temporary name this module makes (what the sweep of stale temporaries looks for).
 TMP_TAG = "bayes_sfc-tmp"
@@ -262,27 +267,69 @@ def _replace(tmp: Path, path: Path) -> None:
     _remove(old)       # if even that fails, the next run's sweep removes it
 
 
+def _fresh_name(folder: Path, prefix: str, suffix: str, make) -> Path:
+    """``make(path)`` on a new name ``PREFIX + 8 random characters + SUFFIX`` in ``folder`` (retried on a clash)."""
+    for _ in range(100):
+        p = folder / f"{prefix}{_token()}{suffix}"
+        try:
+            make(p)
+        except FileExistsError:
+            continue
+        return p
+    raise FileExistsError(errno.EEXIST, "no free temporary name", str(folder / prefix))
+
+
+def _create_file(p: Path) -> None:
+    # mode 0o666 less the process umask, applied by the kernel (as open() gives it): no umask to read or set
+    os.close(os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o666))
+
+
+def new_temp_file(folder: str | Path, prefix: str, suffix: str) -> Path:
+    """Create an empty file with a fresh name in ``folder``, with the usual mode of a new file.
+
+    Unlike :func:`tempfile.mkstemp` (always ``0o600``), the file gets ``0o666`` less the
+    process umask, as ``open(path, "w")`` would; the umask itself is neither read nor changed.
+    """
+    return _fresh_name(Path(folder), prefix, suffix, _create_file)
+
+
+def new_temp_dir(folder: str | Path, prefix: str, suffix: str) -> Path:
+    """Create an empty folder with a fresh name in ``folder``, with the usual mode (``0o777`` less the umask)."""
+    return _fresh_name(Path(folder), prefix, suffix, lambda p: os.mkdir(p, 0o777))
+
+
+def new_file_mode(folder: str | Path) -> int:
+    """The permission bits a new file in ``folder`` gets (``0o666`` less the umask), read from a probe file."""
+    probe = new_temp_file(folder, ".bayes_sfc-mode.", f".{TMP_TAG}")
+    try:
+        return stat.S_IMODE(os.stat(probe).st_mode)
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(probe)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
 
-    Write errors (``OSError``, libsndfile) become an :class:`OutputError` naming ``path``.
+    The temporary file exists (empty) when yielded, with the usual mode of a new
+    file (:func:`new_temp_file`); if the writer replaced it by a file of another
+    mode, that mode is set back before the rename.  Write errors (``OSError``,
+    libsndfile) become an :class:`OutputError` naming ``path``.
     """
     path = check_output(path, force=True, what="output file")
     _mkparent(path)
     with output_lock(path):
         sweep_stale(path)
         try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".{TMP_TAG}{suffix or path.suffix}",
-                                       dir=path.parent)
-            os.close(fd)
+            tmp = new_temp_file(path.parent, f".{path.name}.", f".{TMP_TAG}{suffix or path.suffix}")
+            mode = stat.S_IMODE(os.stat(tmp).st_mode)
         except OSError as e:
             raise OutputError(path, f"cannot write the file ({_reason(e)})") from None
-        tmp = Path(tmp)
         try:
             yield tmp
-            if tmp.exists():
-                os.chmod(tmp, 0o666 & ~_umask())     # mkstemp makes 0600 files; give the usual mode
+            if tmp.exists() and stat.S_IMODE(os.stat(tmp).st_mode) != mode:
+                os.chmod(tmp, mode)
             if path.is_dir() and not path.is_symlink():
                 raise OutputError(path, "is a folder; cannot replace it with a file")
             os.replace(tmp, path)
@@ -293,12 +340,6 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
         finally:
             if os.path.lexists(tmp):
                 _remove(tmp)
-
-
-def _umask() -> int:
-    m = os.umask(0)
-    os.umask(m)
-    return m
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
@@ -357,12 +398,11 @@ def atomic_dir(path: str | Path, *, force: bool = False, what: str = "output") -
         if os.path.lexists(path) and not force:
             raise OutputExistsError(path, f"{what} exists; pass --force to replace it")
         try:
-            tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=f".{TMP_TAG}", dir=path.parent))
+            tmp = new_temp_dir(path.parent, f".{path.name}.", f".{TMP_TAG}")     # the usual mode, not mkdtemp's 0o700
         except OSError as e:
             raise OutputError(path, f"cannot write the {what} ({_reason(e)})") from None
         try:
             yield tmp
-            os.chmod(tmp, 0o777 & ~_umask())
             if os.path.lexists(path) and not force:       # made meanwhile by a writer that took no lock
                 raise OutputExistsError(path, f"{what} appeared while this run was writing it; "
                                               "pass --force to replace it")
@@ -400,6 +440,7 @@ def atomic_files(folder: str | Path, names) -> Iterator[Path]:
             sweep_stale(folder / n)
         try:
             stage = Path(tempfile.mkdtemp(prefix=f".{names[0]}.", suffix=f".{TMP_TAG}", dir=folder))
+            mode = new_file_mode(stage)
         except OSError as e:
             raise OutputError(folder, f"cannot write in this folder ({_reason(e)})") from None
         try:
@@ -408,7 +449,8 @@ def atomic_files(folder: str | Path, names) -> Iterator[Path]:
             if missing:
                 raise OutputError(folder / missing[0], "was not written")
             for n in names:
-                os.chmod(stage / n, 0o666 & ~_umask())
+                if stat.S_IMODE(os.stat(stage / n).st_mode) != mode:
+                    os.chmod(stage / n, mode)
             for n in names:
                 os.replace(stage / n, folder / n)
         except BaseException as e:

@@ -13,17 +13,30 @@
   JSON to ``PATH`` at exit — how ``benchmarks/bench_cold_start.py`` and
   ``tests/test_cold_start.py`` measure hits over fresh processes.
 
-Call :func:`configure` before the first ``import jax``; importing
-:mod:`bayes_sfc.models` or :mod:`bayes_sfc.inference` does it.  If JAX was
-imported by someone else first, the XLA flag cannot take effect any more: results
-are then still reproducible run to run, but their last bits may differ from a run
-where the flag was applied (:func:`settings` records which was the case).
+Call :func:`configure_jax` explicitly, before the first ``import jax``: the
+``bayes-sfc`` entry point (:func:`bayes_sfc.cli.main.main`) does it before running
+a command, ``tests/conftest.py`` before the tests, and the notebooks in their first
+cell.  Importing :mod:`bayes_sfc` or any of its packages has no such side effect
+(no module of the package imports JAX at its top).  Library functions that run JAX
+code also call :func:`configure_jax` at call time; it is idempotent, so that is a
+no-op after the first call, and a safety net for callers who forgot it.
+
+If JAX was imported by someone else first, the XLA flag cannot take effect any
+more: results are then still reproducible run to run, but their last bits may
+differ from a run where the flag was applied (:func:`settings` records which was
+the case).  If the cache folder cannot be made, the cache stays off: a warning is
+logged and :func:`settings` records the reason under ``compilation_cache_error``.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
+
+__all__ = ["configure_jax", "configure", "settings", "cache_root", "CACHE_MIN_COMPILE_S"]
+
+log = logging.getLogger(__name__)
 
 _DONE = False
 
@@ -36,7 +49,12 @@ _STATE: dict = {}
 
 
 def settings() -> dict:
-    """What :func:`configure` could apply (saved in model manifests)."""
+    """What :func:`configure_jax` could apply, and its fall-backs (saved in model manifests).
+
+    Keys: ``jax_imported_before`` (JAX was imported before the first call, so the
+    XLA flag may not have taken effect), ``xla_flags``, ``compilation_cache`` (the
+    cache folder, when on) or ``compilation_cache_error`` (why it is off).
+    """
     return dict(_STATE)
 
 
@@ -85,7 +103,14 @@ def _count_cache_events(path: str) -> None:
     atexit.register(_write)
 
 
-def configure() -> None:
+def configure_jax() -> None:
+    """Apply bayes_sfc's JAX settings to this process (idempotent: later calls do nothing).
+
+    Call it before the first ``import jax`` (see the module docstring); library
+    functions that need JAX call it too, at call time.  Nothing is raised: a cache
+    folder that cannot be made turns the persistent cache off, with a logged
+    warning and ``settings()["compilation_cache_error"]``.
+    """
     global _DONE
     if _DONE:
         return
@@ -104,10 +129,18 @@ def configure() -> None:
         d = cache_root() / "jax"
         try:
             d.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            reason = f"{d}: {e.strerror or e.__class__.__name__}"
+            _STATE["compilation_cache_error"] = reason
+            log.warning("JAX's persistent compilation cache is off (cannot create %s); "
+                        "set BAYES_SFC_CACHE to a writable folder to turn it on", reason)
+        else:
             jax.config.update("jax_compilation_cache_dir", str(d))
             jax.config.update("jax_persistent_cache_min_compile_time_secs", _min_compile_s())
             _STATE["compilation_cache"] = str(d)
-        except OSError:
-            pass
     _STATE["xla_flags"] = os.environ.get("XLA_FLAGS", "")
     _DONE = True
+
+
+#: the earlier name of :func:`configure_jax` (kept: many call sites and the notebooks use it)
+configure = configure_jax

@@ -12,6 +12,12 @@ SHARED_DATA = ROOT.parent / "shared" / "data"
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+# JAX's settings (XLA flag, compilation cache) are applied explicitly, before any test imports JAX:
+# importing bayes_sfc does not do it (bayes_sfc.jaxconfig)
+from bayes_sfc.jaxconfig import configure_jax  # noqa: E402
+
+configure_jax()
+
 
 def _need(sub: str = "") -> Path:
     p = SHARED_DATA / sub if sub else SHARED_DATA

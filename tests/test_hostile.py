@@ -198,7 +198,15 @@ def test_4_extract_into_read_only_folder(tmp_path, capsys, monkeypatch):
             raise PermissionError(errno.EACCES, "Permission denied")
         return real(*a, dir=dir, **k)
 
+    real_mkdir = os.mkdir
+
+    def mkdir(p, *a, **k):         # bayes_sfc.io.new_temp_dir makes its folders with os.mkdir
+        if Path(p).parent == tmp_path:
+            raise PermissionError(errno.EACCES, "Permission denied")
+        return real_mkdir(p, *a, **k)
+
     monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp)
+    monkeypatch.setattr(os, "mkdir", mkdir)
     rc, err = _cli(["extract", d, "--out", tmp_path / "features", "--quiet"], capsys)
     _one_line(rc, err, "features", "Permission denied")
     assert _listing(tmp_path) == before
@@ -542,13 +550,14 @@ def test_16_render_read_only_error_is_the_last_line(tmp_path):
     out.parent.mkdir()
     # the probe passes; the video's own temporary file (".o.gif.*") fails as in a read-only folder
     script = textwrap.dedent(f"""
-        import errno, sys, tempfile
-        real = tempfile.mkstemp
-        def mkstemp(*a, prefix=None, **k):
-            if prefix and prefix.startswith(".o.gif."):
+        import errno, sys
+        import bayes_sfc.io as bio
+        real = bio.new_temp_file
+        def new_temp_file(folder, prefix, suffix):
+            if prefix.startswith(".o.gif."):
                 raise PermissionError(errno.EACCES, "Permission denied")
-            return real(*a, prefix=prefix, **k)
-        tempfile.mkstemp = mkstemp
+            return real(folder, prefix, suffix)
+        bio.new_temp_file = new_temp_file
         from bayes_sfc.cli.main import main
         sys.exit(main(["render", {str(m)!r}, "--out", {str(out)!r}, "--quiet"]))
     """)

@@ -16,6 +16,9 @@ import argparse
 
 from .options import add_force
 
+#: no JAX here: :func:`bayes_sfc.cli.main.main` skips configuring it
+USES_JAX = False
+
 FORMATS = {"arkit": "_arkit.csv", "gltf": ".glb", "gltf-json": ".gltf"}
 
 

@@ -9,6 +9,12 @@ bars) and ``--verbose`` (debug messages, with the logger names) flags, given
 before the command, set the level of the ``bayes_sfc`` logger, whose messages go
 to stderr.  A command's own ``--quiet`` also lowers the level to warnings.
 Progress bars stay on the terminal (stderr).
+
+JAX: before running a command, :func:`main` calls
+:func:`bayes_sfc.jaxconfig.configure_jax` (before anything imports JAX), unless
+the command's module says ``USES_JAX = False`` (``render``, ``export``: they need
+no JAX, and importing it would cost them most of their start-up).  ``--help``
+never imports JAX.
 """
 
 from __future__ import annotations
@@ -157,10 +163,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.log_quiet and hasattr(args, "quiet"):
         args.quiet = True                    # the global flag hides the command's progress bars too
     configure_logging(logging.DEBUG if args.log_verbose else logging.WARNING if quiet else logging.INFO)
+    command = importlib.import_module(args._module)
+    if getattr(command, "USES_JAX", True):
+        from ..jaxconfig import configure_jax
+
+        configure_jax()
     message, code = None, 0
     with _signals_as_interrupts():
         try:
-            return int(importlib.import_module(args._module).run(args) or 0)
+            return int(command.run(args) or 0)
         except BayesSfcError as e:
             message, code = f"bayes-sfc: error: {e}", 2
         except Terminated as e:

@@ -12,6 +12,9 @@ import argparse
 
 from .options import add_force, add_number, add_quiet
 
+#: no JAX here: :func:`bayes_sfc.cli.main.main` skips configuring it
+USES_JAX = False
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("motions", nargs="*", metavar="MOTION_CSV", help="motion files (CSV: time + channels)")

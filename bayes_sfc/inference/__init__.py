@@ -1,8 +1,6 @@
 """Inference helpers (SVI, NUTS, diagnostics), kept apart from the models.
 
-Importing this package applies bayes_sfc's JAX settings (:mod:`bayes_sfc.jaxconfig`).
+Importing this package does not touch JAX: call
+:func:`bayes_sfc.jaxconfig.configure_jax` first (the CLI and the tests do; the
+functions that run JAX code call it too).
 """
-
-from ..jaxconfig import configure as _configure
-
-_configure()

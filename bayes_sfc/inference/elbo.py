@@ -6,29 +6,48 @@ changes with ``PYTHONHASHSEED`` from one process to the next: two fits with the
 same seed gave identical draws but ELBO traces (and ``final_loss``) differing in
 the last digits.  :class:`SortedTraceELBO` asks numpyro for the per-site terms
 (``sum_sites=False``) and adds them in sorted site order.
+
+The class subclasses numpyro's, so it is made on first access (module
+``__getattr__``): importing this module imports neither numpyro nor JAX, which
+must wait for :func:`bayes_sfc.jaxconfig.configure_jax`.
 """
 
 from __future__ import annotations
 
-from numpyro.infer import Trace_ELBO
-
 __all__ = ["SortedTraceELBO"]
 
 
-class SortedTraceELBO(Trace_ELBO):
-    """``Trace_ELBO`` with the site terms summed in sorted name order (same bytes in every process)."""
+def _make():
+    from numpyro.infer import Trace_ELBO
 
-    def __init__(self, num_particles: int = 1):
-        super().__init__(num_particles=num_particles, sum_sites=False)
+    from ..jaxconfig import configure_jax
 
-    def loss_with_mutable_state(self, rng_key, param_map, model, guide, *args, **kwargs):
-        import jax.numpy as jnp
+    configure_jax()
 
-        out = super().loss_with_mutable_state(rng_key, param_map, model, guide, *args, **kwargs)
-        loss = out["loss"]
-        if isinstance(loss, dict):
-            total = jnp.array(0.0)
-            for name in sorted(loss):
-                total = total + loss[name]
-            out = {**out, "loss": total}
-        return out
+    class SortedTraceELBO(Trace_ELBO):
+        """``Trace_ELBO`` with the site terms summed in sorted name order (same bytes in every process)."""
+
+        def __init__(self, num_particles: int = 1):
+            super().__init__(num_particles=num_particles, sum_sites=False)
+
+        def loss_with_mutable_state(self, rng_key, param_map, model, guide, *args, **kwargs):
+            import jax.numpy as jnp
+
+            out = super().loss_with_mutable_state(rng_key, param_map, model, guide, *args, **kwargs)
+            loss = out["loss"]
+            if isinstance(loss, dict):
+                total = jnp.array(0.0)
+                for name in sorted(loss):
+                    total = total + loss[name]
+                out = {**out, "loss": total}
+            return out
+
+    SortedTraceELBO.__module__, SortedTraceELBO.__qualname__ = __name__, "SortedTraceELBO"
+    return SortedTraceELBO
+
+
+def __getattr__(name: str):
+    if name == "SortedTraceELBO":
+        cls = globals()["SortedTraceELBO"] = _make()
+        return cls
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

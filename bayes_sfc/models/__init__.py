@@ -1,9 +1,6 @@
 """Models: Bayesian contour generators, GV posterior, deterministic baseline.
 
-Importing this package applies bayes_sfc's JAX settings (:mod:`bayes_sfc.jaxconfig`)
-before any submodule imports JAX.
+Importing this package does not touch JAX: call
+:func:`bayes_sfc.jaxconfig.configure_jax` first (the CLI and the tests do; the
+functions that run JAX code call it too).
 """
-
-from ..jaxconfig import configure as _configure
-
-_configure()

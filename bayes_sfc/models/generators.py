@@ -44,12 +44,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import jax
-import jax.numpy as jnp
 import numpy as np
-import numpyro
-import numpyro.distributions as dist
 
+# JAX and numpyro are imported inside the functions (a dictionary look-up once loaded): importing this
+# module must not import JAX before bayes_sfc.jaxconfig.configure_jax() has run.
 # the light part (configuration, dimensions, layout of z) lives apart so that loading a model imports no numpyro
 from .generator_types import Dims, GeneratorConfig, z_layout, z_size  # noqa: F401  (re-exported)
 
@@ -68,6 +66,8 @@ def _blocks(z, dims: Dims, config: GeneratorConfig) -> dict:
 def unpack(z, tau, dims: Dims, style_idx, config: GeneratorConfig) -> dict:
     """Weights of one draw: ``W1``, ``b1`` (shared or per group), ``V`` (K, G, H+1, D), and for the
     hierarchical prior the style-level ``Vs`` (S, G, H+1, D) and ``tau_actor`` (G, 1, D)."""
+    import jax.numpy as jnp
+
     b = _blocks(z, dims, config)
     H = config.hidden
     W1 = config.w1_scale * b["W1"]
@@ -83,6 +83,9 @@ def unpack(z, tau, dims: Dims, style_idx, config: GeneratorConfig) -> dict:
 
 def hidden_features(X, W1, b1):
     """Logistic hidden layer: X (K, N, R), W1 (G, R, H) or (K, G, R, H) → (K, N, G, H+1) with a bias column."""
+    import jax
+    import jax.numpy as jnp
+
     if W1.ndim == 3:
         a = jnp.einsum("knr,grh->kngh", X, W1) + b1[None, None]
     else:
@@ -93,6 +96,8 @@ def hidden_features(X, W1, b1):
 
 def contour_mean(h, V):
     """Output layer: h (K, N, G, H+1), V (K, G, H+1, D) → (K, N, G, D)."""
+    import jax.numpy as jnp
+
     return jnp.einsum("kngh,kghd->kngd", h, V)
 
 
@@ -109,6 +114,9 @@ def generator_model(X, style_idx, out_mask, *, n_styles: int, Y=None, M=None,
     Y, M : (K, N, G, D) standardised values and observed-mask (None: prior predictive mean)
     config : GeneratorConfig
     """
+    import numpyro
+    import numpyro.distributions as dist
+
     K, N, R = X.shape
     G, D = out_mask.shape
     dims = Dims(K, n_styles, G, D, R)

@@ -17,7 +17,6 @@ Timing: frame ``k`` shows time ``k / fps``; the video covers the longest motion
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import tempfile
@@ -260,7 +259,6 @@ def render_video(motions, out_path, *, audio=None, fps: float | None = None, tit
                 _finish_mp4(exe, target, None if audio is None else Path(audio), tmp)
             if tmp.stat().st_size == 0:
                 raise OutputError(out, "the video writer produced an empty file")
-            os.chmod(tmp, 0o666 & ~_umask())          # mkstemp makes it private; use the usual mode
     except subprocess.CalledProcessError as e:
         err = (e.stderr or b"").decode("utf-8", "replace").strip().splitlines() if isinstance(e.stderr, bytes) \
             else str(e.stderr or "").strip().splitlines()
@@ -273,12 +271,6 @@ def render_video(motions, out_path, *, audio=None, fps: float | None = None, tit
             anim._draw_was_started = True      # a failed save must not add matplotlib's "never rendered" warning
     return RenderResult(path=out, n_frames=len(times), fps=fps, size=fig.size, duration_s=len(times) / fps,
                         audio=audio is not None, elapsed_s=time.perf_counter() - t0, bytes=out.stat().st_size)
-
-
-def _umask() -> int:
-    m = os.umask(0)
-    os.umask(m)
-    return m
 
 
 def _finish_mp4(exe, video: Path, audio: Path | None, dst: Path) -> None:

@@ -1,0 +1,96 @@
+"""JAX is configured explicitly (issue 14): no import-time side effect, fall-backs recorded; no umask games in io."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bayes_sfc import io
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _python(code: str, **env) -> str:
+    e = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]), **env}
+    e.pop("XLA_FLAGS", None)
+    r = subprocess.run([sys.executable, "-c", code], env=e, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r.stdout
+
+
+def test_importing_the_package_neither_imports_nor_configures_jax():
+    out = _python(
+        "import importlib, json, os, pkgutil, sys, bayes_sfc\n"
+        "skip = ('bayes_sfc.__main__', 'bayes_sfc.synthetic._espeak_worker')\n"
+        "for m in pkgutil.walk_packages(bayes_sfc.__path__, 'bayes_sfc.'):\n"
+        "    if m.name not in skip: importlib.import_module(m.name)\n"
+        "print(json.dumps(['jax' in sys.modules, 'numpyro' in sys.modules, os.environ.get('XLA_FLAGS')]))\n")
+    assert json.loads(out) == [False, False, None]
+
+
+def test_configure_jax_records_the_flag_and_a_cache_that_cannot_be_made(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    out = _python(
+        "import json, logging, os\n"
+        "logging.basicConfig(level=logging.WARNING, format='%(name)s:%(levelname)s:%(message)s')\n"
+        "from bayes_sfc.jaxconfig import configure, configure_jax, settings\n"
+        "configure_jax(); configure()\n"
+        "print(json.dumps([settings(), os.environ['XLA_FLAGS']]))\n",
+        BAYES_SFC_CACHE=str(blocker / "cache"), BAYES_SFC_JAX_CACHE="1")
+    s, flags = json.loads(out)
+    assert s["jax_imported_before"] is False
+    assert "--xla_backend_optimization_level=1" in flags and s["xla_flags"] == flags
+    assert "compilation_cache" not in s and str(blocker) in s["compilation_cache_error"]
+
+
+def test_the_cache_fall_back_is_logged(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    r = subprocess.run([sys.executable, "-c", "from bayes_sfc.jaxconfig import configure_jax; configure_jax()"],
+                       env={**os.environ, "PYTHONPATH": str(ROOT), "BAYES_SFC_CACHE": str(blocker / "c"),
+                            "BAYES_SFC_JAX_CACHE": "1"}, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "persistent compilation cache is off" in r.stderr
+
+
+@pytest.fixture()
+def no_umask_calls(monkeypatch):
+    def refuse(*a):
+        raise AssertionError("os.umask called")
+    monkeypatch.setattr(os, "umask", refuse)
+
+
+def test_outputs_get_the_usual_modes_without_touching_the_umask(tmp_path, no_umask_calls):
+    io.atomic_write_text(tmp_path / "a.txt", "x")
+    with io.atomic_dir(tmp_path / "d") as d:
+        (d / "f").write_text("y")
+    with io.atomic_files(tmp_path / "e", ["one", "two"]) as st:
+        (st / "one").write_text("1")
+        (st / "two").write_text("2")
+    probe = tmp_path / "probe"
+    fd = os.open(probe, os.O_CREAT | os.O_WRONLY, 0o666)
+    os.close(fd)
+    os.mkdir(tmp_path / "probe_dir", 0o777)
+    file_mode = stat.S_IMODE(probe.stat().st_mode)
+    dir_mode = stat.S_IMODE((tmp_path / "probe_dir").stat().st_mode)
+    for p in (tmp_path / "a.txt", tmp_path / "e" / "one", tmp_path / "e" / "two"):
+        assert stat.S_IMODE(p.stat().st_mode) == file_mode, p
+    assert stat.S_IMODE((tmp_path / "d").stat().st_mode) == dir_mode
+    assert not [p.name for p in tmp_path.rglob(f"*{io.TMP_TAG}*")]
+
+
+def test_a_writer_that_replaces_the_temporary_still_gets_the_usual_mode(tmp_path):
+    with io.atomic_path(tmp_path / "x.bin") as tmp:
+        mode = stat.S_IMODE(tmp.stat().st_mode)
+        tmp.unlink()
+        fd = os.open(tmp, os.O_CREAT | os.O_WRONLY, 0o600)
+        os.write(fd, b"z")
+        os.close(fd)
+    assert stat.S_IMODE((tmp_path / "x.bin").stat().st_mode) == mode
+    assert (tmp_path / "x.bin").read_bytes() == b"z"
