@@ -33,6 +33,7 @@ import contextlib
 import errno
 import hashlib
 import json
+import math
 import os
 import re
 import secrets
@@ -52,7 +53,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_path", "atomic_dir",
            "atomic_files", "check_output", "probe_writable", "output_lock", "OutputExistsError", "TMP_TAG", "sha256_file",
-           "save_figure", "new_temp_file", "new_temp_dir", "new_file_mode"]
+           "save_figure", "jsonable", "json_text", "new_temp_file", "new_temp_dir", "new_file_mode"]
 
 #: Tag of every temporary name this module makes (what the sweep of stale temporaries looks for).
 TMP_TAG = "bayes_sfc-tmp"
@@ -351,27 +352,74 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def _strict(x):
-    """NaN/inf → None (strict JSON), recursively; numpy scalars → Python numbers."""
-    import math
+def jsonable(x, *, nan: str = "null", decimals: int | None = None, digits: int | None = None,
+             str_keys: bool = True):
+    """A JSON-ready copy of ``x``: the package's one sanitiser for everything it writes as JSON.
 
-    if isinstance(x, dict):
-        return {k: _strict(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_strict(v) for v in x]
-    if hasattr(x, "item") and not isinstance(x, (str, bytes)):
-        try:
-            x = x.item()
-        except (ValueError, TypeError):
-            return x
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
+    Recursively: dicts, lists and tuples (→ lists), numpy arrays (→ nested lists),
+    numpy scalars and other objects with ``.item()`` (→ Python numbers), numpy booleans.
+
+    Parameters
+    ----------
+    nan : {"null", "keep"}
+        Non-finite floats become ``None`` (strict JSON; the default) or are kept
+        (for ``allow_nan`` JSON such as model manifests).
+    decimals : int, optional
+        Round floats to this many decimals (``-0.0`` written as ``0.0``).
+    digits : int, optional
+        Round floats to this many significant digits.
+    str_keys : bool
+        Every dict key becomes ``str(key)`` (the default), so that ``sort_keys``
+        orders them as strings; when false only keys JSON cannot take (numpy
+        integers ...) are, and integer keys sort as numbers.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> jsonable({"a": np.float32(0.5), np.int64(2): [np.nan, np.bool_(True)]})
+    {'a': 0.5, '2': [None, True]}
+    >>> jsonable([1.23456789, -1e-9], decimals=6), jsonable(123.456, digits=2)
+    ([1.234568, 0.0], 120.0)
+    """
+    def go(v):
+        if isinstance(v, dict):
+            return {(str(k) if str_keys or not (isinstance(k, (str, int, float, bool)) or k is None) else k): go(w)
+                    for k, w in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [go(w) for w in v]
+        if ndarray is not None and isinstance(v, ndarray):      # whole arrays, even of one element
+            return go(v.tolist())
+        if isinstance(v, bool):
+            return v
+        if isinstance(v, int):
+            return int(v)
+        if isinstance(v, float):
+            f = float(v)
+            if not math.isfinite(f):
+                return None if nan == "null" else f
+            if decimals is not None:
+                f = round(f, decimals)
+                f = 0.0 if f == 0 else f
+            if digits:
+                f = float(f"{f:.{digits}g}")
+            return f
+        if hasattr(v, "item") and not isinstance(v, (str, bytes)):
+            try:
+                w = v.item()
+            except (ValueError, TypeError):           # an array of another library (JAX ...)
+                return go(v.tolist()) if hasattr(v, "tolist") else v
+            return go(w)
+        return v
+
+    if nan not in ("null", "keep"):
+        raise ValueError(f"nan must be 'null' or 'keep', not {nan!r}")
+    ndarray = getattr(sys.modules.get("numpy"), "ndarray", None)     # no array without numpy imported
+    return go(x)
 
 
 def json_text(obj) -> str:
     """Strict JSON (NaN written as null), sorted keys, indented, with a final newline."""
-    return json.dumps(_strict(obj), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n"
+    return json.dumps(jsonable(obj, str_keys=False), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n"
 
 
 def atomic_write_json(path: str | Path, obj) -> None:

@@ -34,7 +34,7 @@ import logging
 import os
 from pathlib import Path
 
-__all__ = ["configure_jax", "configure", "settings", "cache_root", "CACHE_MIN_COMPILE_S"]
+__all__ = ["configure_jax", "configure", "configured_jax", "settings", "cache_root", "CACHE_MIN_COMPILE_S"]
 
 log = logging.getLogger(__name__)
 
@@ -140,6 +140,14 @@ def configure_jax() -> None:
             _STATE["compilation_cache"] = str(d)
     _STATE["xla_flags"] = os.environ.get("XLA_FLAGS", "")
     _DONE = True
+
+
+def configured_jax():
+    """The ``jax`` module, after :func:`configure_jax` (for functions that need JAX at call time)."""
+    configure_jax()
+    import jax
+
+    return jax
 
 
 #: the earlier name of :func:`configure_jax` (kept: many call sites and the notebooks use it)

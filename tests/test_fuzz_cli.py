@@ -75,7 +75,7 @@ def mangled(tmp_path_factory):
 NUMBERS = st.one_of(st.integers(-10 ** 20, 10 ** 20).map(str), st.sampled_from(
     ["0", "-1", "1", "2", "nan", "inf", "-inf", "1e400", "", "abc", "0x10", "1.5", "4294967296", " 3 "]),
     st.floats(allow_nan=True, allow_infinity=True).map(repr))
-NUMERIC = {"extract": [], "fit": ["--steps", "--draws", "--warmup", "--samples", "--hidden", "--seed"],
+NUMERIC = {"extract": [], "fit": ["--steps", "--draws", "--warmup", "--nuts-samples", "--samples", "--hidden", "--seed"],
            "convert": ["--samples", "--seed"], "evaluate": ["--samples", "--draws", "--max-inputs", "--seed"],
            "render": ["--fps", "--width", "--head-gain"], "report": ["--seed"]}
 TEXT = st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"), max_size=12)

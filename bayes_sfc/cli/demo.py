@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_force, add_number, add_quiet, add_seed
+from .options import add_deprecated_alias, add_force, add_number, add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="bayes_sfc_demo", metavar="DIR", help="output folder (default bayes_sfc_demo)")
     p.add_argument("--corpus", default=None, metavar="CORPUS",
                    help="use this corpus instead of the embedded one (same syntax as extract)")
-    p.add_argument("--held-out", default="s11", metavar="SENTENCE",
+    p.add_argument("--hold-out", default="s11", metavar="SENTENCE",
                    help="sentence left out of training and converted (default s11)")
+    add_deprecated_alias(p, "demo", "--held-out", "--hold-out")         # until the next release
     p.add_argument("--styles", default="doubtful,scandalized", help="styles to convert to (default doubtful,scandalized)")
     add_number(p, "demo", "--samples", default=5, help="variants per style (default 5)")
     p.add_argument("--no-motion", action="store_true", help="acoustic features only (faster; no motion, no preview)")
@@ -57,11 +58,11 @@ def run(args) -> int:
     text = summary_text(fs)
     atomic_write_text(out / "summary.txt", text + "\n")
     print(text)
-    train = [k for k, u in enumerate(fs.utterances) if u["sentence"] != args.held_out]
+    train = [k for k, u in enumerate(fs.utterances) if u["sentence"] != args.hold_out]
     if len(train) == len(fs.utterances):
-        raise InputError(None, f"held-out sentence {args.held_out!r} is not in the corpus")
+        raise InputError(None, f"held-out sentence {args.hold_out!r} is not in the corpus")
     print(f"[3/5] fitting the Bayesian generators (SVI), GV posterior and baseline on {len(train)} takes "
-          f"(sentence {args.held_out} held out)")
+          f"(sentence {args.hold_out} held out)")
     import warnings
 
     from ..inference.fit import DiagnosticsWarning, fit_model
@@ -82,10 +83,10 @@ def run(args) -> int:
     for w in caught:
         if issubclass(w.category, DiagnosticsWarning):
             print(f"WARNING: {w.message}")
-    print(f"[4/5] converting the held-out neutral take of {args.held_out} ({args.samples} variants per style)")
+    print(f"[4/5] converting the held-out neutral take of {args.hold_out} ({args.samples} variants per style)")
     from ..synthesis.convert import convert
 
-    src = next(u for u in corpus if u.sentence == args.held_out and u.style == corpus.neutral_style)
+    src = next(u for u in corpus if u.sentence == args.hold_out and u.style == corpus.neutral_style)
     for style in [s.strip() for s in args.styles.split(",") if s.strip()]:
         res = convert(model, wav=src.audio, textgrid=src.textgrid, motion=src.motion, style=style,
                       samples=args.samples, seed=args.seed, actor=src.actor, out=out / f"convert_{style}", force=True,

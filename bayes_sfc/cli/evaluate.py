@@ -29,13 +29,13 @@ def run(args) -> int:
     from pathlib import Path
 
     from ..evaluation.evaluate import evaluate
-    from ..io import _strict, check_output
+    from ..io import check_output, jsonable
 
     check_output(args.out, force=args.force, what="output folder")    # before the corpus is read
     m = evaluate(args.model, args.corpus, out=args.out, samples=args.samples, seed=args.seed, num_draws=args.draws,
                  max_inputs=args.max_inputs, inventory=args.inventory, force=args.force, progress=not args.quiet)
     if args.json:
-        print(json.dumps(_strict(m), indent=1, sort_keys=True))
+        print(json.dumps(jsonable(m, str_keys=False), indent=1, sort_keys=True))
     else:
         print((Path(args.out) / "evaluation.md").read_text(encoding="utf-8"))
         print(f"wrote {args.out}/")

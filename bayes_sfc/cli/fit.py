@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import add_force, add_number, add_quiet, add_seed
+from .options import add_deprecated_alias, add_force, add_number, add_quiet, add_seed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -14,7 +14,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_number(p, "fit", "--steps", default=3000, help="SVI steps (default 3000)")
     add_number(p, "fit", "--draws", default=400, help="posterior draws kept from SVI (default 400)")
     add_number(p, "fit", "--warmup", default=300, help="NUTS warm-up draws per chain (default 300)")
-    add_number(p, "fit", "--samples", default=300, help="NUTS draws per chain (default 300)")
+    add_number(p, "fit", "--nuts-samples", default=300, help="NUTS draws per chain (default 300)")
+    add_deprecated_alias(p, "fit", "--samples", "--nuts-samples")       # until the next release
     add_number(p, "fit", "--hidden", default=17, help="hidden logistic units of the ramps-only generators (default 17)")
     p.add_argument("--inputs", choices=("neutral", "ramps"), default="neutral",
                    help="neutral (default): also fit the take model, whose generators read the neutral take "
@@ -66,7 +67,7 @@ def run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
         model = fit_model(fs, seed=args.seed, method=args.method, steps=args.steps, num_draws=args.draws,
-                          num_warmup=args.warmup, num_samples=args.samples,
+                          num_warmup=args.warmup, num_samples=args.nuts_samples,
                           config=GeneratorConfig(hidden=args.hidden, prior=args.prior), progress=not args.quiet,
                           features_path=Path(args.features).resolve(), utterances=utterances,
                           inputs=args.inputs, take_config=TakeConfig(hidden=args.take_hidden))

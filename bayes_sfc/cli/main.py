@@ -163,6 +163,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.log_quiet and hasattr(args, "quiet"):
         args.quiet = True                    # the global flag hides the command's progress bars too
     configure_logging(logging.DEBUG if args.log_verbose else logging.WARNING if quiet else logging.INFO)
+    from .options import deprecation_messages
+
+    for msg in deprecation_messages(args):
+        logging.getLogger("bayes_sfc.cli").warning(msg)
     command = importlib.import_module(args._module)
     if getattr(command, "USES_JAX", True):
         from ..jaxconfig import configure_jax

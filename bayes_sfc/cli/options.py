@@ -5,6 +5,10 @@ which takes its type and range from :data:`LIMITS`: a value outside the range
 (or NaN/inf for a float) is refused by the parser with one last line
 ``bayes-sfc CMD: error: argument --OPT: ...`` and exit status 2, before any
 work is done.
+
+Renamed options keep their old name for one release (:func:`add_deprecated_alias`):
+the old name sets the same value, through the same checks, and the command logs
+one warning naming the new one.
 """
 
 from __future__ import annotations
@@ -25,7 +29,8 @@ LIMITS: dict[tuple[str, str], tuple[type, float, float]] = {
     ("fit", "--steps"): (int, 1, 10_000_000),
     ("fit", "--draws"): (int, 1, 100_000),
     ("fit", "--warmup"): (int, 0, 1_000_000),
-    ("fit", "--samples"): (int, 1, 1_000_000),
+    ("fit", "--nuts-samples"): (int, 1, 1_000_000),
+    ("fit", "--samples"): (int, 1, 1_000_000),          # deprecated alias of --nuts-samples
     ("fit", "--hidden"): (int, 1, 1_024),
     ("fit", "--take-hidden"): (int, 1, 256),
     ("render", "--fps"): (float, 0.1, 240.0),
@@ -62,6 +67,45 @@ def add_number(p: argparse.ArgumentParser, command: str, flag: str, **kw) -> Non
     kind, lo, hi = limits(command, flag)
     kw.setdefault("metavar", "N")
     p.add_argument(flag, type=number(kind, lo, hi), **kw)
+
+
+#: where the parser records the deprecated names given (read by :func:`deprecation_messages`)
+DEPRECATED_DEST = "_deprecated_options"
+
+
+class _DeprecatedAlias(argparse.Action):
+    """Stores the value under the new option's ``dest`` and records that the old name was used."""
+
+    def __init__(self, option_strings, dest, *, new: str, **kw):
+        super().__init__(option_strings, dest, **kw)
+        self.new = new
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, True if self.nargs == 0 else values)
+        used = getattr(namespace, DEPRECATED_DEST, None) or {}
+        used[option_string] = self.new
+        setattr(namespace, DEPRECATED_DEST, used)
+
+
+def add_deprecated_alias(p: argparse.ArgumentParser, command: str, old: str, new: str, **kw) -> None:
+    """Accept ``old`` as a hidden, deprecated name of the option ``new`` (added before) for one release.
+
+    The value goes to ``new``'s destination; numeric options are checked by the range of
+    ``(command, old)`` in :data:`LIMITS` (the same as ``new``'s).  The parsed namespace records
+    the old names used; :func:`deprecation_messages` words the warnings (the CLI logs each once).
+    """
+    dest = new.lstrip("-").replace("-", "_")
+    if (command, old) in LIMITS:
+        kind, lo, hi = limits(command, old)
+        kw.setdefault("type", number(kind, lo, hi))
+    p.add_argument(old, dest=dest, action=_DeprecatedAlias, new=new, default=argparse.SUPPRESS,
+                   help=argparse.SUPPRESS, **kw)
+
+
+def deprecation_messages(args: argparse.Namespace) -> list[str]:
+    """One line per deprecated option name given on the command line (each once)."""
+    used = getattr(args, DEPRECATED_DEST, None) or {}
+    return [f"{old} is deprecated and will be removed in the next release; use {new}" for old, new in used.items()]
 
 
 def add_seed(p: argparse.ArgumentParser) -> None:

@@ -9,21 +9,14 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from ..numeric import rmse  # noqa: F401  (re-exported: the one RMS-error implementation)
+
 __all__ = ["rmse", "correlation", "interval_coverage", "crps_samples", "crps_gaussian", "pit_values"]
 
 
 def _m(y, mask):
     y = np.asarray(y, float)
     return np.isfinite(y) if mask is None else (np.asarray(mask, bool) & np.isfinite(y))
-
-
-def rmse(pred, truth, mask=None) -> float:
-    """Root mean squared error over observed values (NaN when none)."""
-    m = _m(truth, mask) & np.isfinite(pred)
-    if not m.any():
-        return float("nan")
-    d = np.asarray(pred, float)[m] - np.asarray(truth, float)[m]
-    return float(np.sqrt(np.mean(d * d)))
 
 
 def correlation(pred, truth, mask=None) -> float:

@@ -29,6 +29,8 @@ import warnings
 
 import numpy as np
 
+from .metrics import rmse as _rms
+
 __all__ = ["FEATURES", "variant_rows", "real_spread", "summarise_variants"]
 
 #: reported feature -> feature-set array
@@ -37,11 +39,6 @@ FEATURES = {"f0_st": "f0", "C": "C", "energy_db": "energy"}
 
 def _take(fs, k: int, arr: str) -> np.ndarray:
     return np.asarray(fs.arrays[arr][fs.utterance_slice(k)], float).ravel()
-
-
-def _rms(a: np.ndarray, b: np.ndarray) -> float:
-    ok = np.isfinite(a) & np.isfinite(b)
-    return float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2))) if ok.any() else float("nan")
 
 
 def _pairwise(xs: list[np.ndarray]) -> float:

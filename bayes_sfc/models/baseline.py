@@ -56,6 +56,7 @@ import numpy as np
 
 from ..errors import UnknownStyleError
 from ..features.ramps import ramps
+from ..jaxconfig import configured_jax as _jax   # _jax(): JAX, configured first
 from .data import GeneratorData, Scaler
 from .gv import gv_equalise, utterance_variances
 
@@ -66,15 +67,6 @@ DEFAULT_WEIGHT_DECAY = 1e-4
 HIDDEN = 17
 CHUNK = 250
 ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8
-
-
-def _jax():
-    from ..jaxconfig import configure
-
-    configure()
-    import jax
-
-    return jax
 
 
 @dataclass(frozen=True)

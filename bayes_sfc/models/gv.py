@@ -47,6 +47,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..jaxconfig import configured_jax as _jax   # _jax(): JAX, configured first
 from .data import GeneratorData
 
 __all__ = [
@@ -65,15 +66,6 @@ OMEGA_SCALE = 1.0
 MAX_GV_SCALE = 3.0
 #: relative threshold under which a contour column counts as constant in :func:`gv_equalise`
 FLAT_TOL = 1e-12
-
-
-def _jax():
-    from ..jaxconfig import configure
-
-    configure()
-    import jax
-
-    return jax
 
 
 # --------------------------------------------------------------------------- data

@@ -30,7 +30,7 @@ import numpy as np
 
 from .. import SCHEMA_VERSION, __version__
 from ..errors import InputError
-from ..io import atomic_dir, read_manifest, sha256_file, sha256_json
+from ..io import atomic_dir, jsonable, read_manifest, sha256_file, sha256_json
 from .data import GroupSpec, Scaler
 from .generator_types import Dims, GeneratorConfig
 from .posterior import GeneratorPosterior
@@ -70,18 +70,6 @@ def _npz_bytes(arrays: dict) -> bytes:
     buf = io.BytesIO()
     np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
     return buf.getvalue()
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return x
 
 
 #: Keys left out of model.json: wall-clock timings differ run to run, and the same seed must give the same bytes.
@@ -137,7 +125,7 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
                                   "groups": [s._asdict() for s in g.groups],
                                   "group_keys": [list(k) for k in g.group_keys], "inference": g.inference},
                    **({"take_model": take_doc} if take_doc else {}), **model.meta}
-            doc = _jsonable(_without_timings(doc))
+            doc = jsonable(_without_timings(doc), nan="keep")
             doc[CHECKSUM_FIELD] = sha256_json(doc, field=CHECKSUM_FIELD)
             (tmp / "model.json").write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     except FileExistsError:

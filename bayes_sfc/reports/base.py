@@ -5,11 +5,13 @@ Standard library only, so that the CLI can import it without numpy.
 
 from __future__ import annotations
 
+import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
-__all__ = ["Report", "ReportContext"]
+__all__ = ["Report", "ReportContext", "FitRecord", "fit_for_report"]
 
 
 @dataclass(frozen=True)
@@ -55,3 +57,31 @@ class Report(NamedTuple):
     metrics: dict
     markdown: str
     figures: dict
+
+
+class FitRecord(NamedTuple):
+    """A report's model fit: the model, its wall time and its diagnostics warnings."""
+
+    model: object
+    wall_s: float
+    warnings: list
+
+
+def fit_for_report(fs, train, *, seed: int, also=None, **options) -> FitRecord:
+    """``fit_model(fs, seed=seed, utterances=train, **options)``, timed, its warnings recorded, not shown.
+
+    The warnings kept (sorted, each message once) are the
+    :class:`~bayes_sfc.inference.fit.DiagnosticsWarning` s, matched by class, and those
+    for which ``also(warning)`` is true.  (numpy, JAX and the fit itself are
+    imported here, at call time: this module stays importable without numpy.)
+    """
+    from ..inference.fit import DiagnosticsWarning, fit_model
+
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        model = fit_model(fs, seed=seed, utterances=train, **options)
+    wall = time.perf_counter() - t0
+    msgs = sorted({str(x.message) for x in w
+                   if issubclass(x.category, DiagnosticsWarning) or (also is not None and also(x))})
+    return FitRecord(model, wall, msgs)

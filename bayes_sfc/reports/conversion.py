@@ -61,12 +61,13 @@ import json
 import logging
 import tempfile
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
 
-from .base import Report, ReportContext
+from ..io import jsonable
+from ..numeric import rms as _rms
+from .base import Report, ReportContext, fit_for_report
 
 log = logging.getLogger(__name__)
 
@@ -106,12 +107,6 @@ def _stats(x) -> dict:
         return {"n": 0, "mean": None, "median": None, "p90": None, "max": None}
     return {"n": int(x.size), "mean": float(x.mean()), "median": float(np.median(x)),
             "p90": float(np.percentile(x, 90)), "max": float(x.max())}
-
-
-def _rms(d) -> float:
-    d = np.asarray(d, float)
-    d = d[np.isfinite(d)]
-    return float(np.sqrt(np.mean(d * d))) if d.size else float("nan")
 
 
 def _sd_mean(stack: np.ndarray, scale: float = 1.0) -> float:
@@ -175,15 +170,9 @@ def shape_comparison(convs: list[dict], real: dict) -> list[dict]:
 
 
 def _fit(fs, train, *, seed: int, st: dict):
-    from ..inference.fit import fit_model
-
-    t0 = time.perf_counter()
-    with warnings.catch_warnings(record=True) as w:
-        warnings.simplefilter("always")
-        model = fit_model(fs, seed=seed, steps=st["steps"], num_draws=st["num_draws"], utterances=train,
-                          baseline=False)
-    msgs = sorted({str(x.message) for x in w if "Diagnostics" in type(x.message).__name__ or "GV" in str(x.message)})
-    return model, {"wall_s": time.perf_counter() - t0, "warnings": msgs}
+    r = fit_for_report(fs, train, seed=seed, steps=st["steps"], num_draws=st["num_draws"], baseline=False,
+                       also=lambda w: "GV" in str(w.message))
+    return r.model, {"wall_s": r.wall_s, "warnings": r.warnings}
 
 
 def _known_styles(model, actor: str) -> list[str]:
@@ -635,8 +624,8 @@ def build(ctx: ReportContext) -> Report:
         c["variant_means"] = {k: float(np.nanmean(np.array([r[k] for r in rows], dtype=float)))
                               for k in MEAN_KEYS}
     m["timings"]["total_s"] = time.perf_counter() - t_start
-    md = markdown(_json_clean(m, digits=None))          # the markdown from full-precision values
-    return Report(_json_clean(m), md, {"variants_f0": m["figure"]} if m["figure"] else {})
+    md = markdown(jsonable(m))          # the markdown from full-precision values
+    return Report(jsonable(m, digits=5), md, {"variants_f0": m["figure"]} if m["figure"] else {})
 
 
 #: what conversion.json keeps of each conversion's variants (the summaries pool all values): these
@@ -646,23 +635,6 @@ PER_VARIANT_KEYS = ("draw", "f0_rms_manifest", "f0_rms_remeasured", "f0_rms_extr
 MEAN_KEYS = ("f0_rms_no_change", "f0_points_measured", "f0_zigzag_target_st", "target_mean_st", "target_range_st",
              "phone_rule_mae_ms", "span_mae_ms", "span_max_ms", "duration_ratio", "energy_mae_db",
              "energy_sd_within_target_db", "nucleus_voicing_output_minus_input")
-
-
-def _json_clean(x, digits: int | None = 5):
-    """JSON-ready copy: NaN → None, numpy scalars → Python, floats to ``digits`` significant digits."""
-    if isinstance(x, dict):
-        return {str(k): _json_clean(v, digits) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_clean(v, digits) for v in x]
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (np.floating, float)):
-        if not np.isfinite(x):
-            return None
-        return float(f"{float(x):.{digits}g}") if digits else float(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    return x
 
 
 def _f(x, p=2):

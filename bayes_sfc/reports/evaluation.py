@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import logging
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..evaluation.figures import figures
 from ..evaluation.tables import fmt, markdown_section
-from .base import Report, ReportContext
+from .base import Report, ReportContext, fit_for_report
 
 log = logging.getLogger(__name__)
 
@@ -55,16 +54,9 @@ def _sbc_md(s: dict) -> list[str]:
 # --------------------------------------------------------------------------- the report
 
 def _fit(fs, train, *, seed: int, st: dict):
-    from ..inference.fit import fit_model
-
-    t0 = time.perf_counter()
-    with warnings.catch_warnings(record=True) as w:
-        warnings.simplefilter("always")
-        model = fit_model(fs, seed=seed, steps=st["steps"], num_draws=st["num_draws"], utterances=train,
-                          gv_warmup=st["gv_warmup"], gv_samples=st["gv_samples"], baseline_steps=st["baseline_steps"],
-                          take_steps=st["take_steps"])
-    msgs = sorted({str(x.message) for x in w if "Diagnostics" in type(x.message).__name__})
-    return model, {"fit_wall_s": time.perf_counter() - t0, "warnings": msgs}
+    r = fit_for_report(fs, train, seed=seed, steps=st["steps"], num_draws=st["num_draws"], gv_warmup=st["gv_warmup"],
+                       gv_samples=st["gv_samples"], baseline_steps=st["baseline_steps"], take_steps=st["take_steps"])
+    return r.model, {"fit_wall_s": r.wall_s, "warnings": r.warnings}
 
 
 def emodb_evaluation(corpus, fs, *, st: dict, seed: int, progress: bool = False) -> dict:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..features.featureset import FeatureSet
+from ..numeric import rmse
 from .base import Report, ReportContext
 
 __all__ = ["paired_deltas", "emodb_section", "rate_pair_section", "synthetic_section", "build", "FILES"]
@@ -104,8 +105,8 @@ def synthetic_section(fs: FeatureSet, truth: dict) -> dict:
     for f, r in rows.items():
         m, a, p = (np.concatenate(r[x]) for x in ("measured", "applied", "prototype"))
         ok = np.isfinite(m)
-        res["rmse_vs_applied"][f] = float(np.sqrt(np.mean((m[ok] - a[ok]) ** 2)))
-        res["rmse_vs_prototype"][f] = float(np.sqrt(np.mean((m[ok] - p[ok]) ** 2)))
+        res["rmse_vs_applied"][f] = rmse(m, a)
+        res["rmse_vs_prototype"][f] = rmse(m, p)
         res.setdefault("masked_fraction", {})[f] = float(1 - ok.mean())
     for s, fr in per_style.items():
         res["noise_free_style_mean_error"][s] = {

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..numeric import rms
 from .base import Report, ReportContext
 
 __all__ = ["motion_prototype_coverage", "blink_rate_coverage", "build", "FILES", "markdown"]
@@ -70,7 +71,7 @@ def motion_prototype_coverage(model, truth: dict, *, key, num_draws: int = 200) 
                 width.setdefault(g, []).append((hi[:, c] - lo[:, c]).ravel())
     out = {g: float(np.concatenate(x).mean()) for g, x in inside.items()}
     out["n_values"] = {g: int(np.concatenate(x).size) for g, x in inside.items()}
-    out["rmse"] = {g: float(np.sqrt(np.mean(np.concatenate(x) ** 2))) for g, x in err.items()}
+    out["rmse"] = {g: rms(np.concatenate(x)) for g, x in err.items()}
     out["mean_abs_prototype"] = {g: float(np.mean(np.concatenate(x))) for g, x in size.items()}
     out["mean_interval_width"] = {g: float(np.mean(np.concatenate(x))) for g, x in width.items()}
     return out

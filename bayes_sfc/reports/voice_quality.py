@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..numeric import rmse
 from .base import Report, ReportContext
 
 __all__ = ["EXPECTED", "build", "FILES", "listener_section", "paired_vq_section", "copy_synthesis_section",
@@ -280,7 +281,7 @@ def tilt_section(corpus, *, n_takes: int = 6, seed: int = 0, max_tilt: float = 4
     req_a, req_h, mea_a, mea_h = map(np.asarray, (req_a, req_h, mea_a, mea_h))
 
     def stats(r, m):
-        return {"rmse_db": float(np.sqrt(np.mean((m - r) ** 2))), "correlation": float(np.corrcoef(r, m)[0, 1]),
+        return {"rmse_db": rmse(m, r), "correlation": float(np.corrcoef(r, m)[0, 1]),
                 "mean_requested_abs_db": float(np.mean(np.abs(r))), "bias_db": float(np.mean(m - r))}
 
     return {"takes": [u.id for u in utts], "nuclei": int(len(req_a)), "max_tilt_db_per_oct": max_tilt,

@@ -30,7 +30,6 @@ temporary folder moved into place at the end: an error leaves nothing behind.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from dataclasses import dataclass, field
@@ -40,6 +39,9 @@ import numpy as np
 
 from .. import __version__
 from ..errors import AlignmentError, InputError, OutputError, UnknownStyleError
+from ..io import jsonable
+from ..numeric import rmse
+from ..seeds import praat_seed as derive_praat_seed
 
 __all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTGRID_SLACK"]
 
@@ -244,7 +246,7 @@ def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new
                 (NEW_SPEAKER, style) if (NEW_SPEAKER, style) in keys else next((k for k in keys if k[1] == style), None))
             if group is not None:
                 onsets = sample_blink_onsets(model.blinks, duration=total_new, group=group,
-                                             seed=_praat_seed(seed, 1000 + variant.index))
+                                             seed=derive_praat_seed("bayes_sfc.convert", seed, 1000 + variant.index))
     ranges = {g: (-np.inf if r[0] is None else float(r[0]), np.inf if r[1] is None else float(r[1]))
               for g, r in vm.get("ranges", {}).items()}
     return reconstruct_motion(motion, inp.utt, timing, visual, vm, comps, blink_onsets=onsets,
@@ -399,7 +401,7 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
         with atomic_dir(out, force=force) as tmp:
             for v in bar(variants, desc="variants", unit="variant", enabled=progress):
                 name = variant_name(v.index, len(variants))
-                y, timing, gains, e_target = _render(inp, v, model, praat_seed=_praat_seed(seed, v.index),
+                y, timing, gains, e_target = _render(inp, v, model, praat_seed=derive_praat_seed("bayes_sfc.convert", seed, v.index),
                                                      vocoder=vocoder, world_analysis=world_analysis)
                 peak = float(np.max(np.abs(y))) if len(y) else 0.0
                 # peak limiting: a variant louder than full scale is scaled down as a whole (its energy
@@ -434,7 +436,7 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
                                 _measure_range(inp, v.contours["melody"]))
                 f0_t = v.contours["melody"]
                 ok = np.isfinite(meas["f0_st"])
-                rms = float(np.sqrt(np.mean((meas["f0_st"][ok] - f0_t[ok]) ** 2))) if ok.any() else float("nan")
+                rms = rmse(meas["f0_st"], f0_t)
                 phone_durs = [[p.label, p.start, p.end] for p in timing.phones]
                 manifest["variants"].append({
                     "name": name, "index": v.index, "posterior_draw": v.draw, "files": files,
@@ -464,7 +466,7 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
             for vm in manifest["variants"]:
                 vm["sha256"] = {f: sha256_file(tmp / f) for f in vm["files"]}
             manifest["elapsed_s"] = None   # left out of the bytes: timings differ run to run
-            (tmp / "manifest.json").write_text(json.dumps(_clean(manifest), indent=1, sort_keys=True) + "\n",
+            (tmp / "manifest.json").write_text(json.dumps(jsonable(manifest, str_keys=False), indent=1, sort_keys=True) + "\n",
                                                encoding="utf-8")
     except FileExistsError:
         raise OutputError(out, "output folder exists; pass --force to replace it") from None
@@ -479,20 +481,3 @@ def variant_name(index: int, n: int) -> str:
     return f"variant_{index:0{max(2, len(str(n)))}d}"
 
 
-def _praat_seed(seed: int, index: int) -> int:
-    h = hashlib.sha256(f"bayes_sfc.convert:{seed}:{index}".encode()).digest()
-    return int.from_bytes(h[:4], "little") % (2 ** 31 - 1)
-
-
-def _clean(x):
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
-    if isinstance(x, (np.floating,)):
-        return _clean(float(x))
-    if isinstance(x, np.integer):
-        return int(x)
-    return x

@@ -116,7 +116,8 @@ from ..corpus.inventory import get_inventory
 from ..corpus.model import Phone, Word
 from ..corpus.syllabify import syllabify
 from ..corpus.textgrid import write_textgrid
-from ..io import atomic_dir, atomic_write_text
+from ..io import atomic_dir, atomic_write_text, jsonable
+from ..seeds import praat_seed
 from . import motion as mo
 from . import speech as sp
 from .prototypes import (ACTORS, BLINK_CLOSING, BLINK_DURATION, BLINK_MIN_INTERVAL, FINAL_WEIGHTS,
@@ -147,10 +148,6 @@ def take_rng(seed: int, actor: str, sentence: str, style: str, stream: str) -> n
     """Generator for one take and purpose, keyed by names (adding a sentence changes no other draw)."""
     ss = np.random.SeedSequence(int(seed), spawn_key=(_key(actor), _key(sentence), _key(style), _STREAMS[stream]))
     return np.random.default_rng(ss)
-
-
-def _praat_seed(seed: int, actor: str, sentence: str, style: str) -> int:
-    return int(take_rng(seed, actor, sentence, style, "praat").integers(1, 2**31 - 1))
 
 
 # ----------------------------------------------------------------------------- planning
@@ -337,7 +334,8 @@ def _render(take: _Take, seed: int, out: Path) -> dict:
         pts = ns[:, None] + np.asarray(NUCLEUS_POINTS)[None, :] * (ne - ns)[:, None]
         y, gain = sp.transform(b.speech.samples, b.pitch_t, b.pitch_hz, w, pts.ravel(), take.f0.ravel(),
                                fwd(b.bounds), take.dE, (b.nuc_start, b.nuc_end), (ns, ne),
-                               praat_seed=_praat_seed(seed, take.actor, sname, take.style))
+                               praat_seed=praat_seed("bayes_sfc.synthetic",
+                                                     rng=take_rng(seed, take.actor, sname, take.style, "praat")))
     clipped = int(np.count_nonzero(np.abs(y) > 1.0))
     y = np.clip(y, -1.0, 1.0)
     duration = len(y) / sp.SAMPLE_RATE
@@ -373,29 +371,12 @@ def _syl_ends(b: _Base) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- output
-def _clean(x, nd: int = 6):
-    if isinstance(x, dict):
-        return {str(k): _clean(v, nd) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v, nd) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist(), nd)
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        v = round(float(x), nd)
-        return 0.0 if v == 0 else v
-    return x
-
-
 _FLAT = re.compile(r"\[\n\s*([^\[\]{}]*?)\n\s*\]")
 
 
 def _dumps(obj) -> str:
     """JSON with sorted keys, innermost arrays on one line."""
-    text = json.dumps(_clean(obj), indent=1, sort_keys=True, ensure_ascii=False)
+    text = json.dumps(jsonable(obj, nan="keep", decimals=6), indent=1, sort_keys=True, ensure_ascii=False)
     return _FLAT.sub(lambda m: "[" + " ".join(ln.strip() for ln in m.group(1).splitlines()) + "]", text) + "\n"
 
 
