@@ -11,6 +11,7 @@ from pathlib import Path
 
 __all__ = [
     "BayesSfcError",
+    "FallbackWarning",
     "InputError",
     "AudioError",
     "AlignmentError",
@@ -83,3 +84,12 @@ class UnknownStyleError(InputError):
 
 class OutputError(InputError):
     """An output that cannot be written (existing folder without --force, disk full, permissions)."""
+
+
+class FallbackWarning(UserWarning):
+    """bayes_sfc used a fall-back instead of what was asked (a warning, not an error).
+
+    Every fall-back is also recorded in the output it affects (a conversion's
+    ``manifest.json`` ``"fallbacks"``, an evaluation's counts), so it is seen even
+    when warnings are not; tests assert it with ``pytest.warns(FallbackWarning)``.
+    """

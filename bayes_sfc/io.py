@@ -82,7 +82,8 @@ def _is_write_error(e: BaseException) -> bool:
         return False
     if isinstance(e, OSError):
         return True
-    return any(c.__name__ == "SoundFileError" and c.__module__ == "soundfile" for c in type(e).__mro__)
+    sf = sys.modules.get("soundfile")     # matched by class; soundfile is not imported for this
+    return sf is not None and isinstance(e, getattr(sf, "SoundFileError", ()))
 
 
 def check_output(path: str | Path, *, force: bool = False, what: str = "output", option: str = "--out") -> Path:

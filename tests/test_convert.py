@@ -118,6 +118,7 @@ def test_three_variants_written(tiny, conv3):
     assert man["input"]["mixed_to_mono"] is False
     assert man["model"]["path"] == str(tiny["model_dir"])
     assert [v["name"] for v in man["variants"]] == ["variant_01", "variant_02", "variant_03"]
+    assert man["fallbacks"] == []                 # every fall-back would be listed here (and warned)
     from bayes_sfc.corpus.motion import read_motion_csv
 
     m_in = read_motion_csv(mot_in)

@@ -59,6 +59,8 @@ def test_only_held_out_sentences_are_scored(evaluated, setup):
     assert m["listener"]["real"]["n"] == 12
     assert m["listener"]["converted"]["n"] == 2 * 6 * 3          # 2 neutral inputs x 6 styles x 3 variants
     assert m["listener"]["baseline"]["n"] == 2 * 6
+    # fall-backs are counted: no conversion was skipped, no held-out take lacked a baseline here
+    assert m["runs"]["skipped_unknown_style"] == [0] and m["runs"]["heldout_takes_without_baseline"] == [[]]
 
 
 def test_metrics_are_consistent(evaluated):

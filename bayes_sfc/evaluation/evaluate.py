@@ -180,7 +180,9 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     if max_inputs is not None:
         inputs = inputs[:max_inputs]
     conv_utts, conv_meta = [], []
-    counts: dict = {}
+    # fall-backs, recorded in the output (runs.*): conversions skipped because the model cannot
+    # convert to that (actor, style)
+    counts: dict = {"skipped_unknown_style": 0, "skipped_unknown_style_by_method": {}}
     sets = [("converted", {"method": "bayes"}), ("baseline", {"method": "baseline"})]
     if compare_no_process:
         sets.append(("converted_no_process", {"method": "bayes", "process": False}))
@@ -216,7 +218,9 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
                                           seed=seed, actor=actor, inventory=utt.inventory, plot=False, force=True,
                                           **jkw)
                         except UnknownStyleError:     # the baseline has no network for this (actor, style)
-                            counts["skipped_unknown_style"] = counts.get("skipped_unknown_style", 0) + 1
+                            counts["skipped_unknown_style"] += 1
+                            by = counts["skipped_unknown_style_by_method"]
+                            by[name] = by.get(name, 0) + 1
                             continue
                         _collect(res, utt, u, k, s, name, jn, jname, conv_utts, conv_meta)
         fs_conv = None
@@ -245,7 +249,8 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
             "n_conversions": len(conv_meta), "listener_styles": styles, "styles_unknown_to_model": unknown,
             "samples": samples, "num_draws": num_draws, "real_spread": spreads,
             "generator": "take model" if getattr(model, "take", None) is not None else "ramps-only generators",
-            "heldout_takes_without_neutral_input": list(preds.skipped), **counts}
+            "heldout_takes_without_neutral_input": list(preds.skipped),
+            "heldout_takes_without_baseline": [list(x) for x in preds.no_baseline], **counts}
     return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info)
 
 
@@ -320,7 +325,7 @@ def summarise(runs: list[HeldoutRun], *, coverage_levels=(0.1, 0.2, 0.3, 0.4, 0.
                                                      if lis["oracle"]["accuracy"] > 0 else float("nan"))
             lis[name]["macro_f1_ratio_to_oracle"] = (lis[name]["macro_f1"] / lis["oracle"]["macro_f1"]
                                                      if lis["oracle"]["macro_f1"] > 0 else float("nan"))
-    info = {k: [r.info[k] for r in runs] for k in runs[0].info} if runs else {}
+    info = {k: [r.info.get(k) for r in runs] for k in dict.fromkeys(k for r in runs for k in r.info)}
     return {"contours": contours, "calibration": calib, "listener": lis,
             "variants": summarise_variants([row for r in runs for row in r.variants.get("converted", [])], spreads),
             **({"variants_no_process": summarise_variants(

@@ -59,6 +59,8 @@ class FoldPredictions:
     copy_neutral: dict = field(default_factory=dict)
     ids: list = field(default_factory=list)
     skipped: list = field(default_factory=list)       # test takes left out (no neutral input for the take model)
+    #: (take id, baseline name) whose baseline has no network for the take's (actor, style): NaN predictions
+    no_baseline: list = field(default_factory=list)
 
     def add(self, name: str, group: str, value) -> None:
         getattr(self, name).setdefault(group, []).append(value)
@@ -115,6 +117,7 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
                                 baseline.resid_sd[baseline.group_of(u["actor"], u["style"])])
             except UnknownStyleError:   # no training take of this (actor, style): the article cannot predict
                 bpred[bname] = (np.full(mu.shape[1:], np.nan), np.full(mu.shape[2:], np.nan))
+                out.no_baseline.append((u["id"], bname))         # recorded: counted in the evaluation's runs
         j = neutral.get((u["actor"], u["sentence"]))
         out.ids.append(u["id"])
         for g, name in names:

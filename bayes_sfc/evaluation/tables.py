@@ -80,6 +80,11 @@ def markdown_section(m: dict, *, figures: dict | None = None, level: int = 2) ->
               f"({sum(runs.get('n_heldout_expressive_takes', []))} expressive takes scored; "
               f"{sum(runs.get('n_converted_inputs', []))} neutral inputs converted, "
               f"{sum(runs.get('n_conversions', []))} conversions).", ""]
+        skipped = sum(x or 0 for x in runs.get("skipped_unknown_style", []))
+        no_base = sum(len(x or []) for x in runs.get("heldout_takes_without_baseline", []))
+        if skipped or no_base:          # fall-backs, said where they happened
+            L += [f"Fall-backs: {skipped} conversion(s) skipped (no network for that actor and style); "
+                  f"{no_base} held-out take(s) without a baseline prediction (NaN, left out of its scores).", ""]
     L += [f"{h} Contours (held-out expressive takes)", "",
           "| group | n | RMSE Bayes mean | RMSE baseline | RMSE copy-neutral | corr Bayes | corr baseline "
           "| corr copy-neutral | cov50 | cov90 | CRPS Bayes | CRPS baseline |", "|---|" + "---|" * 11]

@@ -32,13 +32,14 @@ from __future__ import annotations
 
 import json
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
-from ..errors import AlignmentError, InputError, OutputError, UnknownStyleError
+from ..errors import AlignmentError, FallbackWarning, InputError, OutputError, UnknownStyleError
 from ..io import jsonable
 from ..numeric import rmse
 from ..seeds import praat_seed as derive_praat_seed
@@ -213,8 +214,20 @@ def neutral_take_input(inp: NeutralInput, model):
     return take_input(to_model_scale(x), position_features(inp.utt))
 
 
-def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new: float, *, style, actor, seed):
-    """Expressive motion of a variant (model with visual groups) or the neutral motion warped (otherwise)."""
+def _fallback(fallbacks: list | None, record: dict) -> None:
+    """Record a fall-back (once) for the manifest's ``"fallbacks"`` and warn with :class:`FallbackWarning`."""
+    if fallbacks is None or record in fallbacks:
+        return
+    fallbacks.append(record)
+    warnings.warn(f"{record['what']}: {record['fallback']} ({record['reason']})", FallbackWarning, stacklevel=3)
+
+
+def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new: float, *, style, actor, seed,
+                    fallbacks: list | None = None):
+    """Expressive motion of a variant (model with visual groups) or the neutral motion warped (otherwise).
+
+    Fall-backs (no neutral blinks detected, another group's blink posterior) are added to ``fallbacks``.
+    """
     from ..models.data import VISUAL_GROUPS
 
     visual = {g: c for g, c in variant.contours.items() if g in VISUAL_GROUPS}
@@ -232,8 +245,10 @@ def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new
         try:
             bl = detect_blinks(motion.times, eyelid_signal(motion.values, motion.channels, vm["channel_map"]))
             neutral_blinks = (bl.onsets, bl.durations)
-        except InputError:
+        except InputError as e:
             neutral_blinks = None
+            _fallback(fallbacks, {"what": "neutral blinks", "fallback": "none: the input's blinks are not removed",
+                                  "reason": f"blink detection failed: {' '.join(str(e).split())}"})
         if model.blinks is not None:
             from ..models.blinks import sample_blink_onsets
 
@@ -244,6 +259,16 @@ def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new
             # before style pooling have no style level and fall back to the first actor of the style
             group = (actor, style) if actor is not None and (actor, style) in keys else (
                 (NEW_SPEAKER, style) if (NEW_SPEAKER, style) in keys else next((k for k in keys if k[1] == style), None))
+            if group is None:
+                _fallback(fallbacks, {"what": "blink posterior", "fallback": "no blinks drawn",
+                                      "reason": f"the model has no blink posterior for style {style!r}"})
+            elif group != (actor, style) and group[0] != NEW_SPEAKER:
+                _fallback(fallbacks, {"what": "blink posterior", "fallback": f"that of actor {group[0]!r}",
+                                      "reason": "the model has no style-level blink posterior (fitted before "
+                                                "style pooling)" + (f" and none for actor {actor!r}" if actor else "")})
+            elif actor is not None and group[0] == NEW_SPEAKER:
+                _fallback(fallbacks, {"what": "blink posterior", "fallback": "the style level (a new speaker's)",
+                                      "reason": f"actor {actor!r} has no blink posterior in style {style!r}"})
             if group is not None:
                 onsets = sample_blink_onsets(model.blinks, duration=total_new, group=group,
                                              seed=derive_praat_seed("bayes_sfc.convert", seed, 1000 + variant.index))
@@ -378,6 +403,12 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
         variants = [given]
     else:
         raise InputError(None, f"unknown conversion method {method!r} (bayes, baseline or given)")
+    fallbacks: list = []
+    if method == "bayes" and actor is not None and getattr(model, "take", None) is None:
+        for st in (blend or {style: 1.0}):
+            if post.group_index(actor, st) is None:
+                _fallback(fallbacks, {"what": "generators", "fallback": "a new actor of that style (style level)",
+                                      "reason": f"actor {actor!r} has no training take in style {st!r}"})
     manifest = {
         "kind": "bayes_sfc.conversion", "package_version": __version__, "style": label, "method": method,
         "intensity": intensity, "blend": blend,
@@ -395,6 +426,7 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
                   "syllables": [s.text for s in inp.utt.syllables],
                   "f0_st": inp.f0_st.tolist(), "energy_db": inp.energy_db.tolist()},
         "variants": [],
+        "fallbacks": fallbacks,         # every fall-back taken (also warned as FallbackWarning)
     }
     rendered = []
     try:
@@ -429,7 +461,7 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
                     # blink rates of a blend: those of its heaviest style
                     wm = _variant_motion(model, mot, inp, v, timing, len(y) / inp.sr,
                                          style=style or max(blend, key=blend.get), actor=actor,
-                                         seed=seed)
+                                         seed=seed, fallbacks=manifest["fallbacks"])
                     (tmp / f"{name}.csv").write_text(motion_csv_text(wm.times, wm.values, wm.channels), encoding="utf-8")
                     files.append(f"{name}.csv")
                 meas = _measure(y, inp.sr, timing, inp.register_hz,
