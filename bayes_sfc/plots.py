@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .features.acoustic import POINTS
 from .features.featureset import FeatureSet
 
 __all__ = ["style_f0_by_length", "posterior_bands"]
@@ -28,7 +29,7 @@ def style_f0_by_length(fs: FeatureSet, *, lengths=None, max_panels: int = 12):
                              squeeze=False)
     style_col = fs.column("style")
     f0 = fs.arrays["f0"]
-    pts = np.asarray(fs.meta.get("settings", {}).get("points", (0.2, 0.5, 0.8)))
+    pts = np.asarray(fs.meta.get("settings", {}).get("points", POINTS))
     top = max(lengths) if lengths else 1
     for ax, s in zip(axes.flat, styles):
         for n in lengths:

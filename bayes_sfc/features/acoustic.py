@@ -27,8 +27,8 @@ Energy
 
 from __future__ import annotations
 
-from dataclasses import dataclass, asdict
-from typing import Sequence
+from dataclasses import asdict, dataclass, fields
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -37,10 +37,14 @@ from ..corpus.model import Corpus, Utterance
 from ..errors import AudioError, InputError
 from .ramps import ramps
 
-__all__ = ["AcousticSettings", "PitchTrack", "measure_pitch", "stylise_f0", "nucleus_energy",
-           "rhythm_coefficients", "phone_means", "UtteranceFeatures", "utterance_features"]
+__all__ = ["POINTS", "AcousticSettings", "PitchTrack", "measure_pitch", "stylise_f0", "nucleus_energy",
+           "pitch_range", "rhythm_coefficients", "phone_means", "UtteranceFeatures", "utterance_features"]
 
+#: Where every contour is read: at 20 / 50 / 80 % of a nucleus (acoustic) or a syllable (visual).
+#: The one definition: the visual features, the models, synthesis and the synthetic corpus import it.
 POINTS = (0.2, 0.5, 0.8)
+#: Bounds (Hz) of any pitch range set from quartiles (:func:`pitch_range`).
+PITCH_RANGE_LIMITS = (40.0, 1000.0)
 
 
 @dataclass(frozen=True)
@@ -63,6 +67,28 @@ class AcousticSettings:
         d = asdict(self)
         d["points"] = list(self.points)
         return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping | None) -> "AcousticSettings":
+        """Settings saved by :meth:`as_dict` (e.g. a model's ``acoustic_settings``): missing keys take
+        the defaults, unknown keys are ignored."""
+        names = {f.name for f in fields(cls)}
+        kw = {k: v for k, v in (d or {}).items() if k in names}
+        if "points" in kw:
+            kw["points"] = tuple(kw["points"])
+        return cls(**kw)
+
+
+def pitch_range(f0_voiced, settings: AcousticSettings = AcousticSettings()) -> tuple[float, float]:
+    """Pitch floor and ceiling (Hz) from voiced f0 values (De Looze & Hirst, see the module docstring).
+
+    ``[floor_factor·q25, ceiling_factor·q75]`` kept within :data:`PITCH_RANGE_LIMITS`; used for an
+    actor's corpus range (:func:`bayes_sfc.features.extract.pitch_ranges`) and a neutral take being
+    converted (:func:`bayes_sfc.synthesis.convert.load_neutral`).
+    """
+    q25, q75 = np.percentile(f0_voiced, [25, 75])
+    lo, hi = PITCH_RANGE_LIMITS
+    return float(max(lo, settings.floor_factor * q25)), float(min(hi, settings.ceiling_factor * q75))
 
 
 @dataclass(frozen=True)
@@ -152,7 +178,8 @@ def phone_means(utts: Sequence[Utterance]) -> dict[str, float]:
     return {k: float(np.mean(v)) for k, v in sorted(sums.items())}
 
 
-def rhythm_coefficients(utt: Utterance, means: dict[str, float], *, r: float = 0.6, D: float = 0.19
+def rhythm_coefficients(utt: Utterance, means: dict[str, float], *, r: float = AcousticSettings.r,
+                        D: float = AcousticSettings.D
                         ) -> tuple[np.ndarray, np.ndarray]:
     """Lengthening coefficient C of each syllable, and the expected durations Δ'."""
     inv = get_inventory(utt.inventory)

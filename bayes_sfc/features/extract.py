@@ -17,7 +17,8 @@ from ..corpus.audio import load_audio
 from ..corpus.model import Corpus, Utterance
 from ..errors import AudioError, InputError
 from ..io import sha256_file
-from .acoustic import AcousticSettings, measure_pitch, nucleus_energy, phone_means, rhythm_coefficients, stylise_f0
+from .acoustic import (AcousticSettings, measure_pitch, nucleus_energy, phone_means, pitch_range, rhythm_coefficients,
+                       stylise_f0)
 from .featureset import FeatureSet
 from .positions import position_features
 from .ramps import RAMP_NAMES, RAMP_SCALE, ramps
@@ -58,8 +59,7 @@ def pitch_ranges(corpus: Corpus, *, settings: AcousticSettings = AcousticSetting
         if f.size < 10:
             raise InputError(None, f"actor {actor!r}: fewer than 10 voiced frames in all takes; "
                                    "cannot set a pitch range")
-        q25, q75 = np.percentile(f, [25, 75])
-        out[actor] = (float(max(40.0, settings.floor_factor * q25)), float(min(1000.0, settings.ceiling_factor * q75)))
+        out[actor] = pitch_range(f, settings)
     return out
 
 

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..corpus.model import Corpus, Utterance
 from ..errors import AlignmentError, InputError
+from .acoustic import POINTS
 
 __all__ = ["VIRTUAL_DURATION", "POINTS", "syllable_spans", "phone_time_map", "stylise_channels",
            "extract_visual", "FACE_GROUPS", "DIRECT_GROUPS"]
@@ -42,7 +43,6 @@ VIRTUAL_DURATION = 0.25
 MAX_NMF_FRAMES = 4000
 #: Solver iterations of the corpus NMF (its reconstruction error is recorded in the metadata).
 NMF_MAX_ITER = 600
-POINTS = (0.2, 0.5, 0.8)
 FACE_GROUPS = ("upper", "lower")
 DIRECT_GROUPS = ("head", "gaze")
 

@@ -16,13 +16,15 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import UnknownStyleError
+from ..features.acoustic import POINTS
 from ..features.ramps import ramps_at
 from .data import GroupSpec, Scaler
 from .generator_types import Dims, GeneratorConfig
 
 __all__ = ["GeneratorPosterior", "predict_contours", "predict_mean_std", "POINT_COORDS"]
 
-POINT_COORDS = (0.2, 0.5, 0.8)
+#: The point coordinates within a syllable (:data:`bayes_sfc.features.acoustic.POINTS`; the old name kept).
+POINT_COORDS = POINTS
 
 
 @dataclass

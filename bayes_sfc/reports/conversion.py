@@ -251,8 +251,8 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
     f0_in, e_in = f0_same_range(inp), en_of(0)
     e_in_man = _arr(man["input"]["energy_db"])
     means = model.meta.get("phone_means_s", {})
-    acs = model.meta.get("acoustic_settings", {})
-    exp = expected_durations(inp, means, r=acs.get("r", 0.6), D=acs.get("D", 0.19))
+    acs = AcousticSettings.from_dict(model.meta.get("acoustic_settings"))
+    exp = expected_durations(inp, means, r=acs.r, D=acs.D)
 
     rows, syl = [], {"pred_change": [], "meas_change": [], "manifest_change": [], "clipped": []}
     tgt_f0, out_f0, spans, e_out = [], [], [], []

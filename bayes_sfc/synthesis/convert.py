@@ -40,6 +40,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import AlignmentError, FallbackWarning, InputError, OutputError, UnknownStyleError
+from ..features.acoustic import POINTS, AcousticSettings
 from ..io import jsonable
 from ..numeric import rmse
 from ..seeds import praat_seed as derive_praat_seed
@@ -77,7 +78,7 @@ def load_neutral(wav, textgrid, *, inventory: str = "auto", phone_tier=None, wor
     from ..corpus.assemble import make_utterance
     from ..corpus.audio import load_audio
     from ..corpus.textgrid import read_textgrid
-    from ..features.acoustic import AcousticSettings, measure_pitch, nucleus_energy, stylise_f0
+    from ..features.acoustic import measure_pitch, nucleus_energy, pitch_range, stylise_f0
     from .psola import sound
 
     wav, textgrid = Path(wav), Path(textgrid)
@@ -97,8 +98,7 @@ def load_neutral(wav, textgrid, *, inventory: str = "auto", phone_tier=None, wor
     tr = measure_pitch(snd, floor=st.first_pass_floor, ceiling=st.first_pass_ceiling, path=wav)
     if not tr.voiced.any():
         raise InputError(wav, "no voiced frame in the take: there is no melody to transform")
-    q25, q75 = np.percentile(tr.f0[tr.voiced], [25, 75])
-    lo, hi = max(40.0, st.floor_factor * q25), min(1000.0, st.ceiling_factor * q75)
+    lo, hi = pitch_range(tr.f0[tr.voiced], st)
     tr = measure_pitch(snd, floor=lo, ceiling=hi, path=wav)
     if not tr.voiced.any():
         raise InputError(wav, "no voiced frame in the take: there is no melody to transform")
@@ -121,7 +121,7 @@ class ConversionResult:
 def _pitch_points(inp: NeutralInput, f0_st: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """PitchTier points (original times, Hz): the stylised target interpolated in semitones."""
     nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in inp.utt.syllables])
-    pts = np.array([0.2, 0.5, 0.8])
+    pts = np.asarray(POINTS)
     t = (nuc[:, :1] + pts[None] * (nuc[:, 1:] - nuc[:, :1])).ravel()
     v = np.asarray(f0_st, float).ravel()
     st_at = np.interp(inp.pitch_t, t, v)
@@ -141,7 +141,7 @@ def _insert_silences(y: np.ndarray, sr: int, insertions: np.ndarray) -> np.ndarr
 
 
 def _measure(y: np.ndarray, sr: int, timing, register_hz: float, pitch_range) -> dict:
-    from ..features.acoustic import AcousticSettings, measure_pitch, nucleus_energy, stylise_f0
+    from ..features.acoustic import measure_pitch, nucleus_energy, stylise_f0
     from .psola import sound
 
     st = AcousticSettings()
@@ -168,9 +168,9 @@ def _render(inp: NeutralInput, variant, model, *, praat_seed: int, vocoder: str 
     from .psola import match_energy, resynthesise
 
     meta = model.meta
-    st = meta.get("acoustic_settings", {})
+    st = AcousticSettings.from_dict(meta.get("acoustic_settings"))
     timing = plan_durations(inp.utt, variant.contours["rhythm"][:, 0], meta.get("phone_means_s", {}),
-                            total=inp.duration, r=st.get("r", 0.6), D=st.get("D", 0.19))
+                            total=inp.duration, r=st.r, D=st.D)
     pt, hz = _pitch_points(inp, variant.contours["melody"])
     if vocoder == "world":
         from .world import world_resynthesise
@@ -202,8 +202,8 @@ def neutral_take_input(inp: NeutralInput, model):
     from ..features.positions import position_features
     from ..models.take_data import take_input, to_model_scale
 
-    st = model.meta.get("acoustic_settings", {})
-    r, D = st.get("r", 0.6), st.get("D", 0.19)
+    st = AcousticSettings.from_dict(model.meta.get("acoustic_settings"))
+    r, D = st.r, st.D
     means = model.meta.get("phone_means_s", {}) or {}
     fallback = float(np.mean(list(means.values()))) if means else 0.08
     inv = get_inventory(inp.utt.inventory)

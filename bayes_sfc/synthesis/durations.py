@@ -32,6 +32,7 @@ import numpy as np
 
 from ..corpus.inventory import get_inventory
 from ..corpus.model import Phone, Utterance, Word
+from ..features.acoustic import AcousticSettings
 from .psola import RAMP, Warp
 
 __all__ = ["MAX_STRETCH", "MIN_PAUSE", "MIN_KEPT_PAUSE", "Timing", "expected_durations", "plan_durations"]
@@ -91,7 +92,8 @@ class Timing(NamedTuple):
         return s
 
 
-def expected_durations(utt: Utterance, phone_means: dict, *, r: float = 0.6, D: float = 0.19) -> np.ndarray:
+def expected_durations(utt: Utterance, phone_means: dict, *, r: float = AcousticSettings.r,
+                       D: float = AcousticSettings.D) -> np.ndarray:
     """Δ'_i of every syllable (unknown phones fall back to the mean over all phones)."""
     inv = get_inventory(utt.inventory) if utt.inventory else None
     fallback = float(np.mean(list(phone_means.values())))
@@ -119,8 +121,9 @@ def _word_final(utt: Utterance) -> np.ndarray:
     return wf
 
 
-def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, total: float, r: float = 0.6,
-                   D: float = 0.19, max_stretch: float = MAX_STRETCH, min_pause: float = MIN_PAUSE) -> Timing:
+def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, total: float,
+                   r: float = AcousticSettings.r, D: float = AcousticSettings.D, max_stretch: float = MAX_STRETCH,
+                   min_pause: float = MIN_PAUSE) -> Timing:
     """New timing of ``utt`` for per-syllable lengthening coefficients ``C`` (see module docstring).
 
     ``total`` is the duration of the neutral audio.

@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..features.acoustic import POINTS
+
 __all__ = ["differential_frames", "reconstruct_motion"]
 
 
 def differential_frames(times: np.ndarray, spans: np.ndarray, flat_points: np.ndarray, n_channels: int,
-                        *, points=(0.2, 0.5, 0.8)) -> np.ndarray:
+                        *, points=POINTS) -> np.ndarray:
     """(frames, channels) from (rows, channels * 3) stylised points by cubic-spline interpolation."""
     from scipy.interpolate import CubicSpline
 

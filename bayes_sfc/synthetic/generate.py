@@ -116,6 +116,7 @@ from ..corpus.inventory import get_inventory
 from ..corpus.model import Phone, Word
 from ..corpus.syllabify import syllabify
 from ..corpus.textgrid import write_textgrid
+from ..features.acoustic import AcousticSettings
 from ..io import atomic_dir, atomic_write_text, jsonable
 from ..seeds import praat_seed
 from . import motion as mo
@@ -130,8 +131,9 @@ __all__ = ["generate_corpus", "load_prototypes", "PROTOTYPES_SCHEMA", "PROTOTYPE
 
 PROTOTYPES_SCHEMA = "bayes_sfc.synthetic.prototypes"
 PROTOTYPES_SCHEMA_VERSION = 1
-RHYTHM_R = 0.6
-RHYTHM_D = 0.19
+#: The rhythm rule's r and D (s): those of the feature extraction (:class:`AcousticSettings`).
+RHYTHM_R = AcousticSettings.r
+RHYTHM_D = AcousticSettings.D
 #: Bounds on the stretch factor of a syllable (never reached by the shipped prototypes).
 STRETCH_MIN, STRETCH_MAX = 0.5, 3.0
 

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 # the blink prototype is synthesis's (the generator blinks the way convert does); re-exported
+from ..features.acoustic import POINTS
 from ..synthesis.blinks import BLINK_CLOSING, BLINK_DURATION, blink_shape
 
 __all__ = [
@@ -53,7 +54,8 @@ __all__ = [
 ]
 
 #: Where the melody is stylised inside each vocalic nucleus (fractions of its duration).
-NUCLEUS_POINTS = (0.2, 0.5, 0.8)
+#: Where the prototypes' contours are read: the feature extraction's points (the old name kept).
+NUCLEUS_POINTS = POINTS
 #: How a melody ``final`` rise/fall is spread over the last nucleus's three points.
 FINAL_WEIGHTS = (0.25, 0.625, 1.0)
 
