@@ -33,8 +33,9 @@ from __future__ import annotations
 import json
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -43,9 +44,12 @@ from ..errors import AlignmentError, FallbackWarning, InputError, OutputError, U
 from ..features.acoustic import POINTS, AcousticSettings
 from ..io import jsonable
 from ..numeric import rmse
+from ..seeds import check_seed
 from ..seeds import praat_seed as derive_praat_seed
 
-__all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTGRID_SLACK"]
+__all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTGRID_SLACK", "ConvertConfig",
+           "PreparedInput", "RenderedVariant", "prepare_input", "draw_variants", "render_variant", "write_variant",
+           "write_figure", "write_manifest"]
 
 #: Outputs louder than this peak are scaled down as a whole (recorded as ``output_gain_db``).
 PEAK_LIMIT = 0.99
@@ -288,10 +292,303 @@ def _warp_motion(motion, timing, total_new: float):
     return Motion(times=t_new, values=motion.sample(u), channels=motion.channels)
 
 
+@dataclass(frozen=True)
+class ConvertConfig:
+    """The keyword options of :func:`convert` (see its docstring), checked by :meth:`checked`."""
+
+    style: str | None
+    samples: int = 5
+    seed: int = 0
+    actor: str | None = None
+    force: bool = False
+    inventory: str = "auto"
+    gv: bool = True
+    plot: bool = True
+    progress: bool = False
+    method: str = "bayes"
+    process: bool = True
+    vocoder: str = "psola"
+    intensity: float = 1.0
+    blend: dict | None = None
+
+    def check_options(self) -> "ConvertConfig":
+        """Seed, vocoder, count, intensity and blend checked; a blend of one style made that style."""
+        from .control import check_intensity, normalise_blend
+
+        seed = check_seed(self.seed)
+        if self.vocoder not in VOCODERS:
+            raise InputError(None, f"unknown vocoder {self.vocoder!r} ({' or '.join(VOCODERS)})")
+        if self.samples < 1:
+            raise InputError(None, f"--samples must be at least 1, got {self.samples}")
+        intensity = check_intensity(self.intensity)
+        style, blend = self.style, self.blend
+        if blend is not None:
+            blend = normalise_blend(blend)
+            style = next(iter(blend)) if len(blend) == 1 else None     # a blend of one style is that style
+            blend = None if style is not None else blend
+        elif style is None:
+            raise InputError(None, "give an attitude (--attitude) or a blend (--blend)")
+        return replace(self, seed=seed, intensity=intensity, style=style, blend=blend)
+
+    def check_model(self, model) -> None:
+        """The styles, actor, intensity and blend against what ``model`` has."""
+        post = model.generators
+        for st in self.weights:
+            post.check_style(st)
+        if (self.intensity != 1.0 or self.blend is not None) and (self.method != "bayes" or not _has_take(model)):
+            raise InputError(None, "--intensity and --blend need the posterior variants of a take model "
+                                   "(method bayes, a model fitted with --inputs neutral)")
+        if self.actor is not None and self.actor not in post.actors:
+            raise UnknownStyleError(None, f"unknown actor {self.actor!r}; known actors: {', '.join(post.actors)} "
+                                          "(or leave --actor out for a new speaker)")
+
+    @property
+    def weights(self) -> dict:
+        """Style -> weight: the blend, or the one style."""
+        return self.blend or {self.style: 1.0}
+
+    @property
+    def label(self) -> str:
+        from .control import mix_label
+
+        return mix_label(self.style, self.blend)
+
+    @property
+    def motion_style(self) -> str:
+        """The style whose blink rates a variant's motion uses: a blend's heaviest."""
+        return self.style or max(self.blend, key=self.blend.get)
+
+
+class PreparedInput(NamedTuple):
+    """The neutral take analysed, its motion read, and its WORLD analysis (``vocoder="world"``)."""
+
+    inp: NeutralInput
+    motion: object | None
+    world_analysis: object | None
+
+
+class RenderedVariant(NamedTuple):
+    """One variant, rendered in memory: what :func:`write_variant` writes, and its manifest entry."""
+
+    name: str
+    variant: object
+    audio: np.ndarray
+    sr: int
+    subtype: str
+    textgrid: tuple            # (xmax, tiers) for :func:`bayes_sfc.corpus.textgrid.write_textgrid`
+    motion: object | None      # Motion on the new timing, or None
+    timing: object
+    measured: dict
+    entry: dict                # manifest entry (``"sha256"`` is added once the files are written)
+
+
+def _has_take(model) -> bool:
+    return getattr(model, "take", None) is not None
+
+
+def prepare_input(wav, textgrid, motion, cfg: ConvertConfig) -> PreparedInput:
+    """Read the neutral take, its motion and (WORLD) its analysis, before anything is written."""
+    from ..corpus.motion import check_motion_length, read_motion_csv
+
+    inp = load_neutral(wav, textgrid, inventory=cfg.inventory)
+    mot = read_motion_csv(motion) if motion is not None else None
+    if mot is not None:
+        check_motion_length(mot, inp.duration, path=motion)
+    world_analysis = None
+    if cfg.vocoder == "world":     # analysed once, before anything is written: a take WORLD cannot use fails here
+        from .world import world_analyse
+
+        world_analysis = world_analyse(inp.samples, inp.sr, f0_floor=inp.pitch_range[0],
+                                       f0_ceil=inp.pitch_range[1], path=wav)
+    return PreparedInput(inp, mot, world_analysis)
+
+
+def draw_variants(model, inp: NeutralInput, cfg: ConvertConfig, given=None) -> list:
+    """The variants' contours: posterior draws, the baseline's one contour, or ``given``."""
+    from .variants import sample_variants
+
+    n = inp.utt.n_syllables
+    if cfg.method == "baseline":     # the article's deterministic method: one contour, point GV
+        if cfg.actor is None:
+            raise UnknownStyleError(None, "the deterministic baseline needs --actor (it has one network per actor)")
+        from .variants import baseline_variant
+
+        return [baseline_variant(model, n, style=cfg.style, actor=cfg.actor, gv=cfg.gv)]
+    if cfg.method == "bayes":
+        neutral = neutral_take_input(inp, model) if _has_take(model) else None
+        return sample_variants(model, n, style=cfg.style, actor=cfg.actor, n_variants=cfg.samples, seed=cfg.seed,
+                               gv=cfg.gv, process=cfg.process, neutral=neutral, intensity=cfg.intensity,
+                               blend=cfg.blend)
+    if cfg.method == "given":
+        if given is None or given.contours["melody"].shape[0] != n:
+            raise InputError(None, f"method 'given' needs a variant of the input's {n} syllables")
+        return [given]
+    raise InputError(None, f"unknown conversion method {cfg.method!r} (bayes, baseline or given)")
+
+
+def generator_fallbacks(model, cfg: ConvertConfig) -> list:
+    """Fall-backs of the ramps-only generators: an actor without a take in a style gets the style level."""
+    fallbacks: list = []
+    if cfg.method == "bayes" and cfg.actor is not None and not _has_take(model):
+        for st in cfg.weights:
+            if model.generators.group_index(cfg.actor, st) is None:
+                _fallback(fallbacks, {"what": "generators", "fallback": "a new actor of that style (style level)",
+                                      "reason": f"actor {cfg.actor!r} has no training take in style {st!r}"})
+    return fallbacks
+
+
+def manifest_head(model, model_path, cfg: ConvertConfig, inp: NeutralInput, *, wav, textgrid, motion,
+                  n_variants: int, fallbacks: list) -> dict:
+    """The manifest without its variants (``"variants"`` empty, ``"fallbacks"`` the list given)."""
+    take = _has_take(model)
+    return {
+        "kind": "bayes_sfc.conversion", "package_version": __version__, "style": cfg.label, "method": cfg.method,
+        "intensity": cfg.intensity, "blend": cfg.blend,
+        "vocoder": cfg.vocoder,
+        "actor": cfg.actor or "(new speaker: style-level posterior)", "seed": cfg.seed,
+        "generator": ("take model (reads the neutral take)" if take and cfg.method == "bayes"
+                      else "ramps-only generators"),
+        "process_draws": (bool(cfg.process) and not take) if cfg.method == "bayes" else False,
+        "samples": n_variants,
+        "model": {"path": None if model_path is None else str(model_path), "features": model.meta.get("features")},
+        "input": {"wav": str(wav), "textgrid": str(textgrid), "motion": None if motion is None else str(motion),
+                  "sample_rate": inp.sr, "channels": inp.channels,
+                  "mixed_to_mono": inp.channels > 1, "register_hz": inp.register_hz,
+                  "energy_ref_db": inp.energy_ref_db, "n_syllables": inp.utt.n_syllables, "duration_s": inp.duration,
+                  "syllables": [s.text for s in inp.utt.syllables],
+                  "f0_st": inp.f0_st.tolist(), "energy_db": inp.energy_db.tolist()},
+        "variants": [],
+        "fallbacks": fallbacks,         # every fall-back taken (also warned as FallbackWarning)
+    }
+
+
+def _limit_peak(y: np.ndarray) -> tuple[np.ndarray, float, float, int]:
+    """Peak limiting: a variant louder than :data:`PEAK_LIMIT` is scaled down as a whole (its energy contour
+    is kept; the gain is recorded) instead of being clipped.  Returns (audio, peak, gain dB, clipped samples)."""
+    peak = float(np.max(np.abs(y))) if len(y) else 0.0
+    out_gain_db = 0.0
+    if peak > PEAK_LIMIT:
+        out_gain_db = float(20 * np.log10(PEAK_LIMIT / peak))
+        y = y * (PEAK_LIMIT / peak)
+    clipped = int(np.sum(np.abs(y) > 1.0))
+    return np.clip(y, -1.0, 1.0), peak, out_gain_db, clipped
+
+
+def _textgrid_tiers(timing, utt, xmax: float) -> list:
+    """Tiers (words, phones, syllables) of the new timing, no interval ending after ``xmax`` (the audio's end)."""
+    # plain floats: write_textgrid writes repr(), and numpy 2 spells np.float64 out
+    syl_ivs = [(float(a), float(b), s.text) for (a, b), s in zip(timing.syllables, utt.syllables)]
+    tiers = [("phones", [(p.start, p.end, p.label) for p in timing.phones if p.end > p.start]),
+             ("syllables", syl_ivs)]
+    if timing.words:
+        tiers.insert(0, ("words", [(w.start, w.end, w.label) for w in timing.words]))
+    return [(nm, [(a, min(b, xmax), lab) for a, b, lab in ivs if min(b, xmax) > a]) for nm, ivs in tiers]
+
+
+def _variant_entry(name: str, v, files: list, timing, meas: dict, levels: dict, *, key: str, total_s: float) -> dict:
+    """A variant's manifest entry (without ``"sha256"``); ``levels``: energy targets and gains, peak limiting."""
+    f0_t = v.contours["melody"]
+    ok = np.isfinite(meas["f0_st"])
+    return {
+        "name": name, "index": v.index, "posterior_draw": v.draw, "files": files, "key": key,
+        "gv_target": {k: x.tolist() for k, x in v.gv_target.items()},
+        "predicted": {"f0_st": f0_t.tolist(), "C": v.contours["rhythm"][:, 0].tolist(),
+                      "energy_db_re_register": v.contours["energy"][:, 0].tolist(),
+                      "f0_st_before_gv": v.before_gv["melody"].tolist()},
+        "durations": {"syllable_targets_s": timing.targets.tolist(), "phone_factors": timing.factors.tolist(),
+                      "pauses_s": timing.pauses.tolist(), "inserted_silences": timing.insertions.tolist(),
+                      "phones": [[p.label, p.start, p.end] for p in timing.phones], "total_s": total_s},
+        "measured": {"f0_st": np.where(ok, meas["f0_st"], np.nan).tolist(), "f0_rms_diff_st": rmse(meas["f0_st"], f0_t),
+                     "energy_db": meas["energy_db"].tolist(), "energy_target_db": levels["energy_target_db"].tolist(),
+                     "energy_gain_db": levels["energy_gain_db"].tolist()},
+        "peak_before_limiting": levels["peak"], "output_gain_db": levels["output_gain_db"],
+        "clipped_samples": levels["clipped"],
+    }
+
+
+def _variant_key(cfg: ConvertConfig, model, index: int) -> str:
+    """How variant ``index``'s PRNG key was made (recorded in the manifest)."""
+    if _has_take(model) and cfg.method == "bayes":
+        return f"fold_in(fold_in(PRNGKey({cfg.seed}), crc32({cfg.label!r})), {index})"
+    return f"fold_in(PRNGKey({cfg.seed}), {index})"
+
+
+def render_variant(model, prepared: PreparedInput, v, cfg: ConvertConfig, *, n_variants: int,
+                   fallbacks: list | None = None) -> RenderedVariant:
+    """Render variant ``v`` in memory (speech, TextGrid, motion, measurements, manifest entry); writes nothing.
+
+    Depends on ``cfg.seed`` and ``v.index`` only, so variant ``i`` is reproducible on its own.  Motion
+    fall-backs are added to ``fallbacks``.
+    """
+    inp = prepared.inp
+    name = variant_name(v.index, n_variants)
+    y, timing, gains, e_target = _render(inp, v, model, praat_seed=derive_praat_seed("bayes_sfc.convert", cfg.seed,
+                                                                                    v.index),
+                                         vocoder=cfg.vocoder, world_analysis=prepared.world_analysis)
+    y, peak, out_gain_db, clipped = _limit_peak(y)
+    subtype = inp.subtype if inp.subtype in ("PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE") else "PCM_16"
+    xmax = len(y) / inp.sr      # the audio is a whole number of samples: no interval may end after it
+    tiers = _textgrid_tiers(timing, inp.utt, xmax)
+    files = [f"{name}.wav", f"{name}.TextGrid"]
+    wm = None
+    if prepared.motion is not None:
+        wm = _variant_motion(model, prepared.motion, inp, v, timing, len(y) / inp.sr, style=cfg.motion_style,
+                             actor=cfg.actor, seed=cfg.seed, fallbacks=fallbacks)
+        files.append(f"{name}.csv")
+    meas = _measure(y, inp.sr, timing, inp.register_hz, _measure_range(inp, v.contours["melody"]))
+    levels = {"energy_target_db": e_target, "energy_gain_db": gains, "peak": peak, "output_gain_db": out_gain_db,
+              "clipped": clipped}
+    entry = _variant_entry(name, v, files, timing, meas, levels, key=_variant_key(cfg, model, v.index),
+                           total_s=len(y) / inp.sr)
+    return RenderedVariant(name=name, variant=v, audio=y, sr=inp.sr, subtype=subtype, textgrid=(xmax, tiers),
+                           motion=wm, timing=timing, measured=meas, entry=entry)
+
+
+def write_variant(folder: Path, rendered: RenderedVariant) -> list[str]:
+    """Write a rendered variant's files (wav, TextGrid, motion CSV) into ``folder``; returns their names."""
+    import soundfile as sf
+
+    from ..corpus.motion import motion_csv_text
+    from ..corpus.textgrid import write_textgrid
+
+    name = rendered.name
+    sf.write(str(folder / f"{name}.wav"), rendered.audio, rendered.sr, subtype=rendered.subtype)
+    xmax, tiers = rendered.textgrid
+    write_textgrid(folder / f"{name}.TextGrid", xmax=xmax, tiers=tiers)
+    if rendered.motion is not None:
+        wm = rendered.motion
+        (folder / f"{name}.csv").write_text(motion_csv_text(wm.times, wm.values, wm.channels), encoding="utf-8")
+    return list(rendered.entry["files"])
+
+
+def write_figure(folder: Path, model, inp: NeutralInput, rendered: list, cfg: ConvertConfig) -> None:
+    """``variants_f0.png``: the variants' targets and measured f0 (matplotlib only when drawn)."""
+    from ..io import save_figure
+    from .figure import variants_figure
+
+    take_in = neutral_take_input(inp, model) if _has_take(model) else None
+    fig = variants_figure(model, inp, [(r.variant, r.timing, r.measured, r.audio) for r in rendered],
+                          style=cfg.style, actor=cfg.actor, seed=cfg.seed, intensity=cfg.intensity, blend=cfg.blend,
+                          take_input=take_in)
+    save_figure(fig, folder / "variants_f0.png")
+
+
+def write_manifest(folder: Path, manifest: dict) -> None:
+    """``manifest.json`` with each variant's file hashes (``elapsed_s`` None: timings differ run to run)."""
+    from ..io import sha256_file
+
+    for vm in manifest["variants"]:
+        vm["sha256"] = {f: sha256_file(folder / f) for f in vm["files"]}
+    manifest["elapsed_s"] = None   # left out of the bytes: timings differ run to run
+    (folder / "manifest.json").write_text(json.dumps(jsonable(manifest, str_keys=False), indent=1, sort_keys=True)
+                                          + "\n", encoding="utf-8")
+
+
 def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, seed: int = 0, actor: str | None = None,
             motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
             model_path=None, progress: bool = False, method: str = "bayes", process: bool = True,
             given=None, vocoder: str = "psola", intensity: float = 1.0, blend=None) -> ConversionResult:
+    # over 60 lines only for its docstring (every public keyword documented); the body is ~30 lines of named steps
     """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
 
     Parameters
@@ -331,175 +628,42 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
         Style -> weight (normalised to sum to 1): a blend at the style level
         of the posterior; ``style`` is then None (or ignored).  Take model only.
 
+    The options (all but the paths, ``model`` and ``given``) form a :class:`ConvertConfig`;
+    the steps are :func:`prepare_input`, :func:`draw_variants`, :func:`render_variant`,
+    :func:`write_variant`, :func:`write_figure` and :func:`write_manifest`.
+
     Returns
     -------
     ConversionResult
     """
-    import soundfile as sf
-
-    from ..corpus.motion import motion_csv_text, read_motion_csv
-    from ..corpus.textgrid import write_textgrid
-    from ..io import atomic_dir, check_output, sha256_file
+    from ..io import atomic_dir, check_output
     from ..models.store import load_model
     from ..progress import bar
-    from ..seeds import check_seed
-    from .variants import sample_variants
 
-    seed = check_seed(seed)
-    if vocoder not in VOCODERS:
-        raise InputError(None, f"unknown vocoder {vocoder!r} ({' or '.join(VOCODERS)})")
+    cfg = ConvertConfig(style=style, samples=samples, seed=seed, actor=actor, force=force, inventory=inventory, gv=gv,
+                        plot=plot, progress=progress, method=method, process=process, vocoder=vocoder,
+                        intensity=intensity, blend=blend).check_options()
     out = check_output(out, force=force, what="output folder")
     if isinstance(model, (str, Path)):
         model_path = Path(model)
         model = load_model(model_path)
-    if samples < 1:
-        raise InputError(None, f"--samples must be at least 1, got {samples}")
-    from .control import check_intensity, mix_label, normalise_blend
-
-    intensity = check_intensity(intensity)
-    if blend is not None:
-        blend = normalise_blend(blend)
-        style = next(iter(blend)) if len(blend) == 1 else None     # a blend of one style is that style
-        blend = None if style is not None else blend
-    elif style is None:
-        raise InputError(None, "give an attitude (--attitude) or a blend (--blend)")
-    post = model.generators
-    for st in (blend or {style: 1.0}):
-        post.check_style(st)
-    if (intensity != 1.0 or blend is not None) and (method != "bayes" or getattr(model, "take", None) is None):
-        raise InputError(None, "--intensity and --blend need the posterior variants of a take model "
-                               "(method bayes, a model fitted with --inputs neutral)")
-    label = mix_label(style, blend)
-    if actor is not None and actor not in post.actors:
-        raise UnknownStyleError(None, f"unknown actor {actor!r}; known actors: {', '.join(post.actors)} "
-                                      "(or leave --actor out for a new speaker)")
+    cfg.check_model(model)
     t0 = time.perf_counter()
-    inp = load_neutral(wav, textgrid, inventory=inventory)
-    mot = read_motion_csv(motion) if motion is not None else None
-    if mot is not None:
-        from ..corpus.motion import check_motion_length
-
-        check_motion_length(mot, inp.duration, path=motion)
-    world_analysis = None
-    if vocoder == "world":     # analysed once, before anything is written: a take WORLD cannot use fails here
-        from .world import world_analyse
-
-        world_analysis = world_analyse(inp.samples, inp.sr, f0_floor=inp.pitch_range[0],
-                                       f0_ceil=inp.pitch_range[1], path=wav)
-    n = inp.utt.n_syllables
-    if method == "baseline":     # the article's deterministic method: one contour, point GV
-        if actor is None:
-            raise UnknownStyleError(None, "the deterministic baseline needs --actor (it has one network per actor)")
-        from .variants import baseline_variant
-
-        variants = [baseline_variant(model, n, style=style, actor=actor, gv=gv)]
-    elif method == "bayes":
-        neutral = neutral_take_input(inp, model) if getattr(model, "take", None) is not None else None
-        variants = sample_variants(model, n, style=style, actor=actor, n_variants=samples, seed=seed, gv=gv,
-                                   process=process, neutral=neutral, intensity=intensity, blend=blend)
-    elif method == "given":
-        if given is None or given.contours["melody"].shape[0] != n:
-            raise InputError(None, f"method 'given' needs a variant of the input's {n} syllables")
-        variants = [given]
-    else:
-        raise InputError(None, f"unknown conversion method {method!r} (bayes, baseline or given)")
-    fallbacks: list = []
-    if method == "bayes" and actor is not None and getattr(model, "take", None) is None:
-        for st in (blend or {style: 1.0}):
-            if post.group_index(actor, st) is None:
-                _fallback(fallbacks, {"what": "generators", "fallback": "a new actor of that style (style level)",
-                                      "reason": f"actor {actor!r} has no training take in style {st!r}"})
-    manifest = {
-        "kind": "bayes_sfc.conversion", "package_version": __version__, "style": label, "method": method,
-        "intensity": intensity, "blend": blend,
-        "vocoder": vocoder,
-        "actor": actor or "(new speaker: style-level posterior)", "seed": seed,
-        "generator": ("take model (reads the neutral take)" if getattr(model, "take", None) is not None
-                      and method == "bayes" else "ramps-only generators"),
-        "process_draws": (bool(process) and getattr(model, "take", None) is None) if method == "bayes" else False,
-        "samples": len(variants),
-        "model": {"path": None if model_path is None else str(model_path), "features": model.meta.get("features")},
-        "input": {"wav": str(wav), "textgrid": str(textgrid), "motion": None if motion is None else str(motion),
-                  "sample_rate": inp.sr, "channels": inp.channels,
-                  "mixed_to_mono": inp.channels > 1, "register_hz": inp.register_hz,
-                  "energy_ref_db": inp.energy_ref_db, "n_syllables": n, "duration_s": inp.duration,
-                  "syllables": [s.text for s in inp.utt.syllables],
-                  "f0_st": inp.f0_st.tolist(), "energy_db": inp.energy_db.tolist()},
-        "variants": [],
-        "fallbacks": fallbacks,         # every fall-back taken (also warned as FallbackWarning)
-    }
+    prepared = prepare_input(wav, textgrid, motion, cfg)
+    variants = draw_variants(model, prepared.inp, cfg, given)
+    manifest = manifest_head(model, model_path, cfg, prepared.inp, wav=wav, textgrid=textgrid, motion=motion,
+                             n_variants=len(variants), fallbacks=generator_fallbacks(model, cfg))
     rendered = []
     try:
         with atomic_dir(out, force=force) as tmp:
             for v in bar(variants, desc="variants", unit="variant", enabled=progress):
-                name = variant_name(v.index, len(variants))
-                y, timing, gains, e_target = _render(inp, v, model, praat_seed=derive_praat_seed("bayes_sfc.convert", seed, v.index),
-                                                     vocoder=vocoder, world_analysis=world_analysis)
-                peak = float(np.max(np.abs(y))) if len(y) else 0.0
-                # peak limiting: a variant louder than full scale is scaled down as a whole (its energy
-                # contour is kept; the global gain is recorded) instead of being clipped
-                out_gain_db = 0.0
-                if peak > PEAK_LIMIT:
-                    out_gain_db = float(20 * np.log10(PEAK_LIMIT / peak))
-                    y = y * (PEAK_LIMIT / peak)
-                clipped = int(np.sum(np.abs(y) > 1.0))
-                y = np.clip(y, -1.0, 1.0)
-                subtype = inp.subtype if inp.subtype in ("PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE") else "PCM_16"
-                sf.write(str(tmp / f"{name}.wav"), y, inp.sr, subtype=subtype)
-                # plain floats: write_textgrid writes repr(), and numpy 2 spells np.float64 out
-                syl_ivs = [(float(a), float(b), s.text) for (a, b), s in zip(timing.syllables, inp.utt.syllables)]
-                tiers = [("phones", [(p.start, p.end, p.label) for p in timing.phones if p.end > p.start]),
-                         ("syllables", syl_ivs)]
-                if timing.words:
-                    tiers.insert(0, ("words", [(w.start, w.end, w.label) for w in timing.words]))
-                # the audio is a whole number of samples: no interval may end after it
-                xmax = len(y) / inp.sr
-                tiers = [(nm, [(a, min(b, xmax), lab) for a, b, lab in ivs if min(b, xmax) > a]) for nm, ivs in tiers]
-                write_textgrid(tmp / f"{name}.TextGrid", xmax=xmax, tiers=tiers)
-                files = [f"{name}.wav", f"{name}.TextGrid"]
-                if mot is not None:
-                    # blink rates of a blend: those of its heaviest style
-                    wm = _variant_motion(model, mot, inp, v, timing, len(y) / inp.sr,
-                                         style=style or max(blend, key=blend.get), actor=actor,
-                                         seed=seed, fallbacks=manifest["fallbacks"])
-                    (tmp / f"{name}.csv").write_text(motion_csv_text(wm.times, wm.values, wm.channels), encoding="utf-8")
-                    files.append(f"{name}.csv")
-                meas = _measure(y, inp.sr, timing, inp.register_hz,
-                                _measure_range(inp, v.contours["melody"]))
-                f0_t = v.contours["melody"]
-                ok = np.isfinite(meas["f0_st"])
-                rms = rmse(meas["f0_st"], f0_t)
-                phone_durs = [[p.label, p.start, p.end] for p in timing.phones]
-                manifest["variants"].append({
-                    "name": name, "index": v.index, "posterior_draw": v.draw, "files": files,
-                    "key": (f"fold_in(fold_in(PRNGKey({seed}), crc32({label!r})), {v.index})"
-                            if getattr(model, "take", None) is not None and method == "bayes"
-                            else f"fold_in(PRNGKey({seed}), {v.index})"), "gv_target": {k: x.tolist() for k, x in v.gv_target.items()},
-                    "predicted": {"f0_st": f0_t.tolist(), "C": v.contours["rhythm"][:, 0].tolist(),
-                                  "energy_db_re_register": v.contours["energy"][:, 0].tolist(),
-                                  "f0_st_before_gv": v.before_gv["melody"].tolist()},
-                    "durations": {"syllable_targets_s": timing.targets.tolist(), "phone_factors": timing.factors.tolist(),
-                                  "pauses_s": timing.pauses.tolist(), "inserted_silences": timing.insertions.tolist(),
-                                  "phones": phone_durs, "total_s": len(y) / inp.sr},
-                    "measured": {"f0_st": np.where(ok, meas["f0_st"], np.nan).tolist(), "f0_rms_diff_st": rms,
-                                 "energy_db": meas["energy_db"].tolist(), "energy_target_db": e_target.tolist(),
-                                 "energy_gain_db": gains.tolist()},
-                    "peak_before_limiting": peak, "output_gain_db": out_gain_db, "clipped_samples": clipped,
-                })
-                rendered.append((v, timing, meas, y))
+                r = render_variant(model, prepared, v, cfg, n_variants=len(variants), fallbacks=manifest["fallbacks"])
+                write_variant(tmp, r)
+                manifest["variants"].append(r.entry)
+                rendered.append(r)
             if plot:
-                from ..io import save_figure
-                from .figure import variants_figure    # matplotlib: only when the figure is drawn
-
-                take_in = neutral_take_input(inp, model) if getattr(model, "take", None) is not None else None
-                fig = variants_figure(model, inp, rendered, style=style, actor=actor, seed=seed,
-                                      intensity=intensity, blend=blend, take_input=take_in)
-                save_figure(fig, tmp / "variants_f0.png")
-            for vm in manifest["variants"]:
-                vm["sha256"] = {f: sha256_file(tmp / f) for f in vm["files"]}
-            manifest["elapsed_s"] = None   # left out of the bytes: timings differ run to run
-            (tmp / "manifest.json").write_text(json.dumps(jsonable(manifest, str_keys=False), indent=1, sort_keys=True) + "\n",
-                                               encoding="utf-8")
+                write_figure(tmp, model, prepared.inp, rendered, cfg)
+            write_manifest(tmp, manifest)
     except FileExistsError:
         raise OutputError(out, "output folder exists; pass --force to replace it") from None
     except OSError as e:
