@@ -28,6 +28,7 @@ stored too, so that conversion can re-project and reconstruct.
 from __future__ import annotations
 
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 
@@ -36,7 +37,8 @@ from ..errors import AlignmentError, InputError
 from .acoustic import POINTS
 
 __all__ = ["VIRTUAL_DURATION", "POINTS", "syllable_spans", "phone_time_map", "stylise_channels",
-           "extract_visual", "FACE_GROUPS", "DIRECT_GROUPS"]
+           "extract_visual", "FACE_GROUPS", "DIRECT_GROUPS", "read_motions", "channel_groups", "fit_group_nmf",
+           "warp_jobs", "nmf_activations", "differential_rows", "blink_arrays", "visual_meta"]
 
 VIRTUAL_DURATION = 0.25
 #: NMF is fitted on at most about this many frames (an even subsample of the corpus's frames).
@@ -97,62 +99,77 @@ def _flat(x: np.ndarray) -> np.ndarray:
     return x.reshape(x.shape[0], -1)
 
 
-def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_components: int = 8, seed: int = 0,
-                   progress: bool = False) -> dict:
-    """Visual arrays and metadata to add to ``fs`` (the corpus's acoustic feature set).
+class _Job(NamedTuple):
+    """One take with motion: its feature-set index, its neutral take and its motion warped onto that
+    neutral take's frames (both None for a neutral take or one without a neutral take)."""
 
-    Returns ``{"arrays": {...}, "meta": {...}}``; :func:`add_visual` merges them.
-    Takes without motion are left out (no visual rows).
-    """
-    from ..corpus.channels import assign, detect_channel_map, load_channel_map
-    from ..corpus.motion import read_motion_csv
-    from ..progress import bar
-    from .nmf import fit_face_nmf
+    utt: Utterance
+    k: int
+    neutral: Utterance | None
+    warped: np.ndarray | None
 
-    with_motion = [u for u in corpus if u.motion is not None]
-    if not with_motion:
-        raise InputError(None, f"corpus {corpus.name!r} has no motion files: no visual features")
+
+def read_motions(takes: list, *, progress: bool = False) -> tuple[dict, list]:
+    """Motion of every take (checked against its audio's length) and the channels they share."""
     from ..corpus.audio import audio_duration
-    from ..corpus.motion import check_motion_length
+    from ..corpus.motion import check_motion_length, read_motion_csv
+    from ..progress import bar
 
     motions = {}
-    for u in bar(with_motion, desc="reading motion", unit="take", enabled=progress):
+    for u in bar(takes, desc="reading motion", unit="take", enabled=progress):
         motions[u.id] = read_motion_csv(u.motion)
         check_motion_length(motions[u.id], audio_duration(u.audio), path=u.motion)
-    channels = motions[with_motion[0].id].channels
-    for u in with_motion:
+    channels = motions[takes[0].id].channels
+    for u in takes:
         if motions[u.id].channels != channels:
             raise InputError(u.motion, "motion channels differ from the corpus's first motion file")
-    # auto-detected map: channels it does not know are ignored (listed in the metadata);
-    # a map the user names must know every channel (else one error listing the unknown ones)
+    return motions, channels
+
+
+def channel_groups(channels: list, channel_map: str, *, path=None) -> tuple[object, dict, list]:
+    """(channel map, group -> channel indices, ignored channels).
+
+    An auto-detected map ignores the channels it does not know (listed in the metadata); a map the
+    user names must know every channel (else one error listing the unknown ones).
+    """
+    from ..corpus.channels import assign, detect_channel_map, load_channel_map
+
     auto = channel_map == "auto"
     cmap = detect_channel_map(channels) if auto else load_channel_map(channel_map)
-    idx = assign(channels, cmap, strict=not auto, path=with_motion[0].motion)
+    idx = assign(channels, cmap, strict=not auto, path=path)
     known = {c for chans in cmap.groups.values() for c in chans}
     ignored = [c for c in channels if c not in known]
     groups = {g: [int(i) for i in idx.get(g, [])] for g in DIRECT_GROUPS + FACE_GROUPS + ("eyelids",)}
+    return cmap, groups, ignored
+
+
+def fit_group_nmf(takes: list, motions: dict, channels: list, groups: dict, *, n_components: int, seed: int) -> dict:
+    """One NMF per face group over (an even subsample of) the frames of all the takes."""
+    from .nmf import fit_face_nmf
+
     nmf = {}
     for g in FACE_GROUPS:
         if not groups[g]:
             continue
-        frames = np.concatenate([motions[u.id].values[:, groups[g]] for u in with_motion])
+        frames = np.concatenate([motions[u.id].values[:, groups[g]] for u in takes])
         stride = max(1, len(frames) // MAX_NMF_FRAMES)        # a deterministic subsample keeps the fit fast
         with warnings.catch_warnings():      # the solver's tolerance is strict; the error is what counts
             warnings.filterwarnings("ignore", message="NMF did not converge")
             nmf[g] = fit_face_nmf(frames[::stride], [channels[i] for i in groups[g]], n_components=n_components,
                                   seed=seed, max_iter=NMF_MAX_ITER)
+    return nmf
+
+
+def warp_jobs(corpus: Corpus, takes: list, motions: dict, uidx: dict, *, progress: bool = False) -> list[_Job]:
+    """Step 1: every expressive take's motion warped onto its neutral take's frames."""
+    from ..progress import bar
 
     neutral = {}
-    for u in with_motion:
+    for u in takes:
         if u.style == corpus.neutral_style:
             neutral.setdefault((u.actor, u.sentence), u)
-    uidx = {u["id"]: k for k, u in enumerate(fs.utterances)}
-    cols = {k: [] for k in ("vis_utt", "vis_pos")}
-    per_group: dict[str, list] = {g: [] for g in groups if groups[g] and g != "eyelids"}
-    masks: dict[str, list] = {g: [] for g in per_group}
-    # 1. warp every expressive take onto its neutral take's frames
     jobs = []
-    for u in bar(with_motion, desc="visual features", unit="take", enabled=progress):
+    for u in bar(takes, desc="visual features", unit="take", enabled=progress):
         k = uidx.get(u.id)
         if k is None:
             continue
@@ -160,22 +177,41 @@ def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_component
         if u.style != corpus.neutral_style and nu is not None:
             mn, me = motions[nu.id], motions[u.id]
             kn, ke = phone_time_map(nu, u)
-            jobs.append((u, k, nu, me.sample(map_time(mn.times, kn, ke))))
+            jobs.append(_Job(u, k, nu, me.sample(map_time(mn.times, kn, ke))))
         else:
-            jobs.append((u, k, None, None))
-    # 2. NMF activations of all the frames involved, one solver call per face group
+            jobs.append(_Job(u, k, None, None))
+    return jobs
+
+
+def nmf_activations(nmf: dict, groups: dict, jobs: list[_Job], motions: dict) -> dict:
+    """Step 2: NMF activations of all the frames involved, one solver call per face group.
+
+    ``acts[g][2j]`` / ``acts[g][2j + 1]``: the neutral / warped expressive frames of the j-th job that
+    has a neutral take.
+    """
     acts = {}
     for g, m in nmf.items():
         ch = groups[g]
         blocks = []
-        for u, k, nu, warped in jobs:
-            if nu is not None:
-                blocks += [motions[nu.id].values[:, ch], warped[:, ch]]
+        for job in jobs:
+            if job.neutral is not None:
+                blocks += [motions[job.neutral.id].values[:, ch], job.warped[:, ch]]
         if blocks:
             sizes = np.cumsum([0] + [len(b) for b in blocks])
             A = m.transform(np.concatenate(blocks))
             acts[g] = [A[a:b] for a, b in zip(sizes[:-1], sizes[1:])]
-    # 3. differential, stylised on the neutral syllables (virtual ones included)
+    return acts
+
+
+def differential_rows(jobs: list[_Job], groups: dict, nmf: dict, acts: dict, motions: dict) -> dict:
+    """Step 3: the differential, stylised on the neutral syllables (virtual ones included).
+
+    Arrays ``vis_utt``, ``vis_pos``, ``vis_<group>``, ``vis_<group>_mask`` (zero and False for takes
+    without a neutral take to compare with).
+    """
+    cols = {k: [] for k in ("vis_utt", "vis_pos")}
+    per_group: dict[str, list] = {g: [] for g in groups if groups[g] and g != "eyelids"}
+    masks: dict[str, list] = {g: [] for g in per_group}
     j = 0
     for u, k, nu, warped in jobs:
         n = u.n_syllables
@@ -204,39 +240,68 @@ def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_component
     for g in per_group:
         arrays[f"vis_{g}"] = np.concatenate(per_group[g])
         arrays[f"vis_{g}_mask"] = np.concatenate(masks[g])
-    for g, m in nmf.items():
-        arrays[f"nmf_{g}_components"] = np.asarray(m.components)
-    # blinks of every take with motion (for the blink model)
+    return arrays
+
+
+def blink_arrays(takes: list, motions: dict, uidx: dict, channels: list, cmap) -> dict:
+    """Blinks of every take with motion (for the blink model): ``blink_*`` and ``motion_*`` arrays."""
+    from ..corpus.audio import audio_duration
     from .blinks import detect_blinks, eyelid_signal
 
     b_utt, b_on, b_dur, m_utt, m_dur = [], [], [], [], []
-    if groups["eyelids"]:
-        for u in with_motion:
-            k = uidx.get(u.id)
-            if k is None:
-                continue
-            mo = motions[u.id]
-            bl = detect_blinks(mo.times, eyelid_signal(mo.values, channels, cmap, path=u.motion))
-            b_utt.append(np.full(len(bl.onsets), k, np.int32))
-            b_on.append(bl.onsets)
-            b_dur.append(bl.durations)
-            m_utt.append(k)
-            from ..corpus.audio import audio_duration
+    for u in takes:
+        k = uidx.get(u.id)
+        if k is None:
+            continue
+        mo = motions[u.id]
+        bl = detect_blinks(mo.times, eyelid_signal(mo.values, channels, cmap, path=u.motion))
+        b_utt.append(np.full(len(bl.onsets), k, np.int32))
+        b_on.append(bl.onsets)
+        b_dur.append(bl.durations)
+        m_utt.append(k)
+        m_dur.append(float(audio_duration(u.audio)))    # blinks are counted over the whole take
+    return {"blink_utt": np.concatenate(b_utt) if b_utt else np.zeros(0, np.int32),
+            "blink_onset": np.concatenate(b_on) if b_on else np.zeros(0),
+            "blink_duration": np.concatenate(b_dur) if b_dur else np.zeros(0),
+            "motion_utt": np.asarray(m_utt, np.int32),
+            "motion_duration": np.asarray(m_dur)}
 
-            m_dur.append(float(audio_duration(u.audio)))    # blinks are counted over the whole take
-        arrays["blink_utt"] = np.concatenate(b_utt) if b_utt else np.zeros(0, np.int32)
-        arrays["blink_onset"] = np.concatenate(b_on) if b_on else np.zeros(0)
-        arrays["blink_duration"] = np.concatenate(b_dur) if b_dur else np.zeros(0)
-        arrays["motion_utt"] = np.asarray(m_utt, np.int32)
-        arrays["motion_duration"] = np.asarray(m_dur)
-    meta = {"channel_map": cmap.name, "channels": list(channels), "ignored_channels": ignored,
+
+def visual_meta(cmap, channels: list, ignored: list, groups: dict, nmf: dict) -> dict:
+    """The feature set's ``meta["visual"]``."""
+    return {"channel_map": cmap.name, "channels": list(channels), "ignored_channels": ignored,
             "groups": {g: [channels[i] for i in v] for g, v in groups.items()},
             "ranges": {g: [float(x) if np.isfinite(x) else None for x in r] for g, r in cmap.ranges.items()},
-            "nmf": {g: {"n_components": int(m.components.shape[0]), "reconstruction_error": float(m.reconstruction_error)}
-                    for g, m in nmf.items()},
+            "nmf": {g: {"n_components": int(m.components.shape[0]),
+                        "reconstruction_error": float(m.reconstruction_error)} for g, m in nmf.items()},
             "virtual_duration_s": VIRTUAL_DURATION, "points": list(POINTS),
             "layout": "vis_<group>[row, channel*3 + point]; rows vis_utt/vis_pos (pos -1 and n: virtual syllables)"}
-    return {"arrays": arrays, "meta": meta}
+
+
+def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_components: int = 8, seed: int = 0,
+                   progress: bool = False) -> dict:
+    """Visual arrays and metadata to add to ``fs`` (the corpus's acoustic feature set).
+
+    Returns ``{"arrays": {...}, "meta": {...}}``; :func:`add_visual` merges them.
+    Takes without motion are left out (no visual rows).  The steps: :func:`read_motions`,
+    :func:`channel_groups`, :func:`fit_group_nmf`, :func:`warp_jobs`, :func:`nmf_activations`,
+    :func:`differential_rows`, :func:`blink_arrays`, :func:`visual_meta`.
+    """
+    with_motion = [u for u in corpus if u.motion is not None]
+    if not with_motion:
+        raise InputError(None, f"corpus {corpus.name!r} has no motion files: no visual features")
+    motions, channels = read_motions(with_motion, progress=progress)
+    cmap, groups, ignored = channel_groups(channels, channel_map, path=with_motion[0].motion)
+    nmf = fit_group_nmf(with_motion, motions, channels, groups, n_components=n_components, seed=seed)
+    uidx = {u["id"]: k for k, u in enumerate(fs.utterances)}
+    jobs = warp_jobs(corpus, with_motion, motions, uidx, progress=progress)
+    acts = nmf_activations(nmf, groups, jobs, motions)
+    arrays = differential_rows(jobs, groups, nmf, acts, motions)
+    for g, m in nmf.items():
+        arrays[f"nmf_{g}_components"] = np.asarray(m.components)
+    if groups["eyelids"]:
+        arrays.update(blink_arrays(with_motion, motions, uidx, channels, cmap))
+    return {"arrays": arrays, "meta": visual_meta(cmap, channels, ignored, groups, nmf)}
 
 
 def add_visual(fs, visual: dict):
