@@ -36,6 +36,24 @@ name            shape     meaning
                           :data:`bayes_sfc.features.voice_quality.VQ_NAMES`)
 ``vq_mask``     (S, 9)    True where ``vq`` was measured (NaN elsewhere)
 ==============  ========  ===============================================
+
+Visual arrays (``extract --visual``; read them as :class:`VisualFeatures` and
+:class:`BlinkEvents` rather than by key):
+
+=========================  ===========  =========================================
+name                       shape        meaning
+=========================  ===========  =========================================
+``vis_utt``                (V,)         visual row → index into the utterance table
+``vis_pos``                (V,)         syllable position, -1 and n the virtual ones
+``vis_<group>``            (V, 3·C)     differential motion, channel-major points
+``vis_<group>_mask``       (V, 3·C)     False for takes without a neutral take
+``nmf_<group>_components`` (K, C)       NMF components of a face group
+``blink_utt``              (B,)         blink → index into the utterance table
+``blink_onset``            (B,)         blink onset, s
+``blink_duration``         (B,)         blink duration, s
+``motion_utt``             (M,)         takes with motion (whose blinks were counted)
+``motion_duration``        (M,)         their durations, s (blinks are counted over the whole take)
+=========================  ===========  =========================================
 """
 
 from __future__ import annotations
@@ -51,7 +69,8 @@ from .. import SCHEMA_VERSION, __version__
 from ..errors import FeatureSetError, UnknownStyleError
 from ..io import atomic_dir, read_manifest, sha256_file
 
-__all__ = ["FeatureSet", "save_features", "load_features", "ARRAY_SPECS", "UTT_COLUMNS", "FEATURE_GROUPS"]
+__all__ = ["FeatureSet", "save_features", "load_features", "ARRAY_SPECS", "UTT_COLUMNS", "FEATURE_GROUPS",
+           "VisualFeatures", "BlinkEvents"]
 
 KIND = "bayes_sfc.features"
 
@@ -68,6 +87,74 @@ UTT_COLUMNS = ("id", "actor", "style", "sentence", "take", "n_syllables", "audio
 FEATURE_GROUPS = {"melody": ("f0", 3), "rhythm": ("C", 1), "energy": ("energy", 1)}
 
 
+@dataclass(frozen=True)
+class VisualFeatures:
+    """The visual rows of a feature set: the ``vis_*`` and ``nmf_*`` arrays by name (see the module table)."""
+
+    utt: np.ndarray                       # (V,) utterance index of each row
+    pos: np.ndarray                       # (V,) syllable position (-1 and n: the virtual syllables)
+    groups: dict                          # group -> (V, 3·C) differential points
+    masks: dict                           # group -> (V, 3·C) bool
+    components: dict = field(default_factory=dict)     # face group -> (K, C) NMF components
+
+    @classmethod
+    def from_arrays(cls, arrays: dict) -> "VisualFeatures | None":
+        """The visual rows of ``arrays`` (None when the feature set has none)."""
+        if "vis_utt" not in arrays:
+            return None
+        names = [k[4:] for k in arrays if k.startswith("vis_") and k not in ("vis_utt", "vis_pos")
+                 and not k.endswith("_mask")]
+        return cls(utt=arrays["vis_utt"], pos=arrays["vis_pos"], groups={g: arrays[f"vis_{g}"] for g in names},
+                   masks={g: arrays[f"vis_{g}_mask"] for g in names},
+                   components={k[4:-len("_components")]: arrays[k] for k in arrays
+                               if k.startswith("nmf_") and k.endswith("_components")})
+
+    def to_arrays(self) -> dict:
+        """The arrays by name, in the order :func:`~bayes_sfc.features.visual.extract_visual` writes them."""
+        out = {"vis_utt": self.utt, "vis_pos": self.pos}
+        for g in self.groups:
+            out[f"vis_{g}"] = self.groups[g]
+            out[f"vis_{g}_mask"] = self.masks[g]
+        out.update({f"nmf_{g}_components": c for g, c in self.components.items()})
+        return out
+
+    def rows_of(self, k: int) -> np.ndarray:
+        """Indices of utterance ``k``'s visual rows."""
+        return np.flatnonzero(np.asarray(self.utt) == k)
+
+
+@dataclass(frozen=True)
+class BlinkEvents:
+    """Blinks detected in every take with motion: the ``blink_*`` and ``motion_*`` arrays by name."""
+
+    utt: np.ndarray               # (B,) utterance index of each blink
+    onset: np.ndarray             # (B,) s
+    duration: np.ndarray          # (B,) s
+    motion_utt: np.ndarray        # (M,) utterances with motion (blinks counted in them)
+    motion_duration: np.ndarray   # (M,) s
+
+    KEYS = {"utt": "blink_utt", "onset": "blink_onset", "duration": "blink_duration",
+            "motion_utt": "motion_utt", "motion_duration": "motion_duration"}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict) -> "BlinkEvents | None":
+        """The blinks of ``arrays`` (None when the feature set has none)."""
+        if "blink_utt" not in arrays:
+            return None
+        return cls(**{f: arrays[k] for f, k in cls.KEYS.items()})
+
+    def to_arrays(self) -> dict:
+        return {k: getattr(self, f) for f, k in self.KEYS.items()}
+
+    def onsets_of(self, k: int) -> np.ndarray:
+        """Sorted blink onsets of utterance ``k``."""
+        return np.sort(np.asarray(self.onset)[np.asarray(self.utt) == k])
+
+    def takes(self):
+        """(utterance index, duration) of every take with motion."""
+        return [(int(k), float(d)) for k, d in zip(self.motion_utt, self.motion_duration)]
+
+
 @dataclass
 class FeatureSet:
     """Per-syllable features of a corpus plus its utterance table and provenance."""
@@ -77,6 +164,16 @@ class FeatureSet:
     meta: dict = field(default_factory=dict)
 
     # --- convenience ---------------------------------------------------------
+    @property
+    def visual(self) -> VisualFeatures | None:
+        """The visual rows (:class:`VisualFeatures`), None without ``extract --visual``."""
+        return VisualFeatures.from_arrays(self.arrays)
+
+    @property
+    def blinks(self) -> BlinkEvents | None:
+        """The blinks (:class:`BlinkEvents`), None without eyelid channels."""
+        return BlinkEvents.from_arrays(self.arrays)
+
     def __len__(self) -> int:
         return int(self.arrays["utt"].shape[0])
 

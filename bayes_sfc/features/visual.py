@@ -28,6 +28,7 @@ stored too, so that conversion can re-project and reconstruct.
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
@@ -35,10 +36,11 @@ import numpy as np
 from ..corpus.model import Corpus, Utterance
 from ..errors import AlignmentError, InputError
 from .acoustic import POINTS
+from .featureset import BlinkEvents, FeatureSet, VisualFeatures
 
 __all__ = ["VIRTUAL_DURATION", "POINTS", "syllable_spans", "phone_time_map", "stylise_channels",
            "extract_visual", "FACE_GROUPS", "DIRECT_GROUPS", "read_motions", "channel_groups", "fit_group_nmf",
-           "warp_jobs", "nmf_activations", "differential_rows", "blink_arrays", "visual_meta"]
+           "warp_jobs", "nmf_activations", "differential_rows", "blink_events", "visual_meta"]
 
 VIRTUAL_DURATION = 0.25
 #: NMF is fitted on at most about this many frames (an even subsample of the corpus's frames).
@@ -203,11 +205,11 @@ def nmf_activations(nmf: dict, groups: dict, jobs: list[_Job], motions: dict) ->
     return acts
 
 
-def differential_rows(jobs: list[_Job], groups: dict, nmf: dict, acts: dict, motions: dict) -> dict:
+def differential_rows(jobs: list[_Job], groups: dict, nmf: dict, acts: dict, motions: dict) -> VisualFeatures:
     """Step 3: the differential, stylised on the neutral syllables (virtual ones included).
 
-    Arrays ``vis_utt``, ``vis_pos``, ``vis_<group>``, ``vis_<group>_mask`` (zero and False for takes
-    without a neutral take to compare with).
+    The rows (``vis_utt``, ``vis_pos``) and per group the points and masks (zero and False for takes
+    without a neutral take to compare with); no NMF components yet.
     """
     cols = {k: [] for k in ("vis_utt", "vis_pos")}
     per_group: dict[str, list] = {g: [] for g in groups if groups[g] and g != "eyelids"}
@@ -236,15 +238,13 @@ def differential_rows(jobs: list[_Job], groups: dict, nmf: dict, acts: dict, mot
             masks[g].append(np.ones_like(st, bool))
         if nu is not None:
             j += 1
-    arrays = {k: np.concatenate(v) for k, v in cols.items()}
-    for g in per_group:
-        arrays[f"vis_{g}"] = np.concatenate(per_group[g])
-        arrays[f"vis_{g}_mask"] = np.concatenate(masks[g])
-    return arrays
+    return VisualFeatures(utt=np.concatenate(cols["vis_utt"]), pos=np.concatenate(cols["vis_pos"]),
+                          groups={g: np.concatenate(per_group[g]) for g in per_group},
+                          masks={g: np.concatenate(masks[g]) for g in per_group})
 
 
-def blink_arrays(takes: list, motions: dict, uidx: dict, channels: list, cmap) -> dict:
-    """Blinks of every take with motion (for the blink model): ``blink_*`` and ``motion_*`` arrays."""
+def blink_events(takes: list, motions: dict, uidx: dict, channels: list, cmap) -> BlinkEvents:
+    """Blinks of every take with motion (for the blink model)."""
     from ..corpus.audio import audio_duration
     from .blinks import detect_blinks, eyelid_signal
 
@@ -260,11 +260,10 @@ def blink_arrays(takes: list, motions: dict, uidx: dict, channels: list, cmap) -
         b_dur.append(bl.durations)
         m_utt.append(k)
         m_dur.append(float(audio_duration(u.audio)))    # blinks are counted over the whole take
-    return {"blink_utt": np.concatenate(b_utt) if b_utt else np.zeros(0, np.int32),
-            "blink_onset": np.concatenate(b_on) if b_on else np.zeros(0),
-            "blink_duration": np.concatenate(b_dur) if b_dur else np.zeros(0),
-            "motion_utt": np.asarray(m_utt, np.int32),
-            "motion_duration": np.asarray(m_dur)}
+    return BlinkEvents(utt=np.concatenate(b_utt) if b_utt else np.zeros(0, np.int32),
+                       onset=np.concatenate(b_on) if b_on else np.zeros(0),
+                       duration=np.concatenate(b_dur) if b_dur else np.zeros(0),
+                       motion_utt=np.asarray(m_utt, np.int32), motion_duration=np.asarray(m_dur))
 
 
 def visual_meta(cmap, channels: list, ignored: list, groups: dict, nmf: dict) -> dict:
@@ -285,7 +284,7 @@ def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_component
     Returns ``{"arrays": {...}, "meta": {...}}``; :func:`add_visual` merges them.
     Takes without motion are left out (no visual rows).  The steps: :func:`read_motions`,
     :func:`channel_groups`, :func:`fit_group_nmf`, :func:`warp_jobs`, :func:`nmf_activations`,
-    :func:`differential_rows`, :func:`blink_arrays`, :func:`visual_meta`.
+    :func:`differential_rows`, :func:`blink_events`, :func:`visual_meta`.
     """
     with_motion = [u for u in corpus if u.motion is not None]
     if not with_motion:
@@ -296,18 +295,16 @@ def extract_visual(corpus: Corpus, fs, *, channel_map: str = "auto", n_component
     uidx = {u["id"]: k for k, u in enumerate(fs.utterances)}
     jobs = warp_jobs(corpus, with_motion, motions, uidx, progress=progress)
     acts = nmf_activations(nmf, groups, jobs, motions)
-    arrays = differential_rows(jobs, groups, nmf, acts, motions)
-    for g, m in nmf.items():
-        arrays[f"nmf_{g}_components"] = np.asarray(m.components)
+    rows = differential_rows(jobs, groups, nmf, acts, motions)
+    rows = replace(rows, components={g: np.asarray(m.components) for g, m in nmf.items()})
+    arrays = rows.to_arrays()
     if groups["eyelids"]:
-        arrays.update(blink_arrays(with_motion, motions, uidx, channels, cmap))
+        arrays.update(blink_events(with_motion, motions, uidx, channels, cmap).to_arrays())
     return {"arrays": arrays, "meta": visual_meta(cmap, channels, ignored, groups, nmf)}
 
 
 def add_visual(fs, visual: dict):
     """A copy of ``fs`` with the visual arrays and metadata added."""
-    from .featureset import FeatureSet
-
     arrays = dict(fs.arrays)
     arrays.update(visual["arrays"])
     meta = dict(fs.meta)

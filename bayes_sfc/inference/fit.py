@@ -174,7 +174,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     if "visual" in fs.meta:
         meta["visual"] = fs.meta["visual"]
         visual = {k: np.asarray(v) for k, v in fs.arrays.items() if k.startswith("nmf_")}
-    if "blink_utt" in fs.arrays:
+    if fs.blinks is not None:
         from ..models.blinks import fit_blink_posterior
 
         takes = blink_takes(fs, utterances)
@@ -218,12 +218,11 @@ def blink_takes(fs, utterances=None) -> list:
     from ..models.blinks import BlinkTake
 
     use = None if utterances is None else set(int(u) for u in utterances)
+    ev = fs.blinks
     out = []
-    for k, dur in zip(fs.arrays["motion_utt"], fs.arrays["motion_duration"]):
-        k = int(k)
+    for k, dur in ev.takes():
         if use is not None and k not in use:
             continue
         u = fs.utterances[k]
-        on = np.sort(fs.arrays["blink_onset"][fs.arrays["blink_utt"] == k])
-        out.append(BlinkTake(actor=u["actor"], style=u["style"], duration=float(dur), onsets=on, id=u["id"]))
+        out.append(BlinkTake(actor=u["actor"], style=u["style"], duration=dur, onsets=ev.onsets_of(k), id=u["id"]))
     return out

@@ -95,9 +95,10 @@ def _row_table(fs: FeatureSet, use_visual: bool):
     """All (utterance, position) rows: acoustic row index and visual row index (-1 when absent)."""
     a_utt = fs.arrays["utt"].astype(np.int64)
     a_pos = fs.arrays["syl"].astype(np.int64)
-    if use_visual and "vis_utt" in fs.arrays:
-        v_utt = fs.arrays["vis_utt"].astype(np.int64)
-        v_pos = fs.arrays["vis_pos"].astype(np.int64)
+    vis = fs.visual if use_visual else None
+    if vis is not None:
+        v_utt = vis.utt.astype(np.int64)
+        v_pos = vis.pos.astype(np.int64)
     else:
         v_utt = v_pos = np.zeros(0, np.int64)
     code_a = a_utt * 100000 + a_pos + 1
