@@ -69,3 +69,17 @@ def test_convert_config_checks_and_resolves_a_one_style_blend():
         ConvertConfig(style="joy", samples=0).check_options()
     with pytest.raises(InputError, match="give an attitude"):
         ConvertConfig(style=None).check_options()
+
+
+def test_model_meta_reads_the_saved_dict_with_the_old_models_fall_backs():
+    from types import SimpleNamespace
+
+    from bayes_sfc.models.meta import ModelMeta
+
+    mm = ModelMeta.of(SimpleNamespace(meta={"acoustic_settings": {"r": 0.5}, "phone_means_s": {"a": 0.1},
+                                            "process": {"sd": {"melody": [1.0]}}, "take": {"fitted": True}}))
+    assert mm.acoustic_settings.r == 0.5 and mm.acoustic_settings.D == AcousticSettings.D
+    assert mm.phone_means_s == {"a": 0.1} and mm.process_sd == {"melody": [1.0]} and mm.take_fitted
+    old = ModelMeta({})                       # a model saved before these keys existed
+    assert old.acoustic_settings == AcousticSettings() and old.phone_means_s == {} and old.process_sd == {}
+    assert old.visual is None and not old.take_fitted

@@ -66,6 +66,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import jsonable
+from ..models.meta import ModelMeta
 from ..numeric import rms as _rms
 from .base import Report, ReportContext, fit_for_report
 
@@ -250,9 +251,8 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
 
     f0_in, e_in = f0_same_range(inp), en_of(0)
     e_in_man = _arr(man["input"]["energy_db"])
-    means = model.meta.get("phone_means_s", {})
-    acs = AcousticSettings.from_dict(model.meta.get("acoustic_settings"))
-    exp = expected_durations(inp, means, r=acs.r, D=acs.D)
+    mm = ModelMeta.of(model)
+    exp = expected_durations(inp, mm.phone_means_s, r=mm.acoustic_settings.r, D=mm.acoustic_settings.D)
 
     rows, syl = [], {"pred_change": [], "meas_change": [], "manifest_change": [], "clipped": []}
     tgt_f0, out_f0, spans, e_out = [], [], [], []

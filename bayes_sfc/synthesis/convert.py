@@ -42,6 +42,7 @@ import numpy as np
 from .. import __version__
 from ..errors import AlignmentError, FallbackWarning, InputError, OutputError, UnknownStyleError
 from ..features.acoustic import POINTS, AcousticSettings
+from ..models.meta import ModelMeta
 from ..io import jsonable
 from ..numeric import rmse
 from ..seeds import check_seed
@@ -171,9 +172,9 @@ def _render(inp: NeutralInput, variant, model, *, praat_seed: int, vocoder: str 
     from .durations import plan_durations
     from .psola import match_energy, resynthesise
 
-    meta = model.meta
-    st = AcousticSettings.from_dict(meta.get("acoustic_settings"))
-    timing = plan_durations(inp.utt, variant.contours["rhythm"][:, 0], meta.get("phone_means_s", {}),
+    meta = ModelMeta.of(model)
+    st = meta.acoustic_settings
+    timing = plan_durations(inp.utt, variant.contours["rhythm"][:, 0], meta.phone_means_s,
                             total=inp.duration, r=st.r, D=st.D)
     pt, hz = _pitch_points(inp, variant.contours["melody"])
     if vocoder == "world":
@@ -206,9 +207,9 @@ def neutral_take_input(inp: NeutralInput, model):
     from ..features.positions import position_features
     from ..models.take_data import take_input, to_model_scale
 
-    st = AcousticSettings.from_dict(model.meta.get("acoustic_settings"))
-    r, D = st.r, st.D
-    means = model.meta.get("phone_means_s", {}) or {}
+    meta = ModelMeta.of(model)
+    r, D = meta.acoustic_settings.r, meta.acoustic_settings.D
+    means = meta.phone_means_s
     fallback = float(np.mean(list(means.values()))) if means else 0.08
     inv = get_inventory(inp.utt.inventory)
     exp = np.array([(1 - r) * sum(means.get(inv.normalise(p.label), fallback) for p in s.phones) + r * D
@@ -450,7 +451,7 @@ def manifest_head(model, model_path, cfg: ConvertConfig, inp: NeutralInput, *, w
                       else "ramps-only generators"),
         "process_draws": (bool(cfg.process) and not take) if cfg.method == "bayes" else False,
         "samples": n_variants,
-        "model": {"path": None if model_path is None else str(model_path), "features": model.meta.get("features")},
+        "model": {"path": None if model_path is None else str(model_path), "features": ModelMeta.of(model).features},
         "input": {"wav": str(wav), "textgrid": str(textgrid), "motion": None if motion is None else str(motion),
                   "sample_rate": inp.sr, "channels": inp.channels,
                   "mixed_to_mono": inp.channels > 1, "register_hz": inp.register_hz,

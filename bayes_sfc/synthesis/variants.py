@@ -75,6 +75,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..models.meta import ModelMeta
+
 __all__ = ["Variant", "variant_key", "sample_variants", "process_draw", "OFFSET_SHARE"]
 
 #: share of the process variance given to the whole-take offset (see the module docstring)
@@ -234,7 +236,7 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
             c = mu[:, g, :spec.dim] if spec.name in VISUAL_GROUPS else mu[real, g, :spec.dim]
             if process and spec.name not in VISUAL_GROUPS:
                 sd = sig[g, :spec.dim]
-                rep = (model.meta.get("process") or {}).get("sd") or {}
+                rep = ModelMeta.of(model).process_sd
                 if rep.get(spec.name) is not None:
                     r = np.array([np.nan if x is None else x for x in rep[spec.name]], float)[:spec.dim]
                     sd = np.where(np.isfinite(r), np.minimum(sd, r), sd)
