@@ -79,6 +79,7 @@ def _provenance(corpus: Corpus) -> list[dict]:
 def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(),
                      progress: bool = False, hash_files: bool = True, reference: FeatureSet | None = None,
                      voice_quality: bool = False) -> FeatureSet:
+    # over 60 lines: a 22-line docstring; the take loop shares the per-actor ranges and registers
     """Measure melody, rhythm and energy of every syllable of every take.
 
     Parameters

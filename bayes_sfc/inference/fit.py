@@ -94,6 +94,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
               max_tree_depth: int = 8, gv: bool = True, baseline: bool = True, baseline_steps: int = 3000,
               utterances=None, progress: bool = False, features_path=None, gv_warmup: int = 500,
               gv_samples: int = 500, inputs: str = "neutral", take_config=None, take_steps: int | None = None):
+    # over 60 lines: a 25-line docstring for its keywords; each fit is one call (the take fit is _fit_take)
     """Fit everything ``bayes-sfc fit`` saves: generators, GV posterior, deterministic baseline.
 
     Parameters

@@ -115,6 +115,7 @@ def _row_table(fs: FeatureSet, use_visual: bool):
 def build_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None,
                groups: Sequence[str] = DEFAULT_GROUPS, actors: Sequence[str] | None = None,
                styles: Sequence[str] | None = None, scaler: Scaler | None = None) -> GeneratorData:
+    # over 60 lines: one layout of the row table into arrays, a few lines per group
     """Lay out the rows of ``utterances`` (default all) for the generators.
 
     Rows are (utterance, syllable position); with visual groups, the two virtual

@@ -185,6 +185,7 @@ def _known_styles(model, actor: str) -> list[str]:
 # --------------------------------------------------------------------------- one conversion
 
 def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, model) -> dict:
+    # over 60 lines: one re-measuring pass whose steps share the re-extracted feature set (split: a later pass)
     """Measure back the variants written in ``out`` by :func:`~bayes_sfc.synthesis.convert.convert`.
 
     Returns a dict with ``variants`` (per-variant scalars), ``syllables``
@@ -480,6 +481,7 @@ def determinism_check(model, *, wav, textgrid, style, actor, inventory, seed: in
 # --------------------------------------------------------------------------- report
 
 def _summaries(convs: list[dict]) -> dict:
+    # over 60 lines: a flat list of summary statistics, a line or two per metric
     rows = [r for c in convs for r in c["variants"]]
     if not rows:
         return {}
@@ -646,6 +648,7 @@ def _stat_row(name: str, s: dict, p: int = 2) -> str:
 
 
 def _section(title: str, sm: dict) -> list[str]:
+    # over 60 lines: markdown written line by line (a template, no logic to split)
     L = [f"### {title}", "",
          f"{sm['n_conversions']} conversions ({sm['n_takes']} neutral takes × styles) × 5 variants = "
          f"{sm['n_variants']} variants.", "",
@@ -740,6 +743,7 @@ def _shape_table(rows: list[dict]) -> list[str]:
 
 
 def markdown(m: dict) -> str:
+    # over 60 lines: markdown written line by line (a template, no logic to split)
     st = m["settings"]
     cmd = f"bayes-sfc report conversion --out reports{' --fast' if m['fast'] else ''}"
     if m["seed"]:

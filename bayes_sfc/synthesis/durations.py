@@ -124,6 +124,7 @@ def _word_final(utt: Utterance) -> np.ndarray:
 def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, total: float,
                    r: float = AcousticSettings.r, D: float = AcousticSettings.D, max_stretch: float = MAX_STRETCH,
                    min_pause: float = MIN_PAUSE) -> Timing:
+    # over 60 lines: the module docstring's duration rule as one sequence of steps over shared arrays
     """New timing of ``utt`` for per-syllable lengthening coefficients ``C`` (see module docstring).
 
     ``total`` is the duration of the neutral audio.

@@ -46,6 +46,7 @@ def differential_frames(times: np.ndarray, spans: np.ndarray, flat_points: np.nd
 
 def reconstruct_motion(motion, utt, timing, contours: dict, visual_meta: dict, nmf_components: dict, *,
                        blink_onsets=None, neutral_blinks=None, ranges: dict | None = None):
+    # over 60 lines: a 23-line docstring; the body is one reconstruction (~45 lines)
     """The variant's motion (a :class:`~bayes_sfc.corpus.motion.Motion` on the new timing).
 
     Parameters

@@ -134,6 +134,7 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
                     seed: int = 0, gv: bool = True, first: int = 1, process: bool = True,
                     offset_share: float = OFFSET_SHARE, neutral=None, intensity: float = 1.0,
                     blend=None) -> list[Variant]:
+    # over 60 lines: a 37-line docstring; the body branches on the generator kind (take model / ramps-only)
     """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
 
     Parameters
