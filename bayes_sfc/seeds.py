@@ -12,7 +12,7 @@ import numbers
 
 from .errors import InputError
 
-__all__ = ["SEED_MAX", "PRAAT_SEED_MAX", "check_seed", "praat_seed"]
+__all__ = ["SEED_MAX", "PRAAT_SEED_MAX", "check_seed", "praat_seed", "subkeys"]
 
 #: Largest seed accepted (2**32 - 1).
 SEED_MAX = 2 ** 32 - 1
@@ -46,3 +46,26 @@ def praat_seed(namespace: str, *parts, rng=None) -> int:
         return int(rng.integers(1, PRAAT_SEED_MAX))
     key = ":".join([namespace, *map(str, parts)])
     return int.from_bytes(hashlib.sha256(key.encode()).digest()[:4], "little") % PRAAT_SEED_MAX
+
+
+def subkeys(key, names) -> dict:
+    """The root ``key`` (a JAX PRNG key, or a seed) split into one named subkey per entry of ``names``.
+
+    ``jax.random.split(key, len(names))`` in the order of ``names``: the same names in the same
+    order give the same keys, so a call site moved onto this helper keeps its outputs.  Adding a
+    name changes every key of that call (put new names in a call of their own).
+
+    Examples
+    --------
+    >>> k = subkeys(0, ("generators", "gv"))
+    >>> sorted(k)
+    ['generators', 'gv']
+    """
+    import jax      # lazy: seeds stays importable without JAX (the CLI's --help)
+
+    names = tuple(names)
+    if len(set(names)) != len(names):
+        raise ValueError(f"subkey names must differ, got {names}")
+    if isinstance(key, numbers.Integral):
+        key = jax.random.PRNGKey(check_seed(key, name="seed"))
+    return dict(zip(names, jax.random.split(key, len(names))))

@@ -83,3 +83,17 @@ def test_model_meta_reads_the_saved_dict_with_the_old_models_fall_backs():
     old = ModelMeta({})                       # a model saved before these keys existed
     assert old.acoustic_settings == AcousticSettings() and old.phone_means_s == {} and old.process_sd == {}
     assert old.visual is None and not old.take_fitted
+
+
+def test_subkeys_are_the_split_of_the_root_key_by_name():
+    import jax
+
+    from bayes_sfc.seeds import subkeys
+
+    k = subkeys(jax.random.PRNGKey(5), ("a", "b", "c"))
+    ref = jax.random.split(jax.random.PRNGKey(5), 3)
+    for i, name in enumerate("abc"):
+        np.testing.assert_array_equal(np.asarray(k[name]), np.asarray(ref[i]))
+    np.testing.assert_array_equal(np.asarray(subkeys(5, "ab")["a"]), np.asarray(subkeys(jax.random.PRNGKey(5), "ab")["a"]))
+    with pytest.raises(ValueError, match="must differ"):
+        subkeys(0, ("a", "a"))

@@ -120,7 +120,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     -------
     FittedModel
     """
-    from ..seeds import check_seed
+    from ..seeds import check_seed, subkeys
 
     seed = check_seed(seed)     # 0 … 2**32-1: larger seeds overflow PRNGKey
     configure()
@@ -134,7 +134,8 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     if inputs not in ("neutral", "ramps"):
         raise ValueError(f"inputs must be 'neutral' or 'ramps', got {inputs!r}")
     data = build_data(fs, utterances=utterances, groups=groups or available_groups(fs))
-    k_gen, k_gv, k_base, k_take = jax.random.split(jax.random.PRNGKey(seed), 4)
+    keys = subkeys(jax.random.PRNGKey(seed), ("generators", "gv", "baseline", "take"))     # = split(key, 4)
+    k_gen, k_gv, k_base, k_take = keys["generators"], keys["gv"], keys["baseline"], keys["take"]
     post, tree = fit_generators(data, key=k_gen, method=method, config=config, steps=steps, num_draws=num_draws,
                                 num_warmup=num_warmup, num_samples=num_samples, max_tree_depth=max_tree_depth,
                                 progress=progress)
