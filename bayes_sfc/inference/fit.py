@@ -94,6 +94,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
               max_tree_depth: int = 8, gv: bool = True, baseline: bool = True, baseline_steps: int = 3000,
               utterances=None, progress: bool = False, features_path=None, gv_warmup: int = 500,
               gv_samples: int = 500, inputs: str = "neutral", take_config=None, take_steps: int | None = None):
+    # over 60 lines: a 25-line docstring for its keywords; each fit is one call (the take fit is _fit_take)
     """Fit everything ``bayes-sfc fit`` saves: generators, GV posterior, deterministic baseline.
 
     Parameters
@@ -119,7 +120,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     -------
     FittedModel
     """
-    from ..seeds import check_seed
+    from ..seeds import check_seed, subkeys
 
     seed = check_seed(seed)     # 0 … 2**32-1: larger seeds overflow PRNGKey
     configure()
@@ -133,7 +134,8 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     if inputs not in ("neutral", "ramps"):
         raise ValueError(f"inputs must be 'neutral' or 'ramps', got {inputs!r}")
     data = build_data(fs, utterances=utterances, groups=groups or available_groups(fs))
-    k_gen, k_gv, k_base, k_take = jax.random.split(jax.random.PRNGKey(seed), 4)
+    keys = subkeys(jax.random.PRNGKey(seed), ("generators", "gv", "baseline", "take"))     # = split(key, 4)
+    k_gen, k_gv, k_base, k_take = keys["generators"], keys["gv"], keys["baseline"], keys["take"]
     post, tree = fit_generators(data, key=k_gen, method=method, config=config, steps=steps, num_draws=num_draws,
                                 num_warmup=num_warmup, num_samples=num_samples, max_tree_depth=max_tree_depth,
                                 progress=progress)

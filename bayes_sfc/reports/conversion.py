@@ -66,6 +66,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import jsonable
+from ..models.meta import ModelMeta
 from ..numeric import rms as _rms
 from .base import Report, ReportContext, fit_for_report
 
@@ -184,6 +185,7 @@ def _known_styles(model, actor: str) -> list[str]:
 # --------------------------------------------------------------------------- one conversion
 
 def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, model) -> dict:
+    # over 60 lines: one re-measuring pass whose steps share the re-extracted feature set (split: a later pass)
     """Measure back the variants written in ``out`` by :func:`~bayes_sfc.synthesis.convert.convert`.
 
     Returns a dict with ``variants`` (per-variant scalars), ``syllables``
@@ -250,9 +252,8 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
 
     f0_in, e_in = f0_same_range(inp), en_of(0)
     e_in_man = _arr(man["input"]["energy_db"])
-    means = model.meta.get("phone_means_s", {})
-    acs = AcousticSettings.from_dict(model.meta.get("acoustic_settings"))
-    exp = expected_durations(inp, means, r=acs.r, D=acs.D)
+    mm = ModelMeta.of(model)
+    exp = expected_durations(inp, mm.phone_means_s, r=mm.acoustic_settings.r, D=mm.acoustic_settings.D)
 
     rows, syl = [], {"pred_change": [], "meas_change": [], "manifest_change": [], "clipped": []}
     tgt_f0, out_f0, spans, e_out = [], [], [], []
@@ -480,6 +481,7 @@ def determinism_check(model, *, wav, textgrid, style, actor, inventory, seed: in
 # --------------------------------------------------------------------------- report
 
 def _summaries(convs: list[dict]) -> dict:
+    # over 60 lines: a flat list of summary statistics, a line or two per metric
     rows = [r for c in convs for r in c["variants"]]
     if not rows:
         return {}
@@ -646,6 +648,7 @@ def _stat_row(name: str, s: dict, p: int = 2) -> str:
 
 
 def _section(title: str, sm: dict) -> list[str]:
+    # over 60 lines: markdown written line by line (a template, no logic to split)
     L = [f"### {title}", "",
          f"{sm['n_conversions']} conversions ({sm['n_takes']} neutral takes × styles) × 5 variants = "
          f"{sm['n_variants']} variants.", "",
@@ -740,6 +743,7 @@ def _shape_table(rows: list[dict]) -> list[str]:
 
 
 def markdown(m: dict) -> str:
+    # over 60 lines: markdown written line by line (a template, no logic to split)
     st = m["settings"]
     cmd = f"bayes-sfc report conversion --out reports{' --fast' if m['fast'] else ''}"
     if m["seed"]:

@@ -75,6 +75,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..models.meta import ModelMeta
+
 __all__ = ["Variant", "variant_key", "sample_variants", "process_draw", "OFFSET_SHARE"]
 
 #: share of the process variance given to the whole-take offset (see the module docstring)
@@ -132,6 +134,7 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
                     seed: int = 0, gv: bool = True, first: int = 1, process: bool = True,
                     offset_share: float = OFFSET_SHARE, neutral=None, intensity: float = 1.0,
                     blend=None) -> list[Variant]:
+    # over 60 lines: a 37-line docstring; the body branches on the generator kind (take model / ramps-only)
     """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
 
     Parameters
@@ -234,7 +237,7 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
             c = mu[:, g, :spec.dim] if spec.name in VISUAL_GROUPS else mu[real, g, :spec.dim]
             if process and spec.name not in VISUAL_GROUPS:
                 sd = sig[g, :spec.dim]
-                rep = (model.meta.get("process") or {}).get("sd") or {}
+                rep = ModelMeta.of(model).process_sd
                 if rep.get(spec.name) is not None:
                     r = np.array([np.nan if x is None else x for x in rep[spec.name]], float)[:spec.dim]
                     sd = np.where(np.isfinite(r), np.minimum(sd, r), sd)
