@@ -138,15 +138,8 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     """
     import jax
 
-    from ..corpus.assemble import utterance_from_textgrid
-    from ..corpus.export import write_utterance_textgrid
-    from ..corpus.model import Corpus
-    from ..features.extract import extract_features
-    from ..synthesis.convert import convert, load_neutral
     from .heldout import predict_heldout
-    from .oracle import oracle_variant
-    from .listener import listen, take_statistics, train_listener
-    from .variants_eval import real_spread, variant_rows
+    from .variants_eval import real_spread
 
     post = model.generators
     neutral = fs.neutral_style
@@ -161,6 +154,43 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     # the listener: real expressive takes of the training sentences (of this corpus, or of the model's
     # training corpus when this one holds new sentences only)
     fs_train, train_src = (fs, train) if train else training_features(model)
+    lis, styles = _train_heldout_listener(fs_train, train_src, neutral, seed)
+    listener = {"real": _listen_real(lis, fs, test_expr, styles)}
+
+    # conversions of the held-out neutral takes, into every style the listener knows
+    inputs = [k for k in test if fs.utterances[k]["style"] == neutral]
+    if max_inputs is not None:
+        inputs = inputs[:max_inputs]
+    sets = _conversion_sets(compare_no_process, oracle)
+    fs_conv, conv_meta, counts = _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets,
+                                                  has_baseline=bool(baselines), samples=samples, seed=seed,
+                                                  workdir=workdir, progress=progress)
+    if fs_conv is not None:
+        listener.update(_listen_conversions(lis, fs, fs_conv, conv_meta, sets))
+    variants = _variant_sets(fs, fs_conv, conv_meta, sets)
+    spreads = real_spread(fs_train, train_src)     # the real spread of the training sentences only
+    info = {"held_out_sentences": held,
+            "n_training_sentences": len({fs_train.utterances[k]["sentence"] for k in train_src}),
+            "corpus_of_new_sentences": not train,
+            "n_heldout_expressive_takes": len(test_expr), "n_converted_inputs": len(inputs),
+            "n_conversions": len(conv_meta), "listener_styles": styles, "styles_unknown_to_model": unknown,
+            "samples": samples, "num_draws": num_draws, "real_spread": spreads,
+            "generator": "take model" if getattr(model, "take", None) is not None else "ramps-only generators",
+            "heldout_takes_without_neutral_input": list(preds.skipped),
+            "heldout_takes_without_baseline": [list(x) for x in preds.no_baseline], **counts}
+    return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info)
+
+
+def _train_heldout_listener(fs_train, train_src, neutral: str, seed: int):
+    """(listener, its styles): the automatic listener trained on the real expressive takes ``train_src``.
+
+    Raises
+    ------
+    EvaluationError
+        When those takes hold fewer than two expressive styles.
+    """
+    from .listener import take_statistics, train_listener
+
     train_expr = [k for k in train_src if fs_train.utterances[k]["style"] != neutral]
     styles = sorted({fs_train.utterances[k]["style"] for k in train_expr})
     if len(styles) < 2:
@@ -168,30 +198,51 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
                                     "no listener can be trained")
     lis = train_listener(take_statistics(fs_train, train_expr),
                          [fs_train.utterances[k]["style"] for k in train_expr], seed=seed)
-    real = [k for k in test_expr if fs.utterances[k]["style"] in styles]
-    listener = {"real": {"truth": [fs.utterances[k]["style"] for k in real],
-                         "answers": listen(lis, take_statistics(fs, real)).tolist() if real else [],
-                         "ids": [fs.utterances[k]["id"] for k in real],
-                         "lines": [_line(fs.utterances[k]) for k in real]}}
+    return lis, styles
 
-    # conversions of the held-out neutral takes, into every style the listener knows
-    by_id = {u.id: u for u in corpus}
-    inputs = [k for k in test if fs.utterances[k]["style"] == neutral]
-    if max_inputs is not None:
-        inputs = inputs[:max_inputs]
-    conv_utts, conv_meta = [], []
-    # fall-backs, recorded in the output (runs.*): conversions skipped because the model cannot
-    # convert to that (actor, style)
-    counts: dict = {"skipped_unknown_style": 0, "skipped_unknown_style_by_method": {}}
+
+def _listen_real(lis, fs, test_expr: list[int], styles: list[str]) -> dict:
+    """The listener's answers on the real held-out expressive takes of a style it knows (set ``real``)."""
+    from .listener import listen, take_statistics
+
+    real = [k for k in test_expr if fs.utterances[k]["style"] in styles]
+    return {"truth": [fs.utterances[k]["style"] for k in real],
+            "answers": listen(lis, take_statistics(fs, real)).tolist() if real else [],
+            "ids": [fs.utterances[k]["id"] for k in real],
+            "lines": [_line(fs.utterances[k]) for k in real]}
+
+
+def _conversion_sets(compare_no_process: bool, oracle: bool) -> list[tuple[str, dict]]:
+    """The sets of conversions to make: (set name, keyword arguments of ``convert``), in order."""
     sets = [("converted", {"method": "bayes"}), ("baseline", {"method": "baseline"})]
     if compare_no_process:
         sets.append(("converted_no_process", {"method": "bayes", "process": False}))
     if oracle:
         sets.append(("oracle", {"method": "given"}))
-    expr_of = {}
-    for k in test_expr:
-        u = fs.utterances[k]
-        expr_of.setdefault((u["actor"], u["sentence"], u["style"]), []).append(k)
+    return sets
+
+
+def _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets, *, has_baseline: bool, samples: int,
+                     seed: int, workdir, progress: bool):
+    """Convert every held-out neutral take ``inputs`` into every style in ``styles``, by every set in ``sets``.
+
+    Returns ``(fs_conv, conv_meta, counts)``: the features of the converted takes (measured
+    with ``fs``'s rulers; ``None`` when nothing was converted), one metadata row per
+    converted variant (:func:`_collect`) and the fall-back counts (conversions skipped on
+    :class:`UnknownStyleError`, in total and by set).  The conversions are written under
+    ``workdir`` (default: a temporary folder, removed).
+    """
+    from ..corpus.export import write_utterance_textgrid
+    from ..corpus.model import Corpus
+    from ..features.extract import extract_features
+
+    post = model.generators
+    by_id = {u.id: u for u in corpus}
+    conv_utts, conv_meta = [], []
+    # fall-backs, recorded in the output (runs.*): conversions skipped because the model cannot
+    # convert to that (actor, style)
+    counts: dict = {"skipped_unknown_style": 0, "skipped_unknown_style_by_method": {}}
+    expr_of = _expressive_takes_by_line(fs, test_expr)
     with tempfile.TemporaryDirectory(prefix="bayes_sfc_eval_") as tmpd:
         wd = Path(workdir) if workdir is not None else Path(tmpd)
         wd.mkdir(parents=True, exist_ok=True)
@@ -204,20 +255,13 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
                 if s not in post.styles:
                     continue
                 for name, kw in sets:
-                    if kw["method"] == "baseline" and (actor is None or not baselines):
+                    if kw["method"] == "baseline" and (actor is None or not has_baseline):
                         continue
-                    jobs = [(name, kw)]
-                    if kw["method"] == "given":     # the oracle: each real take of this line in style s
-                        inp = load_neutral(utt.audio, tg, inventory=utt.inventory)
-                        jobs = [(f"{name}_{e}", {**kw, "given": oracle_variant(fs, e, inp)})
-                                for e in expr_of.get((u["actor"], u["sentence"], s), [])]
+                    jobs = _jobs(fs, name, kw, utt, tg, expr_of.get((u["actor"], u["sentence"], s), []))
                     for jn, (jname, jkw) in enumerate(jobs):
-                        out = wd / f"{_safe(utt.id)}__{s}__{jname}"
-                        try:
-                            res = convert(model, wav=utt.audio, textgrid=tg, style=s, out=out, samples=samples,
-                                          seed=seed, actor=actor, inventory=utt.inventory, plot=False, force=True,
-                                          **jkw)
-                        except UnknownStyleError:     # the baseline has no network for this (actor, style)
+                        res = _convert_job(model, utt, tg, s, wd / f"{_safe(utt.id)}__{s}__{jname}", jkw,
+                                           samples=samples, seed=seed, actor=actor)
+                        if res is None:     # the baseline has no network for this (actor, style)
                             counts["skipped_unknown_style"] += 1
                             by = counts["skipped_unknown_style_by_method"]
                             by[name] = by.get(name, 0) + 1
@@ -225,33 +269,71 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
                         _collect(res, utt, u, k, s, name, jn, jname, conv_utts, conv_meta)
         fs_conv = None
         if conv_utts:
-            fs_conv = extract_features(Corpus(conv_utts, name="conversions", neutral_style=neutral),
+            fs_conv = extract_features(Corpus(conv_utts, name="conversions", neutral_style=fs.neutral_style),
                                        reference=fs, hash_files=False, progress=progress)
-    if fs_conv is not None:
-        answers = listen(lis, take_statistics(fs_conv))
-        for name, _ in sets:
-            rows = [i for i, m in enumerate(conv_meta) if m["method"] == name]
-            first = [i for i in rows if conv_meta[i]["first"]]
-            if not rows:
-                continue
-            listener[name] = {"truth": [conv_meta[i]["style"] for i in rows],
-                              "answers": [str(answers[i]) for i in rows],
-                              "first_truth": [conv_meta[i]["style"] for i in first],
-                              "first_answers": [str(answers[i]) for i in first],
-                              "first_lines": [_line(fs.utterances[conv_meta[i]["input"]]) for i in first]}
-    variants = {name: variant_rows(fs, fs_conv, conv_meta, variants=name) if fs_conv is not None else []
-                for name, kw in sets if kw["method"] == "bayes"}
-    spreads = real_spread(fs_train, train_src)     # the real spread of the training sentences only
-    info = {"held_out_sentences": held,
-            "n_training_sentences": len({fs_train.utterances[k]["sentence"] for k in train_src}),
-            "corpus_of_new_sentences": not train,
-            "n_heldout_expressive_takes": len(test_expr), "n_converted_inputs": len(inputs),
-            "n_conversions": len(conv_meta), "listener_styles": styles, "styles_unknown_to_model": unknown,
-            "samples": samples, "num_draws": num_draws, "real_spread": spreads,
-            "generator": "take model" if getattr(model, "take", None) is not None else "ramps-only generators",
-            "heldout_takes_without_neutral_input": list(preds.skipped),
-            "heldout_takes_without_baseline": [list(x) for x in preds.no_baseline], **counts}
-    return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info)
+    return fs_conv, conv_meta, counts
+
+
+def _expressive_takes_by_line(fs, test_expr: list[int]) -> dict:
+    """(actor, sentence, style) -> the held-out expressive takes of that line and style."""
+    expr_of: dict = {}
+    for k in test_expr:
+        u = fs.utterances[k]
+        expr_of.setdefault((u["actor"], u["sentence"], u["style"]), []).append(k)
+    return expr_of
+
+
+def _jobs(fs, name: str, kw: dict, utt, tg, expressive: list[int]) -> list[tuple[str, dict]]:
+    """The conversions of one line into one style for set ``name``: (job name, ``convert`` keywords).
+
+    One job, except for the oracle (method ``given``): one job per real take ``expressive``
+    of this line in this style, its own prosody rendered onto the neutral take.
+    """
+    if kw["method"] != "given":
+        return [(name, kw)]
+    from ..synthesis.convert import load_neutral
+    from .oracle import oracle_variant
+
+    inp = load_neutral(utt.audio, tg, inventory=utt.inventory)
+    return [(f"{name}_{e}", {**kw, "given": oracle_variant(fs, e, inp)}) for e in expressive]
+
+
+def _convert_job(model, utt, tg, style: str, out: Path, kw: dict, *, samples: int, seed: int, actor):
+    """One conversion of ``utt`` into ``style`` written to ``out``; ``None`` on :class:`UnknownStyleError`."""
+    from ..synthesis.convert import convert
+
+    try:
+        return convert(model, wav=utt.audio, textgrid=tg, style=style, out=out, samples=samples,
+                       seed=seed, actor=actor, inventory=utt.inventory, plot=False, force=True, **kw)
+    except UnknownStyleError:
+        return None
+
+
+def _listen_conversions(lis, fs, fs_conv, conv_meta: list[dict], sets) -> dict:
+    """The listener's answers on the converted takes, per set (every variant, and the first of each line)."""
+    from .listener import listen, take_statistics
+
+    answers = listen(lis, take_statistics(fs_conv))
+    listener = {}
+    for name, _ in sets:
+        rows = [i for i, m in enumerate(conv_meta) if m["method"] == name]
+        first = [i for i in rows if conv_meta[i]["first"]]
+        if not rows:
+            continue
+        listener[name] = {"truth": [conv_meta[i]["style"] for i in rows],
+                          "answers": [str(answers[i]) for i in rows],
+                          "first_truth": [conv_meta[i]["style"] for i in first],
+                          "first_answers": [str(answers[i]) for i in first],
+                          "first_lines": [_line(fs.utterances[conv_meta[i]["input"]]) for i in first]}
+    return listener
+
+
+def _variant_sets(fs, fs_conv, conv_meta: list[dict], sets) -> dict:
+    """Per posterior-sampled set (method ``bayes``): the variant rows (:func:`~.variants_eval.variant_rows`)."""
+    from .variants_eval import variant_rows
+
+    return {name: variant_rows(fs, fs_conv, conv_meta, variants=name) if fs_conv is not None else []
+            for name, kw in sets if kw["method"] == "bayes"}
 
 
 def _line(u: dict) -> str:
