@@ -134,7 +134,7 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
                     seed: int = 0, gv: bool = True, first: int = 1, process: bool = True,
                     offset_share: float = OFFSET_SHARE, neutral=None, intensity: float = 1.0,
                     blend=None) -> list[Variant]:
-    # over 60 lines: a 37-line docstring; the body branches on the generator kind (take model / ramps-only)
+    # over 60 lines: a 37-line docstring; the body (~35 lines) is the per-variant loop over named steps
     """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
 
     Parameters
@@ -172,35 +172,13 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
     InputError
         Intensity out of range, bad blend weights, or a control without a take model.
     """
-    from .control import check_intensity, mix_label, normalise_blend
-    import jax
-
-    from ..models.gv import group_index as gv_group_index
-    from ..models.gv import gv_equalise_channels, sample_target_variance
-    from ..models.posterior import predict_mean_std
-
     from ..models.data import VISUAL_GROUPS
 
     post = model.generators
-    intensity = check_intensity(intensity)
-    mix = {style: 1.0} if blend is None else normalise_blend(blend)
-    for st in mix:
-        post.check_style(st)
-    label = mix_label(style, blend)
-    if len(mix) == 1:
-        style, blend = next(iter(mix)), None
+    mix, label, style, blend, intensity, take = _resolve_controls(model, style, blend, intensity, neutral)
     visual = any(g.name in VISUAL_GROUPS for g in post.groups)
     positions = np.arange(-1, n_syllables + 1) if visual else np.arange(n_syllables)
     real = slice(1, n_syllables + 1) if visual else slice(0, n_syllables)
-    take = getattr(model, "take", None) if neutral is not None else None
-    if take is not None:
-        for st in mix:
-            take.check_style(st)
-    elif intensity != 1.0 or blend is not None:
-        from ..errors import InputError
-
-        raise InputError(None, "--intensity and --blend need a take model (fitted with --inputs neutral, "
-                               "the default) and the neutral take")
     # with a take model the ramps-only generators are still asked for the visual groups, if any
     need_gen = take is None or any(g.name not in TAKE_GROUPS for g in post.groups)
     out = []
@@ -210,21 +188,10 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
     for j, i in enumerate(range(first, first + n_variants)):
         k_pred, k_gv, k_proc, k_take = (plan[name][j] for name in ("k_pred", "k_gv", "k_proc", "k_take"))
         d = int(plan["d"][j])
-        target = None
+        mu = sig = target = None
         if need_gen:
-            # a blend of the ramps-only generators (visual groups): the same draw and key for every style,
-            # weighted; their output is affine in the style's output layer, so this is the blended layer's output
-            mu = sig = 0.0
-            for st, w in mix.items():
-                m_, s_ = predict_mean_std(post, n_syllables, actor, st, key=k_pred, draw_indices=[d],
-                                          positions=positions)
-                mu, sig = mu + w * m_[0], sig + w * np.asarray(s_[0])     # (rows, G, D), (G, D)
-            if gv and model.gv is not None:
-                target = 0.0
-                for st, w in mix.items():
-                    gi = gv_group_index(model.gv, actor, st) if actor is not None else None
-                    target = target + w * np.asarray(sample_target_variance(
-                        model.gv, style_index=post.check_style(st), group_index=gi, key=k_gv))
+            mu, sig, target = _generator_draw(model, n_syllables, actor, mix, draw=d, positions=positions,
+                                              k_pred=k_pred, k_gv=k_gv, gv=gv)
         contours, before, tv = {}, {}, {}
         if take is not None:
             d = int(plan["d_take"][j])
@@ -233,32 +200,118 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
         for g, spec in enumerate(post.groups):
             if take is not None and spec.name in TAKE_GROUPS:
                 continue
-            # acoustic groups: the n real syllables; visual groups: with the two virtual syllables
-            c = mu[:, g, :spec.dim] if spec.name in VISUAL_GROUPS else mu[real, g, :spec.dim]
-            if process and spec.name not in VISUAL_GROUPS:
-                sd = sig[g, :spec.dim]
-                rep = ModelMeta.of(model).process_sd
-                if rep.get(spec.name) is not None:
-                    r = np.array([np.nan if x is None else x for x in rep[spec.name]], float)[:spec.dim]
-                    sd = np.where(np.isfinite(r), np.minimum(sd, r), sd)
-                c = c + process_draw(sd, n_syllables, key=jax.random.fold_in(k_proc, g),
-                                     offset_share=offset_share, points=3 if spec.name == "melody" else 1)
-            before[spec.name] = c.copy()
-            if target is not None:
-                t = target[g, :spec.dim]
-                # melody and visual groups: 3 stylisation points per channel share one GV factor
-                pts = 3 if (spec.name == "melody" or spec.name in VISUAL_GROUPS) else 1
-                contours[spec.name] = gv_equalise_channels(c, t, points=pts)
-                tv[spec.name] = t
-            else:
-                contours[spec.name] = c
-                tv[spec.name] = np.full(spec.dim, np.nan)
-            if spec.name in VISUAL_GROUPS and intensity != 1.0:
-                # visual contours are departures from the neutral motion already: scaled after GV
-                # (which would otherwise restore their variance)
-                contours[spec.name] = intensity * contours[spec.name]
+            before[spec.name], contours[spec.name], tv[spec.name] = _generator_group(
+                model, g, spec, mu, sig, target, real=real, n_syllables=n_syllables, process=process,
+                offset_share=offset_share, k_proc=k_proc, intensity=intensity)
         out.append(Variant(index=i, draw=d, contours=contours, before_gv=before, gv_target=tv))
     return out
+
+
+def _resolve_controls(model, style, blend, intensity, neutral):
+    """Check the style and the controls of :func:`sample_variants`.
+
+    Returns ``(mix, label, style, blend, intensity, take)``: the normalised style weights,
+    the label folded into the take model's keys, the style and blend as used (a one-style
+    blend becomes that style), the checked intensity, and the take model (``None`` without
+    one or without the neutral take).
+
+    Raises
+    ------
+    UnknownStyleError
+        A style (or blend style) the model does not know.
+    InputError
+        Intensity out of range, bad blend weights, or a control without a take model.
+    """
+    from .control import check_intensity, mix_label, normalise_blend
+
+    post = model.generators
+    intensity = check_intensity(intensity)
+    mix = {style: 1.0} if blend is None else normalise_blend(blend)
+    for st in mix:
+        post.check_style(st)
+    label = mix_label(style, blend)
+    if len(mix) == 1:
+        style, blend = next(iter(mix)), None
+    take = getattr(model, "take", None) if neutral is not None else None
+    if take is not None:
+        for st in mix:
+            take.check_style(st)
+    elif intensity != 1.0 or blend is not None:
+        from ..errors import InputError
+
+        raise InputError(None, "--intensity and --blend need a take model (fitted with --inputs neutral, "
+                               "the default) and the neutral take")
+    return mix, label, style, blend, intensity, take
+
+
+def _generator_draw(model, n_syllables: int, actor, mix: dict, *, draw: int, positions, k_pred, k_gv, gv: bool):
+    """One posterior draw of the ramps-only generators: ``(mu, sig, target)``.
+
+    ``mu`` (rows, G, D) the noise-free contours at ``positions``, ``sig`` (G, D) the noise
+    sd, ``target`` (G, D) one draw of the GV target variances (``None`` without GV).  A
+    blend weights the styles' outputs of the same draw and key: their output is affine in
+    the style's output layer, so this is the blended layer's output.
+    """
+    from ..models.gv import group_index as gv_group_index
+    from ..models.gv import sample_target_variance
+    from ..models.posterior import predict_mean_std
+
+    post = model.generators
+    mu = sig = 0.0
+    for st, w in mix.items():
+        m_, s_ = predict_mean_std(post, n_syllables, actor, st, key=k_pred, draw_indices=[draw],
+                                  positions=positions)
+        mu, sig = mu + w * m_[0], sig + w * np.asarray(s_[0])     # (rows, G, D), (G, D)
+    target = None
+    if gv and model.gv is not None:
+        target = 0.0
+        for st, w in mix.items():
+            gi = gv_group_index(model.gv, actor, st) if actor is not None else None
+            target = target + w * np.asarray(sample_target_variance(
+                model.gv, style_index=post.check_style(st), group_index=gi, key=k_gv))
+    return mu, sig, target
+
+
+def _process_sd(model, name: str, dim: int, sd: np.ndarray) -> np.ndarray:
+    """The process-draw sd of group ``name``: the noise sd ``sd`` capped by the measured take-to-take sd."""
+    rep = ModelMeta.of(model).process_sd
+    if rep.get(name) is not None:
+        r = np.array([np.nan if x is None else x for x in rep[name]], float)[:dim]
+        sd = np.where(np.isfinite(r), np.minimum(sd, r), sd)
+    return sd
+
+
+def _generator_group(model, g: int, spec, mu, sig, target, *, real: slice, n_syllables: int, process: bool,
+                     offset_share: float, k_proc, intensity: float):
+    """``(before GV, contour, GV target)`` of group ``g`` of one ramps-only generator draw.
+
+    Acoustic groups: the ``n`` real syllables, plus a process draw (``process``); visual
+    groups: with the two virtual syllables, scaled by ``intensity`` after GV.
+    """
+    import jax
+
+    from ..models.data import VISUAL_GROUPS
+    from ..models.gv import gv_equalise_channels
+
+    c = mu[:, g, :spec.dim] if spec.name in VISUAL_GROUPS else mu[real, g, :spec.dim]
+    if process and spec.name not in VISUAL_GROUPS:
+        sd = _process_sd(model, spec.name, spec.dim, sig[g, :spec.dim])
+        c = c + process_draw(sd, n_syllables, key=jax.random.fold_in(k_proc, g),
+                             offset_share=offset_share, points=3 if spec.name == "melody" else 1)
+    before = c.copy()
+    if target is not None:
+        t = target[g, :spec.dim]
+        # melody and visual groups: 3 stylisation points per channel share one GV factor
+        pts = 3 if (spec.name == "melody" or spec.name in VISUAL_GROUPS) else 1
+        contour = gv_equalise_channels(c, t, points=pts)
+    else:
+        contour = c
+        t = np.full(spec.dim, np.nan)
+    if spec.name in VISUAL_GROUPS and intensity != 1.0:
+        # visual contours are departures from the neutral motion already: scaled after GV
+        # (which would otherwise restore their variance)
+        contour = intensity * contour
+    return before, contour, t
 
 
 #: acoustic groups the take model draws
