@@ -509,74 +509,98 @@ def fit_blink_posterior(takes, *, family: str = "truncnorm", first: str = "renew
     keys = sorted(groups)
     run = dict(nwalkers=int(nwalkers), nsteps=int(nsteps), burn=int(burn), n_draws=int(n_draws))
     t0 = time.perf_counter()
+    fit = dict(family=family, first=first, fam=fam, seed=seed, run=run)
+    group_prior, new_speaker = _pooled_priors(groups, keys, pooling, prior=prior, **fit)
+    rows = [_fit_group(groups[k], k, group_prior[k], **fit) for k in keys]
+    for style, (th, nt, nb) in sorted(new_speaker.items()):
+        loc, scale = fam.natural(th[:, 0], th[:, 1])
+        rows.append({"loc": loc, "scale": scale, "acc": float("nan"), "tau": np.full(2, np.nan),
+                     "neff": float("nan"), "n_takes": nt, "n_blinks": nb, "notes": []})
+        group_prior[(NEW_SPEAKER, style)] = prior
+    keys = keys + [(NEW_SPEAKER, st) for st in sorted(new_speaker)]
+    notes = [n for r in rows for n in r["notes"]]
+    for n in notes:
+        warnings.warn(n, RuntimeWarning, stacklevel=2)
+    S = min(len(r["loc"]) for r in rows)
+    post = BlinkPosterior(loc=np.stack([r["loc"][:S] for r in rows], axis=1),
+                          scale=np.stack([r["scale"][:S] for r in rows], axis=1),
+                          group_actor=np.array([a for a, _ in keys], dtype=str),
+                          group_style=np.array([s for _, s in keys], dtype=str), family=family, first=first,
+                          min_interval=float(fam.a))
+    col = {name: np.asarray([r[name] for r in rows]) for name in ("acc", "tau", "neff", "n_takes", "n_blinks")}
+    return BlinkFit(posterior=post, acceptance=col["acc"], autocorr=col["tau"], n_effective=col["neff"],
+                    n_takes=col["n_takes"], n_blinks=col["n_blinks"], warnings=tuple(notes),
+                    wall_s=time.perf_counter() - t0,
+                    settings={"family": family, "first": first, "min_interval": float(fam.a), "pooling": pooling,
+                              **run, "n_draws": int(S), "seed": int(seed),
+                              "priors": {f"{a}/{s}": [list(p) for p in group_prior[(a, s)]] for a, s in keys}})
+
+
+def _pooled_fit(pooled, seed_seq, *, family, first, fam, prior, run):
+    """Fit ``pooled`` takes as one group with the base prior: (draws (n, 2), the prior it gives each member).
+
+    The member prior is centred on the pooled posterior mean of each sampled
+    parameter, with sd ``sqrt(POOL_SCALE² + pooled posterior variance)``.
+    """
+    gd = _group_data(pooled, family, first, fam.a)
+    th, *_ = _run_group(gd, fam, first, prior, seed_seq, **run)
+    mu, var = th.mean(axis=0), th.var(axis=0)
+    return th, tuple((float(mu[i]), float(math.sqrt(POOL_SCALE ** 2 + var[i]))) for i in range(2))
+
+
+def _pooled_priors(groups: dict, keys: list, pooling: str, *, family, first, fam, prior, seed, run):
+    """(prior of each (actor, style) group, new-speaker draws per style) under ``pooling``.
+
+    ``"none"``: the base prior everywhere and no new-speaker group.  ``"actor"`` /
+    ``"style"``: each group's prior from the pooled fit of its actor / style
+    (:func:`_pooled_fit`); ``"style"`` also gives, per style, the pooled draws plus an
+    actor deviation ``N(0, POOL_SCALE)`` with the pooled takes' and blinks' counts.
+    """
+    fit = dict(family=family, first=first, fam=fam, prior=prior, run=run)
     group_prior = {k: prior for k in keys}
+    new_speaker = {}
     if pooling == "actor":
         for actor in sorted({a for a, _ in keys}):
             pooled = [tk for (a, _), tks in groups.items() if a == actor for tk in tks]
-            gd = _group_data(pooled, family, first, fam.a)
-            th, *_ = _run_group(gd, fam, first, prior, _group_seed(seed, actor, "\x00pooled"), **run)
-            mu, var = th.mean(axis=0), th.var(axis=0)
-            pp = tuple((float(mu[i]), float(math.sqrt(POOL_SCALE ** 2 + var[i]))) for i in range(2))
+            _, pp = _pooled_fit(pooled, _group_seed(seed, actor, "\x00pooled"), **fit)
             for k in keys:
                 if k[0] == actor:
                     group_prior[k] = pp
-    new_speaker = {}
     if pooling == "style":
         for style in sorted({st for _, st in keys}):
             pooled = [tk for (_, st), tks in groups.items() if st == style for tk in tks]
-            gd = _group_data(pooled, family, first, fam.a)
-            th, *_ = _run_group(gd, fam, first, prior, _group_seed(seed, "\x00pooled", style), **run)
-            mu, var = th.mean(axis=0), th.var(axis=0)
-            pp = tuple((float(mu[i]), float(math.sqrt(POOL_SCALE ** 2 + var[i]))) for i in range(2))
+            th, pp = _pooled_fit(pooled, _group_seed(seed, "\x00pooled", style), **fit)
             for k in keys:
                 if k[1] == style:
                     group_prior[k] = pp
             rng = np.random.default_rng(_group_seed(seed, NEW_SPEAKER, style))
             new_speaker[style] = (th + POOL_SCALE * rng.standard_normal(th.shape), len(pooled),
                                   int(sum(np.size(tk.onsets) for tk in pooled)))
-    locs, scales, acc, tau, neff, notes = [], [], [], [], [], []
-    n_takes, n_blinks = [], []
-    for actor, style in keys:
-        gd = _group_data(groups[(actor, style)], family, first, fam.a)
-        n_takes.append(len(groups[(actor, style)]))
-        n_blinks.append(int(sum(np.size(tk.onsets) for tk in groups[(actor, style)])))
-        th, a, t_ac, kept = _run_group(gd, fam, first, group_prior[(actor, style)], _group_seed(seed, actor, style),
-                                       **run)
-        if not np.all(np.isfinite(t_ac)) or kept < 50 * float(np.max(t_ac)):
-            notes.append(f"{actor}/{style}: chain of {kept} steps after burn-in is shorter than 50 "
-                         f"autocorrelation times (tau = {np.round(t_ac, 1).tolist()}); increase nsteps")
-        if not 0.1 <= a <= 0.9:
-            notes.append(f"{actor}/{style}: acceptance fraction {a:.2f} outside [0.1, 0.9]")
-        loc, scale = fam.natural(th[:, 0], th[:, 1])
-        locs.append(loc)
-        scales.append(scale)
-        acc.append(a)
-        tau.append(t_ac)
-        neff.append(kept * nwalkers / float(np.max(t_ac)) if np.all(np.isfinite(t_ac)) else float("nan"))
-    for style, (th, nt, nb) in sorted(new_speaker.items()):
-        loc, scale = fam.natural(th[:, 0], th[:, 1])
-        locs.append(loc)
-        scales.append(scale)
-        acc.append(float("nan"))
-        tau.append(np.full(2, np.nan))
-        neff.append(float("nan"))
-        n_takes.append(nt)
-        n_blinks.append(nb)
-        group_prior[(NEW_SPEAKER, style)] = prior
-    keys = keys + [(NEW_SPEAKER, st) for st in sorted(new_speaker)]
-    for n in notes:
-        warnings.warn(n, RuntimeWarning, stacklevel=2)
-    S = min(len(v) for v in locs)
-    post = BlinkPosterior(loc=np.stack([v[:S] for v in locs], axis=1), scale=np.stack([v[:S] for v in scales], axis=1),
-                          group_actor=np.array([a for a, _ in keys], dtype=str),
-                          group_style=np.array([s for _, s in keys], dtype=str), family=family, first=first,
-                          min_interval=float(fam.a))
-    return BlinkFit(posterior=post, acceptance=np.asarray(acc), autocorr=np.asarray(tau), n_effective=np.asarray(neff),
-                    n_takes=np.asarray(n_takes), n_blinks=np.asarray(n_blinks), warnings=tuple(notes),
-                    wall_s=time.perf_counter() - t0,
-                    settings={"family": family, "first": first, "min_interval": float(fam.a), "pooling": pooling,
-                              **run, "n_draws": int(S), "seed": int(seed),
-                              "priors": {f"{a}/{s}": [list(p) for p in group_prior[(a, s)]] for a, s in keys}})
+    return group_prior, new_speaker
+
+
+def _fit_group(takes: list, key: tuple[str, str], group_prior, *, family, first, fam, seed, run) -> dict:
+    """The emcee fit of one (actor, style) group: natural-scale draws, diagnostics, counts and warnings."""
+    actor, style = key
+    gd = _group_data(takes, family, first, fam.a)
+    th, a, t_ac, kept = _run_group(gd, fam, first, group_prior, _group_seed(seed, actor, style), **run)
+    loc, scale = fam.natural(th[:, 0], th[:, 1])
+    finite = np.all(np.isfinite(t_ac))
+    return {"loc": loc, "scale": scale, "acc": a, "tau": t_ac,
+            "neff": kept * run["nwalkers"] / float(np.max(t_ac)) if finite else float("nan"),
+            "n_takes": len(takes), "n_blinks": int(sum(np.size(tk.onsets) for tk in takes)),
+            "notes": _convergence_notes(f"{actor}/{style}", a, t_ac, kept)}
+
+
+def _convergence_notes(name: str, acceptance: float, t_ac: np.ndarray, kept: int) -> list[str]:
+    """Warnings on one emcee run: a chain shorter than 50 autocorrelation times, an odd acceptance fraction."""
+    notes = []
+    if not np.all(np.isfinite(t_ac)) or kept < 50 * float(np.max(t_ac)):
+        notes.append(f"{name}: chain of {kept} steps after burn-in is shorter than 50 "
+                     f"autocorrelation times (tau = {np.round(t_ac, 1).tolist()}); increase nsteps")
+    if not 0.1 <= acceptance <= 0.9:
+        notes.append(f"{name}: acceptance fraction {acceptance:.2f} outside [0.1, 0.9]")
+    return notes
 
 
 # --------------------------------------------------------------------------- simulation
