@@ -79,7 +79,6 @@ def _provenance(corpus: Corpus) -> list[dict]:
 def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(),
                      progress: bool = False, hash_files: bool = True, reference: FeatureSet | None = None,
                      voice_quality: bool = False) -> FeatureSet:
-    # over 60 lines: a 22-line docstring; the take loop shares the per-actor ranges and registers
     """Measure melody, rhythm and energy of every syllable of every take.
 
     Parameters
@@ -107,77 +106,16 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
     if settings.phone_means not in ("all", "neutral"):
         raise ValueError("phone_means must be 'all' or 'neutral'")
     ref_actors = reference.meta["actors"] if reference is not None else {}
-    own = Corpus([u for u in corpus if u.actor not in ref_actors], name=corpus.name, neutral_style=corpus.neutral_style)
-    ranges = pitch_ranges(own, settings=settings, progress=progress) if len(own) else {}
-    ranges.update({a: (m["pitch_floor_hz"], m["pitch_ceiling_hz"]) for a, m in ref_actors.items()})
-    mean_src = [u for u in corpus if u.style == corpus.neutral_style] if settings.phone_means == "neutral" else list(corpus)
-    means = phone_means(mean_src or list(corpus))
-    if reference is not None:   # the reference's means; labels it never saw keep this corpus's own
-        means.update(reference.meta["phone_means_s"])
-
-    tracks, energies, vqs = [], [], []
-    for u in _bar(corpus, progress, "features", len(corpus)):
-        y, sr, snd = _sound(u)
-        lo, hi = ranges[u.actor]
-        tr = measure_pitch(snd, floor=lo, ceiling=hi, time_step=settings.time_step, path=u.audio)
-        if not tr.voiced.any():
-            raise AudioError(u.audio, "no voiced frame in the whole take: f0 cannot be measured "
-                                      "(silence, noise or whisper?)")
-        tracks.append(tr)
-        energies.append(np.array([nucleus_energy(y, sr, s.nucleus_phone.start, s.nucleus_phone.end)
-                                  for s in u.syllables]))
-        if voice_quality:
-            from .voice_quality import voice_quality_features
-
-            vqs.append(voice_quality_features(y, sr, [(s.nucleus_phone.start, s.nucleus_phone.end)
-                                                      for s in u.syllables], tr, path=u.audio)[0])
-
-    actors_meta = {}
-    for actor in corpus.actors:
-        idx = [k for k, u in enumerate(corpus) if u.actor == actor]
-        if actor in ref_actors:
-            actors_meta[actor] = {**ref_actors[actor], "n_takes": len(idx), "register_from": "reference feature set"}
-            continue
-        neu = [k for k in idx if corpus[k].style == corpus.neutral_style]
-        src = neu or idx
-        f = np.concatenate([tracks[k].f0[tracks[k].voiced] for k in src])
-        e = np.concatenate([energies[k] for k in src])
-        actors_meta[actor] = {"f0_ref_hz": float(np.median(f)), "energy_ref_db": float(np.nanmedian(e)),
-                              "pitch_floor_hz": ranges[actor][0], "pitch_ceiling_hz": ranges[actor][1],
-                              "register_from": "neutral" if neu else "all takes (no neutral take)",
-                              "n_takes": len(idx)}
-
+    ranges, means = _rulers(corpus, settings, reference, progress=progress)
+    tracks, energies, vqs = _measure_takes(corpus, ranges, settings, voice_quality=voice_quality, progress=progress)
+    actors_meta = _actors_meta(corpus, tracks, energies, ranges, ref_actors)
     cols = defaultdict(list)
     utt_rows = []
     for k, u in enumerate(corpus):
-        am = actors_meta[u.actor]
-        n = u.n_syllables
-        nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in u.syllables])
-        f0 = np.stack([stylise_f0(tracks[k], a, b, am["f0_ref_hz"], settings=settings) for a, b in nuc])
-        C, exp = rhythm_coefficients(u, means, r=settings.r, D=settings.D)
-        cols["utt"].append(np.full(n, k))
-        cols["syl"].append(np.arange(n))
-        cols["ramps"].append(ramps(n))
-        cols["f0"].append(f0)
-        cols["f0_mask"].append(np.isfinite(f0))
-        cols["C"].append(C)
-        cols["energy_db"].append(energies[k])
-        cols["energy"].append(energies[k] - am["energy_ref_db"])
-        cols["expected"].append(exp)
-        cols["duration"].append(np.array([s.duration for s in u.syllables]))
-        cols["pause_after"].append(np.array([s.pause_after for s in u.syllables]))
-        cols["nucleus"].append(nuc)
-        cols["bounds"].append(np.array([[s.start, s.end] for s in u.syllables]))
-        cols["positions"].append(position_features(u))
-        if voice_quality:
-            cols["vq"].append(vqs[k])
-            cols["vq_mask"].append(np.isfinite(vqs[k]))
-        utt_rows.append({"id": u.id, "actor": u.actor, "style": u.style, "sentence": u.sentence, "take": u.take,
-                         "n_syllables": n, "audio": str(u.audio),
-                         "alignment": None if u.textgrid is None else str(u.textgrid),
-                         "motion": None if u.motion is None else str(u.motion),
-                         "syllables": [s.text for s in u.syllables], "inventory": u.inventory,
-                         "voiced_fraction": float(tracks[k].voiced.mean())})
+        for name, col in _syllable_columns(u, k, tracks[k], energies[k], actors_meta[u.actor], means, settings,
+                                           vq=vqs[k] if voice_quality else None).items():
+            cols[name].append(col)
+        utt_rows.append(_utterance_row(u, tracks[k]))
     arrays = {k: np.concatenate(v) for k, v in cols.items()}
     arrays["utt"] = arrays["utt"].astype(np.int32)
     arrays["syl"] = arrays["syl"].astype(np.int32)
@@ -196,6 +134,102 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         meta["voice_quality"] = {"names": list(VQ_NAMES), "pitch_track": "second-pass Praat pitch",
                                  "max_formant_hz": 5500.0}
     return FeatureSet(arrays=arrays, utterances=utt_rows, meta=meta)
+
+
+def _rulers(corpus: Corpus, settings: AcousticSettings, reference: FeatureSet | None, *, progress: bool):
+    """(pitch range per actor, phone mean durations): the rulers the takes are measured with.
+
+    The reference feature set's where it has them (its actors' ranges, its phone
+    means), else this corpus's own (a first pitch pass; the means of all takes or of
+    the neutral ones, ``settings.phone_means``).
+    """
+    ref_actors = reference.meta["actors"] if reference is not None else {}
+    own = Corpus([u for u in corpus if u.actor not in ref_actors], name=corpus.name, neutral_style=corpus.neutral_style)
+    ranges = pitch_ranges(own, settings=settings, progress=progress) if len(own) else {}
+    ranges.update({a: (m["pitch_floor_hz"], m["pitch_ceiling_hz"]) for a, m in ref_actors.items()})
+    mean_src = [u for u in corpus if u.style == corpus.neutral_style] if settings.phone_means == "neutral" else list(corpus)
+    means = phone_means(mean_src or list(corpus))
+    if reference is not None:   # the reference's means; labels it never saw keep this corpus's own
+        means.update(reference.meta["phone_means_s"])
+    return ranges, means
+
+
+def _measure_takes(corpus: Corpus, ranges: dict, settings: AcousticSettings, *, voice_quality: bool,
+                   progress: bool):
+    """The second pass over the audio: (pitch tracks, nucleus energies (dB), voice quality or ``[]``) per take.
+
+    Raises
+    ------
+    AudioError
+        A take with no voiced frame.
+    """
+    tracks, energies, vqs = [], [], []
+    for u in _bar(corpus, progress, "features", len(corpus)):
+        y, sr, snd = _sound(u)
+        lo, hi = ranges[u.actor]
+        tr = measure_pitch(snd, floor=lo, ceiling=hi, time_step=settings.time_step, path=u.audio)
+        if not tr.voiced.any():
+            raise AudioError(u.audio, "no voiced frame in the whole take: f0 cannot be measured "
+                                      "(silence, noise or whisper?)")
+        tracks.append(tr)
+        energies.append(np.array([nucleus_energy(y, sr, s.nucleus_phone.start, s.nucleus_phone.end)
+                                  for s in u.syllables]))
+        if voice_quality:
+            from .voice_quality import voice_quality_features
+
+            vqs.append(voice_quality_features(y, sr, [(s.nucleus_phone.start, s.nucleus_phone.end)
+                                                      for s in u.syllables], tr, path=u.audio)[0])
+    return tracks, energies, vqs
+
+
+def _actors_meta(corpus: Corpus, tracks: list, energies: list, ranges: dict, ref_actors: dict) -> dict:
+    """Per actor: f0 and energy registers (medians of the neutral takes, else of all), pitch range, counts.
+
+    An actor of the reference feature set keeps the reference's registers.
+    """
+    actors_meta = {}
+    for actor in corpus.actors:
+        idx = [k for k, u in enumerate(corpus) if u.actor == actor]
+        if actor in ref_actors:
+            actors_meta[actor] = {**ref_actors[actor], "n_takes": len(idx), "register_from": "reference feature set"}
+            continue
+        neu = [k for k in idx if corpus[k].style == corpus.neutral_style]
+        src = neu or idx
+        f = np.concatenate([tracks[k].f0[tracks[k].voiced] for k in src])
+        e = np.concatenate([energies[k] for k in src])
+        actors_meta[actor] = {"f0_ref_hz": float(np.median(f)), "energy_ref_db": float(np.nanmedian(e)),
+                              "pitch_floor_hz": ranges[actor][0], "pitch_ceiling_hz": ranges[actor][1],
+                              "register_from": "neutral" if neu else "all takes (no neutral take)",
+                              "n_takes": len(idx)}
+    return actors_meta
+
+
+def _syllable_columns(u: Utterance, k: int, track, energy: np.ndarray, am: dict, means: dict,
+                      settings: AcousticSettings, *, vq: np.ndarray | None) -> dict:
+    """The per-syllable columns of take ``k`` (one row per syllable), in the feature set's column order."""
+    n = u.n_syllables
+    nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in u.syllables])
+    f0 = np.stack([stylise_f0(track, a, b, am["f0_ref_hz"], settings=settings) for a, b in nuc])
+    C, exp = rhythm_coefficients(u, means, r=settings.r, D=settings.D)
+    cols = {"utt": np.full(n, k), "syl": np.arange(n), "ramps": ramps(n), "f0": f0, "f0_mask": np.isfinite(f0),
+            "C": C, "energy_db": energy, "energy": energy - am["energy_ref_db"], "expected": exp,
+            "duration": np.array([s.duration for s in u.syllables]),
+            "pause_after": np.array([s.pause_after for s in u.syllables]), "nucleus": nuc,
+            "bounds": np.array([[s.start, s.end] for s in u.syllables]), "positions": position_features(u)}
+    if vq is not None:
+        cols["vq"] = vq
+        cols["vq_mask"] = np.isfinite(vq)
+    return cols
+
+
+def _utterance_row(u: Utterance, track) -> dict:
+    """The feature set's record of one take (identity, files, syllable texts, voiced fraction)."""
+    return {"id": u.id, "actor": u.actor, "style": u.style, "sentence": u.sentence, "take": u.take,
+            "n_syllables": u.n_syllables, "audio": str(u.audio),
+            "alignment": None if u.textgrid is None else str(u.textgrid),
+            "motion": None if u.motion is None else str(u.motion),
+            "syllables": [s.text for s in u.syllables], "inventory": u.inventory,
+            "voiced_fraction": float(track.voiced.mean())}
 
 
 def extract_all(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(), visual: bool = True,
