@@ -166,6 +166,7 @@ def _trials(lines: list[dict], *, seed: int) -> list[dict]:
 
 def build_audition(dirs, out, *, seed: int = 0, force: bool = False, video: bool = True, width: int = 200,
                    progress: bool = False) -> AuditionResult:
+    # over 60 lines: a 27-line docstring; the body (~35 lines) is the checks and named steps
     """Write the audition page of the conversion folders ``dirs`` into the folder ``out``.
 
     Parameters
@@ -193,7 +194,7 @@ def build_audition(dirs, out, *, seed: int = 0, force: bool = False, video: bool
     """
     import jinja2
 
-    from ..io import atomic_dir, atomic_write_json
+    from ..io import atomic_dir
     from ..progress import bar
 
     dirs = [Path(d) for d in dirs]
@@ -214,88 +215,13 @@ def build_audition(dirs, out, *, seed: int = 0, force: bool = False, video: bool
         with atomic_dir(out, force=force) as tmp, bar(total=n_jobs, desc="audition", unit="file",
                                                       enabled=progress) as pbar:
             for i, c in enumerate(convs, start=1):
-                m = c.manifest
-                safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", c.path.resolve().name).strip("._") or "line"
-                rel = f"lines/{i:02d}_{safe}"         # a plain name: links need no URL escaping
-                dst = tmp / rel
-                dst.mkdir(parents=True)
-                intensity = m.get("intensity")
-                line = {"title": c.path.resolve().name, "style": m.get("style"), "method": m.get("method", "bayes"),
-                        "intensity": 1.0 if intensity is None else float(intensity),
-                        "blend": [(k, float(w)) for k, w in (m.get("blend") or {}).items()],
-                        "process_draws": m.get("process_draws"), "actor": m.get("actor"), "seed": m.get("seed"),
-                        "n_syllables": m["input"].get("n_syllables"),
-                        "syllables": " ".join(m["input"].get("syllables") or []),
-                        "input_duration": m["input"].get("duration_s") or 0.0,
-                        "register_hz": m["input"].get("register_hz") or 0.0,
-                        "model": (m.get("model") or {}).get("path") or "n/a",
-                        "input_audio": None, "input_video": None, "input_poster": None, "input_src": None,
-                        "input_missing": m["input"].get("wav"),
-                        "input_key": str(c.input_wav.resolve()) if c.input_wav else f"missing:{m['input'].get('wav')}",
-                        "figure": None, "variants": []}
-                if c.input_wav is not None:
-                    shutil.copyfile(c.input_wav, dst / "input.wav")
-                    line["input_audio"] = line["input_src"] = f"{rel}/input.wav"
-                    if video and c.input_motion is not None:
-                        _video(c.input_motion, c.input_wav, dst / "input.mp4", width=width)
-                        _poster(c.input_motion, dst / "input.png", width=width)
-                        line["input_video"], line["input_poster"] = f"{rel}/input.mp4", f"{rel}/input.png"
-                        n_videos += 1
-                else:
-                    log.warning("%s: the neutral input %s is not found; the page leaves it out", c.path,
-                                m["input"].get("wav"))
-                pbar.update(1)
-                if (c.path / "variants_f0.png").is_file():
-                    shutil.copyfile(c.path / "variants_f0.png", dst / "variants_f0.png")
-                    line["figure"] = f"{rel}/variants_f0.png"
-                rms = []
-                for v in m["variants"]:
-                    name = v["name"]
-                    shutil.copyfile(c.path / f"{name}.wav", dst / f"{name}.wav")
-                    meas = v.get("measured") or {}
-                    r = meas.get("f0_rms_diff_st")
-                    if r is not None:
-                        rms.append(r)
-                    item = {"name": name, "audio": f"{rel}/{name}.wav", "src": f"{rel}/{name}.wav",
-                            "total_s": (v.get("durations") or {}).get("total_s") or 0.0, "rms": _fmt(r),
-                            "draw": v.get("posterior_draw"), "clipped": v.get("clipped_samples") or 0,
-                            "gain": None if not v.get("output_gain_db") else _fmt(v["output_gain_db"], ".1f"),
-                            "video": None, "poster": None}
-                    csv = c.path / f"{name}.csv"
-                    if video and csv.is_file():
-                        _video(csv, c.path / f"{name}.wav", dst / f"{name}.mp4", width=width)
-                        _poster(csv, dst / f"{name}.png", width=width)
-                        item["video"], item["poster"] = f"{rel}/{name}.mp4", f"{rel}/{name}.png"
-                        n_videos += 1
-                    line["variants"].append(item)
-                    pbar.update(1)
-                line["mean_rms"] = _fmt(sum(rms) / len(rms)) if rms else "n/a"
+                line, nv = _write_line(c, i, tmp, video=video, width=width, pbar=pbar)
                 lines.append(line)
+                n_videos += nv
             trials = _trials(lines, seed=seed)
-            (tmp / "abx").mkdir()
-            page_trials = []
-            for t in trials:
-                files = {}
-                for s in ("A", "B"):
-                    shutil.copyfile(tmp / t[s]["src"], tmp / "abx" / f"{t['id']}_{s}.wav")
-                    files[s] = f"abx/{t['id']}_{s}.wav"
-                shutil.copyfile(tmp / t[t["X"]]["src"], tmp / "abx" / f"{t['id']}_X.wav")
-                files["X"] = f"abx/{t['id']}_X.wav"
-                page_trials.append({"id": t["id"], "files": files})
-            key_doc = {"kind": ABX_KEY, "schema_version": 1, "seed": seed,
-                       "trials": [{"trial": t["id"], "X": t["X"],
-                                   "A": {k: t["A"][k] for k in ("line", "stimulus", "style")},
-                                   "B": {k: t["B"][k] for k in ("line", "stimulus", "style")}} for t in trials]}
-            page_id = hashlib.sha256(json.dumps(key_doc, sort_keys=True).encode()).hexdigest()[:16]
-            key_doc["page_id"] = page_id
-            atomic_write_json(tmp / "abx_key.json", key_doc)
-            common = {"version": __version__}
+            page_trials, page_id = _write_abx(tmp, trials, seed=seed)
             n_var = sum(len(ln["variants"]) for ln in lines)
-            (tmp / "index.html").write_text(env.get_template("index.html.j2").render(
-                lines=lines, n_variants=n_var, n_trials=len(trials), **common), encoding="utf-8")
-            (tmp / "abx.html").write_text(env.get_template("abx.html.j2").render(
-                trials=page_trials, page_info={"page_id": page_id, "n_trials": len(trials)}, **common),
-                encoding="utf-8")
+            _write_pages(env, tmp, lines, trials, page_trials, page_id)
     except FileExistsError:
         raise OutputError(out, "output folder exists; pass --force to replace it") from None
     except OSError as e:
@@ -304,6 +230,116 @@ def build_audition(dirs, out, *, seed: int = 0, force: bool = False, video: bool
     log.info("wrote %s: %d lines, %d variants, %d previews, %d A/B/X trials", out, len(lines), n_var, n_videos,
              len(trials))
     return AuditionResult(out=out, lines=len(lines), variants=n_var, videos=n_videos, trials=len(trials), files=files)
+
+
+def _line_record(c, rel: str) -> dict:
+    """The page's record of conversion ``c`` (its settings and input, read from the manifest), files not yet set."""
+    m = c.manifest
+    intensity = m.get("intensity")
+    return {"title": c.path.resolve().name, "style": m.get("style"), "method": m.get("method", "bayes"),
+            "intensity": 1.0 if intensity is None else float(intensity),
+            "blend": [(k, float(w)) for k, w in (m.get("blend") or {}).items()],
+            "process_draws": m.get("process_draws"), "actor": m.get("actor"), "seed": m.get("seed"),
+            "n_syllables": m["input"].get("n_syllables"),
+            "syllables": " ".join(m["input"].get("syllables") or []),
+            "input_duration": m["input"].get("duration_s") or 0.0,
+            "register_hz": m["input"].get("register_hz") or 0.0,
+            "model": (m.get("model") or {}).get("path") or "n/a",
+            "input_audio": None, "input_video": None, "input_poster": None, "input_src": None,
+            "input_missing": m["input"].get("wav"),
+            "input_key": str(c.input_wav.resolve()) if c.input_wav else f"missing:{m['input'].get('wav')}",
+            "figure": None, "variants": []}
+
+
+def _write_line(c, i: int, tmp: Path, *, video: bool, width: int, pbar) -> tuple[dict, int]:
+    """Copy conversion ``c`` (line ``i``) into ``tmp/lines/``: (its record for the page, face previews written)."""
+    m = c.manifest
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", c.path.resolve().name).strip("._") or "line"
+    rel = f"lines/{i:02d}_{safe}"         # a plain name: links need no URL escaping
+    dst = tmp / rel
+    dst.mkdir(parents=True)
+    line = _line_record(c, rel)
+    n_videos = 0
+    if c.input_wav is not None:
+        shutil.copyfile(c.input_wav, dst / "input.wav")
+        line["input_audio"] = line["input_src"] = f"{rel}/input.wav"
+        if video and c.input_motion is not None:
+            _video(c.input_motion, c.input_wav, dst / "input.mp4", width=width)
+            _poster(c.input_motion, dst / "input.png", width=width)
+            line["input_video"], line["input_poster"] = f"{rel}/input.mp4", f"{rel}/input.png"
+            n_videos += 1
+    else:
+        log.warning("%s: the neutral input %s is not found; the page leaves it out", c.path,
+                    m["input"].get("wav"))
+    pbar.update(1)
+    if (c.path / "variants_f0.png").is_file():
+        shutil.copyfile(c.path / "variants_f0.png", dst / "variants_f0.png")
+        line["figure"] = f"{rel}/variants_f0.png"
+    rms = []
+    for v in m["variants"]:
+        item, r = _write_variant(c, v, dst, rel, video=video, width=width)
+        if r is not None:
+            rms.append(r)
+        n_videos += item["video"] is not None
+        line["variants"].append(item)
+        pbar.update(1)
+    line["mean_rms"] = _fmt(sum(rms) / len(rms)) if rms else "n/a"
+    return line, n_videos
+
+
+def _write_variant(c, v: dict, dst: Path, rel: str, *, video: bool, width: int):
+    """Copy variant ``v`` of conversion ``c`` into ``dst`` (plus its face preview): (its page record, f0 RMS or None)."""
+    name = v["name"]
+    shutil.copyfile(c.path / f"{name}.wav", dst / f"{name}.wav")
+    meas = v.get("measured") or {}
+    r = meas.get("f0_rms_diff_st")
+    item = {"name": name, "audio": f"{rel}/{name}.wav", "src": f"{rel}/{name}.wav",
+            "total_s": (v.get("durations") or {}).get("total_s") or 0.0, "rms": _fmt(r),
+            "draw": v.get("posterior_draw"), "clipped": v.get("clipped_samples") or 0,
+            "gain": None if not v.get("output_gain_db") else _fmt(v["output_gain_db"], ".1f"),
+            "video": None, "poster": None}
+    csv = c.path / f"{name}.csv"
+    if video and csv.is_file():
+        _video(csv, c.path / f"{name}.wav", dst / f"{name}.mp4", width=width)
+        _poster(csv, dst / f"{name}.png", width=width)
+        item["video"], item["poster"] = f"{rel}/{name}.mp4", f"{rel}/{name}.png"
+    return item, r
+
+
+def _write_abx(tmp: Path, trials: list[dict], *, seed: int) -> tuple[list[dict], str]:
+    """Copy each trial's A, B and X stimuli into ``tmp/abx/`` and write ``abx_key.json``: (page trials, page id)."""
+    from ..io import atomic_write_json
+
+    (tmp / "abx").mkdir()
+    page_trials = []
+    for t in trials:
+        files = {}
+        for s in ("A", "B"):
+            shutil.copyfile(tmp / t[s]["src"], tmp / "abx" / f"{t['id']}_{s}.wav")
+            files[s] = f"abx/{t['id']}_{s}.wav"
+        shutil.copyfile(tmp / t[t["X"]]["src"], tmp / "abx" / f"{t['id']}_X.wav")
+        files["X"] = f"abx/{t['id']}_X.wav"
+        page_trials.append({"id": t["id"], "files": files})
+    key_doc = {"kind": ABX_KEY, "schema_version": 1, "seed": seed,
+               "trials": [{"trial": t["id"], "X": t["X"],
+                           "A": {k: t["A"][k] for k in ("line", "stimulus", "style")},
+                           "B": {k: t["B"][k] for k in ("line", "stimulus", "style")}} for t in trials]}
+    page_id = hashlib.sha256(json.dumps(key_doc, sort_keys=True).encode()).hexdigest()[:16]
+    key_doc["page_id"] = page_id
+    atomic_write_json(tmp / "abx_key.json", key_doc)
+    return page_trials, page_id
+
+
+def _write_pages(env, tmp: Path, lines: list[dict], trials: list[dict], page_trials: list[dict],
+                 page_id: str) -> None:
+    """Render ``index.html`` (the lines and their variants) and ``abx.html`` (the trials) into ``tmp``."""
+    common = {"version": __version__}
+    n_var = sum(len(ln["variants"]) for ln in lines)
+    (tmp / "index.html").write_text(env.get_template("index.html.j2").render(
+        lines=lines, n_variants=n_var, n_trials=len(trials), **common), encoding="utf-8")
+    (tmp / "abx.html").write_text(env.get_template("abx.html.j2").render(
+        trials=page_trials, page_info={"page_id": page_id, "n_trials": len(trials)}, **common),
+        encoding="utf-8")
 
 
 def score_abx(answers, key) -> dict:
