@@ -62,6 +62,7 @@ import logging
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -185,64 +186,23 @@ def _known_styles(model, actor: str) -> list[str]:
 # --------------------------------------------------------------------------- one conversion
 
 def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, model) -> dict:
-    # over 60 lines: one re-measuring pass whose steps share the re-extracted feature set (split: a later pass)
     """Measure back the variants written in ``out`` by :func:`~bayes_sfc.synthesis.convert.convert`.
 
     Returns a dict with ``variants`` (per-variant scalars), ``syllables``
     (pooled per-syllable values for energy) and ``spread``.
     """
-    import soundfile as sf
-
-    from ..corpus.assemble import utterance_from_textgrid
-    from ..corpus.audio import load_audio
-    from ..corpus.model import Corpus
-    from ..features.acoustic import AcousticSettings, measure_pitch, stylise_f0
-    from ..features.extract import extract_features, pitch_ranges
-    from ..synthesis.psola import sound
-    from ..io import sha256_file
     from ..synthesis.durations import expected_durations
 
-    man = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
-    inp = utterance_from_textgrid(id="input", actor="speaker", style="neutral", sentence="line", take="0",
-                                  audio=wav, textgrid=textgrid, inventory=inventory)
-    vs = man["variants"]
-    vutts = [utterance_from_textgrid(id=v["name"], actor="speaker", style="variant", sentence="line",
-                                     take=str(v["index"]), audio=out / f"{v['name']}.wav",
-                                     textgrid=out / f"{v['name']}.TextGrid", inventory=inventory) for v in vs]
+    man, inp, vs, vutts = _read_back(out, wav=wav, textgrid=textgrid, inventory=inventory)
     n = inp.n_syllables
-    if any(u.n_syllables != n for u in vutts):
-        raise RuntimeError(f"{out}: a variant's TextGrid reads back with a different syllable count")
     # (a) the input's pitch range and register (the extractor's rule on the input take alone), applied
     #     to the read-back variants: checks the manifest's numbers through the files
-    settings = AcousticSettings()
-    lo, hi = pitch_ranges(Corpus([inp], name="input"), settings=settings)["speaker"]
-    y_in, sr_in = load_audio(inp.audio)
-    tr_in = measure_pitch(sound(y_in, sr_in), floor=lo, ceiling=hi, time_step=settings.time_step)
-    reg_in = float(np.median(tr_in.f0[tr_in.voiced]))
-    reg_m = float(man["input"]["register_hz"])
-    shift = 12.0 * np.log2(reg_in / reg_m)
-
-    voicing = {}
-
-    def f0_same_range(u):
-        y, sr = load_audio(u.audio)
-        tr = measure_pitch(sound(y, sr), floor=lo, ceiling=hi, time_step=settings.time_step)
-        inside = np.zeros(len(tr.times), bool)
-        for s in u.syllables:
-            inside |= (tr.times >= s.nucleus_phone.start) & (tr.times <= s.nucleus_phone.end)
-        voicing[u.id] = float(tr.voiced[inside].mean()) if inside.any() else float("nan")
-        return np.stack([stylise_f0(tr, s.nucleus_phone.start, s.nucleus_phone.end, reg_m, settings=settings)
-                         for s in u.syllables])
-
-    # (b) the feature extractor as `bayes-sfc extract` runs it on the input and its variants as one
-    #     speaker's takes: register from the neutral input; pitch range from all of them, widened to hold
-    #     the input's own range (a range set by high variants alone can exclude the whole neutral input)
-    fs_in = extract_features(Corpus([inp], name="input"), hash_files=False)
-    lo_all, hi_all = pitch_ranges(Corpus([inp] + vutts, name="check"), settings=settings)["speaker"]
-    spk = fs_in.meta["actors"]["speaker"]
-    spk.update(pitch_floor_hz=min(lo_all, spk["pitch_floor_hz"]), pitch_ceiling_hz=max(hi_all, spk["pitch_ceiling_hz"]))
-    fsx = extract_features(Corpus([inp] + vutts, name="check"), hash_files=False, reference=fs_in)
-    shift_x = 12.0 * np.log2(fsx.meta["actors"]["speaker"]["f0_ref_hz"] / reg_m)
+    ruler = _input_ruler(inp, float(man["input"]["register_hz"]))
+    shift = 12.0 * np.log2(ruler.reg_in / ruler.reg_m)
+    voicing: dict = {}
+    # (b) the feature extractor as `bayes-sfc extract` runs it
+    fsx = _extractor_pass(inp, vutts, ruler.settings)
+    shift_x = 12.0 * np.log2(fsx.meta["actors"]["speaker"]["f0_ref_hz"] / ruler.reg_m)
 
     def f0_of(k):
         return np.asarray(fsx.arrays["f0"][fsx.utterance_slice(k)], float) + shift_x
@@ -250,7 +210,7 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
     def en_of(k):
         return np.asarray(fsx.arrays["energy_db"][fsx.utterance_slice(k)], float)
 
-    f0_in, e_in = f0_same_range(inp), en_of(0)
+    f0_in, e_in = _f0_same_range(inp, ruler, voicing), en_of(0)
     e_in_man = _arr(man["input"]["energy_db"])
     mm = ModelMeta.of(model)
     exp = expected_durations(inp, mm.phone_means_s, r=mm.acoustic_settings.r, D=mm.acoustic_settings.D)
@@ -259,77 +219,17 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
     tgt_f0, out_f0, spans, e_out = [], [], [], []
     for j, (v, u) in enumerate(zip(vs, vutts), start=1):
         target = _arr(v["predicted"]["f0_st"])
-        f0 = f0_same_range(u)
-        ok = np.isfinite(f0) & np.isfinite(target)
-        f0_x = f0_of(j)
-        ok_x = np.isfinite(f0_x) & np.isfinite(target)
-        man_f0 = _arr(v["measured"]["f0_st"])
-        both = np.isfinite(man_f0) & np.isfinite(f0)
-        both_x = np.isfinite(man_f0) & np.isfinite(f0_x)
-        nochange = np.isfinite(f0_in) & np.isfinite(target)
-        d = f0 - target
-        # durations
-        y, sr = sf.read(str(out / f"{v['name']}.wav"))
-        planned = [(lab, a, b) for lab, a, b in v["durations"]["phones"] if b > a and lab]
-        written = [p for p in u.phones if not p.is_pause]
-        if len(planned) == len(written):
-            ph_io = np.array([1e3 * abs((b - a) - p.duration) for (lab, a, b), p in zip(planned, written)])
-        else:
-            ph_io = np.array([np.nan])
-        k = _arr(v["durations"]["phone_factors"])
-        rule = []
-        for i, (s_in, s_out) in enumerate(zip(inp.syllables, u.syllables)):
-            if len(s_in.phones) == len(s_out.phones):
-                rule += [1e3 * abs(k[i] * a.duration - b.duration) for a, b in zip(s_in.phones, s_out.phones)]
-            else:
-                rule.append(np.nan)
+        f0 = _f0_same_range(u, ruler, voicing)
         span = np.array([s.duration + s.pause_after for s in u.syllables])
-        T = _arr(v["durations"]["syllable_targets_s"])
-        C = _arr(v["predicted"]["C"])
-        T_here = np.maximum(exp * (1.0 + C), 0.03)
-        # energy
         e_out_j = en_of(j)
-        target_e = _arr(v["measured"]["energy_target_db"])
-        # the whole variant may have been scaled down by the peak limiter (a constant, recorded gain)
-        pred_change = target_e - e_in_man + float(v.get("output_gain_db", 0.0))
-        meas_change = e_out_j - e_in
-        syl["pred_change"] += pred_change.tolist()
-        syl["meas_change"] += meas_change.tolist()
-        syl["manifest_change"] += (_arr(v["measured"]["energy_db"]) - e_in_man).tolist()
-        syl["clipped"] += [bool(v["clipped_samples"])] * n
-        pred_e = _arr(v["predicted"]["energy_db_re_register"])
-        before = _arr(v["predicted"]["f0_st_before_gv"])
-        shape = {"f0_zigzag_target_st": _zigzag(target), "f0_zigzag_before_gv_st": _zigzag(before),
-                 "f0_zigzag_measured_st": _zigzag(f0), "f0_zigzag_input_st": _zigzag(f0_in),
-                 "f0_sd_within_target_st": _within_sd(target), "f0_sd_within_before_gv_st": _within_sd(before),
-                 "energy_sd_within_target_db": _within_sd(pred_e), "C_sd_within_target": _within_sd(C)}
-        sha_ok = all(sha256_file(out / f) == h for f, h in v["sha256"].items())
+        pred_change, meas_change = _energy_changes(v, syl, e_in_man=e_in_man, e_in=e_in, e_out=e_out_j)
         rows.append({
             "name": v["name"], "draw": v["posterior_draw"],
-            "f0_rms_manifest": v["measured"]["f0_rms_diff_st"],
-            "f0_rms_remeasured": _rms(d[ok]),
-            "f0_rms_extractor": _rms((f0_x - target)[ok_x]),
-            "f0_points_over_3st_extractor": int(np.sum(np.abs((f0_x - target)[ok_x]) > 3.0)),
-            "f0_rms_no_change": _rms((f0_in - target)[nochange]),
-            "nucleus_voicing_output_minus_input": voicing[u.id] - voicing[inp.id],
-            "f0_points_measured": float(ok.sum() / max(np.isfinite(target).sum(), 1)),
-            "f0_points_over_3st": int(np.sum(np.abs(d[ok]) > 3.0)),
-            "f0_manifest_vs_remeasured_max_st": float(np.max(np.abs(man_f0 - f0)[both])) if both.any() else None,
-            "f0_manifest_vs_extractor_median_st": float(np.median(np.abs(man_f0 - f0_x)[both_x])) if both_x.any() else None,
-            "f0_voicing_agrees": bool(np.array_equal(np.isfinite(man_f0), np.isfinite(f0))),
-            "target_range_st": float(np.nanmax(target) - np.nanmin(target)) if np.isfinite(target).any() else None,
-            "target_mean_st": float(np.nanmean(target)) if np.isfinite(target).any() else None,
-            "phone_io_mae_ms": float(np.nanmean(ph_io)),
-            "phone_rule_mae_ms": float(np.nanmean(rule)), "phone_rule_max_ms": float(np.nanmax(rule)),
-            "span_mae_ms": float(1e3 * np.mean(np.abs(span - T))),
-            "span_max_ms": float(1e3 * np.max(np.abs(span - T))),
-            "targets_recomputed_max_diff_ms": float(1e3 * np.max(np.abs(T_here - T))),
-            "duration_total_s": len(y) / sr, "duration_textgrid_diff_ms": 1e3 * abs(len(y) / sr - u.phones[-1].end),
-            "duration_ratio": (len(y) / sr) / float(man["input"]["duration_s"]),
-            "inserted_silences": len(v["durations"]["inserted_silences"]),
+            **_f0_checks(v, target, f0, f0_of(j), f0_in, voicing[u.id] - voicing[inp.id]),
+            **_duration_checks(out, v, u, inp, span, exp, float(man["input"]["duration_s"])),
             "energy_mae_db": float(np.nanmean(np.abs(meas_change - pred_change))),
             "peak": v["peak_before_limiting"], "output_gain_db": v.get("output_gain_db", 0.0),
-            "clipped_samples": v["clipped_samples"], "sha256_ok": sha_ok, **shape,
+            "clipped_samples": v["clipped_samples"], "sha256_ok": _sha_ok(out, v), **_shape(v, target, f0, f0_in),
         })
         tgt_f0.append(target)
         out_f0.append(f0)
@@ -339,9 +239,183 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
               "span_sd_ms": _sd_mean(np.stack(spans), 1e3), "energy_sd_db": _sd_mean(np.stack(e_out))}
     a = fsx.meta["actors"]["speaker"]
     return {"n_syllables": n, "input_duration_s": float(man["input"]["duration_s"]),
-            "register_diff_st": float(shift), "register_hz": reg_m, "pitch_range_hz": [lo, hi],
+            "register_diff_st": float(shift), "register_hz": ruler.reg_m, "pitch_range_hz": [ruler.lo, ruler.hi],
             "extractor_register_diff_st": float(shift_x),
             "extractor_pitch_range_hz": [a["pitch_floor_hz"], a["pitch_ceiling_hz"]], "variants": rows, "syllables": syl, "spread": spread}
+
+
+class _Ruler(NamedTuple):
+    """The input take's pitch ruler: settings, pitch range (Hz), its own and the manifest's register (Hz)."""
+
+    settings: object
+    lo: float
+    hi: float
+    reg_in: float
+    reg_m: float
+
+
+def _read_back(out: Path, *, wav: Path, textgrid: Path, inventory: str):
+    """(manifest, input utterance, manifest variants, variant utterances) read back from the files in ``out``.
+
+    Raises
+    ------
+    RuntimeError
+        When a variant's TextGrid reads back with a different syllable count from the input's.
+    """
+    from ..corpus.assemble import utterance_from_textgrid
+
+    man = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    inp = utterance_from_textgrid(id="input", actor="speaker", style="neutral", sentence="line", take="0",
+                                  audio=wav, textgrid=textgrid, inventory=inventory)
+    vs = man["variants"]
+    vutts = [utterance_from_textgrid(id=v["name"], actor="speaker", style="variant", sentence="line",
+                                     take=str(v["index"]), audio=out / f"{v['name']}.wav",
+                                     textgrid=out / f"{v['name']}.TextGrid", inventory=inventory) for v in vs]
+    if any(u.n_syllables != inp.n_syllables for u in vutts):
+        raise RuntimeError(f"{out}: a variant's TextGrid reads back with a different syllable count")
+    return man, inp, vs, vutts
+
+
+def _input_ruler(inp, reg_m: float) -> _Ruler:
+    """The extractor's pitch-range rule on the input take alone, and the input's measured register."""
+    from ..corpus.audio import load_audio
+    from ..corpus.model import Corpus
+    from ..features.acoustic import AcousticSettings, measure_pitch
+    from ..features.extract import pitch_ranges
+    from ..synthesis.psola import sound
+
+    settings = AcousticSettings()
+    lo, hi = pitch_ranges(Corpus([inp], name="input"), settings=settings)["speaker"]
+    y_in, sr_in = load_audio(inp.audio)
+    tr_in = measure_pitch(sound(y_in, sr_in), floor=lo, ceiling=hi, time_step=settings.time_step)
+    return _Ruler(settings, lo, hi, float(np.median(tr_in.f0[tr_in.voiced])), reg_m)
+
+
+def _f0_same_range(u, ruler: _Ruler, voicing: dict) -> np.ndarray:
+    """Stylised f0 (st re the manifest's register) of take ``u`` measured with the input's ruler.
+
+    Records in ``voicing[u.id]`` the voiced fraction of the frames inside its nuclei.
+    """
+    from ..corpus.audio import load_audio
+    from ..features.acoustic import measure_pitch, stylise_f0
+    from ..synthesis.psola import sound
+
+    settings = ruler.settings
+    y, sr = load_audio(u.audio)
+    tr = measure_pitch(sound(y, sr), floor=ruler.lo, ceiling=ruler.hi, time_step=settings.time_step)
+    inside = np.zeros(len(tr.times), bool)
+    for s in u.syllables:
+        inside |= (tr.times >= s.nucleus_phone.start) & (tr.times <= s.nucleus_phone.end)
+    voicing[u.id] = float(tr.voiced[inside].mean()) if inside.any() else float("nan")
+    return np.stack([stylise_f0(tr, s.nucleus_phone.start, s.nucleus_phone.end, ruler.reg_m, settings=settings)
+                     for s in u.syllables])
+
+
+def _extractor_pass(inp, vutts: list, settings):
+    """The feature set of the input and its variants measured as one speaker's takes.
+
+    Register from the neutral input; pitch range from all of them, widened to hold the
+    input's own range (a range set by high variants alone can exclude the whole neutral input).
+    """
+    from ..corpus.model import Corpus
+    from ..features.extract import extract_features, pitch_ranges
+
+    fs_in = extract_features(Corpus([inp], name="input"), hash_files=False)
+    lo_all, hi_all = pitch_ranges(Corpus([inp] + vutts, name="check"), settings=settings)["speaker"]
+    spk = fs_in.meta["actors"]["speaker"]
+    spk.update(pitch_floor_hz=min(lo_all, spk["pitch_floor_hz"]), pitch_ceiling_hz=max(hi_all, spk["pitch_ceiling_hz"]))
+    return extract_features(Corpus([inp] + vutts, name="check"), hash_files=False, reference=fs_in)
+
+
+def _energy_changes(v: dict, syl: dict, *, e_in_man, e_in, e_out):
+    """(predicted, measured) energy change per syllable of variant ``v``, both also added to the pooled ``syl``.
+
+    The prediction includes the output gain: the whole variant may have been scaled
+    down by the peak limiter (a constant, recorded gain).
+    """
+    pred_change = _arr(v["measured"]["energy_target_db"]) - e_in_man + float(v.get("output_gain_db", 0.0))
+    meas_change = e_out - e_in
+    syl["pred_change"] += pred_change.tolist()
+    syl["meas_change"] += meas_change.tolist()
+    syl["manifest_change"] += (_arr(v["measured"]["energy_db"]) - e_in_man).tolist()
+    syl["clipped"] += [bool(v["clipped_samples"])] * len(e_out)
+    return pred_change, meas_change
+
+
+def _f0_checks(v: dict, target, f0, f0_x, f0_in, voicing_diff: float) -> dict:
+    """A variant's f0 against its target: re-measured (``f0``), by the extractor (``f0_x``) and the manifest's."""
+    ok = np.isfinite(f0) & np.isfinite(target)
+    ok_x = np.isfinite(f0_x) & np.isfinite(target)
+    man_f0 = _arr(v["measured"]["f0_st"])
+    both = np.isfinite(man_f0) & np.isfinite(f0)
+    both_x = np.isfinite(man_f0) & np.isfinite(f0_x)
+    nochange = np.isfinite(f0_in) & np.isfinite(target)
+    d = f0 - target
+    return {
+        "f0_rms_manifest": v["measured"]["f0_rms_diff_st"],
+        "f0_rms_remeasured": _rms(d[ok]),
+        "f0_rms_extractor": _rms((f0_x - target)[ok_x]),
+        "f0_points_over_3st_extractor": int(np.sum(np.abs((f0_x - target)[ok_x]) > 3.0)),
+        "f0_rms_no_change": _rms((f0_in - target)[nochange]),
+        "nucleus_voicing_output_minus_input": voicing_diff,
+        "f0_points_measured": float(ok.sum() / max(np.isfinite(target).sum(), 1)),
+        "f0_points_over_3st": int(np.sum(np.abs(d[ok]) > 3.0)),
+        "f0_manifest_vs_remeasured_max_st": float(np.max(np.abs(man_f0 - f0)[both])) if both.any() else None,
+        "f0_manifest_vs_extractor_median_st": float(np.median(np.abs(man_f0 - f0_x)[both_x])) if both_x.any() else None,
+        "f0_voicing_agrees": bool(np.array_equal(np.isfinite(man_f0), np.isfinite(f0))),
+        "target_range_st": float(np.nanmax(target) - np.nanmin(target)) if np.isfinite(target).any() else None,
+        "target_mean_st": float(np.nanmean(target)) if np.isfinite(target).any() else None,
+    }
+
+
+def _duration_checks(out: Path, v: dict, u, inp, span, exp, input_duration_s: float) -> dict:
+    """A variant's phone and syllable durations against the plan in its manifest and the duration rule."""
+    import soundfile as sf
+
+    y, sr = sf.read(str(out / f"{v['name']}.wav"))
+    planned = [(lab, a, b) for lab, a, b in v["durations"]["phones"] if b > a and lab]
+    written = [p for p in u.phones if not p.is_pause]
+    if len(planned) == len(written):
+        ph_io = np.array([1e3 * abs((b - a) - p.duration) for (lab, a, b), p in zip(planned, written)])
+    else:
+        ph_io = np.array([np.nan])
+    k = _arr(v["durations"]["phone_factors"])
+    rule = []
+    for i, (s_in, s_out) in enumerate(zip(inp.syllables, u.syllables)):
+        if len(s_in.phones) == len(s_out.phones):
+            rule += [1e3 * abs(k[i] * a.duration - b.duration) for a, b in zip(s_in.phones, s_out.phones)]
+        else:
+            rule.append(np.nan)
+    T = _arr(v["durations"]["syllable_targets_s"])
+    T_here = np.maximum(exp * (1.0 + _arr(v["predicted"]["C"])), 0.03)
+    return {
+        "phone_io_mae_ms": float(np.nanmean(ph_io)),
+        "phone_rule_mae_ms": float(np.nanmean(rule)), "phone_rule_max_ms": float(np.nanmax(rule)),
+        "span_mae_ms": float(1e3 * np.mean(np.abs(span - T))),
+        "span_max_ms": float(1e3 * np.max(np.abs(span - T))),
+        "targets_recomputed_max_diff_ms": float(1e3 * np.max(np.abs(T_here - T))),
+        "duration_total_s": len(y) / sr, "duration_textgrid_diff_ms": 1e3 * abs(len(y) / sr - u.phones[-1].end),
+        "duration_ratio": (len(y) / sr) / input_duration_s,
+        "inserted_silences": len(v["durations"]["inserted_silences"]),
+    }
+
+
+def _shape(v: dict, target, f0, f0_in) -> dict:
+    """Wiggle (zigzag) and within-utterance sd of a variant's target, pre-GV, measured and input contours."""
+    C = _arr(v["predicted"]["C"])
+    pred_e = _arr(v["predicted"]["energy_db_re_register"])
+    before = _arr(v["predicted"]["f0_st_before_gv"])
+    return {"f0_zigzag_target_st": _zigzag(target), "f0_zigzag_before_gv_st": _zigzag(before),
+            "f0_zigzag_measured_st": _zigzag(f0), "f0_zigzag_input_st": _zigzag(f0_in),
+            "f0_sd_within_target_st": _within_sd(target), "f0_sd_within_before_gv_st": _within_sd(before),
+            "energy_sd_within_target_db": _within_sd(pred_e), "C_sd_within_target": _within_sd(C)}
+
+
+def _sha_ok(out: Path, v: dict) -> bool:
+    """Whether every file of variant ``v`` still has the sha256 its manifest records."""
+    from ..io import sha256_file
+
+    return all(sha256_file(out / f) == h for f, h in v["sha256"].items())
 
 
 def _convert_and_analyse(model, *, wav, textgrid, style, actor, inventory, workdir: Path, seed: int,
