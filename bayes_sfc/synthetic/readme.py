@@ -10,9 +10,14 @@ def _f(x: float, nd: int = 2) -> str:
 
 
 def corpus_readme(truth: dict) -> str:
+    """The README.md of a generated corpus, from its ``prototypes.json`` truth (deterministic text)."""
+    sections = (_intro, _files, _actors, _sentences, _style_prototypes, _motion_and_blinks, _noise, _prototypes_json)
+    return "\n".join(line for section in sections for line in section(truth))
+
+
+def _intro(truth: dict) -> list[str]:
+    """The title, how the corpus was made and its size."""
     g = truth["generator"]
-    c = truth["constants"]
-    nz = truth["noise"]
     takes = truth["takes"]
     styles = truth["styles"]
     L = []
@@ -32,6 +37,14 @@ def corpus_readme(truth: dict) -> str:
     a(f"{len(truth['actors'])} actors x {len(truth['sentences'])} sentences x {len(styles)} styles = "
       f"{len(takes)} takes.")
     a("")
+    return L
+
+
+def _files(truth: dict) -> list[str]:
+    """The files of the corpus and their formats."""
+    c = truth["constants"]
+    L = []
+    a = L.append
     a("## Files")
     a("")
     a("| file | content |")
@@ -47,6 +60,13 @@ def corpus_readme(truth: dict) -> str:
       "(weights in [0, 1]) |")
     a("| `prototypes.json` | the ground truth (schema `" + truth["schema"] + f"`, version {truth['schema_version']}) |")
     a("")
+    return L
+
+
+def _actors(truth: dict) -> list[str]:
+    """The actors: voice, register and the factors on the prototypes."""
+    L = []
+    a = L.append
     a("## Actors")
     a("")
     a("| actor | eSpeak voice | register (median f0) | melody | rhythm | energy | motion | blink interval |")
@@ -59,6 +79,13 @@ def corpus_readme(truth: dict) -> str:
     a("The factors multiply every parameter of the style prototypes below for that actor "
       "(`prototypes` in prototypes.json lists the scaled values).")
     a("")
+    return L
+
+
+def _sentences(truth: dict) -> list[str]:
+    """The sentences: id, syllable count and text."""
+    L = []
+    a = L.append
     a("## Sentences")
     a("")
     a("| id | syllables | text |")
@@ -66,6 +93,15 @@ def corpus_readme(truth: dict) -> str:
     for sid, s in truth["sentences"].items():
         a(f"| {sid} | {s['n_syllables']} | {s['text']} |")
     a("")
+    return L
+
+
+def _style_prototypes(truth: dict) -> list[str]:
+    """The acoustic prototypes of every style and what each style stands for."""
+    c = truth["constants"]
+    styles = truth["styles"]
+    L = []
+    a = L.append
     a("## Style prototypes")
     a("")
     a("Each prototype is a function of the syllable's position: for syllable i of n, x = (i - 1) / (n - 1) "
@@ -101,6 +137,15 @@ def corpus_readme(truth: dict) -> str:
     for s, p in styles.items():
         a(f"- **{s}**: {p['description']}.")
     a("")
+    return L
+
+
+def _motion_and_blinks(truth: dict) -> list[str]:
+    """The motion deltas of every style and the blink model."""
+    c = truth["constants"]
+    styles = truth["styles"]
+    L = []
+    a = L.append
     a("Motion deltas (`offset / slope` per syllable, degrees for head channels, blendshape weight otherwise), "
       "placed at 20/50/80 % of each syllable of the expressive take, joined linearly and held before the first "
       "and after the last syllable, added to the neutral motion read through the take's time warp:")
@@ -120,6 +165,14 @@ def corpus_readme(truth: dict) -> str:
       f"of the take with inter-blink intervals from the style's Gaussian truncated above {bl['min_interval']} s "
       "(onsets in `takes.<id>.blink_onsets`).")
     a("")
+    return L
+
+
+def _noise(truth: dict) -> list[str]:
+    """The noise added to every expressive take."""
+    nz = truth["noise"]
+    L = []
+    a = L.append
     a("## Noise")
     a("")
     a("Neutral takes are eSpeak's output, without noise. Every expressive take adds, to its prototype:")
@@ -134,6 +187,13 @@ def corpus_readme(truth: dict) -> str:
     a("Draws are keyed by actor, sentence and style, so adding a sentence changes no other take's noise "
       "(the stretch factors still change slightly, since d̄(p) is a corpus mean).")
     a("")
+    return L
+
+
+def _prototypes_json(truth: dict) -> list[str]:
+    """The keys of prototypes.json."""
+    L = []
+    a = L.append
     a("## prototypes.json")
     a("")
     a("- `generator`, `constants`, `noise`: how the corpus was made;")
@@ -147,4 +207,4 @@ def corpus_readme(truth: dict) -> str:
       "(`f0_take_offset_st`, `motion_offset_noise`), the stretch factors `stretch` and `deltaC_realised` "
       "(C of the take minus C of its neutral take, from the written TextGrids).")
     a("")
-    return "\n".join(L)
+    return L
