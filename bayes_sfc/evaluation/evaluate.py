@@ -109,6 +109,7 @@ def _bar(it, progress, desc, total):
 def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws: int = 300, workdir=None,
                 max_inputs: int | None = None, compare_no_process: bool = False, oracle: bool = True,
                 progress: bool = False) -> HeldoutRun:
+    # over 60 lines: a 29-line docstring; the body (~40 lines) is named steps and the run's info record
     """Evaluate ``model`` on the held-out sentences of ``fs`` (features of ``corpus``).
 
     Parameters

@@ -454,6 +454,7 @@ def fit_blink_posterior(takes, *, family: str = "truncnorm", first: str = "renew
                         min_interval: float = MIN_INTERVAL, pooling: str = "none", nwalkers: int = 32,
                         nsteps: int = 3000, burn: int = 500, n_draws: int = 2000, seed: int = 0,
                         prior=None) -> BlinkFit:
+    # over 60 lines: a 38-line docstring (the pooling modes); the body (~40 lines) is checks and named steps
     """emcee posterior of the IBI distribution of every (actor, style) group in ``takes``.
 
     Parameters
