@@ -158,79 +158,17 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
         draws = {k: res.draws[k] for k in SITES}
         diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
     elif method == "nuts":
-        from .nuts import fit_nuts, unconstrained_covariance
-
-        import jax.numpy as jnp
-        from numpyro.handlers import condition
-
-        if nuts_hidden not in ("sample", "svi"):
-            raise ValueError(f"nuts_hidden must be 'sample' or 'svi', got {nuts_hidden!r}")
-        if nuts_init not in ("svi", "prior"):
-            raise ValueError(f"nuts_init must be 'svi' or 'prior', got {nuts_init!r}")
-        if nuts_mass not in ("svi", "identity"):
-            raise ValueError(f"nuts_mass must be 'svi' or 'identity', got {nuts_mass!r}")
-        if nuts_mass == "svi" and nuts_init != "svi" and nuts_hidden != "svi":
-            raise ValueError("nuts_mass='svi' needs an SVI fit (nuts_init='svi' or nuts_hidden='svi')")
-        if nuts_precision not in ("float64", "float32"):
-            raise ValueError(f"nuts_precision must be 'float64' or 'float32', got {nuts_precision!r}")
-        init, fixed, sampled, nuts_model = None, {}, SITES, model
-        if nuts_init == "svi" or nuts_hidden == "svi":
-            from numpyro.infer.util import unconstrain_fn
-
-            from .svi import fit_svi
-
-            k_svi, k_fit = jax.random.split(k_fit)
-            sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, lr=lr,
-                         num_draws=max(num_chains, 1000 if (nuts_hidden == "svi" or nuts_mass == "svi") else 0),
-                         guide=guide, progress=progress)
-            diag["svi_init_s"] = sv.compile_s + sv.run_s
-        # NUTS needs the potential's gradient to be exact to well below its energy-error tolerance; in float32
-        # the collapsed likelihood (Kalman filter, then uᵀQ⁻¹u − log det terms that cancel to a few units out
-        # of ~10⁵) is not: on EmoDB, leapfrog at step 0.05 under the SVI metric gave energy errors of 1–4 after
-        # 4 steps and NaN by 64, and step-size adaptation fell to ~2e-3 (every step at the maximum tree
-        # depth).  In float64 the same trajectories stay within 0.1–0.4 at step 0.1 (issue 10 notes).  SVI,
-        # a stochastic optimiser, keeps float32.
-        with jax.enable_x64(nuts_precision == "float64"):
-            if nuts_hidden == "svi":
-                fixed = {k: jnp.asarray(np.mean(sv.draws[k], axis=0, dtype=np.float64)) for k in ("W1", "b1")}
-                sampled = tuple(k for k in SITES if k not in fixed)
-                nuts_model = condition(model, data=fixed)
-            if nuts_init == "svi":
-                per_chain = [unconstrain_fn(nuts_model, (), {"data": data},
-                                            {k: jnp.asarray(np.asarray(sv.draws[k][c], np.float64))
-                                             for k in sampled})
-                             for c in range(num_chains)]
-                init = {k: jnp.stack([pc[k] for pc in per_chain]) for k in per_chain[0]}
-            imm = None
-            if nuts_mass == "svi":
-                imm = unconstrained_covariance(nuts_model, {"data": data}, {k: sv.draws[k] for k in sampled},
-                                               key=k_svi, dense=dense_mass)
-            res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
-                           num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
-                           init_params=init, inverse_mass_matrix=imm, progress=progress)
-        diag["precision"] = nuts_precision
-        n_draws = res.draws["c0"].shape[0]
-        draws = {k: (np.broadcast_to(np.asarray(fixed[k]), (n_draws,) + fixed[k].shape) if k in fixed
-                     else res.draws[k]) for k in SITES}
-        diag["hidden"] = nuts_hidden
-        st = res.sample_stats
-        diag.update(settings=res.settings, divergences=int(np.sum(st["diverging"])),
-                    mean_steps=float(np.mean(st["num_steps"])), max_steps=int(np.max(st["num_steps"])),
-                    at_max_depth=float(np.mean(st["num_steps"] >= 2 ** max_tree_depth - 1)))
+        _check_nuts_options(nuts_hidden, nuts_init, nuts_mass, nuts_precision)
+        draws = _nuts_draws(model, data, key=k_fit, diag=diag, steps=steps, lr=lr, guide=guide, progress=progress,
+                            num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
+                            max_tree_depth=max_tree_depth, dense_mass=dense_mass, nuts_init=nuts_init,
+                            nuts_hidden=nuts_hidden, nuts_mass=nuts_mass, nuts_precision=nuts_precision)
     else:
         raise ValueError(f"unknown method {method!r} (svi or nuts)")
     thetas, contours = _theta_and_contours(draws, data, config, k_theta)
     diag["wall_s"] = time.perf_counter() - t0
     if method == "nuts":
-        from numpyro.diagnostics import effective_sample_size, split_gelman_rubin
-
-        c = contours.reshape(num_chains, -1, contours.shape[-1])
-        ok = np.std(c, axis=(0, 1)) > 1e-9
-        rh = np.asarray(split_gelman_rubin(c[..., ok]))
-        ess = np.asarray(effective_sample_size(c[..., ok]))
-        diag.update(rhat_max=float(np.max(rh)), rhat_q99=float(np.quantile(rh, 0.99)),
-                    ess_bulk_min=float(np.min(ess)), ess_bulk_q01=float(np.quantile(ess, 0.01)),
-                    n_contour_values=int(ok.sum()))
+        diag.update(contour_convergence(contours, num_chains))
     all_draws = {k: np.asarray(v, np.float32) for k, v in draws.items()}
     for (name, _, _), th in zip(GROUPS, thetas):
         all_draws[f"theta_{name}"] = np.asarray(th, np.float32)
@@ -239,3 +177,89 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
                          inference={k: v for k, v in diag.items() if k != "losses"})
     diag["contours"] = contours
     return post, diag
+
+
+def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_precision: str) -> None:
+    """ValueError for an unknown NUTS option of :func:`fit_take`, before any fitting starts."""
+    if nuts_hidden not in ("sample", "svi"):
+        raise ValueError(f"nuts_hidden must be 'sample' or 'svi', got {nuts_hidden!r}")
+    if nuts_init not in ("svi", "prior"):
+        raise ValueError(f"nuts_init must be 'svi' or 'prior', got {nuts_init!r}")
+    if nuts_mass not in ("svi", "identity"):
+        raise ValueError(f"nuts_mass must be 'svi' or 'identity', got {nuts_mass!r}")
+    if nuts_mass == "svi" and nuts_init != "svi" and nuts_hidden != "svi":
+        raise ValueError("nuts_mass='svi' needs an SVI fit (nuts_init='svi' or nuts_hidden='svi')")
+    if nuts_precision not in ("float64", "float32"):
+        raise ValueError(f"nuts_precision must be 'float64' or 'float32', got {nuts_precision!r}")
+
+
+def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, guide: str, progress: bool,
+                num_warmup: int, num_samples: int, num_chains: int, max_tree_depth: int, dense_mass: bool,
+                nuts_init: str, nuts_hidden: str, nuts_mass: str, nuts_precision: str) -> dict:
+    """NUTS draws of every site of the collapsed take model (the options of :func:`fit_take`).
+
+    An SVI fit first where the chains start at its draws, the hidden layer is held at its mean, or the
+    mass matrix starts at its covariance.  Records the sampler's statistics in ``diag``.
+    """
+    import jax
+    import jax.numpy as jnp
+    from numpyro.handlers import condition
+    from numpyro.infer.util import unconstrain_fn
+
+    from .nuts import fit_nuts, unconstrained_covariance
+    from .svi import fit_svi
+
+    init, fixed, sampled, nuts_model, k_fit = None, {}, SITES, model, key
+    if nuts_init == "svi" or nuts_hidden == "svi":
+        k_svi, k_fit = jax.random.split(key)
+        sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, lr=lr,
+                     num_draws=max(num_chains, 1000 if (nuts_hidden == "svi" or nuts_mass == "svi") else 0),
+                     guide=guide, progress=progress)
+        diag["svi_init_s"] = sv.compile_s + sv.run_s
+    # NUTS needs the potential's gradient to be exact to well below its energy-error tolerance; in float32
+    # the collapsed likelihood (Kalman filter, then uᵀQ⁻¹u − log det terms that cancel to a few units out
+    # of ~10⁵) is not: on EmoDB, leapfrog at step 0.05 under the SVI metric gave energy errors of 1–4 after
+    # 4 steps and NaN by 64, and step-size adaptation fell to ~2e-3 (every step at the maximum tree
+    # depth).  In float64 the same trajectories stay within 0.1–0.4 at step 0.1 (issue 10 notes).  SVI,
+    # a stochastic optimiser, keeps float32.
+    with jax.enable_x64(nuts_precision == "float64"):
+        if nuts_hidden == "svi":
+            fixed = {k: jnp.asarray(np.mean(sv.draws[k], axis=0, dtype=np.float64)) for k in ("W1", "b1")}
+            sampled = tuple(k for k in SITES if k not in fixed)
+            nuts_model = condition(model, data=fixed)
+        if nuts_init == "svi":
+            per_chain = [unconstrain_fn(nuts_model, (), {"data": data},
+                                        {k: jnp.asarray(np.asarray(sv.draws[k][c], np.float64)) for k in sampled})
+                         for c in range(num_chains)]
+            init = {k: jnp.stack([pc[k] for pc in per_chain]) for k in per_chain[0]}
+        imm = None
+        if nuts_mass == "svi":
+            imm = unconstrained_covariance(nuts_model, {"data": data}, {k: sv.draws[k] for k in sampled},
+                                           key=k_svi, dense=dense_mass)
+        res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
+                       num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
+                       init_params=init, inverse_mass_matrix=imm, progress=progress)
+    n_draws = res.draws["c0"].shape[0]
+    st = res.sample_stats
+    diag.update(precision=nuts_precision, hidden=nuts_hidden, settings=res.settings,
+                divergences=int(np.sum(st["diverging"])), mean_steps=float(np.mean(st["num_steps"])),
+                max_steps=int(np.max(st["num_steps"])),
+                at_max_depth=float(np.mean(st["num_steps"] >= 2 ** max_tree_depth - 1)))
+    return {k: (np.broadcast_to(np.asarray(fixed[k]), (n_draws,) + fixed[k].shape) if k in fixed else res.draws[k])
+            for k in SITES}
+
+
+def contour_convergence(contours: np.ndarray, num_chains: int) -> dict:
+    """Split r-hat and bulk ESS of the predicted contours (draws in chain order, (chains·n, values)).
+
+    Values that do not vary over the draws (e.g. a fixed offset) are left out.
+    """
+    from numpyro.diagnostics import effective_sample_size, split_gelman_rubin
+
+    c = contours.reshape(num_chains, -1, contours.shape[-1])
+    ok = np.std(c, axis=(0, 1)) > 1e-9
+    rh = np.asarray(split_gelman_rubin(c[..., ok]))
+    ess = np.asarray(effective_sample_size(c[..., ok]))
+    return dict(rhat_max=float(np.max(rh)), rhat_q99=float(np.quantile(rh, 0.99)),
+                ess_bulk_min=float(np.min(ess)), ess_bulk_q01=float(np.quantile(ess, 0.01)),
+                n_contour_values=int(ok.sum()))
