@@ -431,3 +431,25 @@ def test_nuts_runs_in_double_precision_and_returns_float32_draws():
     assert jnp.zeros(1).dtype == jnp.float32                # the x64 switch did not leak out
     with pytest.raises(ValueError, match="nuts_precision"):
         fit_take(td, key=jax.random.PRNGKey(0), method="nuts", nuts_precision="half")
+
+
+def test_contour_draws_carry_theta_spread_beyond_the_conditional_means(tfs, fitted):
+    """SBC ranks a true contour X θ among posterior draws of X θ (of="draw"); the conditional means
+    (of="mean", what convergence is judged on) agree with them on average but are narrower."""
+    import jax
+
+    from bayes_sfc.inference.take_fit import _theta_and_contours, take_model_data
+    from bayes_sfc.models.take_posterior import SITES
+
+    post, _, train = fitted
+    data = take_model_data(build_take_data(tfs, utterances=train))
+    draws = {k: post.draws[k] for k in SITES}
+    _, mean = _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(3), of="mean")
+    _, draw = _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(3), of="draw")
+    assert mean.shape == draw.shape
+    ok = draw.std(0) > 1e-6                                   # padded syllables are 0 in every draw
+    sd_m, sd_d = mean[:, ok].std(0), draw[:, ok].std(0)
+    assert np.median(sd_d / np.maximum(sd_m, 1e-9)) > 1.2
+    assert np.median(np.abs(mean[:, ok].mean(0) - draw[:, ok].mean(0)) / sd_d) < 0.5
+    with pytest.raises(ValueError, match="of must be"):
+        _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(3), of="both")

@@ -137,6 +137,7 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
     meta = {"key": np.asarray(jax.random.key_data(key) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
                               else key).tolist(),
             "steps": steps, "num_draws": num_draws, "n_contour_values": n_contour_values, "batch": batch,
+            "contours_of": "draw",
             "config": list(config), "shape": [int(td.Y.shape[0]), int(td.Y.shape[1]), A, J, len(td.styles)]}
     done = _load_checkpoint(checkpoint, meta) if checkpoint is not None else {}
     resumed = sum(i in done for i in range(n_datasets))
@@ -158,8 +159,11 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
             fits = fit_svi_batched(model, make_kwargs, ys, keys=fit_keys, steps=steps, num_draws=num_draws)
             for j, (i, truth, draws) in enumerate(zip(ids, truths, fits)):
                 data = make_kwargs([y[j] for y in ys])["data"]
+                # the true contour X θ (θ drawn from its prior) is ranked among posterior draws of X θ, not
+                # among conditional means E[X θ | scales, data], which are narrower (the first full run,
+                # stop 6, ranked those: 2308 of 4000 ranks in the lowest bin)
                 thetas, c = _theta_and_contours({k: draws[k] for k in SITES}, data, config,
-                                                jax.random.fold_in(jax.random.fold_in(key, i), 2))
+                                                jax.random.fold_in(jax.random.fold_in(key, i), 2), of="draw")
                 r = {"style_offset": [], "style_gain": []}
                 for g, (name, d0, Dg) in enumerate(GROUPS):
                     th, tt = thetas[g], truth["thetas"][g]              # (S, styles, Dg·q), (styles, Dg·q)

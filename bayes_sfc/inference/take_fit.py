@@ -58,9 +58,11 @@ def contour_values(p: dict, thetas: list, data: dict, config: TakeConfig):
 
 
 @lru_cache(maxsize=8)
-def _theta_fn(config: TakeConfig, n_styles: int, n_actors: int, n_sentences: int):
-    """Jitted, draw-vectorised θ draw and conditional-mean contours; the data is an argument, so one
-    compiled program serves every data set of the same shape (refits, SBC)."""
+def _theta_fn(config: TakeConfig, n_styles: int, n_actors: int, n_sentences: int, of: str = "mean"):
+    """Jitted, draw-vectorised θ draw and contours; the data is an argument, so one compiled program
+    serves every data set of the same shape (refits, SBC).  ``of="mean"``: the contours of θ's
+    conditional mean (what convergence is judged on); ``"draw"``: of the θ draw itself (a posterior draw
+    of the contour, what SBC ranks a true contour among)."""
     import jax
     import jax.numpy as jnp
 
@@ -76,18 +78,21 @@ def _theta_fn(config: TakeConfig, n_styles: int, n_actors: int, n_sentences: int
             thetas.append(mu + jax.scipy.linalg.solve_triangular(jnp.swapaxes(Lq, -1, -2), e[..., None],
                                                                  lower=False)[..., 0])
             mus.append(mu)
-        # conditional-mean contour of each training take (the quantity convergence is judged on)
-        return thetas, contour_values(p, mus, data, config)
+        # conditional-mean contour of each training take (the quantity convergence is judged on), or the draw's
+        return thetas, contour_values(p, mus if of == "mean" else thetas, data, config)
 
     return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
 
 
-def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk: int = 50):
-    """θ draws (one per posterior draw) and the conditional-mean contours of the training takes."""
+def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk: int = 50, of: str = "mean"):
+    """θ draws (one per posterior draw) and the contours of the training takes: of θ's conditional mean
+    (``of="mean"``) or of the θ draw (``"draw"``)."""
     import jax
     import jax.numpy as jnp
 
-    f = _theta_fn(config, data["n_styles"], data["n_actors"], data["n_sentences"])
+    if of not in ("mean", "draw"):
+        raise ValueError(f"of must be 'mean' or 'draw', got {of!r}")
+    f = _theta_fn(config, data["n_styles"], data["n_actors"], data["n_sentences"], of)
     S = draws["c0"].shape[0]
     keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(S))
     th_parts, c_parts = [], []
