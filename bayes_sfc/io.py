@@ -355,6 +355,7 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 
 def jsonable(x, *, nan: str = "null", decimals: int | None = None, digits: int | None = None,
              str_keys: bool = True):
+    # over 60 lines: a 29-line docstring (every type it converts, with Examples); the body (~35 lines) is one case per type
     """A JSON-ready copy of ``x``: the package's one sanitiser for everything it writes as JSON.
 
     Recursively: dicts, lists and tuples (→ lists), numpy arrays (→ nested lists),

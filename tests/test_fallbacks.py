@@ -87,6 +87,19 @@ def test_evaluation_tables_say_the_fall_backs():
     assert "Fall-backs: 3 conversion(s) skipped" in md and "1 held-out take(s) without a baseline" in md
 
 
+def test_evaluation_tables_read_metrics_saved_with_nan_as_null():
+    """A NaN metric reads back from JSON as null: the tables show "–" and the check fails, no TypeError."""
+    from bayes_sfc.evaluation.tables import headline, markdown_section
+
+    m = {"contours": {"melody": {"n_values": 3, "rmse_bayes": None, "rmse_copy_neutral": 1.0, "coverage50": None,
+                                 "coverage90": None, "crps_bayes": None,
+                                 "baseline": {"rmse": None, "rmse_bayes_same_rows": 1.0}}},
+         "variants": {"f0_st": {"diversity_ratio": None}}}
+    rows = headline(m)
+    assert len(rows) == 3 and not any(r["holds"] for r in rows)
+    assert "| melody (st) | 3 | – |" in "\n".join(markdown_section(m))
+
+
 def test_write_errors_are_matched_by_class():
     import soundfile as sf
 

@@ -28,3 +28,34 @@ def test_import_contracts_are_kept():
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
     assert "2 kept, 0 broken" in r.stdout
+
+
+#: a function longer than this says why, in a comment ``# over 60 lines: <reason>`` in its head
+MAX_FUNCTION_LINES = 60
+
+
+def _long_functions_without_a_reason():
+    """(file:line name lines) of every function in bayes_sfc over MAX_FUNCTION_LINES lines (docstring
+    included) without the reason comment between its ``def`` and the first statement after the docstring."""
+    import ast
+
+    bad = []
+    for path in sorted((ROOT / "bayes_sfc").rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        lines = text.splitlines()
+        for node in ast.walk(ast.parse(text)):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            n = node.end_lineno - node.lineno + 1
+            if n <= MAX_FUNCTION_LINES:
+                continue
+            body = node.body[1:] if ast.get_docstring(node) is not None and len(node.body) > 1 else node.body
+            head = lines[node.lineno - 1:body[0].lineno - 1]
+            if not any("# over 60 lines:" in ln or "# over 60 lines " in ln for ln in head):
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({n} lines)")
+    return bad
+
+
+def test_long_functions_say_why():
+    bad = _long_functions_without_a_reason()
+    assert not bad, "split these functions or write why they are long (# over 60 lines: ...):\n" + "\n".join(bad)

@@ -97,3 +97,39 @@ def test_subkeys_are_the_split_of_the_root_key_by_name():
     np.testing.assert_array_equal(np.asarray(subkeys(5, "ab")["a"]), np.asarray(subkeys(jax.random.PRNGKey(5), "ab")["a"]))
     with pytest.raises(ValueError, match="must differ"):
         subkeys(0, ("a", "a"))
+
+
+def test_fit_config_takes_the_old_keywords_and_refuses_unknown_ones():
+    from bayes_sfc.inference.fit import FitConfig
+    from bayes_sfc.models.generators import GeneratorConfig
+    from bayes_sfc.models.take import TakeConfig
+
+    base = FitConfig(steps=500)
+    new = base.with_options(config=GeneratorConfig(hidden=3), take_config=TakeConfig(hidden=2), gv=False)
+    assert new.generator.hidden == 3 and new.take.hidden == 2 and not new.gv and new.steps == 500
+    assert base.gv and base.generator == GeneratorConfig()          # frozen: the original unchanged
+    with pytest.raises(TypeError, match="'stepz'"):
+        base.with_options(stepz=3)
+    with pytest.raises(ValueError, match="inputs"):
+        FitConfig(inputs="both").checked()
+    with pytest.raises(ValueError, match="unknown method"):
+        FitConfig(method="mcmc").checked()
+
+
+def test_fit_model_gives_the_same_fit_from_a_fit_config_as_from_keywords():
+    import warnings
+
+    from bayes_sfc.inference.fit import DiagnosticsWarning, FitConfig, fit_model
+    from bayes_sfc.models.generators import GeneratorConfig
+    from simulated import simulated_featureset
+
+    fs = simulated_featureset(lengths=(3, 4, 5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DiagnosticsWarning)
+        a = fit_model(fs, seed=5, steps=20, num_draws=4, gv=False, baseline=False, inputs="ramps",
+                      config=GeneratorConfig(hidden=3))
+        b = fit_model(fs, seed=5, fit=FitConfig(steps=20, num_draws=4, gv=False, baseline=False, inputs="ramps",
+                                                generator=GeneratorConfig(hidden=3)))
+    assert a.generators.config.hidden == 3 and a.gv is None and a.baseline is None and a.take is None
+    for k, v in a.generators.draws.items():
+        np.testing.assert_array_equal(v, b.generators.draws[k])

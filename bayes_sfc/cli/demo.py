@@ -24,32 +24,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     import time
-    from pathlib import Path
-
-    import numpy as np
 
     from ..errors import InputError
     from ..features.extract import extract_all
     from ..features.featureset import save_features
     from ..features.summary import summary_text
-    from ..io import atomic_write_text, save_figure
-    from ..plots import style_f0_by_length
+    from ..io import atomic_write_text
     from ..sources import open_corpus
 
-    from ..io import check_output
-
-    out = check_output(args.out, force=True, what="demo output folder")    # empty name, below a file ...
-    if out.exists() and not out.is_dir():
-        raise InputError(out, "is not a folder; --out names the demo output folder")
-    if out.exists() and any(out.iterdir()) and not args.force:
-        raise InputError(out, "demo output folder exists and is not empty; pass --force to overwrite it")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(out, f"cannot create the demo output folder ({e.strerror or e})") from None
+    out = _output_folder(args)
     t0 = time.perf_counter()
     spec = args.corpus or f"synthetic:{args.seed}"
-    print(f"[1/3] corpus {spec}")
+    print(f"[1/5] corpus {spec}")
     corpus = open_corpus(spec, progress=not args.quiet)
     print(f"      {corpus}")
     print("[2/5] extracting features")
@@ -63,41 +49,83 @@ def run(args) -> int:
         raise InputError(None, f"held-out sentence {args.hold_out!r} is not in the corpus")
     print(f"[3/5] fitting the Bayesian generators (SVI), GV posterior and baseline on {len(train)} takes "
           f"(sentence {args.hold_out} held out)")
+    model = _fit(fs, train, args, out)
+    print(f"[4/5] converting the held-out neutral take of {args.hold_out} ({args.samples} variants per style)")
+    src = next(u for u in corpus if u.sentence == args.hold_out and u.style == corpus.neutral_style)
+    styles = [s.strip() for s in args.styles.split(",") if s.strip()]
+    _convert_styles(model, src, styles, args, out)
+    print("[5/5] figures" + ("" if args.no_motion else " and a preview video"))
+    figs = _figures(fs, model, args, out)
+    if not args.no_motion and src.motion is not None:
+        figs += _preview(src, styles, out)
+    for f in figs:
+        print(f"      {f}")
+    print(f"done in {time.perf_counter() - t0:.1f} s; outputs in {out}/")
+    return 0
+
+
+def _output_folder(args):
+    """The demo's output folder, made (InputError if it is a file, or exists non-empty without --force)."""
+    from ..errors import InputError
+    from ..io import check_output
+
+    out = check_output(args.out, force=True, what="demo output folder")    # empty name, below a file ...
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "is not a folder; --out names the demo output folder")
+    if out.exists() and any(out.iterdir()) and not args.force:
+        raise InputError(out, "demo output folder exists and is not empty; pass --force to overwrite it")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(out, f"cannot create the demo output folder ({e.strerror or e})") from None
+    return out
+
+
+def _fit(fs, train, args, out):
+    """The demo's model, fitted on ``train`` and saved in ``out/model``; its summary and warnings printed."""
     import warnings
 
-    from ..inference.fit import DiagnosticsWarning, fit_model
+    from ..inference.fit import DiagnosticsWarning, FitConfig, fit_model
     from ..models.store import save_model
     from .fit import summary
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
         if args.no_motion:
-            model = fit_model(fs, seed=args.seed, steps=6000, utterances=train, progress=not args.quiet, take_steps=1500,
-                              features_path=(out / "features").resolve())
+            fit = FitConfig(steps=6000, take_steps=1500)
         else:   # 7 feature groups: fewer steps and GV draws keep the demo within a few minutes
-            model = fit_model(fs, seed=args.seed, steps=4000, utterances=train, progress=not args.quiet, take_steps=1500,
-                              baseline_steps=1000, gv_warmup=200, gv_samples=200,
-                              features_path=(out / "features").resolve())
+            fit = FitConfig(steps=4000, take_steps=1500, baseline_steps=1000, gv_warmup=200, gv_samples=200)
+        model = fit_model(fs, seed=args.seed, fit=fit, utterances=train, progress=not args.quiet,
+                          features_path=(out / "features").resolve())
     save_model(model, out / "model", force=True)
     print(summary(model))
     for w in caught:
         if issubclass(w.category, DiagnosticsWarning):
             print(f"WARNING: {w.message}")
-    print(f"[4/5] converting the held-out neutral take of {args.hold_out} ({args.samples} variants per style)")
+    return model
+
+
+def _convert_styles(model, src, styles, args, out) -> None:
+    """``args.samples`` variants of the held-out neutral take ``src`` in each style, in ``out/convert_STYLE``."""
+    import numpy as np
+
     from ..synthesis.convert import convert
 
-    src = next(u for u in corpus if u.sentence == args.hold_out and u.style == corpus.neutral_style)
-    for style in [s.strip() for s in args.styles.split(",") if s.strip()]:
+    for style in styles:
         res = convert(model, wav=src.audio, textgrid=src.textgrid, motion=src.motion, style=style,
                       samples=args.samples, seed=args.seed, actor=src.actor, out=out / f"convert_{style}", force=True,
                       model_path=(out / "model").resolve())
         rms = [v["measured"]["f0_rms_diff_st"] for v in res.manifest["variants"]]
         print(f"      {style}: {len(rms)} variants in {res.out}/, output f0 off target by "
               f"{np.mean(rms):.2f} st RMS on average")
-    print("[5/5] figures" + ("" if args.no_motion else " and a preview video"))
+
+
+def _figures(fs, model, args, out) -> list:
+    """f0 by style and length, and the posterior bands of each acoustic group (paths written)."""
     import jax
 
-    from ..plots import posterior_bands
+    from ..io import save_figure
+    from ..plots import posterior_bands, style_f0_by_length
 
     figs = [save_figure(style_f0_by_length(fs), out / "f0_by_style_and_length.png")]
     actor = fs.actors[0]
@@ -105,24 +133,21 @@ def run(args) -> int:
         figs.append(save_figure(posterior_bands(model.generators, n_syllables=10, actor=actor, group=group,
                                                 key=jax.random.PRNGKey(args.seed)),
                                 out / f"posterior_{group}_10_syllables.png"))
-    if not args.no_motion and src.motion is not None:
-        from ..render.video import render_video
+    return figs
 
-        styles = [s.strip() for s in args.styles.split(",") if s.strip()]
-        motions = [src.motion] + [out / f"convert_{s}" / "variant_01.csv" for s in styles]
-        res = render_video(motions, out / "preview.mp4", audio=out / f"convert_{styles[0]}" / "variant_01.wav",
-                           titles=["neutral input"] + [f"{s} variant 1" for s in styles])
-        figs.append(out / "preview.mp4")
-        from ..render.video import render_frames
 
-        frames = render_frames(motions, [0.6, 1.2, 1.8, 2.4], width=200,
-                               titles=["neutral input"] + [f"{s} variant 1" for s in styles], show_time=True)
-        import matplotlib.pyplot as plt
+def _preview(src, styles, out) -> list:
+    """A preview video and a still of its frames: the neutral input beside variant 1 of each style."""
+    import matplotlib.pyplot as plt
+    import numpy as np
 
-        fig = plt.figure(figsize=(frames[0].shape[1] / 100, len(frames) * frames[0].shape[0] / 100), dpi=100)
-        fig.figimage(np.concatenate(frames, axis=0), 0, 0)
-        figs.append(save_figure(fig, out / "preview_frames.png", dpi=100))
-    for f in figs:
-        print(f"      {f}")
-    print(f"done in {time.perf_counter() - t0:.1f} s; outputs in {out}/")
-    return 0
+    from ..io import save_figure
+    from ..render.video import render_frames, render_video
+
+    motions = [src.motion] + [out / f"convert_{s}" / "variant_01.csv" for s in styles]
+    titles = ["neutral input"] + [f"{s} variant 1" for s in styles]
+    render_video(motions, out / "preview.mp4", audio=out / f"convert_{styles[0]}" / "variant_01.wav", titles=titles)
+    frames = render_frames(motions, [0.6, 1.2, 1.8, 2.4], width=200, titles=titles, show_time=True)
+    fig = plt.figure(figsize=(frames[0].shape[1] / 100, len(frames) * frames[0].shape[0] / 100), dpi=100)
+    fig.figimage(np.concatenate(frames, axis=0), 0, 0)
+    return [out / "preview.mp4", save_figure(fig, out / "preview_frames.png", dpi=100)]

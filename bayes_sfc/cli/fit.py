@@ -38,9 +38,7 @@ def run(args) -> int:
     from ..features.featureset import load_features
     from ..inference.fit import DiagnosticsWarning, fit_model
     from ..io import check_output
-    from ..models.generators import GeneratorConfig
     from ..models.store import save_model
-    from ..models.take import TakeConfig
 
     out = check_output(args.out, force=args.force)
     fs = load_features(args.features)
@@ -66,11 +64,8 @@ def run(args) -> int:
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
-        model = fit_model(fs, seed=args.seed, method=args.method, steps=args.steps, num_draws=args.draws,
-                          num_warmup=args.warmup, num_samples=args.nuts_samples,
-                          config=GeneratorConfig(hidden=args.hidden, prior=args.prior), progress=not args.quiet,
-                          features_path=Path(args.features).resolve(), utterances=utterances,
-                          inputs=args.inputs, take_config=TakeConfig(hidden=args.take_hidden))
+        model = fit_model(fs, seed=args.seed, fit=fit_config(args), progress=not args.quiet,
+                          features_path=Path(args.features).resolve(), utterances=utterances)
     save_model(model, out, force=args.force)
     print(summary(model))
     for w in caught:
@@ -78,6 +73,17 @@ def run(args) -> int:
             print(f"WARNING: {w.message}")
     print(f"wrote {out} in {time.perf_counter() - t0:.1f} s")
     return 0
+
+
+def fit_config(args):
+    """The :class:`~bayes_sfc.inference.fit.FitConfig` of ``bayes-sfc fit``'s options."""
+    from ..inference.fit import FitConfig
+    from ..models.generators import GeneratorConfig
+    from ..models.take import TakeConfig
+
+    return FitConfig(method=args.method, steps=args.steps, num_draws=args.draws, num_warmup=args.warmup,
+                     num_samples=args.nuts_samples, generator=GeneratorConfig(hidden=args.hidden, prior=args.prior),
+                     inputs=args.inputs, take=TakeConfig(hidden=args.take_hidden))
 
 
 def summary(model) -> str:

@@ -114,6 +114,23 @@ def channel_map_from_dict(d: dict, *, path=None, source: str = "") -> ChannelMap
     groups_in = d.get("groups")
     if not isinstance(groups_in, dict) or not groups_in:
         raise _bad(path, "'groups' must be an object mapping group names to lists of channel names")
+    groups = _checked_groups(groups_in, path)
+    ranges_in = d.get("ranges", {})
+    ranges = _checked_ranges(ranges_in, groups, path)
+    unknown_ranges = sorted(set(ranges_in) - set(groups))
+    if unknown_ranges:
+        raise _bad(path, f"ranges given for groups that do not exist: {', '.join(unknown_ranges)}")
+    notes = d.get("notes", [])
+    if isinstance(notes, str):
+        notes = [notes]
+    if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+        raise _bad(path, "'notes' must be a string or a list of strings")
+    return ChannelMap(name=name, groups=groups, ranges=ranges, notes=tuple(notes),
+                      source=source or (str(path) if path is not None else ""))
+
+
+def _checked_groups(groups_in: dict, path) -> dict[str, tuple]:
+    """Group -> channel names (the standard groups first, empty unless given); each channel in one group."""
     seen: dict[str, str] = {}
     groups: dict[str, tuple] = {g: () for g in STANDARD_GROUPS}
     for g, chans in groups_in.items():
@@ -127,7 +144,11 @@ def channel_map_from_dict(d: dict, *, path=None, source: str = "") -> ChannelMap
                            if seen[c] != g else f"channel {c!r} is listed twice in group {g!r}")
             seen[c] = g
         groups[g] = tuple(chans)
-    ranges_in = d.get("ranges", {})
+    return groups
+
+
+def _checked_ranges(ranges_in, groups: dict, path) -> dict[str, tuple]:
+    """Group -> (low, high) value range (head: unbounded, others [0, 1] unless given)."""
     if not isinstance(ranges_in, dict):
         raise _bad(path, "'ranges' must be an object mapping group names to [low, high]")
     ranges: dict[str, tuple] = {}
@@ -141,16 +162,7 @@ def channel_map_from_dict(d: dict, *, path=None, source: str = "") -> ChannelMap
         if not lo < hi:
             raise _bad(path, f"range of group {g!r} is empty ({lo} .. {hi})")
         ranges[g] = (lo, hi)
-    unknown_ranges = sorted(set(ranges_in) - set(groups))
-    if unknown_ranges:
-        raise _bad(path, f"ranges given for groups that do not exist: {', '.join(unknown_ranges)}")
-    notes = d.get("notes", [])
-    if isinstance(notes, str):
-        notes = [notes]
-    if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
-        raise _bad(path, "'notes' must be a string or a list of strings")
-    return ChannelMap(name=name, groups=groups, ranges=ranges, notes=tuple(notes),
-                      source=source or (str(path) if path is not None else ""))
+    return ranges
 
 
 def _shipped_text(name: str) -> str:

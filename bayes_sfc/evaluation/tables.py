@@ -20,6 +20,11 @@ def fmt(x, p: int = 3) -> str:
     return f"{x:.{p}f}" if isinstance(x, float) else str(x)
 
 
+def _num(x) -> float:
+    """``x``, or NaN for None (a NaN saved to JSON reads back as null)."""
+    return float("nan") if x is None else x
+
+
 def headline(metrics: dict) -> list[dict]:
     """The checks the evaluation issue asks about, with their values (nothing is hidden when they fail)."""
     c = metrics.get("contours", {}).get("melody", {})
@@ -31,18 +36,18 @@ def headline(metrics: dict) -> list[dict]:
     if b:
         rows.append({"check": "posterior-mean f0 RMSE ≤ baseline (st, same values)",
                      "value": f"{fmt(b.get('rmse_bayes_same_rows'), 2)} vs {fmt(b.get('rmse'), 2)}",
-                     "holds": bool(b.get("rmse_bayes_same_rows", np.inf) <= b.get("rmse", -np.inf))})
+                     "holds": bool(_num(b.get("rmse_bayes_same_rows")) <= _num(b.get("rmse")))})
     if c:
-        cov = c.get("coverage90", float("nan"))
+        cov = _num(c.get("coverage90"))
         rows.append({"check": "f0 90 % interval coverage in [0.85, 0.95]", "value": fmt(cov, 3),
                      "holds": bool(0.85 <= cov <= 0.95)})
     if conv and "real" in lis:
-        r = conv.get("macro_f1_ratio_to_real", float("nan"))
+        r = _num(conv.get("macro_f1_ratio_to_real"))
         rows.append({"check": "listener macro-F1 converted ≥ 0.9 × real",
                      "value": f"{fmt(conv['macro_f1'], 2)} vs {fmt(lis['real']['macro_f1'], 2)} (ratio {fmt(r, 2)})",
                      "holds": bool(np.isfinite(r) and r >= 0.9)})
         if "oracle" in lis:
-            ro = conv.get("accuracy_ratio_to_oracle", float("nan"))
+            ro = _num(conv.get("accuracy_ratio_to_oracle"))
             rows.append({"check": "listener accuracy converted ≥ 0.9 × oracle (real prosody, same synthesis)",
                          "value": f"{fmt(conv.get('accuracy'), 2)} vs {fmt(lis['oracle'].get('accuracy'), 2)} "
                                   f"(ratio {fmt(ro, 2)}; real takes {fmt(lis['real'].get('accuracy'), 2)})",
@@ -54,9 +59,9 @@ def headline(metrics: dict) -> list[dict]:
                      "value": f"G = {fmt(lr.get('G'), 1)}, dof {lr.get('dof')}, p = {fmt(lr.get('p_value'), 3)}"
                               + (f"; G 95 % bootstrap by line [{fmt(gi[0], 1)}, {fmt(gi[1], 1)}], "
                                  f"p > 0.05 in {fmt(100 * bt['share_p_above_0.05'], 0)} % of resamples" if gi else ""),
-                     "holds": bool(lr.get("p_value", 0) > 0.05)})
+                     "holds": bool(_num(lr.get("p_value")) > 0.05)})
     if var:
-        dr = var.get("diversity_ratio", float("nan"))
+        dr = _num(var.get("diversity_ratio"))
         rows.append({"check": "f0 diversity / real repeated-take spread in [0.5, 2]", "value": fmt(dr, 2),
                      "holds": bool(np.isfinite(dr) and 0.5 <= dr <= 2)})
     return rows
@@ -73,7 +78,16 @@ def markdown_section(m: dict, *, figures: dict | None = None, level: int = 2) ->
     h = "#" * level
     figures = figures or {}
     L = [f"{h} Headline", ""] + _headline_md(headline(m)) + [""]
-    runs = m.get("runs", {})
+    L += _runs_md(m.get("runs", {}))
+    L += _contours_md(m, h, figures)
+    L += _listener_md(m.get("listener", {}), h, figures)
+    L += _variants_md(m, h, figures)
+    return L
+
+
+def _runs_md(runs: dict) -> list[str]:
+    """What was held out and scored, and the fall-backs."""
+    L: list[str] = []
     if runs:
         held = runs.get("held_out_sentences", [])
         L += [f"Held-out sentences: {'; '.join(', '.join(x) for x in held)} "
@@ -85,6 +99,12 @@ def markdown_section(m: dict, *, figures: dict | None = None, level: int = 2) ->
         if skipped or no_base:          # fall-backs, said where they happened
             L += [f"Fall-backs: {skipped} conversion(s) skipped (no network for that actor and style); "
                   f"{no_base} held-out take(s) without a baseline prediction (NaN, left out of its scores).", ""]
+    return L
+
+
+def _contours_md(m: dict, h: str, figures: dict) -> list[str]:
+    """The held-out contour table (RMSE, correlation, coverage, CRPS)."""
+    L: list[str] = []
     L += [f"{h} Contours (held-out expressive takes)", "",
           "| group | n | RMSE Bayes mean | RMSE baseline | RMSE copy-neutral | corr Bayes | corr baseline "
           "| corr copy-neutral | cov50 | cov90 | CRPS Bayes | CRPS baseline |", "|---|" + "---|" * 11]
@@ -101,7 +121,12 @@ def markdown_section(m: dict, *, figures: dict | None = None, level: int = 2) ->
                       for g, r in m.get("contours", {}).items()) + ".", ""]
     if "calibration" in figures:
         L += [f"![calibration]({figures['calibration']})", ""]
-    lis = m.get("listener", {})
+    return L
+
+
+def _listener_md(lis: dict, h: str, figures: dict) -> list[str]:
+    """The automatic listener: F1 per stimulus kind, accuracies, LR tests."""
+    L: list[str] = []
     if lis:
         L += [f"{h} Automatic listener", "",
               "Trained on the real expressive takes of the training sentences (statistics of "
@@ -129,6 +154,12 @@ def markdown_section(m: dict, *, figures: dict | None = None, level: int = 2) ->
         L.append("")
         if "confusion" in figures:
             L += [f"![confusion matrices]({figures['confusion']})", ""]
+    return L
+
+
+def _variants_md(m: dict, h: str, figures: dict) -> list[str]:
+    """The variants measured on the converted audio against the real spread."""
+    L: list[str] = []
     var = m.get("variants", {})
     if var.get("n_lines"):
         L += [f"{h} Variants (measured on the converted audio)", "",

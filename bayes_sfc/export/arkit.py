@@ -84,6 +84,7 @@ class ArkitFrames(NamedTuple):
 
 
 def arkit_frames(motion, *, head_units: str = "radians", path=None) -> ArkitFrames:
+    # over 60 lines: a 26-line docstring (the ARKit layout and units); the body (~40 lines) is one mapping from channels to blendshape weights and rotations
     """ARKit blendshape weights and rotations of a :class:`~bayes_sfc.corpus.motion.Motion`.
 
     Parameters

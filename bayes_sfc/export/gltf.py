@@ -66,6 +66,37 @@ def _quat_yxz(yaw, pitch, roll) -> np.ndarray:
     return out / np.linalg.norm(out, axis=1, keepdims=True)
 
 
+class _Buffer:
+    """The one binary buffer of a glTF file, with its buffer views and accessors (4-byte aligned)."""
+
+    def __init__(self, gl):
+        self.gl, self.blob, self.views, self.accessors = gl, bytearray(), [], []
+
+    def _align(self) -> None:
+        while len(self.blob) % 4:
+            self.blob.append(0)
+
+    def add(self, arr: np.ndarray, *, ctype: int, atype: str, target=None, minmax: bool = False) -> int:
+        """Append ``arr``'s bytes; the index of its new accessor."""
+        gl = self.gl
+        data = np.ascontiguousarray(arr).tobytes()
+        self._align()
+        self.views.append(gl.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data), target=target))
+        self.blob.extend(data)
+        a = arr.reshape(len(arr), -1) if arr.ndim > 1 else arr.reshape(-1, 1)
+        acc = gl.Accessor(bufferView=len(self.views) - 1, componentType=ctype,
+                          count=len(arr) if arr.ndim > 1 or atype != "SCALAR" else arr.size, type=atype)
+        if minmax:
+            acc.min = [float(x) for x in a.min(axis=0)]
+            acc.max = [float(x) for x in a.max(axis=0)]
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+    def finish(self) -> bytearray:
+        """The buffer's bytes, padded to a multiple of 4."""
+        self._align()
+        return self.blob
+
 def motion_to_gltf(motion, *, name: str = "bayes_sfc head", path=None):
     """A :class:`pygltflib.GLTF2` (binary blob set) animating the procedural head with ``motion``.
 
@@ -87,24 +118,8 @@ def motion_to_gltf(motion, *, name: str = "bayes_sfc head", path=None):
     if len(fr.times) < 2:
         raise InputError(path, "the motion needs at least 2 frames to animate")
     mesh = head_mesh()
-    blob = bytearray()
-    views, accessors = [], []
-
-    def add(arr: np.ndarray, *, ctype: int, atype: str, target=None, minmax: bool = False) -> int:
-        data = np.ascontiguousarray(arr).tobytes()
-        while len(blob) % 4:
-            blob.append(0)
-        views.append(gl.BufferView(buffer=0, byteOffset=len(blob), byteLength=len(data), target=target))
-        blob.extend(data)
-        a = arr.reshape(len(arr), -1) if arr.ndim > 1 else arr.reshape(-1, 1)
-        acc = gl.Accessor(bufferView=len(views) - 1, componentType=ctype, count=len(arr) if arr.ndim > 1 or atype != "SCALAR" else arr.size,
-                          type=atype)
-        if minmax:
-            acc.min = [float(x) for x in a.min(axis=0)]
-            acc.max = [float(x) for x in a.max(axis=0)]
-        accessors.append(acc)
-        return len(accessors) - 1
-
+    buf = _Buffer(gl)
+    add, accessors = buf.add, buf.accessors
     pos = add(mesh.positions, ctype=_FLOAT, atype="VEC3", target=_ARRAY_BUFFER, minmax=True)
     nrm = add(mesh.normals, ctype=_FLOAT, atype="VEC3", target=_ARRAY_BUFFER)
     ind = add(mesh.indices, ctype=_USHORT, atype="SCALAR", target=_ELEMENT_ARRAY_BUFFER, minmax=False)
@@ -121,8 +136,7 @@ def motion_to_gltf(motion, *, name: str = "bayes_sfc head", path=None):
         r_out = add(q, ctype=_FLOAT, atype="VEC4")
         samplers.append(gl.AnimationSampler(input=t_in, output=r_out, interpolation="LINEAR"))
         channels.append(gl.AnimationChannel(sampler=1, target=gl.AnimationChannelTarget(node=0, path="rotation")))
-    while len(blob) % 4:
-        blob.append(0)
+    blob = buf.finish()
     g = gl.GLTF2(
         asset=gl.Asset(version="2.0", generator="bayes_sfc export"),
         scene=0, scenes=[gl.Scene(nodes=[0])],
@@ -132,7 +146,7 @@ def motion_to_gltf(motion, *, name: str = "bayes_sfc head", path=None):
                         weights=[0.0] * len(mesh.names), extras={"targetNames": list(mesh.names)})],
         materials=[gl.Material(name="skin", pbrMetallicRoughness=gl.PbrMetallicRoughness(
             baseColorFactor=[0.93, 0.76, 0.65, 1.0], metallicFactor=0.0, roughnessFactor=0.8))],
-        accessors=accessors, bufferViews=views, buffers=[gl.Buffer(byteLength=len(blob))],
+        accessors=accessors, bufferViews=buf.views, buffers=[gl.Buffer(byteLength=len(blob))],
         animations=[gl.Animation(name="motion", samplers=samplers, channels=channels)],
     )
     g.set_binary_blob(bytes(blob))

@@ -176,6 +176,7 @@ def detection_levels(times, eyelid_values, *, threshold: float | None = None, mi
 def detect_blinks(times, eyelid_values, *, threshold: float | None = None, min_gap: float = MIN_GAP,
                   min_amplitude: float = MIN_AMPLITUDE, high: float = HIGH, low: float = LOW, release: float = RELEASE,
                   baseline_window: float = BASELINE_WINDOW, baseline_quantile: float = BASELINE_QUANTILE) -> Blinks:
+    # over 60 lines: a 21-line docstring; the body (~40 lines) is one peak-picking pass (levels, peaks, onsets and ends, the min-gap rule) over shared arrays
     """Blinks of one take (see the module docstring for the rule).
 
     Parameters

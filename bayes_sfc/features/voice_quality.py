@@ -117,6 +117,7 @@ def _pitch(snd, pitch_track_or_params):
 
 def voice_quality_features(y: np.ndarray, sr: float, nuclei: Sequence[tuple[float, float]], pitch_track_or_params,
                            *, max_formant: float = 5500.0, path=None) -> tuple[np.ndarray, tuple[str, ...]]:
+    # over 60 lines: a 30-line docstring (every measure and its Praat call); the body (~50 lines) is one loop over nuclei filling the measures
     """Voice-quality features of each nucleus of one take (see module docstring).
 
     Parameters

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
+from dataclasses import dataclass
 from functools import partial
+from typing import ClassVar
 
 import numpy as np
 
@@ -12,7 +15,7 @@ from ..models.data import GeneratorData
 from ..models.generators import Dims, GeneratorConfig, generator_model
 from ..models.posterior import GeneratorPosterior
 
-__all__ = ["model_kwargs", "fit_generators", "fit_model", "DiagnosticsWarning"]
+__all__ = ["model_kwargs", "fit_generators", "FitConfig", "fit_model", "DiagnosticsWarning"]
 
 
 class DiagnosticsWarning(UserWarning):
@@ -89,57 +92,157 @@ def _jax_settings() -> dict:
     return {**settings(), "jax_version": jax.__version__}
 
 
-def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: GeneratorConfig = GeneratorConfig(),
-              steps: int = 3000, num_draws: int = 400, num_warmup: int = 300, num_samples: int = 300,
-              max_tree_depth: int = 8, gv: bool = True, baseline: bool = True, baseline_steps: int = 3000,
-              utterances=None, progress: bool = False, features_path=None, gv_warmup: int = 500,
-              gv_samples: int = 500, inputs: str = "neutral", take_config=None, take_steps: int | None = None):
-    # over 60 lines: a 25-line docstring for its keywords; each fit is one call (the take fit is _fit_take)
-    """Fit everything ``bayes-sfc fit`` saves: generators, GV posterior, deterministic baseline.
+@dataclass(frozen=True)
+class FitConfig:
+    """What :func:`fit_model` fits and how (every option but the data, the seed and the output).
 
-    Parameters
+    Attributes
     ----------
-    fs : FeatureSet
-    seed : int
-        Seed of every random operation (split into one key per component).
     method : {"svi", "nuts"}
-    groups : sequence of str, optional
-        Feature groups (default melody, rhythm, energy).
-    utterances : sequence of int, optional
-        Train on these utterances only (default all).
+        Inference of the generators and the take model.
+    generator : GeneratorConfig
+        The ramps-only generators (hidden units, prior).
+    steps, num_draws : int
+        SVI steps and posterior draws kept.
+    num_warmup, num_samples, max_tree_depth : int
+        NUTS settings (``method="nuts"``).
+    gv, baseline : bool
+        Also fit the GV posterior / the deterministic baseline.
+    baseline_steps, gv_warmup, gv_samples : int
+        Their optimiser steps and NUTS draws.
     inputs : {"neutral", "ramps"}
         ``"neutral"`` (default) also fits the take model
         (:mod:`bayes_sfc.models.take`), whose generators read the neutral take
         being converted; conversions then draw the acoustic contours from it.
         ``"ramps"`` keeps the article's ramps-only generators alone.
-    take_config : TakeConfig, optional
+    take : TakeConfig, optional
+        The take model's configuration (default ``TakeConfig()``).
     take_steps : int, optional
         SVI steps of the take model (default ``steps``).
+
+    Examples
+    --------
+    >>> FitConfig(steps=500).steps
+    500
+    >>> FitConfig(inputs="other").checked()
+    Traceback (most recent call last):
+    ...
+    ValueError: inputs must be 'neutral' or 'ramps', got 'other'
+    """
+
+    method: str = "svi"
+    generator: GeneratorConfig = GeneratorConfig()
+    steps: int = 3000
+    num_draws: int = 400
+    num_warmup: int = 300
+    num_samples: int = 300
+    max_tree_depth: int = 8
+    gv: bool = True
+    baseline: bool = True
+    baseline_steps: int = 3000
+    gv_warmup: int = 500
+    gv_samples: int = 500
+    inputs: str = "neutral"
+    take: object = None
+    take_steps: int | None = None
+
+    #: keyword names :func:`fit_model` took before this class, mapped to its fields
+    LEGACY: ClassVar[dict] = {"config": "generator", "take_config": "take"}
+
+    def checked(self) -> "FitConfig":
+        """This configuration, or ValueError for an unknown method or inputs."""
+        if self.method not in ("svi", "nuts"):
+            raise ValueError(f"unknown method {self.method!r} (svi or nuts)")
+        if self.inputs not in ("neutral", "ramps"):
+            raise ValueError(f"inputs must be 'neutral' or 'ramps', got {self.inputs!r}")
+        return self
+
+    def with_options(self, **options) -> "FitConfig":
+        """A copy with ``options`` (field names, or the legacy keywords of :data:`LEGACY`) replaced."""
+        fields = {f.name for f in dataclasses.fields(self)}
+        renamed = {self.LEGACY.get(k, k): v for k, v in options.items()}
+        unknown = sorted(k for k in renamed if k not in fields)
+        if unknown:
+            raise TypeError(f"fit_model() got unexpected keyword argument(s) {', '.join(map(repr, unknown))}")
+        return dataclasses.replace(self, **renamed)
+
+
+def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=None, groups=None,
+              progress: bool = False, features_path=None, **options):
+    # over 60 lines: a 32-line docstring; the body (~35 lines) is one named fit per component (_fit_take, _fit_gv, _fit_blinks)
+    """Fit everything ``bayes-sfc fit`` saves: generators, GV posterior, deterministic baseline,
+    take model and blink posterior.
+
+    Parameters
+    ----------
+    fs : FeatureSet
+    seed : int
+        Seed of every random operation (split into one named key per component).
+    fit : FitConfig, optional
+        What to fit and how (default ``FitConfig()``).
+    utterances : sequence of int, optional
+        Train on these utterances only (default all).
+    groups : sequence of str, optional
+        Feature groups (default melody, rhythm, energy).
+    progress : bool
+        Progress bars.
+    features_path : path, optional
+        Recorded in the model's metadata.
+    **options
+        :class:`FitConfig` fields overriding ``fit`` (e.g. ``steps=500``); the earlier keywords
+        ``config`` (the :class:`GeneratorConfig`) and ``take_config`` still work.
 
     Returns
     -------
     FittedModel
+
+    Examples
+    --------
+    >>> model = fit_model(fs, seed=0, fit=FitConfig(steps=500, baseline=False))   # doctest: +SKIP
     """
     from ..seeds import check_seed, subkeys
 
     seed = check_seed(seed)     # 0 … 2**32-1: larger seeds overflow PRNGKey
+    fit = (fit or FitConfig()).with_options(**options).checked()
     configure()
     import jax
 
-    from ..models.baseline import fit_baseline
     from ..models.data import available_groups, build_data
-    from ..models.gv import fit_gv
     from ..models.store import FittedModel
 
-    if inputs not in ("neutral", "ramps"):
-        raise ValueError(f"inputs must be 'neutral' or 'ramps', got {inputs!r}")
     data = build_data(fs, utterances=utterances, groups=groups or available_groups(fs))
     keys = subkeys(jax.random.PRNGKey(seed), ("generators", "gv", "baseline", "take"))     # = split(key, 4)
-    k_gen, k_gv, k_base, k_take = keys["generators"], keys["gv"], keys["baseline"], keys["take"]
-    post, tree = fit_generators(data, key=k_gen, method=method, config=config, steps=steps, num_draws=num_draws,
-                                num_warmup=num_warmup, num_samples=num_samples, max_tree_depth=max_tree_depth,
-                                progress=progress)
-    gv_post = base = None
+    post, tree = fit_generators(data, key=keys["generators"], method=fit.method, config=fit.generator,
+                                steps=fit.steps, num_draws=fit.num_draws, num_warmup=fit.num_warmup,
+                                num_samples=fit.num_samples, max_tree_depth=fit.max_tree_depth, progress=progress)
+    meta = _training_meta(fs, utterances, seed=seed, features_path=features_path)
+    meta["inputs"] = fit.inputs
+    take = None
+    if fit.inputs == "neutral":
+        take = _fit_take(fs, utterances, key=keys["take"], method=fit.method, config=fit.take,
+                         steps=fit.steps if fit.take_steps is None else fit.take_steps, num_draws=fit.num_draws,
+                         num_warmup=fit.num_warmup, num_samples=fit.num_samples, progress=progress, meta=meta)
+    gv_post = _fit_gv(data, key=keys["gv"], fit=fit, meta=meta) if fit.gv else None
+    base = None
+    if fit.baseline:
+        from ..models.baseline import fit_baseline
+
+        base = fit_baseline(data, key=keys["baseline"], steps=fit.baseline_steps, progress=progress)
+        meta["baseline"] = {"config": base.config, "info": base.info}
+    visual = None
+    if "visual" in fs.meta:
+        meta["visual"] = fs.meta["visual"]
+        visual = {k: np.asarray(v) for k, v in fs.arrays.items() if k.startswith("nmf_")}
+    blinks = _fit_blinks(fs, utterances, seed=seed, meta=meta)
+    return FittedModel(generators=post, gv=gv_post, baseline=base, meta=meta, diagnostics=tree, blinks=blinks,
+                       visual=visual, take=take)
+
+
+def _training_meta(fs, utterances, *, seed: int, features_path) -> dict:
+    """The model metadata that describes the training data: features, settings, seed, what was fitted on."""
+    from ..models.process import take_to_take_sd
+
+    used = range(len(fs.utterances)) if utterances is None else utterances
     meta = {"features": {"path": None if features_path is None else str(features_path),
                          "corpus": fs.meta.get("corpus"), "content_sha256": fs.content_hash(),
                          "n_utterances": len(fs.utterances) if utterances is None else len(utterances)},
@@ -147,48 +250,41 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
             "phone_means_s": fs.meta.get("phone_means_s", {}), "acoustic_settings": fs.meta.get("settings", {}),
             "seed": seed, "jax_settings": _jax_settings(),
             # what the model was fitted on, so that evaluation can score held-out sentences only
-            "training": {"utterances": sorted(fs.utterances[k]["id"] for k in
-                                              (range(len(fs.utterances)) if utterances is None else utterances)),
-                         "sentences": sorted({fs.utterances[k]["sentence"] for k in
-                                              (range(len(fs.utterances)) if utterances is None else utterances)})}}
-    from ..models.process import take_to_take_sd
-
+            "training": {"utterances": sorted(fs.utterances[k]["id"] for k in used),
+                         "sentences": sorted({fs.utterances[k]["sentence"] for k in used})}}
     # scale of the process draws of the ramps-only generators' variants (the take model needs none)
     meta["process"] = take_to_take_sd(fs, utterances)
-    meta["inputs"] = inputs
-    take = None
-    if inputs == "neutral":
-        take = _fit_take(fs, utterances, key=k_take, method=method, config=take_config,
-                         steps=steps if take_steps is None else take_steps, num_draws=num_draws,
-                         num_warmup=num_warmup, num_samples=num_samples, progress=progress, meta=meta)
-    if gv:
-        g = fit_gv(data, key=k_gv, num_warmup=gv_warmup, num_samples=gv_samples)
-        gv_post = g.posterior
-        meta["gv"] = {"settings": g.settings, "divergences": g.divergences, "rhat_mu_max": g.rhat_mu_max,
-                      "ess_mu_min": g.ess_mu_min, "wall_s": g.wall_s}
-        if g.divergences or (np.isfinite(g.rhat_mu_max) and g.rhat_mu_max > 1.05):
-            warnings.warn(f"GV posterior: {g.divergences} divergences, worst r-hat {g.rhat_mu_max:.3f}",
-                          DiagnosticsWarning, stacklevel=2)
-    if baseline:
-        base = fit_baseline(data, key=k_base, steps=baseline_steps, progress=progress)
-        meta["baseline"] = {"config": base.config, "info": base.info}
-    blinks, visual = None, None
-    if "visual" in fs.meta:
-        meta["visual"] = fs.meta["visual"]
-        visual = {k: np.asarray(v) for k, v in fs.arrays.items() if k.startswith("nmf_")}
-    if fs.blinks is not None:
-        from ..models.blinks import fit_blink_posterior
+    return meta
 
-        takes = blink_takes(fs, utterances)
-        if takes:
-            bf = fit_blink_posterior(takes, seed=seed, pooling="style")
-            blinks = bf.posterior
-            meta["blinks"] = {"settings": bf.settings, "warnings": list(bf.warnings),
-                              "acceptance": np.asarray(bf.acceptance).tolist(), "wall_s": bf.wall_s}
-            for w in bf.warnings:
-                warnings.warn(f"blink posterior: {w}", DiagnosticsWarning, stacklevel=2)
-    return FittedModel(generators=post, gv=gv_post, baseline=base, meta=meta, diagnostics=tree, blinks=blinks,
-                       visual=visual, take=take)
+
+def _fit_gv(data, *, key, fit: FitConfig, meta: dict):
+    """The GV posterior (its NUTS diagnostics in ``meta["gv"]``, a warning when they look bad)."""
+    from ..models.gv import fit_gv
+
+    g = fit_gv(data, key=key, num_warmup=fit.gv_warmup, num_samples=fit.gv_samples)
+    meta["gv"] = {"settings": g.settings, "divergences": g.divergences, "rhat_mu_max": g.rhat_mu_max,
+                  "ess_mu_min": g.ess_mu_min, "wall_s": g.wall_s}
+    if g.divergences or (np.isfinite(g.rhat_mu_max) and g.rhat_mu_max > 1.05):
+        warnings.warn(f"GV posterior: {g.divergences} divergences, worst r-hat {g.rhat_mu_max:.3f}",
+                      DiagnosticsWarning, stacklevel=3)
+    return g.posterior
+
+
+def _fit_blinks(fs, utterances, *, seed: int, meta: dict):
+    """The blink posterior of the takes with motion (None without any; settings in ``meta["blinks"]``)."""
+    if fs.blinks is None:
+        return None
+    from ..models.blinks import fit_blink_posterior
+
+    takes = blink_takes(fs, utterances)
+    if not takes:
+        return None
+    bf = fit_blink_posterior(takes, seed=seed, pooling="style")
+    meta["blinks"] = {"settings": bf.settings, "warnings": list(bf.warnings),
+                      "acceptance": np.asarray(bf.acceptance).tolist(), "wall_s": bf.wall_s}
+    for w in bf.warnings:
+        warnings.warn(f"blink posterior: {w}", DiagnosticsWarning, stacklevel=3)
+    return bf.posterior
 
 
 def _fit_take(fs, utterances, *, key, method, config, steps, num_draws, num_warmup, num_samples, progress, meta):

@@ -20,6 +20,7 @@ class SVIResult(NamedTuple):
 
 def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.01, num_draws: int = 400,
             guide: str = "normal", init_scale: float = 0.05, progress: bool = False) -> SVIResult:
+    # over 60 lines: an 18-line docstring; the body (~45 lines) is the guide choice, one compiled step loop with its progress bar, and the draws
     """Fit ``model`` with an autoguide and return posterior draws.
 
     Parameters

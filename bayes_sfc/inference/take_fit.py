@@ -122,6 +122,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
              nuts_hidden: str = "sample", nuts_mass: str = "identity",
              nuts_precision: str = "float64") -> tuple[TakePosterior, dict]:
+    # over 60 lines: a 31-line docstring (every NUTS option); the body (~35 lines) dispatches to fit_svi / _nuts_draws
     """Fit the take model to ``td`` by SVI or NUTS.
 
     For NUTS, ``nuts_init="svi"`` (default) starts each chain at a different draw of an SVI fit of

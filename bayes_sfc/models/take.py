@@ -190,6 +190,7 @@ JITTER = 1e-4
 
 def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: int, *, actor_on: float = 1.0,
                  sentence_on: float = 1.0, xp=None, dense: bool = True):
+    # over 60 lines: the model's design for one feature group: inputs, hidden features, design columns, θ prior and take covariance share the same index arithmetic (see the GROUPS layout); the dense and structured forms differ in a few lines
     """Design, target, mask and take covariance of feature group ``g`` for the takes of one bucket.
 
     Returns X (U, n·Dg, Dg·q), z (U, n·Dg), m (U, n·Dg), the covariance B (U, n·Dg, n·Dg), the prior

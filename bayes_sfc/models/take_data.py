@@ -178,33 +178,14 @@ def build_take_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None, 
     values' sd), so that a fold's training and test layouts agree.
     """
     use = set(range(len(fs.utterances))) if utterances is None else {int(k) for k in utterances}
-    ref = neutral_reference(fs, among=use)
-    neutral = fs.neutral_style
-    takes, dropped = [], []
-    for k in sorted(use):
-        u = fs.utterances[k]
-        if u["style"] == neutral:
-            continue
-        pi = paired_input(fs, k, ref)
-        if pi is None:
-            dropped.append(u["id"])
-            continue
-        takes.append((k, pi[0], pi[1]))
-    if not takes:
-        from ..errors import InputError
-
-        raise InputError(None, "no expressive take has a neutral take of the same actor and sentence: "
-                               "the take model needs paired neutral / expressive takes")
+    takes, dropped = _paired_takes(fs, use)
     actors = tuple(actors or sorted({fs.utterances[k]["actor"] for k, _, _ in takes}))
     styles = tuple(styles or sorted({fs.utterances[k]["style"] for k, _, _ in takes}))
     sentences = tuple(sentences or sorted({fs.utterances[k]["sentence"] for k, _, _ in takes}))
     takes = [t for t in takes if fs.utterances[t[0]]["style"] in styles]
     ys = {k: _raw_values(fs, k) for k, _, _ in takes}
     if scale is None:
-        allv = np.concatenate([ys[k] for k, _, _ in takes])
-        sd = np.nanstd(allv, axis=0)
-        sd[:3] = np.nanstd(allv[:, :3])
-        scale = np.where(np.isfinite(sd) & (sd > 1e-6), sd, 1.0)
+        scale = _output_scale(np.concatenate([ys[k] for k, _, _ in takes]))
     U, N = len(takes), max(fs.utterances[k]["n_syllables"] for k, _, _ in takes)
     Y = np.zeros((U, N, 5))
     M = np.zeros((U, N, 5), bool)
@@ -234,6 +215,36 @@ def build_take_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None, 
     return TakeData(Y=Y, M=M, X=X, XM=XM, P=P, length=length, style=style, actor=actor, sentence=sent, utt=utt,
                     neutral_utt=nutt, scale=np.asarray(scale, float), actors=actors, styles=styles,
                     sentences=sentences, dropped=tuple(dropped))
+
+
+def _paired_takes(fs: FeatureSet, use: set) -> tuple[list, list]:
+    """(utterance, neutral input, neutral utterance) of every expressive take in ``use`` with a neutral
+    take of the same actor and sentence, and the ids of those without (InputError if none has one)."""
+    ref = neutral_reference(fs, among=use)
+    neutral = fs.neutral_style
+    takes, dropped = [], []
+    for k in sorted(use):
+        u = fs.utterances[k]
+        if u["style"] == neutral:
+            continue
+        pi = paired_input(fs, k, ref)
+        if pi is None:
+            dropped.append(u["id"])
+            continue
+        takes.append((k, pi[0], pi[1]))
+    if not takes:
+        from ..errors import InputError
+
+        raise InputError(None, "no expressive take has a neutral take of the same actor and sentence: "
+                               "the take model needs paired neutral / expressive takes")
+    return takes, dropped
+
+
+def _output_scale(values: np.ndarray) -> np.ndarray:
+    """Output scales (5,): each output's sd over ``values`` (n, 5), one sd shared by the three f0 points."""
+    sd = np.nanstd(values, axis=0)
+    sd[:3] = np.nanstd(values[:, :3])
+    return np.where(np.isfinite(sd) & (sd > 1e-6), sd, 1.0)
 
 
 def buckets(data: TakeData, *, n_buckets: int = 3) -> list[dict]:

@@ -199,6 +199,20 @@ def render_video(motions, out_path, *, audio=None, fps: float | None = None, tit
     """
     t0 = time.perf_counter()
     out = Path(out_path)
+    ms, titles, fps = _checked_inputs(motions, out, audio=audio, titles=titles, fps=fps)
+    duration = max(float(m.times[-1]) for m, _ in ms)
+    if audio is not None:
+        duration = max(duration, _audio_duration(audio))
+    times = frame_times(duration, fps)
+    states = _states(ms, times)
+    fig = _Figure(len(ms), width, titles, show_time)
+    _write_animation(fig, states, times, out, fps=fps, audio=audio, head_gain=head_gain, progress=progress)
+    return RenderResult(path=out, n_frames=len(times), fps=fps, size=fig.size, duration_s=len(times) / fps,
+                        audio=audio is not None, elapsed_s=time.perf_counter() - t0, bytes=out.stat().st_size)
+
+
+def _checked_inputs(motions, out: Path, *, audio, titles, fps):
+    """The loaded motions, titles and frame rate of :func:`render_video`, or its typed errors."""
     suffix = out.suffix.lower()
     if suffix not in SUFFIXES:
         raise OutputError(out, f"unsupported video format {out.suffix or '(no suffix)'!r}; use .mp4 or .gif")
@@ -218,12 +232,12 @@ def render_video(motions, out_path, *, audio=None, fps: float | None = None, tit
     fps = float(fps)
     if not (np.isfinite(fps) and 0 < fps <= 240):
         raise InputError(None, f"frame rate must be in (0, 240], got {fps}")
-    duration = max(float(m.times[-1]) for m, _ in ms)
-    if audio is not None:
-        duration = max(duration, _audio_duration(audio))
-    times = frame_times(duration, fps)
-    states = _states(ms, times)
-    fig = _Figure(len(ms), width, titles, show_time)
+    return ms, titles, fps
+
+
+def _write_animation(fig, states, times, out: Path, *, fps: float, audio, head_gain: float, progress: bool) -> None:
+    """Draw every frame into ``out`` atomically (GIF by Pillow; MP4 by ffmpeg, then remuxed with ``audio``)."""
+    suffix = out.suffix.lower()
     exe = ffmpeg_exe() if suffix == ".mp4" else None
 
     import matplotlib as mpl
@@ -269,8 +283,6 @@ def render_video(motions, out_path, *, audio=None, fps: float | None = None, tit
         pbar.close()
         if anim is not None:
             anim._draw_was_started = True      # a failed save must not add matplotlib's "never rendered" warning
-    return RenderResult(path=out, n_frames=len(times), fps=fps, size=fig.size, duration_s=len(times) / fps,
-                        audio=audio is not None, elapsed_s=time.perf_counter() - t0, bytes=out.stat().st_size)
 
 
 def _finish_mp4(exe, video: Path, audio: Path | None, dst: Path) -> None:

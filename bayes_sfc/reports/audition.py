@@ -82,20 +82,26 @@ def build(ctx: ReportContext) -> Report:
                "variants_per_style": 3, "media_elements": len(items), "media_with_duration": len(ok),
                "face_previews": page.videos, "abx_trials": page.trials, "seed": seed, "fast": fast,
                "elapsed_s": time.perf_counter() - t0, "screenshots": [shot.name, abx.name]}
-    md = "\n".join([
+    md = _markdown(metrics, out=out, ready=ready)
+    return Report(metrics, md, {"page": shot.name, "abx": abx.name})
+
+
+def _markdown(m: dict, *, out: Path, ready) -> str:
+    """The report's page: what was fitted and converted, what Chromium saw, the two screenshots."""
+    n_sent, steps, held, fast, seed = m["sentences"], m["steps"], m["held_out"], m["fast"], m["seed"]
+    return "\n".join([
         "# Audition page", "",
         f"Made by `bayes-sfc report audition --out {out}`{' --fast' if fast else ''} (seed {seed}).", "",
         f"A model fitted on the first {n_sent} sentences of the embedded corpus but `{held}` ({steps} SVI steps) "
-        f"converted the held-out neutral take `{take.id}` (with its motion) into three lines, 3 variants each: "
+        f"converted the held-out neutral take `{m['take']}` (with its motion) into three lines, 3 variants each: "
         + "; ".join(("blend " + " / ".join(f"{k} {w:g}" for k, w in b.items()) if b else f"{s}")
                     + f" at intensity {i:g}"
                     for s, i, b in LINES)
         + ". `bayes-sfc audition` made the page, headless Chromium loaded it.", "",
-        f"- media elements on the page: {len(items)}; with a finite duration > 0 once loaded: {len(ok)} "
+        f"- media elements on the page: {m['media_elements']}; with a finite duration > 0 once loaded: {m['media_with_duration']} "
         f"(`body[data-media]` = {ready});",
-        f"- face previews (MP4 with the variant's audio): {page.videos}; blind A/B/X trials: {page.trials};",
+        f"- face previews (MP4 with the variant's audio): {m['face_previews']}; blind A/B/X trials: {m['abx_trials']};",
         "", "![audition page](audition_screenshot.png)", "",
         "The blind A/B/X page (labels hidden; answers downloaded as JSON):", "",
         "![A/B/X page](audition_abx_screenshot.png)", ""])
-    return Report(metrics, md, {"page": shot.name, "abx": abx.name})
 

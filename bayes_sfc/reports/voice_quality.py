@@ -376,26 +376,38 @@ def build(ctx: ReportContext) -> Report:
     y, sr = three_second_line(corpus)
     metrics["speed"] = vocoder_speed(y, sr)
 
-    L = lres
-    md += ["## 1. eGeMAPS listener on real held-out takes", "",
-           f"openSMILE eGeMAPS v02 functionals (88), z-scored per speaker over the training takes, logistic "
-           f"regression with C chosen by leave-one-sentence-out CV on the training sentences; 4 sentence folds "
-           f"(seed {seed}), {L['n_test_takes']} held-out expressive takes, 6 emotions "
-           f"(majority-class accuracy {L['chance_accuracy']:.2f}).", "",
-           "| features | columns | accuracy | macro-F1 | C per fold |", "|---|---|---|---|---|",
-           f"| all eGeMAPS | 88 | {L['full']['accuracy']:.2f} | {L['full']['macro_f1']:.2f} | "
-           f"{', '.join(f'{c:g}' for c in L['full']['C_per_fold'])} |",
-           f"| prosody only (F0, loudness, temporal) | {L['n_prosody_columns']} | {L['prosody']['accuracy']:.2f} | "
-           f"{L['prosody']['macro_f1']:.2f} | {', '.join(f'{c:g}' for c in L['prosody']['C_per_fold'])} |", "",
-           "Per-emotion F1 (all / prosody only): " + ", ".join(
-               f"{s} {L['full']['f1'][s]:.2f} / {L['prosody']['f1'][s]:.2f}" for s in L['full']['labels']) + ".", "",
-           "Prosody-only columns: " + ", ".join(f"`{c}`" for c in L["prosody_columns"]) + ".", ""]
-    P = metrics["paired_voice_quality"]
-    md += ["## 2. Paired voice-quality differences (expressive − neutral, same actor and sentence)", "",
-           "Per syllable nucleus (Praat: spectrum of voiced frames, `To Harmonicity (cc)`, Burg formants), "
-           "aligned to the neutral take's syllables, averaged per take, then mean ± se over takes. "
-           "Alpha ratio is eGeMAPS's (50–1000 Hz over 1–5 kHz): a brighter, tenser voice has a *lower* alpha ratio.",
-           "", "| emotion | who | takes | " + " | ".join(SHOWN) + " |", "|---|---|---|" + "---|" * len(SHOWN)]
+    md += _listener_md(metrics["listener"], seed)
+    md += _paired_md(metrics["paired_voice_quality"])
+    md += _copy_md(metrics["copy_synthesis"])
+    md += _tilt_md(metrics["tilt"])
+    md += _speed_md(metrics["speed"])
+    return Report(metrics, "\n".join(md) + "\n", {})
+
+
+def _listener_md(L: dict, seed: int) -> list[str]:
+    """Section 1: the eGeMAPS listener on real held-out takes."""
+    return ["## 1. eGeMAPS listener on real held-out takes", "",
+            f"openSMILE eGeMAPS v02 functionals (88), z-scored per speaker over the training takes, logistic "
+            f"regression with C chosen by leave-one-sentence-out CV on the training sentences; 4 sentence folds "
+            f"(seed {seed}), {L['n_test_takes']} held-out expressive takes, 6 emotions "
+            f"(majority-class accuracy {L['chance_accuracy']:.2f}).", "",
+            "| features | columns | accuracy | macro-F1 | C per fold |", "|---|---|---|---|---|",
+            f"| all eGeMAPS | 88 | {L['full']['accuracy']:.2f} | {L['full']['macro_f1']:.2f} | "
+            f"{', '.join(f'{c:g}' for c in L['full']['C_per_fold'])} |",
+            f"| prosody only (F0, loudness, temporal) | {L['n_prosody_columns']} | {L['prosody']['accuracy']:.2f} | "
+            f"{L['prosody']['macro_f1']:.2f} | {', '.join(f'{c:g}' for c in L['prosody']['C_per_fold'])} |", "",
+            "Per-emotion F1 (all / prosody only): " + ", ".join(
+                f"{s} {L['full']['f1'][s]:.2f} / {L['prosody']['f1'][s]:.2f}" for s in L['full']['labels']) + ".", "",
+            "Prosody-only columns: " + ", ".join(f"`{c}`" for c in L["prosody_columns"]) + ".", ""]
+
+
+def _paired_md(P: dict) -> list[str]:
+    """Section 2: paired voice-quality differences, expected against measured."""
+    md = ["## 2. Paired voice-quality differences (expressive − neutral, same actor and sentence)", "",
+          "Per syllable nucleus (Praat: spectrum of voiced frames, `To Harmonicity (cc)`, Burg formants), "
+          "aligned to the neutral take's syllables, averaged per take, then mean ± se over takes. "
+          "Alpha ratio is eGeMAPS's (50–1000 Hz over 1–5 kHz): a brighter, tenser voice has a *lower* alpha ratio.",
+          "", "| emotion | who | takes | " + " | ".join(SHOWN) + " |", "|---|---|---|" + "---|" * len(SHOWN)]
     for s, e in P["styles"].items():
         for who in [w for w in e if w not in ("expectation",)]:
             r = e[who]
@@ -408,13 +420,17 @@ def build(ctx: ReportContext) -> Report:
             md.append(f"| {s} | {f} | {a['expected']}{' (?)' if a['uncertain_expectation'] else ''} | "
                       f"{_f(a['measured'], 2)} | {'yes' if a['agrees'] else 'no' if a['agrees'] is not None else '–'} |")
     md += ["", f"{P['agreement']['agree']} of {P['agreement']['checked']} expectations agree in sign.", ""]
-    C = metrics["copy_synthesis"]
-    md += ["## 3. Copy synthesis: does the vocoder move emotions?", "",
-           f"Each held-out expressive take ({C['n_takes']}) resynthesised with its own Praat f0 and no time change. "
-           "Distance: mean |Δz| of the eGeMAPS functionals (z = per-speaker z-score with the fold's training "
-           f"takes). Listener (all eGeMAPS) accuracy on the originals: {_f(C['original_accuracy'])}.", "",
-           "| vocoder | mean abs dz (88) | prosody cols | other cols | unchanged answers | accuracy on copies |",
-           "|---|---|---|---|---|---|"]
+    return md
+
+
+def _copy_md(C: dict) -> list[str]:
+    """Section 3: copy synthesis by WORLD and PSOLA, seen by the listener."""
+    md = ["## 3. Copy synthesis: does the vocoder move emotions?", "",
+          f"Each held-out expressive take ({C['n_takes']}) resynthesised with its own Praat f0 and no time change. "
+          "Distance: mean |Δz| of the eGeMAPS functionals (z = per-speaker z-score with the fold's training "
+          f"takes). Listener (all eGeMAPS) accuracy on the originals: {_f(C['original_accuracy'])}.", "",
+          "| vocoder | mean abs dz (88) | prosody cols | other cols | unchanged answers | accuracy on copies |",
+          "|---|---|---|---|---|---|"]
     for v in ("world", "psola"):
         r = C[v]
         md.append(f"| {v.upper()} | {r['egemaps_mean_abs_dz']:.3f} | {r['egemaps_mean_abs_dz_prosody']:.3f} | "
@@ -430,21 +446,24 @@ def build(ctx: ReportContext) -> Report:
            "In a probe on 15 takes, Harvest instead of DIO f0, a 1 ms frame period, or keeping the original "
            "waveform in unvoiced stretches each reduced the WORLD distance by 5–10 % only (0.43 to 0.39–0.41; "
            "PSOLA 0.18 on the same takes): not adopted.", ""]
-    T = metrics["tilt"]
-    md += ["", "## 4. A tilt change rendered by WORLD, measured back", "",
-           f"Random tilts U(−{T['max_tilt_db_per_oct']:g}, {T['max_tilt_db_per_oct']:g}) dB/octave per nucleus "
-           f"(pivot 1 kHz) on {len(T['takes'])} takes ({T['nuclei']} nuclei); requested = the change the tilt makes "
-           "to WORLD's envelope at the nucleus's voiced frames, measured = Praat-side measure of the tilted minus the "
-           "unmodified WORLD copy.", "",
-           "| measure | RMSE (dB) | correlation | mean abs requested (dB) | bias (dB) |", "|---|---|---|---|---|"]
+    return md
+
+
+def _tilt_md(T: dict) -> list[str]:
+    """Section 4: a spectral-tilt change rendered by WORLD, measured back."""
+    md = ["", "## 4. A tilt change rendered by WORLD, measured back", "",
+          f"Random tilts U(−{T['max_tilt_db_per_oct']:g}, {T['max_tilt_db_per_oct']:g}) dB/octave per nucleus "
+          f"(pivot 1 kHz) on {len(T['takes'])} takes ({T['nuclei']} nuclei); requested = the change the tilt makes "
+          "to WORLD's envelope at the nucleus's voiced frames, measured = Praat-side measure of the tilted minus the "
+          "unmodified WORLD copy.", "",
+          "| measure | RMSE (dB) | correlation | mean abs requested (dB) | bias (dB) |", "|---|---|---|---|---|"]
     for k in ("alpha_ratio", "hammarberg"):
         r = T[k]
         md.append(f"| {k} | {r['rmse_db']:.2f} | {r['correlation']:.3f} | {r['mean_requested_abs_db']:.2f} | "
                   f"{r['bias_db']:.2f} |")
     md += ["", f"Correlation of the requested tilt (dB/octave) with the measured alpha-ratio change: "
                f"{T['corr_tilt_vs_measured_alpha']:.3f}.", ""]
-    md += _speed_md(metrics["speed"])
-    return Report(metrics, "\n".join(md) + "\n", {})
+    return md
 
 
 def _speed_md(s: dict) -> list[str]:

@@ -36,7 +36,7 @@ import logging
 import re
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from ..errors import BayesSfcError, InputError
@@ -115,41 +115,45 @@ def read_script(path) -> list[BatchLine]:
     base = path.resolve().parent
     lines, seen = [], set()
     for k, raw in enumerate(rows, start=2):           # row 1 is the header
-        r = {(a or "").strip().lower(): (b or "").strip() if isinstance(b, str) else "" for a, b in raw.items()}
-        style = r.get("attitude") or r.get("style") or ""
-        problems = []
-
-        def num(key, default):
-            v = r.get(key, "")
-            if v == "":
-                return default
-            try:
-                return int(v)
-            except ValueError:
-                problems.append(f"{key} {v!r} is not an integer")
-                return default
-
-        samples, seed = num("samples", 5), num("seed", 0)
-        if samples < 1:
-            problems.append(f"samples must be at least 1, got {samples}")
-        for key in _REQUIRED:
-            if not (style if key == "attitude" else r.get(key)):
-                problems.append(f"empty {key}")
-
-        def res(v):
-            return None if not v else str(p if (p := Path(v)).is_absolute() else base / p)
-
-        wav = res(r.get("wav"))
-        name = _safe(r.get("name") or f"{Path(r.get('wav') or 'line').stem}_{style or 'style'}_seed{seed}")
-        if name in seen:
-            name = f"{name}_row{k}"
-        seen.add(name)
-        lines.append(BatchLine(row=k, name=name, wav=wav or "", textgrid=res(r.get("textgrid")) or "",
-                               motion=res(r.get("motion")), style=style, samples=samples, seed=seed,
-                               actor=r.get("actor") or None,
-                               problem=f"row {k}: " + "; ".join(problems) if problems else None))
+        line = _script_line(k, raw, base)
+        if line.name in seen:
+            line = replace(line, name=f"{line.name}_row{k}")
+        seen.add(line.name)
+        lines.append(line)
     return lines
 
+
+def _script_line(k: int, raw: dict, base: Path) -> BatchLine:
+    """Row ``k`` of a batch script as a :class:`BatchLine` (relative paths from ``base``; what is wrong
+    with the row in ``problem``, the line kept)."""
+    r = {(a or "").strip().lower(): (b or "").strip() if isinstance(b, str) else "" for a, b in raw.items()}
+    style = r.get("attitude") or r.get("style") or ""
+    problems = []
+
+    def num(key, default):
+        v = r.get(key, "")
+        if v == "":
+            return default
+        try:
+            return int(v)
+        except ValueError:
+            problems.append(f"{key} {v!r} is not an integer")
+            return default
+
+    samples, seed = num("samples", 5), num("seed", 0)
+    if samples < 1:
+        problems.append(f"samples must be at least 1, got {samples}")
+    for key in _REQUIRED:
+        if not (style if key == "attitude" else r.get(key)):
+            problems.append(f"empty {key}")
+
+    def res(v):
+        return None if not v else str(p if (p := Path(v)).is_absolute() else base / p)
+
+    name = _safe(r.get("name") or f"{Path(r.get('wav') or 'line').stem}_{style or 'style'}_seed{seed}")
+    return BatchLine(row=k, name=name, wav=res(r.get("wav")) or "", textgrid=res(r.get("textgrid")) or "",
+                     motion=res(r.get("motion")), style=style, samples=samples, seed=seed,
+                     actor=r.get("actor") or None, problem=f"row {k}: " + "; ".join(problems) if problems else None)
 
 def line_complete(out_dir, line: BatchLine, *, model_path=None) -> bool:
     """Whether ``out_dir`` already holds this line's finished conversion (same request, every hash right).
@@ -286,6 +290,7 @@ def _client(scheduler, workers, processes):
 
 def convert_batch(script, *, model, out, scheduler: str | None = None, workers: int | None = None,
                   processes: bool = True, force: bool = False, progress: bool = True, client=None) -> BatchResult:
+    # over 60 lines: a 27-line docstring; the body (~40 lines) is checks, then named steps (_triage, _run_lines) and the report
     """Convert every line of ``script`` into ``out/<name>/`` on Dask; write ``out/batch_report.json``.
 
     Parameters
@@ -315,7 +320,6 @@ def convert_batch(script, *, model, out, scheduler: str | None = None, workers: 
 
     from ..io import atomic_write_json
     from ..models.store import load_model
-    from ..progress import bar
 
     t0 = time.perf_counter()
     script = Path(script)
@@ -327,45 +331,18 @@ def convert_batch(script, *, model, out, scheduler: str | None = None, workers: 
     if out.exists() and not out.is_dir():
         raise InputError(out, "output exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    results: dict[int, dict] = {}
-    todo = []
-    for ln in lines:
-        if ln.problem is not None:          # an unusable row fails here, without a worker
-            results[ln.row] = {"row": ln.row, "name": ln.name, "out": str(out / ln.name), "status": "failed",
-                               "error": ln.problem, "elapsed_s": 0.0}
-            log.warning("line %s (row %d) failed: %s", ln.name, ln.row, ln.problem)
-        elif not force and line_complete(out / ln.name, ln, model_path=model_path):
-            results[ln.row] = {"row": ln.row, "name": ln.name, "out": str(out / ln.name), "status": "skipped",
-                               "error": None, "elapsed_s": 0.0}
-        else:
-            todo.append(ln)
+    results, todo = _triage(lines, out, model_path=model_path, force=force)
     log.info("%d lines in %s: %d to convert, %d already complete", len(lines), script, len(todo),
              sum(r["status"] == "skipped" for r in results.values()))
-    cluster = own = None
     n_workers = None
     if todo:
+        own = cluster = None
         if client is None:
             n_workers = workers or max(1, min(2, os.cpu_count() or 1))
             own, cluster = _client(scheduler, n_workers, processes)
-        c = client or own
-        from distributed import as_completed
-
         try:
-            futs = {c.submit(convert_line, asdict(ln), model_path=model_path, digest=digest, out_root=str(out),
-                             force=force, pure=False, key=f"bayes_sfc-line-{ln.row}-{ln.name}-{time.time_ns()}"): ln
-                    for ln in todo}
-            with bar(total=len(futs), desc="lines", unit="line", enabled=progress) as pbar:
-                for f in as_completed(futs):
-                    ln = futs[f]
-                    try:
-                        r = f.result()
-                    except Exception as e:  # noqa: BLE001 -- a worker lost mid-line is that line's failure
-                        r = {"row": ln.row, "name": ln.name, "out": str(out / ln.name), "status": "failed",
-                             "error": f"{type(e).__name__}: {' '.join(str(e).split())}", "elapsed_s": None}
-                    results[ln.row] = r
-                    pbar.update(1)
-                    if r["status"] == "failed":
-                        log.warning("line %s (row %d) failed: %s", ln.name, ln.row, r["error"])
+            results.update(_run_lines(client or own, todo, out, model_path=model_path, digest=digest, force=force,
+                                      progress=progress))
         finally:
             if own is not None:
                 own.close()
@@ -380,3 +357,48 @@ def convert_batch(script, *, model, out, scheduler: str | None = None, workers: 
               "lines_per_minute": (60.0 * counts["done"] / elapsed) if elapsed > 0 and counts["done"] else None}
     atomic_write_json(out / REPORT_NAME, report)
     return BatchResult(out=out, report=report, lines=rows)
+
+
+def _line_record(ln, out: Path, status: str, error, elapsed_s) -> dict:
+    return {"row": ln.row, "name": ln.name, "out": str(out / ln.name), "status": status, "error": error,
+            "elapsed_s": elapsed_s}
+
+
+def _triage(lines, out: Path, *, model_path: str, force: bool) -> tuple[dict, list]:
+    """Records of the lines settled without a worker (unusable rows: failed; complete ones: skipped)
+    by row, and the lines left to convert."""
+    results: dict[int, dict] = {}
+    todo = []
+    for ln in lines:
+        if ln.problem is not None:          # an unusable row fails here, without a worker
+            results[ln.row] = _line_record(ln, out, "failed", ln.problem, 0.0)
+            log.warning("line %s (row %d) failed: %s", ln.name, ln.row, ln.problem)
+        elif not force and line_complete(out / ln.name, ln, model_path=model_path):
+            results[ln.row] = _line_record(ln, out, "skipped", None, 0.0)
+        else:
+            todo.append(ln)
+    return results, todo
+
+
+def _run_lines(client, todo, out: Path, *, model_path: str, digest: str, force: bool, progress: bool) -> dict:
+    """Convert ``todo`` on ``client``'s workers; one record per line by row (a lost worker fails its line only)."""
+    from distributed import as_completed
+
+    from ..progress import bar
+
+    results: dict[int, dict] = {}
+    futs = {client.submit(convert_line, asdict(ln), model_path=model_path, digest=digest, out_root=str(out),
+                          force=force, pure=False, key=f"bayes_sfc-line-{ln.row}-{ln.name}-{time.time_ns()}"): ln
+            for ln in todo}
+    with bar(total=len(futs), desc="lines", unit="line", enabled=progress) as pbar:
+        for f in as_completed(futs):
+            ln = futs[f]
+            try:
+                r = f.result()
+            except Exception as e:  # noqa: BLE001 -- a worker lost mid-line is that line's failure
+                r = _line_record(ln, out, "failed", f"{type(e).__name__}: {' '.join(str(e).split())}", None)
+            results[ln.row] = r
+            pbar.update(1)
+            if r["status"] == "failed":
+                log.warning("line %s (row %d) failed: %s", ln.name, ln.row, r["error"])
+    return results

@@ -22,32 +22,18 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
     model reads of the neutral input
     (:func:`bayes_sfc.synthesis.convert.neutral_take_input`; take model only).
     """
-    import jax
     from matplotlib import colormaps
     from matplotlib.figure import Figure       # no pyplot: a third of a second less at a cold start
 
     from ..features.acoustic import measure_pitch
-    from ..models.posterior import POINT_COORDS, predict_contours
+    from ..models.posterior import POINT_COORDS
     from .control import mix_label
     from .psola import sound
 
     n = inp.utt.n_syllables
     x = (np.arange(n)[:, None] + np.asarray(POINT_COORDS)[None]).ravel()
-    take = getattr(model, "take", None)
-    if take is not None:       # the take model's contour mean given this neutral input
-        from ..models.take_posterior import predict_take
-
-        v = predict_take(take, take_input, actor=actor, style=None if blend else style,
-                         key=jax.random.PRNGKey(seed), kind="mean", num_draws=band_draws, intensity=intensity,
-                         blend=blend)[:, :, :3]
-        band_label = "90 % band of the take model's contour mean (no take effects)"
-        line_label = "lines: variant targets, posterior-predictive takes"
-    else:
-        ds = predict_contours(model.generators, n, actor=actor, style=style, key=jax.random.PRNGKey(seed),
-                              num_draws=band_draws)
-        v = ds["melody"].values
-        band_label = "90 % band of the mean contour (before GV and process draws)"
-        line_label = "lines: targets after GV"
+    v, band_label, line_label = _band_draws(model, n, style=style, actor=actor, seed=seed, band_draws=band_draws,
+                                            intensity=intensity, blend=blend, take_input=take_input)
     v = v.reshape(v.shape[0], -1)
     lo, hi = np.quantile(v, [0.05, 0.95], axis=0)
     fig = Figure(figsize=(9, 6.5))
@@ -80,3 +66,28 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
     a2.grid(alpha=0.3)
     fig.tight_layout()
     return fig
+
+
+def _band_draws(model, n: int, *, style, actor, seed: int, band_draws: int, intensity: float, blend, take_input):
+    """Draws (draws, n, 3) of the f0 contour mean the band shows (3 points per syllable), and the labels
+    of the band and of the lines."""
+    import jax
+
+    from ..models.posterior import predict_contours
+
+    take = getattr(model, "take", None)
+    if take is not None:       # the take model's contour mean given this neutral input
+        from ..models.take_posterior import predict_take
+
+        v = predict_take(take, take_input, actor=actor, style=None if blend else style,
+                         key=jax.random.PRNGKey(seed), kind="mean", num_draws=band_draws, intensity=intensity,
+                         blend=blend)[:, :, :3]
+        band_label = "90 % band of the take model's contour mean (no take effects)"
+        line_label = "lines: variant targets, posterior-predictive takes"
+    else:
+        ds = predict_contours(model.generators, n, actor=actor, style=style, key=jax.random.PRNGKey(seed),
+                              num_draws=band_draws)
+        v = ds["melody"].values
+        band_label = "90 % band of the mean contour (before GV and process draws)"
+        line_label = "lines: targets after GV"
+    return v, band_label, line_label

@@ -160,6 +160,7 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
                        formant_warp=None, aperiodicity_db=None, times=None, f0_floor: float = 60.0,
                        f0_ceil: float = 600.0, f0_method: str = "dio", path=None,
                        analysis: WorldAnalysis | None = None) -> np.ndarray:
+    # over 60 lines: a 38-line docstring (every keyword); the body (~50 lines) is one WORLD analysis-modification-synthesis pass
     """WORLD resynthesis of ``y`` with a new f0 contour, the Warp and optional envelope changes.
 
     Parameters

@@ -101,11 +101,19 @@ def base_motion(phones, nucleus_mid, duration: float, rng: np.random.Generator) 
     duration : float
     rng : numpy Generator (keyed by actor and sentence)
     """
-    from scipy.ndimage import gaussian_filter1d
-
     grid = np.arange(0.0, duration + GRID_STEP, GRID_STEP)
     ch = {c: np.zeros_like(grid) for c in MOTION_CHANNELS}
-    # --- articulation
+    spread = _articulation(ch, grid, phones)
+    _head_and_brows(ch, grid, nucleus_mid, rng)      # the rng's draws in this order: head, then gaze
+    _gaze(ch, grid, duration, rng, spread)
+    values = np.stack([np.asarray(ch[c], dtype=float) for c in MOTION_CHANNELS], axis=1)
+    return BaseMotion(grid, values)
+
+
+def _articulation(ch: dict, grid, phones):
+    """Mouth and jaw channels from the phones' articulatory latents (in place); returns the lip spread."""
+    from scipy.ndimage import gaussian_filter1d
+
     tt, lat = [], {k: [] for k in _REST}
     for a, b, lab in phones:
         la = _latents(lab)
@@ -135,7 +143,11 @@ def base_motion(phones, nucleus_mid, duration: float, rng: np.random.Generator) 
     ch["cheekPuff"] = 0.01 + 0.05 * c
     for k, v in _CONST.items():
         ch[k] = np.full_like(grid, v)
-    # --- head: slow sway + nods on accented syllables
+    return s
+
+
+def _head_and_brows(ch: dict, grid, nucleus_mid, rng) -> None:
+    """Head: slow sway plus nods on accented syllables (a third, and the last); brows raised with the nods."""
     nuc = np.asarray(nucleus_mid, dtype=float)
     accented = rng.random(len(nuc)) < 1 / 3
     if len(nuc):
@@ -152,7 +164,12 @@ def base_motion(phones, nucleus_mid, duration: float, rng: np.random.Generator) 
     ch["browInnerUp"] = 0.08 + 0.06 * brow
     ch["browOuterUpLeft"] = 0.06 + 0.05 * brow
     ch["browOuterUpRight"] = 0.06 + 0.05 * brow
-    # --- gaze: fixations and fast saccades
+
+
+def _gaze(ch: dict, grid, duration: float, rng, spread) -> None:
+    """Gaze: fixations and fast saccades; the eye squint follows the lip spread."""
+    from scipy.ndimage import gaussian_filter1d
+
     starts = [0.0]
     while starts[-1] < duration:
         starts.append(starts[-1] + rng.uniform(0.4, 1.5))
@@ -166,10 +183,8 @@ def base_motion(phones, nucleus_mid, duration: float, rng: np.random.Generator) 
     ch["eyeLookDownLeft"] = ch["eyeLookDownRight"] = np.maximum(-vs, 0)
     ch["eyeLookOutLeft"] = ch["eyeLookInRight"] = np.maximum(hs, 0)
     ch["eyeLookInLeft"] = ch["eyeLookOutRight"] = np.maximum(-hs, 0)
-    ch["eyeSquintLeft"] = ch["eyeSquintLeft"] + 0.1 * s
-    ch["eyeSquintRight"] = ch["eyeSquintRight"] + 0.1 * s
-    values = np.stack([np.asarray(ch[c], dtype=float) for c in MOTION_CHANNELS], axis=1)
-    return BaseMotion(grid, values)
+    ch["eyeSquintLeft"] = ch["eyeSquintLeft"] + 0.1 * spread
+    ch["eyeSquintRight"] = ch["eyeSquintRight"] + 0.1 * spread
 
 
 def frame_times(duration: float) -> np.ndarray:
