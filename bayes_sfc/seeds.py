@@ -1,8 +1,18 @@
-"""The seed range shared by the CLI and the API.
+"""The seed range shared by the CLI and the API, and how one root key feeds every random consumer.
 
-A seed is an integer from 0 to 2³²−1 (:data:`SEED_MAX`): every random
-operation derives its key from it (``jax.random.PRNGKey(seed)``, numpy's
-``default_rng(seed)``, Praat's seed), and larger integers overflow some of them.
+A seed is an integer from 0 to 2³²−1 (:data:`SEED_MAX`): larger integers
+overflow ``jax.random.PRNGKey`` and some of numpy's and scikit-learn's seeds.
+
+One root per public call
+------------------------
+A public call that draws random numbers takes one root (a ``seed`` or a JAX
+``key``), splits it *once* into named subkeys (:func:`subkeys`) and hands each
+consumer its own: JAX draws take the subkey itself; numpy, emcee, scikit-learn
+and Praat take an integer seed or a generator derived from it
+(:func:`numpy_seed`, :func:`numpy_rng`, :func:`praat_key_seed`).  No stream is
+picked by a magic offset (``seed + 7``, ``fold_in(key, 7)``); ``fold_in`` is
+kept for true indices (variant *i*, fold *f*, group *g*), so that item *i* does
+not depend on how many items are drawn.
 """
 
 from __future__ import annotations
@@ -12,7 +22,8 @@ import numbers
 
 from .errors import InputError
 
-__all__ = ["SEED_MAX", "PRAAT_SEED_MAX", "check_seed", "praat_seed", "subkeys"]
+__all__ = ["SEED_MAX", "PRAAT_SEED_MAX", "check_seed", "praat_seed", "subkeys", "numpy_seed", "numpy_rng",
+           "praat_key_seed"]
 
 #: Largest seed accepted (2**32 - 1).
 SEED_MAX = 2 ** 32 - 1
@@ -69,3 +80,83 @@ def subkeys(key, names) -> dict:
     if isinstance(key, numbers.Integral):
         key = jax.random.PRNGKey(check_seed(key, name="seed"))
     return dict(zip(names, jax.random.split(key, len(names))))
+
+
+def _key_words(key) -> list[int]:
+    """The 32-bit words of a JAX key (typed or raw ``uint32``), as Python ints."""
+    import numpy as np
+
+    if isinstance(key, np.ndarray) and key.dtype == np.uint32:      # a raw key already on the host: no JAX call
+        data = key
+    else:
+        import jax      # lazy: seeds stays importable without JAX (the CLI's --help)
+
+        try:
+            data = jax.random.key_data(key)
+        except (TypeError, ValueError):     # a raw uint32 key
+            data = key
+    return [int(v) for v in np.asarray(data, dtype=np.uint64).ravel()]
+
+
+def numpy_seed(key, *, low: int = 0, high: int = SEED_MAX + 1) -> int:
+    """An integer seed in ``low`` … ``high``−1 derived from the JAX ``key`` (for numpy, emcee, scikit-learn ...).
+
+    The key's words are hashed by numpy's :class:`~numpy.random.SeedSequence`, so
+    neighbouring keys give unrelated seeds.  The default range is that of
+    :func:`check_seed` (a seed any public call accepts); Praat's is
+    :func:`praat_key_seed`.
+
+    Parameters
+    ----------
+    key : JAX PRNG key (typed, or raw ``uint32`` words)
+        A named subkey of the call's root (:func:`subkeys`), used for nothing else.
+    low, high : int, keyword-only
+        The half-open range of the seed.
+
+    Examples
+    --------
+    >>> k = subkeys(0, ("listener", "conversions"))
+    >>> numpy_seed(k["listener"]) == numpy_seed(k["listener"])
+    True
+    >>> numpy_seed(k["listener"]) != numpy_seed(k["conversions"])
+    True
+    >>> 0 <= numpy_seed(k["listener"]) <= SEED_MAX
+    True
+    """
+    import numpy as np
+
+    low, high = int(low), int(high)
+    if not 0 <= low < high <= SEED_MAX + 1:
+        raise ValueError(f"need 0 <= low < high <= {SEED_MAX + 1}, got low={low}, high={high}")
+    word = int(np.random.SeedSequence(_key_words(key)).generate_state(1, np.uint32)[0])
+    return low + word % (high - low)
+
+
+def numpy_rng(key):
+    """A :class:`numpy.random.Generator` seeded by every word of the JAX ``key`` (its own numpy stream).
+
+    ``default_rng([w0, w1])`` of the key's 32-bit words: the same key gives the
+    same stream, with the key's full entropy (64 bits for threefry keys).
+
+    Examples
+    --------
+    >>> k = subkeys(1, ("split", "ties"))
+    >>> float(numpy_rng(k["ties"]).random()) == float(numpy_rng(k["ties"]).random())
+    True
+    >>> float(numpy_rng(k["ties"]).random()) != float(numpy_rng(k["split"]).random())
+    True
+    """
+    import numpy as np
+
+    return np.random.default_rng(_key_words(key))
+
+
+def praat_key_seed(key) -> int:
+    """A Praat seed (1 … :data:`PRAAT_SEED_MAX` − 1) derived from the JAX ``key`` (:func:`numpy_seed`).
+
+    Examples
+    --------
+    >>> 1 <= praat_key_seed(subkeys(3, ("praat",))["praat"]) < PRAAT_SEED_MAX
+    True
+    """
+    return numpy_seed(key, low=1, high=PRAAT_SEED_MAX)

@@ -95,15 +95,16 @@ def run(args) -> int:
         print(f"      {style}: {len(rms)} variants in {res.out}/, output f0 off target by "
               f"{np.mean(rms):.2f} st RMS on average")
     print("[5/5] figures" + ("" if args.no_motion else " and a preview video"))
-    import jax
-
     from ..plots import posterior_bands
+    from ..seeds import subkeys
+
+    band_key = subkeys(args.seed, ("figures",))["figures"]      # its own subkey of the demo's seed
 
     figs = [save_figure(style_f0_by_length(fs), out / "f0_by_style_and_length.png")]
     actor = fs.actors[0]
     for group in ("melody", "rhythm", "energy"):
         figs.append(save_figure(posterior_bands(model.generators, n_syllables=10, actor=actor, group=group,
-                                                key=jax.random.PRNGKey(args.seed)),
+                                                key=band_key),
                                 out / f"posterior_{group}_10_syllables.png"))
     if not args.no_motion and src.motion is not None:
         from ..render.video import render_video

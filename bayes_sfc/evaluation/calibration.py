@@ -15,13 +15,27 @@ import numpy as np
 __all__ = ["ranks_of_truth", "uniformity_test"]
 
 
-def ranks_of_truth(draws, truth, *, seed: int = 0) -> np.ndarray:
-    """Rank of each ``truth`` value among ``draws`` (axis 0), 0 … S, ties broken at random."""
+def ranks_of_truth(draws, truth, *, seed: int = 0, key=None) -> np.ndarray:
+    """Rank of each ``truth`` value among ``draws`` (axis 0), 0 … S, ties broken at random.
+
+    The ties are broken with ``numpy.random.default_rng(seed)``, or, given ``key`` (a named JAX
+    subkey of the caller's root), with :func:`bayes_sfc.seeds.numpy_rng` of it (``seed`` is then unused).
+
+    Examples
+    --------
+    >>> ranks_of_truth(np.array([[0.0], [1.0], [2.0]]), np.array([1.5])).tolist()
+    [2]
+    """
     x = np.asarray(draws, float)
     t = np.asarray(truth, float)
     below = np.sum(x < t[None], axis=0)
     ties = np.sum(x == t[None], axis=0)
-    rng = np.random.default_rng(seed)
+    if key is not None:
+        from ..seeds import numpy_rng
+
+        rng = numpy_rng(key)
+    else:
+        rng = np.random.default_rng(seed)
     return (below + np.floor(rng.random(below.shape) * (ties + 1))).astype(int).ravel()
 
 

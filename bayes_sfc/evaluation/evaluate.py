@@ -122,7 +122,10 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     samples : int
         Posterior variants per converted line and style.
     seed : int
-        Seed of the posterior draws and conversions.
+        The root of every random draw, split once into named subkeys
+        (:func:`bayes_sfc.seeds.subkeys`): ``predictions`` (the key of the posterior
+        draws of the contour metrics), ``listener`` (the listener's scikit-learn
+        seed) and ``conversions`` (the seed of every ``convert`` call).
     num_draws : int
         Posterior draws for the contour metrics.
     workdir : path, optional
@@ -137,11 +140,13 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
         take (set ``oracle``, :mod:`bayes_sfc.evaluation.oracle`): the ceiling of
         conversion through the same synthesis path.
     """
-    import jax
-
+    from ..seeds import numpy_seed, subkeys
     from .heldout import predict_heldout
     from .variants_eval import real_spread
 
+    # one root, one split: predictions -> predict_heldout's key; listener -> its scikit-learn seed;
+    # conversions -> the seed of every convert call (variant i of a line keyed by (that seed, i))
+    keys = subkeys(seed, ("predictions", "listener", "conversions"))
     post = model.generators
     neutral = fs.neutral_style
     train, test, held = heldout_split(model, fs)
@@ -149,13 +154,13 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     unknown = sorted({fs.utterances[k]["style"] for k in test} - known)
     test_expr = [k for k in test if fs.utterances[k]["style"] != neutral and fs.utterances[k]["style"] in known]
     baselines = {"baseline": model.baseline} if model.baseline is not None else {}
-    preds = predict_heldout(fs, post, baselines, test_expr, key=jax.random.PRNGKey(seed), num_draws=num_draws,
+    preds = predict_heldout(fs, post, baselines, test_expr, key=keys["predictions"], num_draws=num_draws,
                             take=getattr(model, "take", None))
 
     # the listener: real expressive takes of the training sentences (of this corpus, or of the model's
     # training corpus when this one holds new sentences only)
     fs_train, train_src = (fs, train) if train else training_features(model)
-    lis, styles = _train_heldout_listener(fs_train, train_src, neutral, seed)
+    lis, styles = _train_heldout_listener(fs_train, train_src, neutral, numpy_seed(keys["listener"]))
     listener = {"real": _listen_real(lis, fs, test_expr, styles)}
 
     # conversions of the held-out neutral takes, into every style the listener knows
@@ -164,7 +169,8 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
         inputs = inputs[:max_inputs]
     sets = _conversion_sets(compare_no_process, oracle)
     fs_conv, conv_meta, counts = _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets,
-                                                  has_baseline=bool(baselines), samples=samples, seed=seed,
+                                                  has_baseline=bool(baselines), samples=samples,
+                                                  seed=numpy_seed(keys["conversions"]),
                                                   workdir=workdir, progress=progress)
     if fs_conv is not None:
         listener.update(_listen_conversions(lis, fs, fs_conv, conv_meta, sets))

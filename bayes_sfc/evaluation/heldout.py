@@ -76,12 +76,17 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
     same actor and sentence (posterior mean, and whole predictive takes as draws); a test
     take without such a neutral take is then left out for every predictor (its id goes to
     ``FoldPredictions.skipped``).
+
+    Test take ``i`` (its position in ``test_utts``) has its own key ``fold_in(key, i)``, split into
+    ``generators`` (the posterior draws of the mean), ``noise`` (the predictive noise of those draws)
+    and ``take`` (the take model's predictions).
     """
     baselines = baselines or {}
     import jax
 
     from ..models.baseline import baseline_predict
     from ..models.posterior import predict_mean_std
+    from ..seeds import subkeys
 
     neutral = {}
     for j, u in enumerate(fs.utterances):
@@ -98,9 +103,9 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
     for i, k in enumerate(test_utts):
         u = fs.utterances[k]
         n = u["n_syllables"]
-        kk = jax.random.fold_in(key, i)
-        mu, sig = predict_mean_std(post, n, u["actor"], u["style"], key=kk, num_draws=num_draws)
-        noise = np.asarray(jax.random.normal(jax.random.fold_in(kk, 1), mu.shape))
+        kk = subkeys(jax.random.fold_in(key, i), ("generators", "noise", "take"))
+        mu, sig = predict_mean_std(post, n, u["actor"], u["style"], key=kk["generators"], num_draws=num_draws)
+        noise = np.asarray(jax.random.normal(kk["noise"], mu.shape))
         draws = mu + sig[:, None] * noise
         take_mean = take_draws = None
         if take is not None:
@@ -108,7 +113,7 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
             if pi is None:
                 out.skipped.append(u["id"])
                 continue
-            take_mean, take_draws = _take_predictions(take, pi[0], u, key=jax.random.fold_in(kk, 2),
+            take_mean, take_draws = _take_predictions(take, pi[0], u, key=kk["take"],
                                                       num_draws=num_draws)
         bpred = {}
         for bname, baseline in baselines.items():
@@ -142,17 +147,20 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
 
 
 def _take_predictions(take, inp, u, *, key, num_draws: int) -> tuple[dict, dict]:
-    """Take-model posterior mean (n, D) and predictive takes (S, n, D) per acoustic group (raw units, C)."""
-    import jax
+    """Take-model posterior mean (n, D) and predictive takes (S, n, D) per acoustic group (raw units, C).
 
+    ``key`` is split into ``mean`` (the posterior mean's draws) and ``takes`` (the predictive takes).
+    """
     from ..models.take_data import GROUP_SLICES, from_model_scale
     from ..models.take_posterior import predict_take
+    from ..seeds import subkeys
 
     actor = u["actor"] if u["actor"] in take.actors else None
     from .take_eval import point_prediction
 
-    mu = predict_take(take, inp, actor=actor, style=u["style"], key=key, kind="mean", num_draws=num_draws)
-    raw = predict_take(take, inp, actor=actor, style=u["style"], key=jax.random.fold_in(key, 1), kind="take",
+    k = subkeys(key, ("mean", "takes"))
+    mu = predict_take(take, inp, actor=actor, style=u["style"], key=k["mean"], kind="mean", num_draws=num_draws)
+    raw = predict_take(take, inp, actor=actor, style=u["style"], key=k["takes"], kind="take",
                        num_draws=num_draws)
     m, d = point_prediction(mu, raw), from_model_scale(raw)
     return ({g: m[:, sl] for g, sl in GROUP_SLICES.items()}, {g: d[:, :, sl] for g, sl in GROUP_SLICES.items()})

@@ -38,10 +38,17 @@ def prototype_ranks(post, truth: dict, *, key, num_draws: int = 199, seen_length
         Posterior draws per (actor, style, length); ranks run over 0 … num_draws.
     seen_lengths : set of int, optional
         Sentence lengths seen in training: ranks are also split into seen / unseen.
+    seed : int
+        Folded into the tie-breaking stream (0: the default stream of ``key``).
+
+    Contour ``c`` (1, 2 … in the order of ``truth``'s takes) has its own key ``fold_in(key, c)``,
+    split into ``draws`` (which posterior draws), ``predict`` (the predictions of the style and of
+    neutral: the same key, paired draws) and ``ties`` (the tie-breaking of the ranks).
     """
     import jax
 
     from ..models.posterior import predict_mean_std
+    from ..seeds import subkeys
 
     ranks = {g.name: {"seen": [], "unseen": []} for g in post.groups if g.name in PROTOTYPE_KEYS}
     done = set()
@@ -53,11 +60,12 @@ def prototype_ranks(post, truth: dict, *, key, num_draws: int = 199, seen_length
         if (a, s, n) in done:
             continue
         done.add((a, s, n))
-        kk = jax.random.fold_in(key, len(done))
-        idx = np.asarray(jax.random.choice(kk, post.num_draws, (num_draws,), replace=post.num_draws < num_draws))
+        kk = subkeys(jax.random.fold_in(key, len(done)), ("draws", "predict", "ties"))
+        idx = np.asarray(jax.random.choice(kk["draws"], post.num_draws, (num_draws,),
+                                           replace=post.num_draws < num_draws))
         actor = a if a in post.actors else None
-        mu_s, _ = predict_mean_std(post, n, actor, s, key=kk, draw_indices=idx)
-        mu_n, _ = predict_mean_std(post, n, actor, neutral, key=kk, draw_indices=idx)
+        mu_s, _ = predict_mean_std(post, n, actor, s, key=kk["predict"], draw_indices=idx)
+        mu_n, _ = predict_mean_std(post, n, actor, neutral, key=kk["predict"], draw_indices=idx)
         delta = mu_s - mu_n                                    # (S, n, G, D), paired draws
         where = "seen" if seen_lengths is None or n in seen_lengths else "unseen"
         for g, spec in enumerate(post.groups):
@@ -65,7 +73,7 @@ def prototype_ranks(post, truth: dict, *, key, num_draws: int = 199, seen_length
                 continue
             proto = np.asarray(t[PROTOTYPE_KEYS[spec.name]], float).reshape(n, -1)
             d = delta[:, :, g, :proto.shape[1]]
-            ranks[spec.name][where].append(ranks_of_truth(d, proto, seed=seed + len(done)))
+            ranks[spec.name][where].append(ranks_of_truth(d, proto, key=jax.random.fold_in(kk["ties"], seed)))
     out = {"num_draws": num_draws, "n_contours": len(done)}
     for g, r in ranks.items():
         allr = np.concatenate(r["seen"] + r["unseen"]) if r["seen"] or r["unseen"] else np.zeros(0, int)

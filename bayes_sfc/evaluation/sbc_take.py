@@ -39,8 +39,11 @@ def simulate_take_data(td: TakeData, *, key, config: TakeConfig = TakeConfig()) 
     from ..inference.take_fit import N_BUCKETS, contour_values, take_model_data
     from ..models.take import derived, prior_theta, simulate_bucket, take_model
 
+    from ..seeds import subkeys
+
     data = take_model_data(td)
-    k_prior, k_theta, k_sim = jax.random.split(key, 3)
+    k = subkeys(key, ("prior", "theta", "simulate"))    # the prior draw, its θ, the simulated values
+    k_prior, k_theta, k_sim = k["prior"], k["theta"], k["simulate"]
     prior = Predictive(take_model, num_samples=1)(k_prior, data=data, config=config)
     draw = {k: v[0] for k, v in prior.items() if k != "marginal"}
     p = derived(draw, config)
@@ -112,7 +115,11 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
     The data sets are refitted ``batch`` at a time in one vectorised program
     (:func:`bayes_sfc.inference.svi.fit_svi_batched`, the same guide and optimiser as
     :func:`~bayes_sfc.inference.take_fit.fit_take`); data set *i* is simulated and fitted with keys
-    derived from ``fold_in(key, i)``, so the same ``key`` and ``batch`` give the same ranks.
+    derived from ``key`` and ``i`` alone, so the same ``key`` and ``batch`` give the same ranks.
+
+    Keys: ``key`` is split once into ``datasets`` and ``contour_pick`` (the numpy stream that picks
+    the contour values ranked); data set *i* has ``fold_in(datasets, i)``, split into ``simulate``
+    (:func:`simulate_take_data`), ``fit`` (its SVI fit) and ``contours`` (the draws of X θ).
 
     ``checkpoint`` (a path): the ranks of every finished batch are saved there (npz, written
     atomically), and a run with the same key, settings and data shape resumes from it, skipping the
@@ -128,16 +135,21 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
     from ..models.take import take_model
     from ..models.take_posterior import SITES
     from ..progress import bar
+    from ..seeds import numpy_rng, subkeys
 
     A, J = len(td.actors), len(td.sentences)
     q = n_theta(config, A, J)
-    rng = np.random.default_rng(0)
+    root = subkeys(key, ("datasets", "contour_pick"))
+    rng = numpy_rng(root["contour_pick"])
+
+    def keys_of(i):         # data set i: its own keys, whatever the batch
+        return subkeys(jax.random.fold_in(root["datasets"], i), ("simulate", "fit", "contours"))
     base = take_model_data(td)
     model = partial(take_model, config=config)
     meta = {"key": np.asarray(jax.random.key_data(key) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
                               else key).tolist(),
             "steps": steps, "num_draws": num_draws, "n_contour_values": n_contour_values, "batch": batch,
-            "contours_of": "draw",
+            "contours_of": "draw", "keys": "named subkeys",
             "config": list(config), "shape": [int(td.Y.shape[0]), int(td.Y.shape[1]), A, J, len(td.styles)]}
     done = _load_checkpoint(checkpoint, meta) if checkpoint is not None else {}
     resumed = sum(i in done for i in range(n_datasets))
@@ -152,10 +164,11 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
             if all(i in done for i in ids):
                 pb.update(len(ids))
                 continue
-            sims, truths = zip(*[simulate_take_data(td, key=jax.random.fold_in(key, i), config=config) for i in ids])
+            ks = {i: keys_of(i) for i in ids}
+            sims, truths = zip(*[simulate_take_data(td, key=ks[i]["simulate"], config=config) for i in ids])
             ys = [jnp.stack([take_model_data(sim)["buckets"][b]["Y"] for sim in sims])
                   for b in range(len(base["buckets"]))]
-            fit_keys = jnp.stack([jax.random.fold_in(jax.random.fold_in(key, i), 1) for i in ids])
+            fit_keys = jnp.stack([ks[i]["fit"] for i in ids])
             fits = fit_svi_batched(model, make_kwargs, ys, keys=fit_keys, steps=steps, num_draws=num_draws)
             for j, (i, truth, draws) in enumerate(zip(ids, truths, fits)):
                 data = make_kwargs([y[j] for y in ys])["data"]
@@ -163,7 +176,7 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
                 # among conditional means E[X θ | scales, data], which are narrower (the first full run,
                 # stop 6, ranked those: 2308 of 4000 ranks in the lowest bin)
                 thetas, c = _theta_and_contours({k: draws[k] for k in SITES}, data, config,
-                                                jax.random.fold_in(jax.random.fold_in(key, i), 2), of="draw")
+                                                ks[i]["contours"], of="draw")
                 r = {"style_offset": [], "style_gain": []}
                 for g, (name, d0, Dg) in enumerate(GROUPS):
                     th, tt = thetas[g], truth["thetas"][g]              # (S, styles, Dg·q), (styles, Dg·q)

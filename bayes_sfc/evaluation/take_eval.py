@@ -109,10 +109,15 @@ def point_prediction(mean_draws: np.ndarray, take_draws: np.ndarray) -> np.ndarr
 
 
 def take_fold(fs: FeatureSet, post, test: list[int], *, key, num_draws: int = 200, new_actor: bool = False) -> dict:
-    """Take-model posterior mean and predictive take draws (raw, C scale) for each test take with an input."""
+    """Take-model posterior mean and predictive take draws (raw, C scale) for each test take with an input.
+
+    Test take ``i`` (position in ``test``) has its own key ``fold_in(key, i)``, split into ``mean``
+    (the posterior mean's draws) and ``takes`` (the predictive takes).
+    """
     import jax
 
     from ..models.take_posterior import predict_take
+    from ..seeds import subkeys
 
     ref = neutral_reference(fs)
     mean, draws = {}, {}
@@ -122,9 +127,10 @@ def take_fold(fs: FeatureSet, post, test: list[int], *, key, num_draws: int = 20
         if u["style"] == fs.neutral_style or pi is None or u["style"] not in post.styles:
             continue
         actor = None if new_actor else u["actor"]
-        kk = jax.random.fold_in(key, i)
-        m = predict_take(post, pi[0], actor=actor, style=u["style"], key=kk, kind="mean", num_draws=num_draws)
-        d = predict_take(post, pi[0], actor=actor, style=u["style"], key=jax.random.fold_in(kk, 1), kind="take",
+        kk = subkeys(jax.random.fold_in(key, i), ("mean", "takes"))
+        m = predict_take(post, pi[0], actor=actor, style=u["style"], key=kk["mean"], kind="mean",
+                         num_draws=num_draws)
+        d = predict_take(post, pi[0], actor=actor, style=u["style"], key=kk["takes"], kind="take",
                          num_draws=num_draws)
         mean[k] = point_prediction(m, d)
         draws[k] = from_model_scale(d)
@@ -173,6 +179,7 @@ def _ramps_predictions(fs: FeatureSet, post, baselines: dict, test: list[int], *
     from ..errors import UnknownStyleError
     from ..models.baseline import baseline_predict
     from ..models.posterior import predict_mean_std
+    from ..seeds import subkeys
 
     names = {s.name: g for g, s in enumerate(post.groups)}
     out = {"previous": {}, "previous_draws": {}, **{b: {} for b in baselines}}
@@ -185,9 +192,10 @@ def _ramps_predictions(fs: FeatureSet, post, baselines: dict, test: list[int], *
         u = fs.utterances[k]
         if u["style"] == fs.neutral_style:
             continue
-        kk = jax.random.fold_in(key, i)
-        mu, sig = predict_mean_std(post, u["n_syllables"], u["actor"], u["style"], key=kk, num_draws=num_draws)
-        noise = np.asarray(jax.random.normal(jax.random.fold_in(kk, 1), mu.shape))
+        kk = subkeys(jax.random.fold_in(key, i), ("generators", "noise"))     # test take i: its own keys
+        mu, sig = predict_mean_std(post, u["n_syllables"], u["actor"], u["style"], key=kk["generators"],
+                                   num_draws=num_draws)
+        noise = np.asarray(jax.random.normal(kk["noise"], mu.shape))
         out["previous"][k] = as5(mu).mean(0)
         out["previous_draws"][k] = as5(mu + sig[:, None] * noise)
         for b, base in baselines.items():
@@ -232,6 +240,7 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
     from ..models.data import build_data
     from ..models.take import TakeConfig
     from ..models.take_data import build_take_data
+    from ..seeds import subkeys
 
     preds: dict = {}
     draws: dict = {}
@@ -240,8 +249,11 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
     fold_keys, posts = [], []
     splits = folds if folds and isinstance(folds[0], tuple) else sentence_splits(fs, folds)
     for f, (train, test) in enumerate(splits):
-        kf = jax.random.fold_in(jax.random.PRNGKey(seed), f)
-        k_take, k_prev, k_base, k_pred = jax.random.split(kf, 4)
+        # fold f: its own key, split into the take fit, the ramps-only fit, the baselines' fits and the
+        # predictions of the take model and of the ramps-only models
+        kf = subkeys(jax.random.fold_in(jax.random.PRNGKey(seed), f),
+                     ("take", "previous", "baseline", "take_predictions", "ramps_predictions"))
+        k_take, k_prev, k_base = kf["take"], kf["previous"], kf["baseline"]
         t0 = time.perf_counter()
         post, _ = fit_take(build_take_data(fs, utterances=train), key=k_take, config=config or TakeConfig(),
                            steps=take_steps or steps, num_draws=num_draws, progress=progress)
@@ -261,9 +273,10 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
             bases = {"baseline": fit_baseline(data, key=k_base, steps=baseline_steps)}
             timing["baseline_fit_s"].append(time.perf_counter() - t0)
             bases["baseline_wd1e-2"] = fit_baseline(data, key=k_base, steps=baseline_steps, weight_decay=1e-2)
-            rp = _ramps_predictions(fs, prev, bases, test, key=jax.random.fold_in(k_pred, 1), num_draws=num_draws)
+            rp = _ramps_predictions(fs, prev, bases, test, key=kf["ramps_predictions"],
+                                    num_draws=num_draws)
         an = anchor_predictions(fs, train, test, by_actor=not new_actor)
-        tk = take_fold(fs, post, test, key=jax.random.fold_in(k_pred, 0), num_draws=num_draws, new_actor=new_actor)
+        tk = take_fold(fs, post, test, key=kf["take_predictions"], num_draws=num_draws, new_actor=new_actor)
         fold_keys.append(([k for k in tk["mean"] if k in an["constant"]], train))
         for k in tk["mean"]:
             if k not in an["constant"]:

@@ -120,7 +120,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     -------
     FittedModel
     """
-    from ..seeds import check_seed, subkeys
+    from ..seeds import check_seed, numpy_seed, subkeys
 
     seed = check_seed(seed)     # 0 … 2**32-1: larger seeds overflow PRNGKey
     configure()
@@ -134,7 +134,10 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
     if inputs not in ("neutral", "ramps"):
         raise ValueError(f"inputs must be 'neutral' or 'ramps', got {inputs!r}")
     data = build_data(fs, utterances=utterances, groups=groups or available_groups(fs))
-    keys = subkeys(jax.random.PRNGKey(seed), ("generators", "gv", "baseline", "take"))     # = split(key, 4)
+    # one split of the root: generators, GV posterior, baseline and take model each take their JAX subkey;
+    # "blinks" gives emcee's integer seed (appended last: under JAX's partitionable threefry, the default,
+    # the first four keys are those of split(key, 4), as before)
+    keys = subkeys(jax.random.PRNGKey(seed), ("generators", "gv", "baseline", "take", "blinks"))
     k_gen, k_gv, k_base, k_take = keys["generators"], keys["gv"], keys["baseline"], keys["take"]
     post, tree = fit_generators(data, key=k_gen, method=method, config=config, steps=steps, num_draws=num_draws,
                                 num_warmup=num_warmup, num_samples=num_samples, max_tree_depth=max_tree_depth,
@@ -181,7 +184,7 @@ def fit_model(fs, *, seed: int = 0, method: str = "svi", groups=None, config: Ge
 
         takes = blink_takes(fs, utterances)
         if takes:
-            bf = fit_blink_posterior(takes, seed=seed, pooling="style")
+            bf = fit_blink_posterior(takes, seed=numpy_seed(keys["blinks"]), pooling="style")
             blinks = bf.posterior
             meta["blinks"] = {"settings": bf.settings, "warnings": list(bf.warnings),
                               "acceptance": np.asarray(bf.acceptance).tolist(), "wall_s": bf.wall_s}

@@ -85,8 +85,12 @@ Measured
   replicated ones: a wide posterior makes the check conservative).
 
 Reproducibility: the initial walkers come from ``np.random.default_rng`` and
-emcee's own generator is seeded, both from ``(seed, actor, style)``; the same
-seed gives the same bytes.  :func:`fit_blink_posterior` reports the acceptance
+emcee's own generator is seeded, both from ``(seed, actor, style)``
+(a :class:`~numpy.random.SeedSequence` of the three: one named stream per
+group, whatever the other groups); the same seed gives the same bytes.
+:func:`bayes_sfc.inference.fit.fit_model` passes the seed derived from its root
+key's ``blinks`` subkey (:func:`bayes_sfc.seeds.numpy_seed`); blink onsets of a
+conversion come from the variant's ``blinks`` subkey (``sample_blink_onsets(key=)``).  :func:`fit_blink_posterior` reports the acceptance
 fraction and the integrated autocorrelation time of every group and warns when
 the post-burn-in chain is shorter than 50 autocorrelation times (emcee's advice).
 """
@@ -636,13 +640,9 @@ def _rng(seed=None, key=None) -> np.random.Generator:
     if (seed is None) == (key is None):
         raise ValueError("pass exactly one of seed= (int or numpy Generator) and key= (a JAX PRNG key)")
     if key is not None:
-        import jax
+        from ..seeds import numpy_rng
 
-        try:
-            data = jax.random.key_data(key)
-        except (TypeError, ValueError):
-            data = key
-        return np.random.default_rng([int(v) for v in np.asarray(data, dtype=np.uint64).ravel()])
+        return numpy_rng(key)       # default_rng of the key's words
     if isinstance(seed, np.random.Generator):
         return seed
     return np.random.default_rng(seed)

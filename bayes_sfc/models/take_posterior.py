@@ -79,13 +79,15 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
     import jax
     import jax.numpy as jnp
 
+    from ..seeds import subkeys
     from .take import _group_parts, derived, new_actor_sd
 
     def one(draw, thetas, bk, actor_on, key, w, k):
         p = derived(draw, config)
-        keys = jax.random.split(key, 4)
+        # the draw's key: a new actor's sds, the fresh effects (per group g) and the residual path (per g)
+        keys = subkeys(key, ("new_actor", "effects", "residual"))
         # a new actor: its deviations and sds drawn around the style level; a blend mixes the styles' sds
-        sd_new = w @ new_actor_sd(draw, config, jax.random.normal(keys[0], (A, S, 9))[0])
+        sd_new = w @ new_actor_sd(draw, config, jax.random.normal(keys["new_actor"], (A, S, 9))[0])
         sd_known = w @ p["sd"][bk["actor"][0]]
         sd = actor_on * sd_known + (1.0 - actor_on) * sd_new
         outs = []
@@ -97,7 +99,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
             if kind == "take":
                 q = var.shape[0] // Dg
                 t = p["tau"][:, d0:d0 + Dg]                                   # (6, Dg)
-                kg = jax.random.split(jax.random.fold_in(keys[1], g), 3)
+                kg = jax.random.split(jax.random.fold_in(keys["effects"], g), 3)
                 # fresh sentence × style effect, and for a new actor fresh deviations (offset, gain)
                 beta = k * t[5] * jax.random.normal(kg[0], (Dg,))
                 dc = k * (1.0 - actor_on) * t[3] * jax.random.normal(kg[1], (Dg,))
@@ -105,7 +107,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
                 xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, jnp.arange(Dg), jnp.arange(Dg) * q + 1]  # (n, Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
                 L = jnp.linalg.cholesky(B[0])
-                mu = mu + L @ jax.random.normal(jax.random.fold_in(keys[2], g), (n_pad * Dg,))
+                mu = mu + L @ jax.random.normal(jax.random.fold_in(keys["residual"], g), (n_pad * Dg,))
             outs.append(mu.reshape(n_pad, Dg))
         return jnp.concatenate(outs, axis=-1)                                 # (n, 5) deviation from x̄ + xc
 
@@ -126,7 +128,7 @@ NUMPY_MAX_DRAWS = 256
 def _plan_fn(S_all: int, num_draws: int | None, n_keys: int):
     """One compiled program (persistently cached) for the random bookkeeping of :func:`predict_take`.
 
-    From ``key``: ``k_pick, k_draw = split(key)``, the draws picked with
+    From ``key``: ``k_pick, k_draw = subkeys(key, ("pick", "draws"))`` (= ``split(key)``), the draws picked with
     ``choice(k_pick, S_all, (num_draws,))`` (if ``num_draws``) and the per-draw
     keys ``fold_in(k_draw, j)``, ``j < n_keys``.  The same bits as the eager
     calls one by one, in one program instead of about ten (each costs a trace
@@ -138,8 +140,11 @@ def _plan_fn(S_all: int, num_draws: int | None, n_keys: int):
     import jax
     import jax.numpy as jnp
 
+    from ..seeds import subkeys
+
     def f(key):
-        k_pick, k_draw = jax.random.split(key)
+        k = subkeys(key, ("pick", "draws"))     # which posterior draws; one key per draw (fold_in of its index)
+        k_pick, k_draw = k["pick"], k["draws"]
         idx = (jnp.zeros(0, jnp.int32) if num_draws is None
                else jax.random.choice(k_pick, S_all, (num_draws,), replace=num_draws > S_all))
         keys = jax.vmap(lambda j: jax.random.fold_in(k_draw, j))(jnp.arange(n_keys, dtype=jnp.uint32))
@@ -151,12 +156,13 @@ def _plan_fn(S_all: int, num_draws: int | None, n_keys: int):
 def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, seeds: np.ndarray, w: np.ndarray,
                    k: float) -> np.ndarray:
     """The numpy twin of :func:`_predict_fn` (same model code, ``xp=numpy``); ``seeds`` (S', 2): per-draw keys."""
+    from ..seeds import numpy_rng
     from .take import _group_parts, derived, new_actor_sd
 
     A, J, S = len(post.actors), len(post.sentences), len(post.styles)
     out = []
     for j, i in enumerate(idx):
-        rng = np.random.default_rng(seeds[j].astype(np.uint64).tolist())
+        rng = numpy_rng(seeds[j])      # = default_rng of the draw key's words
         draw = {k: np.asarray(post.draws[k][i], float) for k in SITES}
         p = derived(draw, post.config, xp=np)
         sd_new = w @ new_actor_sd(draw, post.config, rng.standard_normal((A, S, 9))[0], xp=np)

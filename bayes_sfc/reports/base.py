@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
-__all__ = ["Report", "ReportContext", "FitRecord", "fit_for_report"]
+__all__ = ["Report", "ReportContext", "FitRecord", "fit_for_report", "REPORT_STREAMS", "report_seed"]
 
 
 @dataclass(frozen=True)
@@ -85,3 +85,25 @@ def fit_for_report(fs, train, *, seed: int, also=None, **options) -> FitRecord:
     msgs = sorted({str(x.message) for x in w
                    if issubclass(x.category, DiagnosticsWarning) or (also is not None and also(x))})
     return FitRecord(model, wall, msgs)
+
+
+#: The named streams of a report's root seed (:func:`report_seed`), one split shared by the reports, so that
+#: the evaluation and conversion reports hold out the same sentences: ``folds`` (the sentence folds), ``split``
+#: (the embedded corpus's held-out sentences), ``fits`` (the model fits), ``evaluations`` (``run_heldout``),
+#: ``conversions`` (``convert``), ``sbc`` (the prototype ranks).
+REPORT_STREAMS = ("folds", "split", "fits", "evaluations", "conversions", "sbc")
+
+
+def report_seed(seed: int, stream: str, fold: int | None = None) -> int:
+    """The integer seed of ``stream`` (:data:`REPORT_STREAMS`) of the report's root ``seed``, fold ``fold``'s own if given.
+
+    ``numpy_seed(fold_in(subkeys(seed, REPORT_STREAMS)[stream], fold))``: fold *f* of one seed is not
+    fold 0 of another (as ``seed + f`` was).  JAX is imported at call time (this module stays
+    importable without it).
+    """
+    import jax
+
+    from ..seeds import numpy_seed, subkeys
+
+    key = subkeys(seed, REPORT_STREAMS)[stream]
+    return numpy_seed(key if fold is None else jax.random.fold_in(key, int(fold)))

@@ -69,7 +69,7 @@ import numpy as np
 from ..io import jsonable
 from ..models.meta import ModelMeta
 from ..numeric import rms as _rms
-from .base import Report, ReportContext, fit_for_report
+from .base import Report, ReportContext, fit_for_report, report_seed
 
 log = logging.getLogger(__name__)
 
@@ -444,12 +444,14 @@ def emodb_conversions(fs, corpus, *, st: dict, seed: int, workdir: Path, progres
     from ..corpus.export import write_utterance_textgrid
     from ..evaluation.heldout import sentence_folds
 
-    folds = sentence_folds(fs, n_folds=st["emodb_folds"], seed=seed)[:st["emodb_folds_used"]]
+    # the root seed's named streams (reports.base.report_seed): the evaluation report's folds, and per fold
+    # its fit and its conversions
+    folds = sentence_folds(fs, n_folds=st["emodb_folds"], seed=report_seed(seed, "folds"))[:st["emodb_folds_used"]]
     by_id = {u.id: u for u in corpus}
     convs, fits = [], []
     for f, test in enumerate(folds):
         train = [k for k, u in enumerate(fs.utterances) if u["sentence"] not in test]
-        model, info = _fit(fs, train, seed=seed + f, st=st)
+        model, info = _fit(fs, train, seed=report_seed(seed, "fits", f), st=st)
         trained = {fs.utterances[k]["sentence"] for k in train}
         info.update(fold=f, test_sentences=test, train_sentences=sorted(trained), n_train_takes=len(train))
         fits.append(info)
@@ -464,7 +466,7 @@ def emodb_conversions(fs, corpus, *, st: dict, seed: int, workdir: Path, progres
             for s in styles:
                 convs.append(_convert_and_analyse(
                     model, wav=utt.audio, textgrid=tg, style=s, actor=u["actor"], inventory=utt.inventory,
-                    workdir=workdir, seed=seed, samples=st["samples"],
+                    workdir=workdir, seed=report_seed(seed, "conversions", f), samples=st["samples"],
                     meta={"dataset": "emodb", "take": utt.id, "sentence": u["sentence"], "fold": f}))
             if progress:
                 log.info(f"  EmoDB fold {f + 1}/{len(folds)}: {utt.id} -> {', '.join(styles)}")
@@ -476,10 +478,11 @@ def synthetic_conversions(fs, *, st: dict, seed: int, progress: bool = False) ->
     from ..synthetic import EXTRAPOLATION_SENTENCES
 
     sents = sorted({u["sentence"] for u in fs.utterances} - set(EXTRAPOLATION_SENTENCES))
-    rng = np.random.default_rng(seed)
+    # the root seed's named streams (reports.base.report_seed): split, fit, conversions
+    rng = np.random.default_rng(report_seed(seed, "split"))
     test = sorted(rng.choice(sents, size=st["synthetic_heldout"], replace=False).tolist())
     train = [k for k, u in enumerate(fs.utterances) if u["sentence"] not in test]
-    model, info = _fit(fs, train, seed=seed, st=st)
+    model, info = _fit(fs, train, seed=report_seed(seed, "fits"), st=st)
     trained = {fs.utterances[k]["sentence"] for k in train}
     info.update(test_sentences=test, n_train_sentences=len(trained), n_train_takes=len(train))
     actors = sorted({u["actor"] for u in fs.utterances})[:st["synthetic_actors"]]
@@ -493,7 +496,8 @@ def synthetic_conversions(fs, *, st: dict, seed: int, progress: bool = False) ->
             for s in styles:
                 convs.append(_convert_and_analyse(
                     model, wav=u["audio"], textgrid=u["alignment"], style=s, actor=u["actor"],
-                    inventory=u["inventory"], workdir=Path(wd), seed=seed, samples=st["samples"],
+                    inventory=u["inventory"], workdir=Path(wd), seed=report_seed(seed, "conversions"),
+                    samples=st["samples"],
                     meta={"dataset": "embedded", "take": u["id"], "sentence": u["sentence"], "fold": 0}))
             if progress:
                 log.info(f"  embedded corpus: {u['id']} -> {', '.join(styles)}")

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..evaluation.figures import figures
 from ..evaluation.tables import fmt, markdown_section
-from .base import Report, ReportContext, fit_for_report
+from .base import REPORT_STREAMS, Report, ReportContext, fit_for_report, report_seed
 
 log = logging.getLogger(__name__)
 
@@ -64,13 +64,15 @@ def emodb_evaluation(corpus, fs, *, st: dict, seed: int, progress: bool = False)
     from ..evaluation.evaluate import run_heldout, summarise
     from ..evaluation.heldout import sentence_folds
 
-    folds = sentence_folds(fs, n_folds=st["emodb_folds"], seed=seed)[:st["emodb_folds_used"]]
+    # the root seed's named streams (reports.base.report_seed): folds, then per fold its fit and its evaluation
+    folds = sentence_folds(fs, n_folds=st["emodb_folds"], seed=report_seed(seed, "folds"))[:st["emodb_folds_used"]]
     runs, fits = [], []
     for f, test in enumerate(folds):
         train = [k for k, u in enumerate(fs.utterances) if u["sentence"] not in test]
-        model, info = _fit(fs, train, seed=seed + f, st=st)
+        model, info = _fit(fs, train, seed=report_seed(seed, "fits", f), st=st)
         t0 = time.perf_counter()
-        runs.append(run_heldout(model, fs, corpus, samples=st["samples"], seed=seed + f, num_draws=st["num_draws"],
+        runs.append(run_heldout(model, fs, corpus, samples=st["samples"], seed=report_seed(seed, "evaluations", f),
+                                num_draws=st["num_draws"],
                                 max_inputs=st["max_inputs"], compare_no_process=model.take is None,
                                 progress=progress))
         info.update(fold=f, test_sentences=test, evaluate_wall_s=time.perf_counter() - t0)
@@ -84,28 +86,30 @@ def emodb_evaluation(corpus, fs, *, st: dict, seed: int, progress: bool = False)
 
 def embedded_evaluation(corpus, fs, truth: dict, *, st: dict, seed: int, progress: bool = False) -> dict:
     """One held-out split of the embedded corpus (+ the extrapolation sentences), and SBC."""
-    import jax
-
     from ..synthetic import EXTRAPOLATION_SENTENCES
     from ..evaluation.evaluate import run_heldout, summarise
     from ..evaluation.sbc import prototype_ranks
 
+    from ..seeds import subkeys
+
+    # the root seed's named streams (reports.base.report_seed): split, fit, evaluation, SBC
     sents = sorted({u["sentence"] for u in fs.utterances} - set(EXTRAPOLATION_SENTENCES))
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(report_seed(seed, "split"))
     test = sorted(rng.choice(sents, size=st["synthetic_heldout"], replace=False).tolist())
     train = [k for k, u in enumerate(fs.utterances) if u["sentence"] not in test
              and u["sentence"] not in EXTRAPOLATION_SENTENCES]
-    model, info = _fit(fs, train, seed=seed, st=st)
+    model, info = _fit(fs, train, seed=report_seed(seed, "fits"), st=st)
     t0 = time.perf_counter()
-    run = run_heldout(model, fs, corpus, samples=st["samples"], seed=seed, num_draws=st["num_draws"],
+    run = run_heldout(model, fs, corpus, samples=st["samples"], seed=report_seed(seed, "evaluations"),
+                      num_draws=st["num_draws"],
                       max_inputs=st["max_inputs"], compare_no_process=model.take is None, progress=progress)
     info.update(test_sentences=test, extrapolation_sentences=list(EXTRAPOLATION_SENTENCES),
                 evaluate_wall_s=time.perf_counter() - t0)
     m = summarise([run])
     m["fit"] = info
     seen = {fs.utterances[k]["n_syllables"] for k in train}
-    m["sbc"] = prototype_ranks(model.generators, truth, key=jax.random.PRNGKey(seed + 7), num_draws=st["sbc_draws"],
-                               seen_lengths=seen, seed=seed)
+    m["sbc"] = prototype_ranks(model.generators, truth, key=subkeys(seed, REPORT_STREAMS)["sbc"],
+                               num_draws=st["sbc_draws"], seen_lengths=seen)
     m["sbc"]["lengths_seen"] = sorted(seen)
     return m
 

@@ -31,15 +31,16 @@ def _settings(fast: bool) -> dict:
 
 
 def _fit_both(fs: FeatureSet, train_utts, *, key, st: dict, prior: str = "hierarchical", baseline: bool = True):
-    import jax
-
+    """The generators (subkey ``generators`` of ``key``) and, with ``baseline``, the baselines (``baseline``)."""
     from ..inference.fit import fit_generators
     from ..models.baseline import fit_baseline
     from ..models.data import build_data
     from ..models.generators import GeneratorConfig
+    from ..seeds import subkeys
 
     data = build_data(fs, utterances=train_utts, actors=fs.actors, styles=fs.styles)
-    k1, k2 = jax.random.split(key)
+    ks = subkeys(key, ("generators", "baseline"))      # = split(key)
+    k1, k2 = ks["generators"], ks["baseline"]
     t0 = time.perf_counter()
     post, _ = fit_generators(data, key=k1, steps=st["steps"], num_draws=st["num_draws"],
                              config=GeneratorConfig(prior=prior))
@@ -56,19 +57,25 @@ def _fit_both(fs: FeatureSet, train_utts, *, key, st: dict, prior: str = "hierar
 
 
 def lso_evaluation(fs: FeatureSet, *, key, st: dict, progress: bool = False) -> dict:
-    """Leave-sentences-out folds over all actors and styles."""
+    """Leave-sentences-out folds over all actors and styles.
+
+    ``key`` is split into ``fits`` and ``predictions``; fold *f* fits with ``fold_in(fits, f)`` and
+    predicts with ``fold_in(predictions, f)``.
+    """
     import jax
 
     from ..evaluation.heldout import predict_heldout, score, sentence_folds
+    from ..seeds import subkeys
 
+    keys = subkeys(key, ("fits", "predictions"))
     folds = sentence_folds(fs, n_folds=st["folds"], seed=0)
     preds, timings = [], []
     for f, test in enumerate(folds):
         train = [k for k, u in enumerate(fs.utterances) if u["sentence"] not in test]
         tst = [k for k, u in enumerate(fs.utterances) if u["sentence"] in test and u["style"] != fs.neutral_style]
-        post, base, tm = _fit_both(fs, train, key=jax.random.fold_in(key, f), st=st)
+        post, base, tm = _fit_both(fs, train, key=jax.random.fold_in(keys["fits"], f), st=st)
         timings.append(tm)
-        preds.append(predict_heldout(fs, post, base, tst, key=jax.random.fold_in(key, 100 + f),
+        preds.append(predict_heldout(fs, post, base, tst, key=jax.random.fold_in(keys["predictions"], f),
                                      num_draws=st["num_draws"]))
         if progress:
             logger.info("fold %d/%d: held out %s (%d expressive takes)", f + 1, len(folds), ", ".join(test), len(tst))
@@ -77,10 +84,15 @@ def lso_evaluation(fs: FeatureSet, *, key, st: dict, progress: bool = False) -> 
 
 
 def pooling_experiment(fs: FeatureSet, *, key, st: dict, actor: str, n_train_sentences: int = 2) -> dict:
-    """Give ``actor`` only ``n_train_sentences`` training sentences; held-out error, pooled vs independent."""
+    """Give ``actor`` only ``n_train_sentences`` training sentences; held-out error, pooled vs independent.
+
+    Fold *f* has its own key ``fold_in(key, f)``, split into ``fit`` (both fits: a paired comparison)
+    and ``predict`` (both predictions).
+    """
     import jax
 
     from ..evaluation.heldout import predict_heldout, score, sentence_folds
+    from ..seeds import subkeys
 
     folds = sentence_folds(fs, n_folds=st["folds"], seed=0)
     res = {"actor": actor, "n_train_sentences": n_train_sentences, "folds": []}
@@ -96,11 +108,11 @@ def pooling_experiment(fs: FeatureSet, *, key, st: dict, actor: str, n_train_sen
         res["folds"].append({"kept_sentences": keep, "test_takes": len(tst)})
         if not tst:
             continue
-        kf = jax.random.fold_in(key, f)
-        ph, _, _ = _fit_both(fs, train, key=kf, st=st, baseline=False)
-        pi, _, _ = _fit_both(fs, train, key=kf, st=st, prior="independent", baseline=False)
-        pooled.append(predict_heldout(fs, ph, None, tst, key=jax.random.fold_in(kf, 7), num_draws=st["num_draws"]))
-        indep.append(predict_heldout(fs, pi, None, tst, key=jax.random.fold_in(kf, 7), num_draws=st["num_draws"]))
+        kf = subkeys(jax.random.fold_in(key, f), ("fit", "predict"))
+        ph, _, _ = _fit_both(fs, train, key=kf["fit"], st=st, baseline=False)
+        pi, _, _ = _fit_both(fs, train, key=kf["fit"], st=st, prior="independent", baseline=False)
+        pooled.append(predict_heldout(fs, ph, None, tst, key=kf["predict"], num_draws=st["num_draws"]))
+        indep.append(predict_heldout(fs, pi, None, tst, key=kf["predict"], num_draws=st["num_draws"]))
     res["hierarchical"] = score(pooled) if pooled else {}
     res["independent"] = score(indep) if indep else {}
     return res
@@ -113,17 +125,20 @@ def prototype_coverage(fs: FeatureSet, truth: dict, *, key, st: dict, train_sent
     extrapolation sentences); the predicted style − neutral difference of each
     posterior draw (paired draws) is compared with the known noise-free
     prototype at every length of the corpus, split into lengths seen in
-    training and lengths outside it.
+    training and lengths outside it.  ``key`` is split into ``fit`` and ``predict``; contour *c* (1, 2 …)
+    is predicted with ``fold_in(predict, c)`` (the same key for the style and neutral: paired draws).
     """
     import jax
 
     from ..models.posterior import predict_mean_std
+    from ..seeds import subkeys
     from ..synthetic import EXTRAPOLATION_SENTENCES
 
     extrap = set(EXTRAPOLATION_SENTENCES)
     train_sentences = train_sentences or sorted({u["sentence"] for u in fs.utterances} - extrap)
     train = [k for k, u in enumerate(fs.utterances) if u["sentence"] in train_sentences]
-    post, _, tm = _fit_both(fs, train, key=key, st=st, baseline=False)
+    keys = subkeys(key, ("fit", "predict"))
+    post, _, tm = _fit_both(fs, train, key=keys["fit"], st=st, baseline=False)
     seen_len = {fs.utterances[k]["n_syllables"] for k in train}
     keys = {"melody": "f0_delta_st_prototype", "rhythm": "deltaC_prototype", "energy": "energy_delta_db_prototype"}
     inside = {g: {"seen": [], "unseen": []} for g in keys}
@@ -135,7 +150,7 @@ def prototype_coverage(fs: FeatureSet, truth: dict, *, key, st: dict, train_sent
         if (a, s, n) in done:
             continue
         done.add((a, s, n))
-        kk = jax.random.fold_in(key, len(done))
+        kk = jax.random.fold_in(keys["predict"], len(done))
         mu_s, _ = predict_mean_std(post, n, a, s, key=kk)
         mu_n, _ = predict_mean_std(post, n, a, fs.neutral_style, key=kk)
         delta = mu_s - mu_n                                   # paired draws: (S, n, G, D)
@@ -179,8 +194,12 @@ def build(ctx: ReportContext) -> Report:
     from ..synthetic import NOISE, ensure_corpus, load_prototypes
     from .generators_take import noise_recovery, nuts_vs_svi, prototype_coverage_take
 
+    from ..seeds import subkeys
+
     st = _settings(fast)
-    key = jax.random.PRNGKey(seed)
+    # one split of the root: NUTS vs SVI on EmoDB, and the take model's prototype coverage (fold i:
+    # fold_in of it); compare_on_folds takes the seed itself and splits it per fold
+    keys = subkeys(seed, ("emodb_nuts", "prototypes_take"))
     m: dict = {"settings": st, "seed": seed}
     cmp = dict(steps=st["steps"], take_steps=st["take_steps"], num_draws=st["num_draws"],
                baseline_steps=st["baseline_steps"], progress=progress)
@@ -191,7 +210,7 @@ def build(ctx: ReportContext) -> Report:
         logger.info("EmoDB leave-one-actor-out (new speaker) ...")
         m["emodb_new_speaker"] = compare_on_folds(fs, actor_splits(fs), seed=seed, new_actor=True, **cmp)
         logger.info("EmoDB: NUTS and SVI on the full set ...")
-        m["emodb_nuts"] = nuts_vs_svi(fs, key=jax.random.fold_in(key, 3), steps=st["take_steps"],
+        m["emodb_nuts"] = nuts_vs_svi(fs, key=keys["emodb_nuts"], steps=st["take_steps"],
                                       num_draws=st["num_draws"], num_warmup=st["nuts_warmup"],
                                       num_samples=st["nuts_samples"], max_tree_depth=st["nuts_depth"])
     cdir = ensure_corpus(seed=seed)
@@ -202,7 +221,7 @@ def build(ctx: ReportContext) -> Report:
                            **{**cmp, "take_steps": st["take_steps_embedded"]})
     posts = emb.pop("posteriors")
     m["synthetic_compare"] = emb
-    parts = [prototype_coverage_take(fs, truth, p, test, key=jax.random.fold_in(key, 5 + i),
+    parts = [prototype_coverage_take(fs, truth, p, test, key=jax.random.fold_in(keys["prototypes_take"], i),
                                      num_draws=st["num_draws"]) for i, (p, test) in enumerate(posts)]
     n = sum(p["n_takes"] for p in parts)
     m["synthetic_prototypes_take"] = {"n_takes": n, **{g: float(sum(p[g] * p["n_takes"] for p in parts) / n)

@@ -105,18 +105,23 @@ def blink_rate_coverage(model, truth: dict) -> dict:
 
 
 def facegood_section(directory, *, seed: int = 0) -> dict:
-    """NMF reconstruction error (upper/lower, 4/8/12 components), blink statistics and a PPC on FACEGOOD."""
+    """NMF reconstruction error (upper/lower, 4/8/12 components), blink statistics and a PPC on FACEGOOD.
+
+    ``seed`` is split into ``nmf`` (scikit-learn's seed), ``blinks`` (emcee's) and ``ppc`` (the PPC's numpy seed).
+    """
     from ..corpus.facegood import read_facegood
     from ..features.blinks import blink_statistics, detect_blinks, eyelid_signal, pooled_blink_statistics
     from ..features.nmf import fit_group_nmfs
     from ..models.blinks import BlinkTake, blink_ppc, fit_blink_posterior
+    from ..seeds import numpy_seed, subkeys
 
+    seeds = {name: numpy_seed(k) for name, k in subkeys(seed, ("nmf", "blinks", "ppc")).items()}
     takes = read_facegood(directory)
     channels = takes[0].motion.channels
     frames = np.concatenate([t.motion.values for t in takes])
     nmf = {}
     for k in (4, 8, 12):
-        for g, m in fit_group_nmfs(frames, channels, "facegood", n_components=k, seed=seed).items():
+        for g, m in fit_group_nmfs(frames, channels, "facegood", n_components=k, seed=seeds["nmf"]).items():
             nmf.setdefault(g, {})[k] = float(m.reconstruction_error)
     moving = {g: int(np.sum(np.ptp(frames[:, [channels.index(c) for c in chans]], axis=0) > 0))
               for g, chans in _groups(channels).items()}
@@ -128,8 +133,8 @@ def facegood_section(directory, *, seed: int = 0) -> dict:
                          "ibi_mean": st.ibi_mean, "ibi_sd": st.ibi_sd})
         btakes.append(BlinkTake(actor="facegood", style="neutral", duration=t.duration, onsets=bl.onsets, id=t.id))
     pooled = pooled_blink_statistics([(b.onsets, b.duration) for b in btakes])
-    fit = fit_blink_posterior(btakes, first="stationary", seed=seed)
-    ppc = blink_ppc(fit.posterior, btakes, seed=seed)
+    fit = fit_blink_posterior(btakes, first="stationary", seed=seeds["blinks"])
+    ppc = blink_ppc(fit.posterior, btakes, seed=seeds["ppc"])
     return {"takes": len(takes), "frames": int(len(frames)), "nmf_error": nmf, "moving_channels": moving,
             "blinks_per_take": per_take,
             "blinks_pooled": {"blinks": pooled.n_blinks, "duration_s": pooled.duration, "per_min": pooled.rate_per_min,
@@ -153,7 +158,7 @@ def build(ctx: ReportContext) -> Report:
     from ..jaxconfig import configure
 
     configure()
-    import jax
+    from ..seeds import numpy_seed, subkeys
 
     from ..features.extract import extract_all
     from ..inference.fit import DiagnosticsWarning, fit_model
@@ -164,13 +169,17 @@ def build(ctx: ReportContext) -> Report:
     fs = extract_all(open_corpus(f"synthetic:{seed}"))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
-        model = fit_model(fs, seed=seed, steps=600 if fast else 3000, baseline=False, progress=progress)
+        # the root seed's named streams: the fit's seed, the motion coverage's key, FACEGOOD's seed (the
+        # corpus itself is synthetic:<seed>, the data's name)
+        keys = subkeys(seed, ("fit", "motion", "facegood"))
+        model = fit_model(fs, seed=numpy_seed(keys["fit"]), steps=600 if fast else 3000, baseline=False,
+                          progress=progress)
     truth = load_prototypes(cdir)
     fg = None
     if shared_data is not None and (shared_data / "facegood").is_dir():
-        fg = facegood_section(shared_data / "facegood", seed=seed)
+        fg = facegood_section(shared_data / "facegood", seed=numpy_seed(keys["facegood"]))
     m = {"facegood": fg,"nmf": fs.meta["visual"]["nmf"], "groups": {g: len(v) for g, v in fs.meta["visual"]["groups"].items()},
-         "motion": motion_prototype_coverage(model, truth, key=jax.random.PRNGKey(seed)),
+         "motion": motion_prototype_coverage(model, truth, key=keys["motion"]),
          "blinks": blink_rate_coverage(model, truth), "fit": model.generators.inference["timing"],
          "gv": model.meta.get("gv"), "warnings": [str(w.message) for w in caught]}
     return Report(m, markdown(m), {})

@@ -45,8 +45,7 @@ from ..features.acoustic import POINTS, AcousticSettings
 from ..models.meta import ModelMeta
 from ..io import jsonable
 from ..numeric import rmse
-from ..seeds import check_seed
-from ..seeds import praat_seed as derive_praat_seed
+from ..seeds import check_seed, praat_key_seed
 
 __all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTGRID_SLACK", "ConvertConfig",
            "PreparedInput", "RenderedVariant", "prepare_input", "draw_variants", "render_variant", "write_variant",
@@ -276,7 +275,7 @@ def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new
                                       "reason": f"actor {actor!r} has no blink posterior in style {style!r}"})
             if group is not None:
                 onsets = sample_blink_onsets(model.blinks, duration=total_new, group=group,
-                                             seed=derive_praat_seed("bayes_sfc.convert", seed, 1000 + variant.index))
+                                             key=_render_keys(seed, variant.index)["blinks"])
     ranges = {g: (-np.inf if r[0] is None else float(r[0]), np.inf if r[1] is None else float(r[1]))
               for g, r in vm.get("ranges", {}).items()}
     return reconstruct_motion(motion, inp.utt, timing, visual, vm, comps, blink_onsets=onsets,
@@ -507,6 +506,17 @@ def _variant_entry(name: str, v, files: list, timing, meas: dict, levels: dict, 
     }
 
 
+def _render_keys(seed: int, index: int) -> dict:
+    """Variant ``index``'s named subkeys (:func:`~bayes_sfc.synthesis.variants.variant_subkeys`, no style).
+
+    ``praat`` seeds Praat's overlap-add, ``blinks`` the blink onsets: both depend on ``(seed, index)``
+    only, whatever the style, method or number of variants.
+    """
+    from .variants import variant_subkeys
+
+    return variant_subkeys(seed, index)
+
+
 def _variant_key(cfg: ConvertConfig, model, index: int) -> str:
     """How variant ``index``'s PRNG key was made (recorded in the manifest)."""
     if _has_take(model) and cfg.method == "bayes":
@@ -523,8 +533,8 @@ def render_variant(model, prepared: PreparedInput, v, cfg: ConvertConfig, *, n_v
     """
     inp = prepared.inp
     name = variant_name(v.index, n_variants)
-    y, timing, gains, e_target = _render(inp, v, model, praat_seed=derive_praat_seed("bayes_sfc.convert", cfg.seed,
-                                                                                    v.index),
+    y, timing, gains, e_target = _render(inp, v, model,
+                                         praat_seed=praat_key_seed(_render_keys(cfg.seed, v.index)["praat"]),
                                          vocoder=cfg.vocoder, world_analysis=prepared.world_analysis)
     y, peak, out_gain_db, clipped = _limit_peak(y)
     subtype = inp.subtype if inp.subtype in ("PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE") else "PCM_16"

@@ -22,7 +22,6 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
     model reads of the neutral input
     (:func:`bayes_sfc.synthesis.convert.neutral_take_input`; take model only).
     """
-    import jax
     from matplotlib import colormaps
     from matplotlib.figure import Figure       # no pyplot: a third of a second less at a cold start
 
@@ -31,6 +30,10 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
     from .control import mix_label
     from .psola import sound
 
+    from ..seeds import subkeys
+
+    # the band's own key: a named subkey of the conversion's seed, not the root the variant keys fold from
+    band_key = subkeys(seed, ("figure_band",))["figure_band"]
     n = inp.utt.n_syllables
     x = (np.arange(n)[:, None] + np.asarray(POINT_COORDS)[None]).ravel()
     take = getattr(model, "take", None)
@@ -38,12 +41,12 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
         from ..models.take_posterior import predict_take
 
         v = predict_take(take, take_input, actor=actor, style=None if blend else style,
-                         key=jax.random.PRNGKey(seed), kind="mean", num_draws=band_draws, intensity=intensity,
+                         key=band_key, kind="mean", num_draws=band_draws, intensity=intensity,
                          blend=blend)[:, :, :3]
         band_label = "90 % band of the take model's contour mean (no take effects)"
         line_label = "lines: variant targets, posterior-predictive takes"
     else:
-        ds = predict_contours(model.generators, n, actor=actor, style=style, key=jax.random.PRNGKey(seed),
+        ds = predict_contours(model.generators, n, actor=actor, style=style, key=band_key,
                               num_draws=band_draws)
         v = ds["melody"].values
         band_label = "90 % band of the mean contour (before GV and process draws)"

@@ -16,7 +16,18 @@ previous model, kept for comparison) work as follows; visual groups always do.
 
 Variant ``i`` of a call with seed ``s`` uses its own key
 ``fold_in(PRNGKey(s), i)``, so it is reproducible on its own (asking for 3 or
-10 variants gives the same first 3).  From that key it draws
+10 variants gives the same first 3).  That key is split once into the named
+subkeys of :data:`VARIANT_STREAMS` (:func:`variant_subkeys`):
+
+- ``draw``: the posterior draw of the generator weights (an index);
+- ``predict``: the generators' prediction of that draw (a new actor's offset);
+- ``gv``: the posterior-predictive GV target variances;
+- ``process``: the process draws (its own key: the other draws do not depend on ``process``);
+- ``take_draw``, ``take``: the take model's posterior draw and its whole-take draw;
+- ``praat``: the seed of Praat's overlap-add when the variant is rendered (:func:`~bayes_sfc.seeds.praat_key_seed`);
+- ``blinks``: the numpy stream of the variant's blink onsets.
+
+From them it draws
 
 1. one posterior draw of the generator weights (an index into the stored
    draws; for a new actor also the actor-level offset around the style level),
@@ -77,10 +88,13 @@ import numpy as np
 
 from ..models.meta import ModelMeta
 
-__all__ = ["Variant", "variant_key", "sample_variants", "process_draw", "OFFSET_SHARE"]
+__all__ = ["Variant", "variant_key", "variant_subkeys", "VARIANT_STREAMS", "sample_variants", "process_draw",
+           "OFFSET_SHARE"]
 
 #: share of the process variance given to the whole-take offset (see the module docstring)
 OFFSET_SHARE = 0.5
+#: the named subkeys of one variant's key, in split order (module docstring): one stream per consumer
+VARIANT_STREAMS = ("draw", "predict", "gv", "process", "take_draw", "take", "praat", "blinks")
 
 
 class Variant(NamedTuple):
@@ -109,6 +123,22 @@ def variant_key(seed: int, index: int, style: str | None = None):
     if style is not None:
         key = jax.random.fold_in(key, style_code(style))
     return jax.random.fold_in(key, index)
+
+
+def variant_subkeys(seed: int, index: int, style: str | None = None) -> dict:
+    """The named subkeys (:data:`VARIANT_STREAMS`) of variant ``index``'s key :func:`variant_key`.
+
+    They depend on ``(seed, index, style)`` only, not on how many variants are drawn.
+
+    Examples
+    --------
+    >>> k = variant_subkeys(0, 2)
+    >>> list(k) == list(VARIANT_STREAMS)
+    True
+    """
+    from ..seeds import subkeys
+
+    return subkeys(variant_key(seed, index, style), VARIANT_STREAMS)
 
 
 def process_draw(sd: np.ndarray, n_syllables: int, *, key, offset_share: float = OFFSET_SHARE,
@@ -321,11 +351,11 @@ TAKE_GROUPS = ("melody", "rhythm", "energy")
 def _variant_plan(seed: int, label: str | None, indices: np.ndarray, *, n_gen: int, n_take: int) -> dict:
     """Keys and posterior draws of variants ``indices``, as :func:`variant_key` and the splits below give them.
 
-    Per variant ``i`` with ``key = variant_key(seed, i, label)``: ``k_draw, k_pred, k_gv = split(key, 3)``,
-    ``d = randint(k_draw, 0, n_gen)``, ``k_proc = fold_in(key, 7)`` (its own key: the other draws do not
-    depend on ``process``), and for the take model ``k_d, k_take = split(fold_in(key, 101))``,
-    ``d_take = randint(k_d, 0, n_take)``.  One compiled program for all of them (cached persistently):
-    a fresh process traces and looks up one program instead of a dozen.
+    Per variant ``i``, ``k = variant_subkeys(seed, i, label)`` (one split of ``variant_key(seed, i, label)``
+    into :data:`VARIANT_STREAMS`): ``d = randint(k["draw"], 0, n_gen)``, ``k_pred = k["predict"]``,
+    ``k_gv = k["gv"]``, ``k_proc = k["process"]`` and, for the take model, ``k_take = k["take"]`` and
+    ``d_take = randint(k["take_draw"], 0, n_take)``.  One compiled program for all of them (cached
+    persistently): a fresh process traces and looks up one program instead of a dozen.
     """
     import jax
 
@@ -342,13 +372,15 @@ def _plan_fn(code: int | None, n_gen: int, n_take: int):
     configure()
     import jax
 
+    from ..seeds import subkeys
+
     def one(base, i):
-        key = jax.random.fold_in(base if code is None else jax.random.fold_in(base, code), i)
-        k_draw, k_pred, k_gv = jax.random.split(key, 3)
-        k_d, k_take = jax.random.split(jax.random.fold_in(key, 101))
-        return {"k_pred": k_pred, "k_gv": k_gv, "d": jax.random.randint(k_draw, (), 0, n_gen),
-                "k_proc": jax.random.fold_in(key, 7), "k_take": k_take,
-                "d_take": jax.random.randint(k_d, (), 0, n_take)}
+        # = variant_subkeys(seed, i, label), traced
+        k = subkeys(jax.random.fold_in(base if code is None else jax.random.fold_in(base, code), i),
+                    VARIANT_STREAMS)
+        return {"k_pred": k["predict"], "k_gv": k["gv"], "d": jax.random.randint(k["draw"], (), 0, n_gen),
+                "k_proc": k["process"], "k_take": k["take"],
+                "d_take": jax.random.randint(k["take_draw"], (), 0, n_take)}
 
     return jax.jit(jax.vmap(one, in_axes=(None, 0)))
 
