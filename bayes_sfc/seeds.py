@@ -63,8 +63,9 @@ def subkeys(key, names) -> dict:
     """The root ``key`` (a JAX PRNG key, or a seed) split into one named subkey per entry of ``names``.
 
     ``jax.random.split(key, len(names))`` in the order of ``names``: the same names in the same
-    order give the same keys, so a call site moved onto this helper keeps its outputs.  Adding a
-    name changes every key of that call (put new names in a call of their own).
+    order give the same keys, so a call site moved onto this helper keeps its outputs.  Appending a
+    name keeps the other keys under JAX's partitionable threefry (``jax_threefry_partitionable``,
+    the default of recent JAX); otherwise it changes every key of that call.
 
     Examples
     --------

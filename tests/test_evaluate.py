@@ -80,7 +80,8 @@ def test_metrics_are_consistent(evaluated):
     # the held-out contours are far closer to the model than to the neutral input (prototypes are strong)
     assert m["contours"]["melody"]["rmse_bayes"] < m["contours"]["melody"]["rmse_copy_neutral"]
     lr = m["listener"]["converted"]["lr_test_vs_real"]
-    assert lr["n_synthetic"] == 12 and 0 <= lr["p_value"] <= 1
+    # p is undefined (null) when every row of both tables answers in one column (no degree of freedom)
+    assert lr["n_synthetic"] == 12 and (0 <= lr["p_value"] <= 1 if lr["dof"] > 0 else lr["p_value"] is None)
     boot = lr["bootstrap_by_line"]
     assert boot["n_lines"] == 2 and boot["G_interval"][0] <= boot["G_interval"][1]
     assert 0 <= boot["share_p_above_0.05"] <= 1

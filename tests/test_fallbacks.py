@@ -29,7 +29,7 @@ def _motion(monkeypatch, *, detect_fails: bool):
 
     monkeypatch.setattr(fb, "detect_blinks", detect)
     monkeypatch.setattr(fb, "eyelid_signal", lambda *a, **k: np.zeros(3))
-    monkeypatch.setattr(mb, "sample_blink_onsets", lambda post, *, duration, group, seed: got.setdefault("group", group))
+    monkeypatch.setattr(mb, "sample_blink_onsets", lambda post, *, duration, group, **kw: got.setdefault("group", group))
     monkeypatch.setattr(sm, "reconstruct_motion", lambda *a, **k: k)
     return got
 

@@ -166,3 +166,20 @@ def test_bootstrap_same_seed_same_interval_other_seed_other_interval():
                                        seed=numpy_seed(key), n_boot=50)
     assert go(k["x"]) == go(k["x"])
     assert go(k["x"])["G_interval"] != go(k["y"])["G_interval"]
+
+
+@pytest.mark.parametrize("name", ["bayes_sfc.seeds", "bayes_sfc.evaluation.calibration", "bayes_sfc.synthesis.variants"])
+def test_examples_of_the_seed_helpers_run(name):
+    import doctest
+    import importlib
+
+    res = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert res.failed == 0 and res.attempted > 0
+
+
+def test_seeds_imports_without_jax():
+    import subprocess
+    import sys
+
+    code = "import sys, bayes_sfc.seeds; assert 'jax' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True)
