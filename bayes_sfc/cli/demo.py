@@ -122,16 +122,17 @@ def _convert_styles(model, src, styles, args, out) -> None:
 
 def _figures(fs, model, args, out) -> list:
     """f0 by style and length, and the posterior bands of each acoustic group (paths written)."""
-    import jax
-
     from ..io import save_figure
     from ..plots import posterior_bands, style_f0_by_length
+    from ..seeds import subkeys
+
+    band_key = subkeys(args.seed, ("figures",))["figures"]      # its own subkey of the demo's seed
 
     figs = [save_figure(style_f0_by_length(fs), out / "f0_by_style_and_length.png")]
     actor = fs.actors[0]
     for group in ("melody", "rhythm", "energy"):
         figs.append(save_figure(posterior_bands(model.generators, n_syllables=10, actor=actor, group=group,
-                                                key=jax.random.PRNGKey(args.seed)),
+                                                key=band_key),
                                 out / f"posterior_{group}_10_syllables.png"))
     return figs
 

@@ -200,7 +200,7 @@ def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=Non
     --------
     >>> model = fit_model(fs, seed=0, fit=FitConfig(steps=500, baseline=False))   # doctest: +SKIP
     """
-    from ..seeds import check_seed, subkeys
+    from ..seeds import check_seed, numpy_seed, subkeys
 
     seed = check_seed(seed)     # 0 … 2**32-1: larger seeds overflow PRNGKey
     fit = (fit or FitConfig()).with_options(**options).checked()
@@ -211,7 +211,10 @@ def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=Non
     from ..models.store import FittedModel
 
     data = build_data(fs, utterances=utterances, groups=groups or available_groups(fs))
-    keys = subkeys(jax.random.PRNGKey(seed), ("generators", "gv", "baseline", "take"))     # = split(key, 4)
+    # one split of the root: generators, GV posterior, baseline and take model each take their JAX subkey;
+    # "blinks" gives emcee's integer seed (appended last: under JAX's partitionable threefry, the default,
+    # the first four keys are those of split(key, 4), as before)
+    keys = subkeys(jax.random.PRNGKey(seed), ("generators", "gv", "baseline", "take", "blinks"))
     post, tree = fit_generators(data, key=keys["generators"], method=fit.method, config=fit.generator,
                                 steps=fit.steps, num_draws=fit.num_draws, num_warmup=fit.num_warmup,
                                 num_samples=fit.num_samples, max_tree_depth=fit.max_tree_depth, progress=progress)
@@ -233,7 +236,7 @@ def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=Non
     if "visual" in fs.meta:
         meta["visual"] = fs.meta["visual"]
         visual = {k: np.asarray(v) for k, v in fs.arrays.items() if k.startswith("nmf_")}
-    blinks = _fit_blinks(fs, utterances, seed=seed, meta=meta)
+    blinks = _fit_blinks(fs, utterances, seed=numpy_seed(keys["blinks"]), meta=meta)
     return FittedModel(generators=post, gv=gv_post, baseline=base, meta=meta, diagnostics=tree, blinks=blinks,
                        visual=visual, take=take)
 
@@ -271,7 +274,8 @@ def _fit_gv(data, *, key, fit: FitConfig, meta: dict):
 
 
 def _fit_blinks(fs, utterances, *, seed: int, meta: dict):
-    """The blink posterior of the takes with motion (None without any; settings in ``meta["blinks"]``)."""
+    """The blink posterior of the takes with motion (None without any; settings in ``meta["blinks"]``);
+    ``seed`` is emcee's (derived from the root key's ``"blinks"`` subkey)."""
     if fs.blinks is None:
         return None
     from ..models.blinks import fit_blink_posterior

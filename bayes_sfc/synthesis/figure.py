@@ -27,12 +27,15 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
 
     from ..features.acoustic import measure_pitch
     from ..models.posterior import POINT_COORDS
+    from ..seeds import subkeys
     from .control import mix_label
     from .psola import sound
 
     n = inp.utt.n_syllables
     x = (np.arange(n)[:, None] + np.asarray(POINT_COORDS)[None]).ravel()
-    v, band_label, line_label = _band_draws(model, n, style=style, actor=actor, seed=seed, band_draws=band_draws,
+    # the band's own key: a named subkey of the conversion's seed, not the root the variant keys fold from
+    band_key = subkeys(seed, ("figure_band",))["figure_band"]
+    v, band_label, line_label = _band_draws(model, n, style=style, actor=actor, key=band_key, band_draws=band_draws,
                                             intensity=intensity, blend=blend, take_input=take_input)
     v = v.reshape(v.shape[0], -1)
     lo, hi = np.quantile(v, [0.05, 0.95], axis=0)
@@ -68,11 +71,9 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
     return fig
 
 
-def _band_draws(model, n: int, *, style, actor, seed: int, band_draws: int, intensity: float, blend, take_input):
+def _band_draws(model, n: int, *, style, actor, key, band_draws: int, intensity: float, blend, take_input):
     """Draws (draws, n, 3) of the f0 contour mean the band shows (3 points per syllable), and the labels
     of the band and of the lines."""
-    import jax
-
     from ..models.posterior import predict_contours
 
     take = getattr(model, "take", None)
@@ -80,12 +81,12 @@ def _band_draws(model, n: int, *, style, actor, seed: int, band_draws: int, inte
         from ..models.take_posterior import predict_take
 
         v = predict_take(take, take_input, actor=actor, style=None if blend else style,
-                         key=jax.random.PRNGKey(seed), kind="mean", num_draws=band_draws, intensity=intensity,
+                         key=key, kind="mean", num_draws=band_draws, intensity=intensity,
                          blend=blend)[:, :, :3]
         band_label = "90 % band of the take model's contour mean (no take effects)"
         line_label = "lines: variant targets, posterior-predictive takes"
     else:
-        ds = predict_contours(model.generators, n, actor=actor, style=style, key=jax.random.PRNGKey(seed),
+        ds = predict_contours(model.generators, n, actor=actor, style=style, key=key,
                               num_draws=band_draws)
         v = ds["melody"].values
         band_label = "90 % band of the mean contour (before GV and process draws)"
