@@ -47,12 +47,13 @@ def _long_functions_without_a_reason():
             if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 continue
             n = node.end_lineno - node.lineno + 1
-            if n <= MAX_FUNCTION_LINES:
-                continue
             body = node.body[1:] if ast.get_docstring(node) is not None and len(node.body) > 1 else node.body
             head = lines[node.lineno - 1:body[0].lineno - 1]
-            if not any("# over 60 lines:" in ln or "# over 60 lines " in ln for ln in head):
+            says = any("# over 60 lines" in ln for ln in head)
+            if n > MAX_FUNCTION_LINES and not says:
                 bad.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({n} lines)")
+            elif n <= MAX_FUNCTION_LINES and says:          # a reason left behind after a split
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({n} lines, says it is longer)")
     return bad
 
 

@@ -68,6 +68,7 @@ class FoldPredictions:
 
 def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draws: int = 300,
                     take=None) -> FoldPredictions:
+    # over 60 lines: a 14-line docstring (the keys); the body (~55 lines) is one loop over test takes laying every predictor's values out side by side on the same rows
     """Predictions of ``post`` (GeneratorPosterior) and of each baseline for the utterances ``test_utts``.
 
     ``baselines`` maps a name to a :class:`~bayes_sfc.models.baseline.BaselineModel` (or is None).
@@ -84,7 +85,6 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
     baselines = baselines or {}
     import jax
 
-    from ..models.baseline import baseline_predict
     from ..models.posterior import predict_mean_std
     from ..seeds import subkeys
 
@@ -115,14 +115,7 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
                 continue
             take_mean, take_draws = _take_predictions(take, pi[0], u, key=kk["take"],
                                                       num_draws=num_draws)
-        bpred = {}
-        for bname, baseline in baselines.items():
-            try:
-                bpred[bname] = (baseline_predict(baseline, n, u["actor"], u["style"]),
-                                baseline.resid_sd[baseline.group_of(u["actor"], u["style"])])
-            except UnknownStyleError:   # no training take of this (actor, style): the article cannot predict
-                bpred[bname] = (np.full(mu.shape[1:], np.nan), np.full(mu.shape[2:], np.nan))
-                out.no_baseline.append((u["id"], bname))         # recorded: counted in the evaluation's runs
+        bpred = _baseline_predictions(baselines, u, n, shape=mu.shape[1:], out=out)
         j = neutral.get((u["actor"], u["sentence"]))
         out.ids.append(u["id"])
         for g, name in names:
@@ -145,6 +138,21 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
                 out.add("copy_neutral", name, np.full((n, D), np.nan))
     return out
 
+
+def _baseline_predictions(baselines: dict, u: dict, n: int, *, shape: tuple, out: FoldPredictions) -> dict:
+    """Name -> (prediction (n, G, D), residual sd (G, D)) of each baseline for utterance ``u``; NaN for a
+    (actor, style) a baseline never saw, recorded in ``out.no_baseline``."""
+    from ..models.baseline import baseline_predict
+
+    bpred = {}
+    for bname, baseline in baselines.items():
+        try:
+            bpred[bname] = (baseline_predict(baseline, n, u["actor"], u["style"]),
+                            baseline.resid_sd[baseline.group_of(u["actor"], u["style"])])
+        except UnknownStyleError:   # no training take of this (actor, style): the article cannot predict
+            bpred[bname] = (np.full(shape, np.nan), np.full(shape[1:], np.nan))
+            out.no_baseline.append((u["id"], bname))         # recorded: counted in the evaluation's runs
+    return bpred
 
 def _take_predictions(take, inp, u, *, key, num_draws: int) -> tuple[dict, dict]:
     """Take-model posterior mean (n, D) and predictive takes (S, n, D) per acoustic group (raw units, C).

@@ -110,6 +110,7 @@ _QUANTITIES = ("style_offset", "style_gain", "scales", "contours")
 def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_draws: int = 99,
             n_contour_values: int = 40, config: TakeConfig = TakeConfig(), batch: int = 10,
             progress: bool = False, checkpoint=None) -> dict:
+    # over 60 lines: a 16-line docstring (the keys and the checkpoint); the body (~50 lines) is one loop over batches: simulate, refit in one vectorised program, rank (_ranks), checkpoint
     """SBC of the SVI fit of the take model at the shape of ``td`` (module docstring).
 
     The data sets are refitted ``batch`` at a time in one vectorised program
@@ -177,21 +178,26 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
                 # stop 6, ranked those: 2308 of 4000 ranks in the lowest bin)
                 thetas, c = _theta_and_contours({k: draws[k] for k in SITES}, data, config,
                                                 ks[i]["contours"], of="draw")
-                r = {"style_offset": [], "style_gain": []}
-                for g, (name, d0, Dg) in enumerate(GROUPS):
-                    th, tt = thetas[g], truth["thetas"][g]              # (S, styles, Dg·q), (styles, Dg·q)
-                    for d in range(Dg):
-                        for col, what in ((d * q + 0, "style_offset"), (d * q + 1, "style_gain")):
-                            r[what].append((th[:, :, col] < tt[None, :, col]).sum(0))
                 if pick is None:
                     pick = rng.choice(c.shape[1], min(n_contour_values, c.shape[1]), replace=False)
-                done[i] = {"style_offset": np.concatenate(r["style_offset"]),
-                           "style_gain": np.concatenate(r["style_gain"]),
-                           "scales": (draws["ls_mu"] < truth["draw"]["ls_mu"][None]).sum(0),
-                           "contours": (c[:, pick] < truth["contours"][None, pick]).sum(0)}
+                done[i] = _ranks(thetas, c, draws, truth, q=q, pick=pick)
             if checkpoint is not None:
                 _save_checkpoint(checkpoint, meta, done)
             pb.update(len(ids))
     ranks = {k: [done[i][k] for i in range(n_datasets)] for k in _QUANTITIES}
     return {"n_datasets": n_datasets, "steps": steps, "num_draws": num_draws, "batch": batch, "resumed": resumed,
             **{k: rank_uniformity(np.concatenate([np.ravel(x) for x in v]), num_draws) for k, v in ranks.items()}}
+
+
+def _ranks(thetas: list, contours: np.ndarray, draws: dict, truth: dict, *, q: int, pick: np.ndarray) -> dict:
+    """Ranks of one data set's true values among its posterior draws: the style-level offset and gain of
+    every (style, output), the global log-sds, and the contour values ``pick``."""
+    r = {"style_offset": [], "style_gain": []}
+    for g, (name, d0, Dg) in enumerate(GROUPS):
+        th, tt = thetas[g], truth["thetas"][g]              # (S, styles, Dg·q), (styles, Dg·q)
+        for d in range(Dg):
+            for col, what in ((d * q + 0, "style_offset"), (d * q + 1, "style_gain")):
+                r[what].append((th[:, :, col] < tt[None, :, col]).sum(0))
+    return {"style_offset": np.concatenate(r["style_offset"]), "style_gain": np.concatenate(r["style_gain"]),
+            "scales": (draws["ls_mu"] < truth["draw"]["ls_mu"][None]).sum(0),
+            "contours": (contours[:, pick] < truth["contours"][None, pick]).sum(0)}

@@ -222,6 +222,7 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
                      take_steps: int | None = None, num_draws: int = 200, baseline_steps: int = 1500,
                      config=None, new_actor: bool = False, ramps_models: bool = True, keep_posteriors: bool = False,
                      progress: bool = False) -> dict:
+    # over 60 lines: one loop over folds: fit, predict (take_fold, _ramps_fold, anchors), collect on the same keys; then pooled scores and checks
     """Comparison of every predictor (module docstring) on the same held-out values.
 
     ``folds`` is a list of held-out sentence lists (leave-sentences-out) or of
@@ -234,10 +235,7 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
 
     import jax
 
-    from ..inference.fit import fit_generators
     from ..inference.take_fit import fit_take
-    from ..models.baseline import fit_baseline
-    from ..models.data import build_data
     from ..models.take import TakeConfig
     from ..models.take_data import build_take_data
     from ..seeds import subkeys
@@ -253,28 +251,16 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
         # predictions of the take model and of the ramps-only models
         kf = subkeys(jax.random.fold_in(jax.random.PRNGKey(seed), f),
                      ("take", "previous", "baseline", "take_predictions", "ramps_predictions"))
-        k_take, k_prev, k_base = kf["take"], kf["previous"], kf["baseline"]
         t0 = time.perf_counter()
-        post, _ = fit_take(build_take_data(fs, utterances=train), key=k_take, config=config or TakeConfig(),
+        post, _ = fit_take(build_take_data(fs, utterances=train), key=kf["take"], config=config or TakeConfig(),
                            steps=take_steps or steps, num_draws=num_draws, progress=progress)
         timing["take_fit_s"].append(time.perf_counter() - t0)
         if keep_posteriors:
             posts.append((post, test))
         if progress:
             logger.info("fold %d/%d: take model fitted in %.0f s", f + 1, len(splits), timing["take_fit_s"][-1])
-        rp = {}
-        if ramps_models:
-            data = build_data(fs, utterances=train, groups=("melody", "rhythm", "energy"), actors=fs.actors,
-                              styles=fs.styles)
-            t0 = time.perf_counter()
-            prev, _ = fit_generators(data, key=k_prev, steps=steps, num_draws=num_draws)
-            timing["previous_fit_s"].append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            bases = {"baseline": fit_baseline(data, key=k_base, steps=baseline_steps)}
-            timing["baseline_fit_s"].append(time.perf_counter() - t0)
-            bases["baseline_wd1e-2"] = fit_baseline(data, key=k_base, steps=baseline_steps, weight_decay=1e-2)
-            rp = _ramps_predictions(fs, prev, bases, test, key=kf["ramps_predictions"],
-                                    num_draws=num_draws)
+        rp = (_ramps_fold(fs, train, test, keys=kf, steps=steps, num_draws=num_draws, baseline_steps=baseline_steps,
+                          timing=timing) if ramps_models else {})
         an = anchor_predictions(fs, train, test, by_actor=not new_actor)
         tk = take_fold(fs, post, test, key=kf["take_predictions"], num_draws=num_draws, new_actor=new_actor)
         fold_keys.append(([k for k in tk["mean"] if k in an["constant"]], train))
@@ -295,6 +281,27 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
             **({"posteriors": posts} if keep_posteriors else {}),
             "folds": [sorted({fs.utterances[k]["sentence"] for k in te}) for _, te in splits], "timing": timing}
 
+
+def _ramps_fold(fs: FeatureSet, train, test, *, keys: dict, steps: int, num_draws: int, baseline_steps: int,
+                timing: dict) -> dict:
+    """One fold's predictions by the ramps-only predictors: the previous Bayesian model and the article's
+    baseline at both regularisations (their fit times appended to ``timing``)."""
+    import time
+
+    from ..inference.fit import fit_generators
+    from ..models.baseline import fit_baseline
+    from ..models.data import build_data
+
+    data = build_data(fs, utterances=train, groups=("melody", "rhythm", "energy"), actors=fs.actors,
+                      styles=fs.styles)
+    t0 = time.perf_counter()
+    prev, _ = fit_generators(data, key=keys["previous"], steps=steps, num_draws=num_draws)
+    timing["previous_fit_s"].append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    bases = {"baseline": fit_baseline(data, key=keys["baseline"], steps=baseline_steps)}
+    timing["baseline_fit_s"].append(time.perf_counter() - t0)
+    bases["baseline_wd1e-2"] = fit_baseline(data, key=keys["baseline"], steps=baseline_steps, weight_decay=1e-2)
+    return _ramps_predictions(fs, prev, bases, test, key=keys["ramps_predictions"], num_draws=num_draws)
 
 def pool_checks(parts: list[tuple[int, dict]]) -> dict:
     """Weighted mean (by held-out takes) of the numbers of several folds' :func:`posterior_predictive_checks`."""

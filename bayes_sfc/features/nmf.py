@@ -152,6 +152,7 @@ class FaceNMF(NamedTuple):
 
 def fit_face_nmf(motion_frames, channels, *, n_components: int = N_COMPONENTS, seed: int = 0,
                  max_iter: int = 2000, tol: float = 1e-5, negative_tol: float = NEGATIVE_TOL) -> FaceNMF:
+    # over 60 lines: a 24-line docstring; the body (~40 lines) is the checks and one scikit-learn NMF fit per group
     """Fit the NMF of one face group.
 
     Parameters

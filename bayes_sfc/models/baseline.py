@@ -191,6 +191,7 @@ def _run_chunk(state, X, Y, W, inv_count, lr, weight_decay, total_steps):
 def fit_baseline(data: GeneratorData, *, key, steps: int = 3000, lr: float = 0.01,
                  weight_decay: float = DEFAULT_WEIGHT_DECAY, hidden: int = HIDDEN,
                  progress: bool = False) -> BaselineModel:
+    # over 60 lines: a 27-line docstring; the body (~35 lines) is the arrays, one compiled step chunk, then named steps (_optimise, _residual_sd, _gv_moments)
     """Fit one MLP per (actor, style, feature group) the article's way.
 
     Parameters
@@ -239,6 +240,25 @@ def fit_baseline(data: GeneratorData, *, key, steps: int = 3000, lr: float = 0.0
     chunk = jax.jit(_run_chunk).lower(state, *args).compile()
     compile_s = time.perf_counter() - t0
 
+    params, losses, run_s = _optimise(chunk, state, args, steps=steps, progress=progress)
+    params = {k: np.asarray(v, np.float32) for k, v in params.items()}
+    resid_sd = _residual_sd(params, X, data, Wnp)
+    gv_mean, gv_var = _gv_moments(data, K)
+    keys = [(data.actors[a], data.styles[s]) for a, s in zip(data.actor_idx, data.style_idx)]
+    return BaselineModel(W1=params["W1"], b1=params["b1"], V=params["V"], resid_sd=resid_sd, gv_mean=gv_mean,
+                         gv_var=gv_var, scaler=Scaler(np.asarray(data.scaler.mean, float),
+                                                      np.asarray(data.scaler.sd, float)),
+                         keys=keys, group_names=tuple(g.name for g in data.groups), out_mask=out_mask,
+                         config={"hidden": int(hidden), "steps": int(steps), "lr": float(lr),
+                                 "weight_decay": float(weight_decay), "chunk": CHUNK},
+                         info={"compile_s": compile_s, "run_s": run_s, "final_loss": float(losses[-1])},
+                         losses=losses)
+
+
+def _optimise(chunk, state, args, *, steps: int, progress: bool):
+    """Run the compiled step ``chunk`` until ``steps`` steps: (final params, losses per step, run seconds)."""
+    jax = _jax()
+
     n_chunks = -(-steps // CHUNK)
     bar = None
     if progress:
@@ -258,16 +278,23 @@ def fit_baseline(data: GeneratorData, *, key, steps: int = 3000, lr: float = 0.0
     run_s = time.perf_counter() - t1
     if bar is not None:
         bar.close()
-    losses = np.concatenate(losses)
+    return params, np.concatenate(losses), run_s
 
-    params = {k: np.asarray(v, np.float32) for k, v in params.items()}
+
+def _residual_sd(params: dict, X, data: GeneratorData, Wnp: np.ndarray) -> np.ndarray:
+    """(K, G, D) RMS training residual per (actor, style) group and output, in feature units (NaN: no rows)."""
+    jax = _jax()
+
     pred = np.asarray(jax.device_get(jax.jit(_predict_std)(params, X)), float)
     resid = (pred - np.asarray(data.Y, float)) * data.scaler.sd[None, None]
     wk = Wnp.astype(bool)
     n_obs = wk.sum(axis=1)
     rms = np.sqrt(np.where(wk, resid ** 2, 0.0).sum(axis=1) / np.maximum(n_obs, 1))
-    resid_sd = np.where(n_obs > 0, rms, np.nan)
+    return np.where(n_obs > 0, rms, np.nan)
 
+
+def _gv_moments(data: GeneratorData, K: int) -> tuple[np.ndarray, np.ndarray]:
+    """(K, G, D) mean and variance of the training utterances' log variance per group (the article's GV)."""
     gd = utterance_variances(data)
     onehot = (gd.group[:, None] == np.arange(K)[None]).astype(float)       # (U, K)
     w = onehot[:, :, None, None] * gd.mask[:, None]                         # (U, K, G, D)
@@ -277,16 +304,7 @@ def fit_baseline(data: GeneratorData, *, key, steps: int = 3000, lr: float = 0.0
     gv_var = np.where(n_u >= 2, ss / np.maximum(n_u - 1, 1), 0.0)
     gv_mean = np.where(n_u > 0, gv_mean, np.nan)
     gv_var = np.where(n_u > 0, gv_var, np.nan)
-
-    keys = [(data.actors[a], data.styles[s]) for a, s in zip(data.actor_idx, data.style_idx)]
-    return BaselineModel(W1=params["W1"], b1=params["b1"], V=params["V"], resid_sd=resid_sd, gv_mean=gv_mean,
-                         gv_var=gv_var, scaler=Scaler(np.asarray(data.scaler.mean, float),
-                                                      np.asarray(data.scaler.sd, float)),
-                         keys=keys, group_names=tuple(g.name for g in data.groups), out_mask=out_mask,
-                         config={"hidden": int(hidden), "steps": int(steps), "lr": float(lr),
-                                 "weight_decay": float(weight_decay), "chunk": CHUNK},
-                         info={"compile_s": compile_s, "run_s": run_s, "final_loss": float(losses[-1])},
-                         losses=losses)
+    return gv_mean, gv_var
 
 
 # --------------------------------------------------------------------------- prediction

@@ -250,6 +250,7 @@ def _nuts_run(key, group, style, style_of_group, mask, center, logv, *, n_styles
 
 def fit_gv(data: GeneratorData, *, key, num_warmup: int = 500, num_samples: int = 500, num_chains: int = 2,
            target_accept: float = 0.9, gvdata: GVData | None = None) -> GVFit:
+    # over 60 lines: a 29-line docstring (timings measured); the body (~40 lines) is one compiled NUTS run and its diagnostics
     """NUTS posterior of the GV model on the training utterances of ``data``.
 
     The whole run (initialisation, warm-up, sampling) is one ``jax.jit``-ed

@@ -234,6 +234,7 @@ INTENSITY_MAX = 1.5
 def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, style: str | None, key,
                  kind: str = "mean", draw_indices=None, num_draws: int | None = None, intensity: float = 1.0,
                  blend=None) -> np.ndarray:
+    # over 60 lines: a 47-line docstring (every keyword and the units); the body (~35 lines) is checks, the draw plan, and one compiled (or numpy) prediction
     """Draws (S', n, 5) of an expressive take of ``style`` from the neutral input ``inp``.
 
     Parameters
@@ -307,19 +308,7 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
     n = inp.x.shape[0]
     n_pad = _pad(n)
     xs = inp.x / post.scale
-    X = np.zeros((1, n_pad, 5))
-    XM = np.zeros((1, n_pad, 5), bool)
-    P = np.zeros((1, n_pad, inp.P.shape[1]))
-    X[0, :n] = np.nan_to_num(xs)
-    XM[0, :n] = np.isfinite(xs)
-    P[0, :n] = inp.P
-    row = np.zeros((1, n_pad), bool)
-    row[0, :n] = True
-    M = np.broadcast_to(row[..., None], (1, n_pad, 5))
-    # numpy arrays with the dtypes the jitted program takes (no eager JAX op: each would be a compile request)
-    bk = {"Y": np.zeros((1, n_pad, 5), np.float32), "M": np.array(M), "X": X.astype(np.float32),
-          "XM": XM, "P": P.astype(np.float32), "row": row, "style": np.array([s], np.int32),
-          "actor": np.array([a], np.int32), "sentence": np.zeros(1, np.int32)}
+    bk = _input_bucket(xs, inp.P, n_pad, style=s, actor=a)
     if len(idx) <= NUMPY_MAX_DRAWS:
         dev = _predict_numpy(post, idx, bk, known, kind, np.asarray(keys), w, intensity)[:, :n]
     else:
@@ -330,10 +319,35 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
         dev = np.asarray(fn(draws, thetas, bk, float(known), keys, jnp.asarray(w, jnp.float32),
                             jnp.float32(intensity)))[:, :n]                   # (S', n, 5), model units
     # back to raw units: y = x̄ + xc + deviation, where x̄ is the neutral mean of each group
-    base = np.zeros((n, 5))
+    return (_neutral_base(xs)[None] + dev) * post.scale
+
+
+def _input_bucket(xs: np.ndarray, P_in: np.ndarray, n_pad: int, *, style: int, actor: int) -> dict:
+    """The one-take bucket (padded to ``n_pad`` syllables) the prediction reads: the neutral values ``xs``
+    (model scale, NaN where unmeasured), the hidden inputs ``P_in``, and the style and actor indices."""
+    n = xs.shape[0]
+    X = np.zeros((1, n_pad, 5))
+    XM = np.zeros((1, n_pad, 5), bool)
+    P = np.zeros((1, n_pad, P_in.shape[1]))
+    X[0, :n] = np.nan_to_num(xs)
+    XM[0, :n] = np.isfinite(xs)
+    P[0, :n] = P_in
+    row = np.zeros((1, n_pad), bool)
+    row[0, :n] = True
+    M = np.broadcast_to(row[..., None], (1, n_pad, 5))
+    # numpy arrays with the dtypes the jitted program takes (no eager JAX op: each would be a compile request)
+    bk = {"Y": np.zeros((1, n_pad, 5), np.float32), "M": np.array(M), "X": X.astype(np.float32),
+          "XM": XM, "P": P.astype(np.float32), "row": row, "style": np.array([style], np.int32),
+          "actor": np.array([actor], np.int32), "sentence": np.zeros(1, np.int32)}
+    return bk
+
+
+def _neutral_base(xs: np.ndarray) -> np.ndarray:
+    """(n, 5) the neutral values, each group's mean where a value is missing (what deviations add to)."""
+    base = np.zeros(xs.shape)
     for name, d0, Dg in GROUPS:
         x = xs[:, d0:d0 + Dg]
         ok = np.isfinite(x)
         xbar = float(x[ok].mean()) if ok.any() else 0.0
         base[:, d0:d0 + Dg] = np.where(ok, x, xbar)
-    return (base[None] + dev) * post.scale
+    return base
