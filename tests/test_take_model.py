@@ -367,6 +367,22 @@ def test_sbc_ranks_every_quantity_of_every_refit(tmp_path, monkeypatch):
     assert (tmp_path / "new" / "r.png").stat().st_size > 1000 and "| style-level offset" in md
 
 
+def test_contour_rows_mark_the_real_syllables():
+    """SBC ranks contour values of real syllables only: a padded entry's contour is 0 in every draw (and in
+    the truth), a tie that the first runs counted as rank 0 (stop 7: 1803 of 4000 ranks in the lowest bin)."""
+    import jax
+
+    from bayes_sfc.inference.take_fit import contour_rows, fit_take, take_model_data
+    from bayes_sfc.models.take import TakeConfig
+
+    td = build_take_data(take_featureset(n_sentences=3))
+    rows = contour_rows(take_model_data(td))
+    _, diag = fit_take(td, key=jax.random.PRNGKey(0), config=TakeConfig(hidden=3), steps=20, num_draws=6)
+    c = diag["contours"]
+    assert rows.shape == (c.shape[1],) and (~rows).any() and rows.any()
+    assert np.all(c[:, ~rows] == 0) and np.all(np.std(c[:, rows], axis=0) > 0)
+
+
 def test_centred_residual_sds_are_the_same_prior():
     """sd_centring="residuals" reparametrises the residual log-sds: the prior over the sds must not change."""
     import jax

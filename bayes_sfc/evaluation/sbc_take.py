@@ -132,7 +132,7 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
     import jax.numpy as jnp
 
     from ..inference.svi import fit_svi_batched
-    from ..inference.take_fit import _theta_and_contours, take_model_data
+    from ..inference.take_fit import _theta_and_contours, contour_rows, take_model_data
     from ..models.take import take_model
     from ..models.take_posterior import SITES
     from ..progress import bar
@@ -150,7 +150,7 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
     meta = {"key": np.asarray(jax.random.key_data(key) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
                               else key).tolist(),
             "steps": steps, "num_draws": num_draws, "n_contour_values": n_contour_values, "batch": batch,
-            "contours_of": "draw", "keys": "named subkeys",
+            "contours_of": "draw", "keys": "named subkeys", "contour_pick": "real syllables",
             "config": list(config), "shape": [int(td.Y.shape[0]), int(td.Y.shape[1]), A, J, len(td.styles)]}
     done = _load_checkpoint(checkpoint, meta) if checkpoint is not None else {}
     resumed = sum(i in done for i in range(n_datasets))
@@ -178,8 +178,9 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
                 # stop 6, ranked those: 2308 of 4000 ranks in the lowest bin)
                 thetas, c = _theta_and_contours({k: draws[k] for k in SITES}, data, config,
                                                 ks[i]["contours"], of="draw")
-                if pick is None:
-                    pick = rng.choice(c.shape[1], min(n_contour_values, c.shape[1]), replace=False)
+                if pick is None:        # among real syllables: a padded entry is 0 in truth and draws (a tie)
+                    real = np.flatnonzero(contour_rows(data))
+                    pick = rng.choice(real, min(n_contour_values, real.size), replace=False)
                 done[i] = _ranks(thetas, c, draws, truth, q=q, pick=pick)
             if checkpoint is not None:
                 _save_checkpoint(checkpoint, meta, done)

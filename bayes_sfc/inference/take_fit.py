@@ -21,7 +21,7 @@ from ..models.take import GROUPS, TakeConfig, take_model
 from ..models.take_data import TakeData, buckets
 from ..models.take_posterior import SITES, TakePosterior
 
-__all__ = ["take_model_data", "fit_take", "contour_draws"]
+__all__ = ["take_model_data", "fit_take", "contour_draws", "contour_rows"]
 
 import os
 
@@ -40,6 +40,17 @@ def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
 
     return {"buckets": [jb(b) for b in buckets(td, n_buckets=n_buckets)], "n_styles": len(td.styles),
             "n_actors": len(td.actors), "n_sentences": len(td.sentences)}
+
+
+def contour_rows(data: dict) -> np.ndarray:
+    """Which entries of :func:`contour_values` are real syllables (bool, same order); the others are the
+    padding of shorter takes, whose contour is 0 whatever the parameters."""
+    out = []
+    for name, d0, Dg in GROUPS:
+        for bk in data["buckets"]:
+            row = np.asarray(bk["row"], bool)
+            out.append(np.broadcast_to(row[..., None], row.shape + (Dg,)).reshape(-1))
+    return np.concatenate(out)
 
 
 def contour_values(p: dict, thetas: list, data: dict, config: TakeConfig):

@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 QUANTITIES = (("style_offset", "style-level offset c[s, d]"), ("style_gain", "style-level gain γ[s, d]"),
               ("scales", "global log-sds (residuals, take effects, range)"),
-              ("contours", "predicted contour values (40 fixed values)"))
+              ("contours", "predicted contour values (40 fixed values, real syllables)"))
 
 
 def _settings(fast: bool) -> dict:
