@@ -449,6 +449,32 @@ def test_nuts_runs_in_double_precision_and_returns_float32_draws():
         fit_take(td, key=jax.random.PRNGKey(0), method="nuts", nuts_precision="half")
 
 
+def test_a_fixed_mass_matrix_stays_the_metric_through_warm_up():
+    """nuts_mass="svi_fixed" hands NUTS the SVI covariance with adapt_mass_matrix=False: warm-up adapts the
+    step size only (a dense matrix re-estimated from a 25-draw window sent EmoDB's trees to the maximum)."""
+    import jax
+    import numpyro
+    import numpyro.distributions as dist
+
+    from bayes_sfc.inference.nuts import fit_nuts
+    from bayes_sfc.inference.take_fit import fit_take
+
+    def model():
+        numpyro.sample("x", dist.Normal(0.0, jax.numpy.array([1.0, 10.0])).to_event(1))
+
+    imm = np.array([[2.0, 0.3], [0.3, 50.0]])
+    kw = dict(key=jax.random.PRNGKey(0), num_warmup=120, num_samples=10, num_chains=1, dense_mass=True,
+              inverse_mass_matrix=imm)
+    kept = fit_nuts(model, {}, adapt_mass_matrix=False, **kw)
+    moved = fit_nuts(model, {}, **kw)
+    got = lambda r: np.asarray(next(iter(r.mcmc.last_state.adapt_state.inverse_mass_matrix.values())))  # noqa: E731
+    np.testing.assert_allclose(got(kept), imm, rtol=1e-6)
+    assert not np.allclose(got(moved), imm) and kept.settings["mass_adapted"] is False
+    td = build_take_data(take_featureset(n_sentences=3))
+    with pytest.raises(ValueError, match="needs an SVI fit"):
+        fit_take(td, key=jax.random.PRNGKey(0), method="nuts", nuts_init="prior", nuts_mass="svi_fixed")
+
+
 def test_contour_draws_carry_theta_spread_beyond_the_conditional_means(tfs, fitted):
     """SBC ranks a true contour X θ among posterior draws of X θ (of="draw"); the conditional means
     (of="mean", what convergence is judged on) agree with them on average but are narrower."""

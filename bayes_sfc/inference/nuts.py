@@ -22,7 +22,7 @@ class NUTSResult(NamedTuple):
 def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_samples: int = 300,
              num_chains: int = 2, max_tree_depth: int = 8, target_accept: float = 0.9,
              dense_mass: bool = False, init_params: dict | None = None, inverse_mass_matrix=None,
-             progress: bool = False) -> NUTSResult:
+             adapt_mass_matrix: bool = True, progress: bool = False) -> NUTSResult:
     """Run NUTS with ``num_chains`` vectorised chains; return draws on the host.
 
     A fresh :class:`numpyro.infer.MCMC` is built for every run (SPEC §6) and the
@@ -33,12 +33,14 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
     chain axis (default: a draw from the prior per chain).  ``inverse_mass_matrix`` is the
     starting value of the (adapted) inverse mass matrix, over the unconstrained sites flattened in
     sorted site-name order (:func:`unconstrained_covariance` makes one from draws); default identity.
+    ``adapt_mass_matrix=False`` keeps it as the metric (only the step size is adapted in warm-up).
     """
     import jax
     from numpyro.infer import MCMC, NUTS, init_to_sample
 
     kernel = NUTS(model, max_tree_depth=max_tree_depth, target_accept_prob=target_accept,
-                  init_strategy=init_to_sample, dense_mass=dense_mass, inverse_mass_matrix=inverse_mass_matrix)
+                  init_strategy=init_to_sample, dense_mass=dense_mass, inverse_mass_matrix=inverse_mass_matrix,
+                  adapt_mass_matrix=adapt_mass_matrix)
     mcmc = MCMC(kernel, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                 chain_method="vectorized", progress_bar=progress)
     t0 = time.perf_counter()
@@ -53,7 +55,8 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
                                 "num_chains": num_chains, "max_tree_depth": max_tree_depth,
                                 "target_accept": target_accept, "dense_mass": dense_mass,
                                 "init": "given" if init_params is not None else "prior",
-                                "mass_init": "given" if inverse_mass_matrix is not None else "identity"}, mcmc=mcmc)
+                                "mass_init": "given" if inverse_mass_matrix is not None else "identity",
+                                "mass_adapted": bool(adapt_mass_matrix)}, mcmc=mcmc)
 
 
 def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shrink: float = 0.1,

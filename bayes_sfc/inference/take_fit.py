@@ -148,7 +148,11 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     It removes hidden-unit symmetry from what NUTS sees; on EmoDB the rest still ran at the maximum
     tree depth (issue 10 notes: negative curvature along the θ-prior sds ``tau``).  ``"sample"``
     (default) samples everything.  ``nuts_mass="svi"`` starts the mass-matrix adaptation at the
-    covariance of the SVI draws in unconstrained space instead of the identity (default).
+    covariance of the SVI draws in unconstrained space instead of the identity (default);
+    ``"svi_fixed"`` keeps that covariance as the metric throughout (only the step size adapts).  A dense
+    matrix re-estimated from numpyro's first short warm-up window (25 draws for a few hundred
+    dimensions) is nearly singular: on EmoDB the trees went from 31 leapfrog steps under the SVI metric
+    to the maximum (255) right after that window (issue 10 notes).
     ``nuts_precision="float64"`` (default) runs NUTS in double precision (``jax.enable_x64``): in float32
     the gradient of the collapsed likelihood is too inexact for long leapfrog trajectories (issue 10 notes).
 
@@ -202,10 +206,10 @@ def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_p
         raise ValueError(f"nuts_hidden must be 'sample' or 'svi', got {nuts_hidden!r}")
     if nuts_init not in ("svi", "prior"):
         raise ValueError(f"nuts_init must be 'svi' or 'prior', got {nuts_init!r}")
-    if nuts_mass not in ("svi", "identity"):
-        raise ValueError(f"nuts_mass must be 'svi' or 'identity', got {nuts_mass!r}")
-    if nuts_mass == "svi" and nuts_init != "svi" and nuts_hidden != "svi":
-        raise ValueError("nuts_mass='svi' needs an SVI fit (nuts_init='svi' or nuts_hidden='svi')")
+    if nuts_mass not in ("svi", "svi_fixed", "identity"):
+        raise ValueError(f"nuts_mass must be 'svi', 'svi_fixed' or 'identity', got {nuts_mass!r}")
+    if nuts_mass != "identity" and nuts_init != "svi" and nuts_hidden != "svi":
+        raise ValueError(f"nuts_mass={nuts_mass!r} needs an SVI fit (nuts_init='svi' or nuts_hidden='svi')")
     if nuts_precision not in ("float64", "float32"):
         raise ValueError(f"nuts_precision must be 'float64' or 'float32', got {nuts_precision!r}")
 
@@ -230,7 +234,7 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, gu
     if nuts_init == "svi" or nuts_hidden == "svi":
         k_svi, k_fit = jax.random.split(key)
         sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, lr=lr,
-                     num_draws=max(num_chains, 1000 if (nuts_hidden == "svi" or nuts_mass == "svi") else 0),
+                     num_draws=max(num_chains, 1000 if (nuts_hidden == "svi" or nuts_mass != "identity") else 0),
                      guide=guide, progress=progress)
         diag["svi_init_s"] = sv.compile_s + sv.run_s
     # NUTS needs the potential's gradient to be exact to well below its energy-error tolerance; in float32
@@ -250,15 +254,16 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, gu
                          for c in range(num_chains)]
             init = {k: jnp.stack([pc[k] for pc in per_chain]) for k in per_chain[0]}
         imm = None
-        if nuts_mass == "svi":
+        if nuts_mass != "identity":
             imm = unconstrained_covariance(nuts_model, {"data": data}, {k: sv.draws[k] for k in sampled},
                                            key=k_svi, dense=dense_mass)
         res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
                        num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
-                       init_params=init, inverse_mass_matrix=imm, progress=progress)
+                       init_params=init, inverse_mass_matrix=imm, adapt_mass_matrix=nuts_mass != "svi_fixed",
+                       progress=progress)
     n_draws = res.draws["c0"].shape[0]
     st = res.sample_stats
-    diag.update(precision=nuts_precision, hidden=nuts_hidden, settings=res.settings,
+    diag.update(precision=nuts_precision, hidden=nuts_hidden, mass=nuts_mass, settings=res.settings,
                 divergences=int(np.sum(st["diverging"])), mean_steps=float(np.mean(st["num_steps"])),
                 max_steps=int(np.max(st["num_steps"])),
                 at_max_depth=float(np.mean(st["num_steps"] >= 2 ** max_tree_depth - 1)))
