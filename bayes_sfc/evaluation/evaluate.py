@@ -371,9 +371,14 @@ def _safe(s: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in str(s))
 
 
-def summarise(runs: list[HeldoutRun], *, coverage_levels=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
-              ) -> dict:
-    """Pool runs (e.g. folds) and compute every metric (a JSON-able dict)."""
+def summarise(runs: list[HeldoutRun], *, seed: int = 0,
+              coverage_levels=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)) -> dict:
+    """Pool runs (e.g. folds) and compute every metric (a JSON-able dict).
+
+    ``seed`` is the only random input: the resampling of the LR tests' bootstrap by line
+    (:func:`~bayes_sfc.evaluation.listener.lr_test_bootstrap`); callers derive it from their root
+    (:func:`evaluate`: the ``"bootstrap"`` subkey of its seed).
+    """
     from .heldout import score
     from .listener import likelihood_ratio_test, lr_test_bootstrap, scores
     from .variants_eval import summarise_variants
@@ -407,7 +412,7 @@ def summarise(runs: list[HeldoutRun], *, coverage_levels=(0.1, 0.2, 0.3, 0.4, 0.
                 rt = [t for r in runs for t in r.listener["real"]["truth"]]
                 ra = [a for r in runs for a in r.listener["real"]["answers"]]
                 lis[name]["lr_test_vs_real"]["bootstrap_by_line"] = lr_test_bootstrap(
-                    ft, fa, fl, rt, ra, rl, styles, seed=0, n_boot=500)
+                    ft, fa, fl, rt, ra, rl, styles, seed=seed, n_boot=500)
     for name in names:
         if name in lis and name not in ("real", "oracle") and "oracle" in lis:
             lis[name]["accuracy_ratio_to_oracle"] = (lis[name]["accuracy"] / lis["oracle"]["accuracy"]
@@ -471,7 +476,7 @@ def evaluate(model, corpus_spec: str, *, out, samples: int = 5, seed: int = 0, n
     """
     from ..errors import OutputError
     from ..io import atomic_dir, atomic_write_json, atomic_write_text
-    from ..seeds import check_seed
+    from ..seeds import check_seed, numpy_seed, subkeys
     from .figures import figures
     from .tables import markdown_section
 
@@ -483,7 +488,8 @@ def evaluate(model, corpus_spec: str, *, out, samples: int = 5, seed: int = 0, n
     model, corpus, fs = load_for_evaluation(model, corpus_spec, inventory=inventory, progress=progress)
     run = run_heldout(model, fs, corpus, samples=samples, seed=seed, num_draws=num_draws, max_inputs=max_inputs,
                       progress=progress)
-    metrics = summarise([run])
+    # the bootstrap's own stream of the root (run_heldout splits the same root into its three)
+    metrics = summarise([run], seed=numpy_seed(subkeys(seed, ("bootstrap",))["bootstrap"]))
     metrics["settings"] = {"corpus": corpus_spec, "samples": samples, "seed": seed, "num_draws": num_draws,
                            "max_inputs": max_inputs}
     try:

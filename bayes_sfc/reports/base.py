@@ -90,8 +90,9 @@ def fit_for_report(fs, train, *, seed: int, also=None, **options) -> FitRecord:
 #: The named streams of a report's root seed (:func:`report_seed`), one split shared by the reports, so that
 #: the evaluation and conversion reports hold out the same sentences: ``folds`` (the sentence folds), ``split``
 #: (the embedded corpus's held-out sentences), ``fits`` (the model fits), ``evaluations`` (``run_heldout``),
-#: ``conversions`` (``convert``), ``sbc`` (the prototype ranks).
-REPORT_STREAMS = ("folds", "split", "fits", "evaluations", "conversions", "sbc")
+#: ``conversions`` (``convert``), ``sbc`` (the prototype ranks), ``bootstrap`` (the LR tests' bootstrap by line;
+#: appended last, so that the other streams kept their keys: JAX's threefry split is partitionable).
+REPORT_STREAMS = ("folds", "split", "fits", "evaluations", "conversions", "sbc", "bootstrap")
 
 
 def report_seed(seed: int, stream: str, fold: int | None = None) -> int:

@@ -79,7 +79,7 @@ def emodb_evaluation(corpus, fs, *, st: dict, seed: int, progress: bool = False)
         fits.append(info)
         if progress:
             log.info(f"  EmoDB fold {f + 1}/{len(folds)}: held out {', '.join(test)}")
-    m = summarise(runs)
+    m = summarise(runs, seed=report_seed(seed, "bootstrap"))
     m["folds"] = fits
     return m
 
@@ -105,7 +105,7 @@ def embedded_evaluation(corpus, fs, truth: dict, *, st: dict, seed: int, progres
                       max_inputs=st["max_inputs"], compare_no_process=model.take is None, progress=progress)
     info.update(test_sentences=test, extrapolation_sentences=list(EXTRAPOLATION_SENTENCES),
                 evaluate_wall_s=time.perf_counter() - t0)
-    m = summarise([run])
+    m = summarise([run], seed=report_seed(seed, "bootstrap"))
     m["fit"] = info
     seen = {fs.utterances[k]["n_syllables"] for k in train}
     m["sbc"] = prototype_ranks(model.generators, truth, key=subkeys(seed, REPORT_STREAMS)["sbc"],
