@@ -30,8 +30,11 @@ logged and :func:`settings` records the reason under ``compilation_cache_error``
 
 from __future__ import annotations
 
+import atexit
+import json
 import logging
 import os
+import sys
 from pathlib import Path
 
 __all__ = ["configure_jax", "configure", "configured_jax", "settings", "cache_root", "CACHE_MIN_COMPILE_S"]
@@ -71,10 +74,6 @@ def _min_compile_s() -> float:
 
 def _count_cache_events(path: str) -> None:
     """Count JAX's persistent-cache hit / miss log lines; write the counts and module names to ``path`` at exit."""
-    import atexit
-    import json
-    import logging
-
     counts = {"hits": 0, "misses": 0, "missed_modules": [], "hit_modules": []}
 
     class _Count(logging.Handler):
@@ -93,8 +92,6 @@ def _count_cache_events(path: str) -> None:
     log.propagate = False           # the counted debug lines are not printed
 
     def _write():
-        from pathlib import Path
-
         p = Path(path)
         tmp = p.with_name(f".{p.name}.tmp")
         tmp.write_text(json.dumps(counts) + "\n", encoding="utf-8")
@@ -114,7 +111,6 @@ def configure_jax() -> None:
     global _DONE
     if _DONE:
         return
-    import sys
 
     if os.environ.get("BAYES_SFC_CACHE_STATS"):
         _count_cache_events(os.environ["BAYES_SFC_CACHE_STATS"])
@@ -123,6 +119,7 @@ def configure_jax() -> None:
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_backend_optimization_level" not in flags:
         os.environ["XLA_FLAGS"] = (flags + " --xla_backend_optimization_level=1").strip()
+    # lazy: JAX is imported only once the XLA flag above is set
     import jax
 
     if os.environ.get("BAYES_SFC_JAX_CACHE", "1") != "0":
@@ -145,6 +142,7 @@ def configure_jax() -> None:
 def configured_jax():
     """The ``jax`` module, after :func:`configure_jax` (for functions that need JAX at call time)."""
     configure_jax()
+    # lazy: JAX is imported only once the XLA flag above is set
     import jax
 
     return jax

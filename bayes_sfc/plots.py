@@ -6,6 +6,7 @@ import numpy as np
 
 from .features.acoustic import POINTS
 from .features.featureset import FeatureSet
+from .models.posterior import POINT_COORDS, predict_contours
 
 __all__ = ["style_f0_by_length", "posterior_bands"]
 
@@ -16,6 +17,7 @@ def style_f0_by_length(fs: FeatureSet, *, lengths=None, max_panels: int = 12):
     Each syllable contributes its 20/50/80 % points; means are over actors and
     takes, over measured (unmasked) values.
     """
+    # lazy: pyplot at call time, so that importing this module leaves matplotlib's backend unchosen
     import matplotlib.pyplot as plt
 
     styles = fs.styles[:max_panels]
@@ -60,9 +62,8 @@ def style_f0_by_length(fs: FeatureSet, *, lengths=None, max_panels: int = 12):
 def posterior_bands(post, *, n_syllables: int, actor: str | None, key, styles=None, group: str = "melody",
                     prob: float = 0.9, num_draws: int = 200):
     """Posterior mean and central ``prob`` band of one feature group for each style, one panel per style."""
+    # lazy: pyplot at call time, so that importing this module leaves matplotlib's backend unchosen
     import matplotlib.pyplot as plt
-
-    from .models.posterior import POINT_COORDS, predict_contours
 
     styles = list(styles or post.styles)
     ncol = min(4, len(styles))
@@ -70,6 +71,7 @@ def posterior_bands(post, *, n_syllables: int, actor: str | None, key, styles=No
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 2.8 * nrow), sharex=True, sharey=True, squeeze=False)
     lo_q, hi_q = (1 - prob) / 2, (1 + prob) / 2
     for i, (ax, s) in enumerate(zip(axes.flat, styles)):
+        # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax
 
         ds = predict_contours(post, n_syllables, actor=actor, style=s, key=jax.random.fold_in(key, i),

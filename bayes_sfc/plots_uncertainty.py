@@ -18,6 +18,9 @@ Every function that draws takes an explicit JAX PRNG key.
 from __future__ import annotations
 
 import numpy as np
+import xarray as xr
+
+from .models.posterior import POINT_COORDS, predict_contours, predict_mean_std
 
 __all__ = ["syllable_x", "contour_bands", "plot_band", "style_effects"]
 
@@ -28,8 +31,6 @@ def syllable_x(n_syllables: int, group: str = "melody") -> np.ndarray:
     Melody: ``i + 0.2, i + 0.5, i + 0.8`` for syllable ``i`` (0-based); groups with one
     value per syllable: ``i + 0.5``.
     """
-    from .models.posterior import POINT_COORDS
-
     i = np.arange(n_syllables)
     if group == "melody":
         return (i[:, None] + np.asarray(POINT_COORDS)[None]).ravel()
@@ -64,10 +65,6 @@ def contour_bands(post, n_syllables: int, *, actor: str | None, style: str, key,
         ``draws`` (draw, x), ``mean`` (x), ``lower`` and ``upper`` (prob, x); coordinate
         ``x`` from :func:`syllable_x`; attrs ``n_syllables``, ``style``, ``actor``, ``group``.
     """
-    import xarray as xr
-
-    from .models.posterior import predict_contours
-
     ds = predict_contours(post, n_syllables, actor=actor, style=style, key=key, num_draws=num_draws, noise=noise)
     v = np.asarray(ds[group].values, float)
     if v.ndim == 3 and group != "melody":
@@ -118,10 +115,8 @@ def style_effects(post, *, n_syllables: int, actor: str | None, key, num_draws: 
         (dB) and ``lengthening_shift`` (C), each of dimensions ``(sample, style)``,
         for every style but the reference (present groups only).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-    import xarray as xr
-
-    from .models.posterior import predict_mean_std
 
     post.check_style(reference)
     styles = [s for s in (styles or post.styles) if s != reference]

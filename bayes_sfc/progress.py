@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import os
 
+from tqdm.auto import tqdm
+
 
 def bar(iterable=None, *, desc: str, total: int | None = None, unit: str = "it", enabled: bool = True):
     """A tqdm bar (a no-op wrapper when ``enabled`` is false or output is not a terminal)."""
-    from tqdm.auto import tqdm
-
     env = os.environ.get("BAYES_SFC_PROGRESS")
     disable = (not enabled) if env is None else (env == "0")
     if env is None and enabled:

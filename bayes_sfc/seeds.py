@@ -85,6 +85,7 @@ def subkeys(key, names) -> dict:
 
 def _key_words(key) -> list[int]:
     """The 32-bit words of a JAX key (typed or raw ``uint32``), as Python ints."""
+    # lazy: this module imports with neither numpy nor JAX (--help reads SEED_MAX from it)
     import numpy as np
 
     if isinstance(key, np.ndarray) and key.dtype == np.uint32:      # a raw key already on the host: no JAX call
@@ -124,6 +125,7 @@ def numpy_seed(key, *, low: int = 0, high: int = SEED_MAX + 1) -> int:
     >>> 0 <= numpy_seed(k["listener"]) <= SEED_MAX
     True
     """
+    # lazy: this module imports with neither numpy nor JAX (--help reads SEED_MAX from it)
     import numpy as np
 
     low, high = int(low), int(high)
@@ -147,6 +149,7 @@ def numpy_rng(key):
     >>> float(numpy_rng(k["ties"]).random()) != float(numpy_rng(k["split"]).random())
     True
     """
+    # lazy: this module imports with neither numpy nor JAX (--help reads SEED_MAX from it)
     import numpy as np
 
     return np.random.default_rng(_key_words(key))

@@ -18,8 +18,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .corpus.directory import read_directory_corpus
+from .corpus.emodb import read_emodb
+from .corpus.inventory import get_inventory
+from .corpus.mfa_svg import svg_corpus
 from .corpus.model import Corpus
 from .errors import InputError
+from .seeds import SEED_MAX
+from .synthetic import ensure_corpus
 
 __all__ = ["open_corpus"]
 
@@ -31,8 +37,6 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
     corpus: EmoDB labels are always ``de-sampa`` and the embedded corpus's
     ``fr-ipa``, so any other name is an error there, not silently ignored.
     """
-    from .corpus.inventory import get_inventory
-
     if inventory != "auto":
         get_inventory(inventory)            # unknown name: InventoryError listing the known ones
     kind, _, rest = spec.partition(":")
@@ -44,27 +48,19 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
         raise InputError(rest or None, f"--inventory {inventory} does not apply: {kind} corpora are labelled "
                                        f"in {fixed} (leave --inventory out or pass {fixed})")
     if kind == "emodb" and rest:
-        from .corpus.emodb import read_emodb
-
         return read_emodb(rest, progress=progress)
     if kind == "mfa-svg" and rest:
-        from .corpus.mfa_svg import svg_corpus
-
         return svg_corpus(rest)
     if kind == "synthetic":
         try:
             seed = int(rest) if rest else 0
         except ValueError:
             raise InputError(spec, f"synthetic corpus seed must be an integer, got {rest!r}") from None
-        from .seeds import SEED_MAX
 
         if not 0 <= seed <= SEED_MAX:
             raise InputError(spec, f"synthetic corpus seed must be an integer from 0 to {SEED_MAX}, got {seed}")
-        from .corpus.directory import read_directory_corpus
-        from .synthetic import ensure_corpus
 
         return read_directory_corpus(ensure_corpus(seed=seed, progress=progress), progress=progress)
-    from .corpus.directory import read_directory_corpus
 
     if not Path(spec).exists():
         raise InputError(spec, "corpus not found (expected a folder with a manifest, emodb:DIR, "

@@ -60,3 +60,44 @@ def _long_functions_without_a_reason():
 def test_long_functions_say_why():
     bad = _long_functions_without_a_reason()
     assert not bad, "split these functions or write why they are long (# over 60 lines: ...):\n" + "\n".join(bad)
+
+
+def _lazy_imports_without_a_reason():
+    """(file:line import) of every import inside a function of bayes_sfc whose block has no
+    ``# lazy: <reason>`` comment on the line above it (or a comment of its own on each line)."""
+    import ast
+
+    bad = []
+    for path in sorted((ROOT / "bayes_sfc").rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        lines = text.splitlines()
+        for fn in ast.walk(ast.parse(text)):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if not isinstance(node, (ast.Import, ast.ImportFrom)):
+                    continue
+                k = node.lineno - 1                      # walk up over the imports of the same block
+                while k > 0 and (lines[k - 1].lstrip().startswith(("import ", "from ")) or not lines[k - 1].strip()):
+                    k -= 1
+                said = k > 0 and lines[k - 1].lstrip().startswith("# lazy:")
+                if not said and "#" not in lines[node.lineno - 1]:
+                    bad.append(f"{path.relative_to(ROOT)}:{node.lineno} {ast.unparse(node)}")
+    return sorted(set(bad))
+
+
+def test_imports_inside_functions_say_why():
+    """Imports sit at the module top unless a reason keeps them lazy (--help speed, JAX after
+    configure_jax, pyplot's backend, …), written beside them as ``# lazy: ...``."""
+    bad = _lazy_imports_without_a_reason()
+    assert not bad, "move these imports to the module top or write why they are lazy (# lazy: ...):\n" + "\n".join(bad)
+
+
+def test_the_reason_check_finds_a_bare_lazy_import(tmp_path, monkeypatch):
+    """The check above can fail: a bare in-function import is reported, a commented one is not."""
+    pkg = tmp_path / "bayes_sfc"
+    pkg.mkdir()
+    (pkg / "m.py").write_text("def f():\n    import json\n    return json\n\n\n"
+                              "def g():\n    # lazy: a reason\n    import json\n    from os import path\n    return json, path\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert _lazy_imports_without_a_reason() == ["bayes_sfc/m.py:2 import json"]

@@ -39,10 +39,16 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import jinja2
 import numpy as np
+from PIL import Image
+from scipy.stats import binom
 
 from .. import __version__
 from ..errors import InputError, OutputError
+from ..io import atomic_dir, atomic_write_json
+from ..progress import bar
+from ..render.video import load_motion, render_frames, render_video
 
 __all__ = ["ConversionFolder", "read_conversion", "build_audition", "AuditionResult", "score_abx",
            "ABX_KEY", "ABX_ANSWERS"]
@@ -123,18 +129,12 @@ def _fmt(x, spec=".2f") -> str:
 
 
 def _poster(motion_csv: Path, png: Path, *, width: int) -> None:
-    from PIL import Image
-
-    from ..render.video import load_motion, render_frames
-
     m, _ = load_motion(motion_csv)
     frame = render_frames(m, [0.0], width=width)[0]
     Image.fromarray(frame).save(png)
 
 
 def _video(motion_csv: Path, audio: Path | None, mp4: Path, *, width: int) -> None:
-    from ..render.video import render_video
-
     render_video(motion_csv, mp4, audio=audio, width=width, progress=False)
 
 
@@ -192,11 +192,6 @@ def build_audition(dirs, out, *, seed: int = 0, force: bool = False, video: bool
     >>> r.lines, r.variants, r.trials                                                    # doctest: +SKIP
     (2, 10, 11)
     """
-    import jinja2
-
-    from ..io import atomic_dir
-    from ..progress import bar
-
     dirs = [Path(d) for d in dirs]
     if not dirs:
         raise InputError(None, "no conversion folder given")
@@ -308,8 +303,6 @@ def _write_variant(c, v: dict, dst: Path, rel: str, *, video: bool, width: int):
 
 def _write_abx(tmp: Path, trials: list[dict], *, seed: int) -> tuple[list[dict], str]:
     """Copy each trial's A, B and X stimuli into ``tmp/abx/`` and write ``abx_key.json``: (page trials, page id)."""
-    from ..io import atomic_write_json
-
     (tmp / "abx").mkdir()
     page_trials = []
     for t in trials:
@@ -367,8 +360,6 @@ def score_abx(answers, key) -> dict:
         if not isinstance(x, dict) or x.get("kind") != kind:
             raise InputError(None, f"not a {kind} document")
         return x
-
-    from scipy.stats import binom
 
     key, answers = load(key, ABX_KEY), load(answers, ABX_ANSWERS)
     if answers.get("page_id") != key.get("page_id"):

@@ -11,7 +11,9 @@ from disk: no server is needed.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+from ..errors import InputError
 from .options import add_force, add_quiet, add_seed
 
 
@@ -29,10 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..audition import build_audition, score_abx
-    from ..errors import InputError
 
     if args.score is not None:
         s = score_abx(args.score, Path(args.out) / "abx_key.json")

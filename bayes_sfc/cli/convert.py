@@ -37,6 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..io import check_output
     from ..synthesis.control import check_intensity, parse_blend
 
@@ -44,6 +45,7 @@ def run(args) -> int:
     intensity = check_intensity(args.intensity)
     blend = parse_blend(args.blend) if args.blend is not None else None
     check_output(args.out, force=args.force, what="output folder")    # before loading anything
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..models.store import load_model
     from ..synthesis.convert import convert
 

@@ -10,7 +10,9 @@ written to ``DIR/batch_report.json``.  Exit status 2 when a line failed.
 from __future__ import annotations
 
 import argparse
+import sys
 
+from ..errors import InputError
 from .options import add_force, add_quiet
 
 
@@ -44,9 +46,7 @@ def _table(rows) -> str:
 
 
 def run(args) -> int:
-    import sys
-
-    from ..errors import InputError
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..synthesis.batch import convert_batch
 
     if args.workers is not None and args.workers < 1:

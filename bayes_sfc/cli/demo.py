@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import time
+import warnings
 
+from ..errors import InputError
 from .options import add_deprecated_alias, add_force, add_number, add_quiet, add_seed
 
 
@@ -23,9 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import time
-
-    from ..errors import InputError
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..features.extract import extract_all
     from ..features.featureset import save_features
     from ..features.summary import summary_text
@@ -66,7 +67,7 @@ def run(args) -> int:
 
 def _output_folder(args):
     """The demo's output folder, made (InputError if it is a file, or exists non-empty without --force)."""
-    from ..errors import InputError
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..io import check_output
 
     out = check_output(args.out, force=True, what="demo output folder")    # empty name, below a file ...
@@ -83,8 +84,7 @@ def _output_folder(args):
 
 def _fit(fs, train, args, out):
     """The demo's model, fitted on ``train`` and saved in ``out/model``; its summary and warnings printed."""
-    import warnings
-
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..inference.fit import DiagnosticsWarning, FitConfig, fit_model
     from ..models.store import save_model
     from .fit import summary
@@ -107,6 +107,7 @@ def _fit(fs, train, args, out):
 
 def _convert_styles(model, src, styles, args, out) -> None:
     """``args.samples`` variants of the held-out neutral take ``src`` in each style, in ``out/convert_STYLE``."""
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     import numpy as np
 
     from ..synthesis.convert import convert
@@ -122,6 +123,7 @@ def _convert_styles(model, src, styles, args, out) -> None:
 
 def _figures(fs, model, args, out) -> list:
     """f0 by style and length, and the posterior bands of each acoustic group (paths written)."""
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..io import save_figure
     from ..plots import posterior_bands, style_f0_by_length
     from ..seeds import subkeys
@@ -139,6 +141,7 @@ def _figures(fs, model, args, out) -> list:
 
 def _preview(src, styles, out) -> list:
     """A preview video and a still of its frames: the neutral input beside variant 1 of each style."""
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     import matplotlib.pyplot as plt
     import numpy as np
 

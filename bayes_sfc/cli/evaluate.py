@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
 
 from .options import add_force, add_inventory, add_number, add_quiet, add_seed
 
@@ -25,9 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import json
-    from pathlib import Path
-
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..evaluation.evaluate import evaluate
     from ..io import check_output, jsonable
 

@@ -13,7 +13,10 @@ formats of ``--format`` (default ``arkit,gltf``: ``variant_01_arkit.csv``,
 from __future__ import annotations
 
 import argparse
+import logging
+from pathlib import Path
 
+from ..errors import InputError, OutputError
 from .options import add_force
 
 #: no JAX here: :func:`bayes_sfc.cli.main.main` skips configuring it
@@ -35,10 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import logging
-    from pathlib import Path
-
-    from ..errors import InputError, OutputError
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..export import EXPORT_SUFFIXES, export_motion
 
     log = logging.getLogger("bayes_sfc.cli.export")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 
 from .options import add_force, add_inventory, add_quiet
 
@@ -23,8 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import time
-
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..features.acoustic import AcousticSettings
     from ..features.extract import extract_all
     from ..features.featureset import save_features

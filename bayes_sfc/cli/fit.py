@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import time
+import warnings
+from pathlib import Path
 
+from ..errors import InputError
 from .options import add_deprecated_alias, add_force, add_number, add_quiet, add_seed
 
 
@@ -31,10 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import time
-    import warnings
-    from pathlib import Path
-
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..features.featureset import load_features
     from ..inference.fit import DiagnosticsWarning, fit_model
     from ..io import check_output
@@ -44,8 +45,6 @@ def run(args) -> int:
     fs = load_features(args.features)
     utterances = None
     if args.hold_out:
-        from ..errors import InputError
-
         held = [x.strip() for x in args.hold_out.split(",") if x.strip()]
         if not held:
             raise InputError(None, f"--hold-out names no sentence ({args.hold_out!r})")
@@ -77,6 +76,7 @@ def run(args) -> int:
 
 def fit_config(args):
     """The :class:`~bayes_sfc.inference.fit.FitConfig` of ``bayes-sfc fit``'s options."""
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..inference.fit import FitConfig
     from ..models.generators import GeneratorConfig
     from ..models.take import TakeConfig

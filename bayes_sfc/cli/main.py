@@ -21,11 +21,16 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import importlib
 import logging
+import os
+import signal
 import sys
+import warnings
 
 from .. import __version__
+from ..errors import BayesSfcError
 
 #: command name -> (module, one-line help)
 COMMANDS = {
@@ -75,9 +80,6 @@ def _signals_as_interrupts():
     A second signal during the clean-up is ignored; a child process forked meanwhile
     keeps the default behaviour (it dies at once).
     """
-    import os
-    import signal
-
     pid = os.getpid()
     sigs = [getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
 
@@ -106,9 +108,6 @@ def _signals_as_interrupts():
 def _collect_quietly() -> None:
     """Collect what the failed command left (figures, animations) without letting their
     warnings print after the error line."""
-    import gc
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         gc.collect()
@@ -157,18 +156,19 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
-    from ..errors import BayesSfcError
 
     quiet = args.log_quiet or bool(getattr(args, "quiet", False))
     if args.log_quiet and hasattr(args, "quiet"):
         args.quiet = True                    # the global flag hides the command's progress bars too
     configure_logging(logging.DEBUG if args.log_verbose else logging.WARNING if quiet else logging.INFO)
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from .options import deprecation_messages
 
     for msg in deprecation_messages(args):
         logging.getLogger("bayes_sfc.cli").warning(msg)
     command = importlib.import_module(args._module)
     if getattr(command, "USES_JAX", True):
+        # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
         from ..jaxconfig import configure_jax
 
         configure_jax()
@@ -179,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         except BayesSfcError as e:
             message, code = f"bayes-sfc: error: {e}", 2
         except Terminated as e:
+            # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
             import signal
 
             message, code = f"bayes-sfc: terminated by {signal.Signals(e.signum).name}", 128 + e.signum

@@ -125,6 +125,7 @@ def inventory_name(s: str) -> str:
     """argparse ``type`` of ``--inventory``: ``auto`` or a shipped inventory (checked lazily, no heavy import)."""
     if s == "auto":
         return s
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..corpus.inventory import INVENTORIES
 
     if s not in INVENTORIES:

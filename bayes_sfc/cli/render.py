@@ -9,7 +9,9 @@ variant's audio when it is there (MP4 only).
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+from ..errors import InputError, OutputError
 from .options import add_force, add_number, add_quiet
 
 #: no JAX here: :func:`bayes_sfc.cli.main.main` skips configuring it
@@ -35,9 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from ..errors import InputError, OutputError
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..io import check_output, probe_writable
     from ..render.face2d import driven_features
     from ..render.video import SUFFIXES, load_motion, render_video

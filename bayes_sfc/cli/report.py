@@ -9,7 +9,9 @@ markdown files, both or neither.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+from ..errors import InputError
 from ..reports import REPORTS, ReportContext, builder, files
 from .options import add_quiet, add_seed
 
@@ -25,9 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from ..errors import InputError
+    # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..io import atomic_files, check_output, json_text, probe_writable
 
     if args.shared_data is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import soundfile as sf
 
 from ..errors import AudioError
 
@@ -29,8 +30,6 @@ def load_audio(path: str | Path) -> tuple[np.ndarray, int]:
     >>> y, sr = load_audio(p); y.shape, sr
     ((160,), 16000)
     """
-    import soundfile as sf
-
     path = Path(path)
     if not path.is_file():
         raise AudioError(path, "audio file not found")
@@ -48,8 +47,6 @@ def load_audio(path: str | Path) -> tuple[np.ndarray, int]:
 
 def audio_duration(path: str | Path) -> float:
     """Duration in seconds from the file header (raises :class:`AudioError`)."""
-    import soundfile as sf
-
     path = Path(path)
     if not path.is_file():
         raise AudioError(path, "audio file not found")

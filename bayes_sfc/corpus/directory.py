@@ -26,10 +26,13 @@ go in ``[[utterance]]`` tables, and an optional ``[corpus]`` table may set
 from __future__ import annotations
 
 import csv
+import io
 import tomllib
 from pathlib import Path
 
 from ..errors import InputError, ManifestError
+from ..io import atomic_write_text
+from ..progress import bar
 from .assemble import utterance_from_textgrid
 from .model import Corpus
 
@@ -92,7 +95,6 @@ def read_directory_corpus(path: str | Path, *, inventory: str = "auto", neutral_
     utts = []
     it = rows
     if progress:
-        from ..progress import bar
         it = bar(rows, desc="reading corpus", unit="take")
     for k, row in enumerate(it, 1):
         for c in REQUIRED:
@@ -122,10 +124,6 @@ def read_directory_corpus(path: str | Path, *, inventory: str = "auto", neutral_
 
 def write_manifest_csv(path: str | Path, rows: list[dict]) -> None:
     """Write a CSV manifest (atomically) from dicts with the manifest's keys."""
-    import io
-
-    from ..io import atomic_write_text
-
     cols = ["id", "audio", "textgrid", "actor", "style", "sentence", "take", "motion"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")

@@ -110,6 +110,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from ..errors import InputError, LabelFileError
+from ..progress import bar
 from .assemble import make_utterance
 from .audio import audio_duration, load_audio
 from .inventory import get_inventory
@@ -572,7 +573,6 @@ def read_emodb(path: str | Path, *, progress: bool = False, strict: bool = True)
     wavs = _wavs(root)
     it = wavs
     if progress:
-        from ..progress import bar
         it = bar(wavs, desc="reading EmoDB", unit="take")
     return Corpus([read_emodb_take(root, w, strict=strict) for w in it], name="emodb", neutral_style="neutral")
 

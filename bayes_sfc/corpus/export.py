@@ -37,7 +37,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .audio import audio_duration
-from .model import Utterance
+from .model import PAUSE_LABELS, Utterance
 from .textgrid import write_textgrid
 
 __all__ = ["utterance_tiers", "write_utterance_textgrid"]
@@ -56,7 +56,6 @@ def utterance_tiers(utt: Utterance) -> list[tuple[str, list[tuple[float, float, 
 def _syllable_label(s) -> str:
     lab = s.text.strip()
     # an empty or pause-like label would make the reader skip the syllable
-    from .model import PAUSE_LABELS
 
     return lab if lab and lab not in PAUSE_LABELS else "".join(p.label for p in s.phones) or "syl"
 

@@ -51,6 +51,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+import soundfile as sf
 
 from ..errors import AudioError, InputError
 from .motion import Motion
@@ -210,8 +211,6 @@ def choose_names(values, candidates, *, path=None) -> Path:
 
 
 def _audio_info(wav: Path) -> tuple[int, int]:
-    import soundfile as sf
-
     try:
         info = sf.info(str(wav))
     except Exception as e:  # soundfile raises RuntimeError / LibsndfileError

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InputError
+from ..io import atomic_write_text
 
 __all__ = ["Motion", "read_motion_csv", "write_motion_csv", "motion_csv_text", "check_motion_length", "MAX_GAP"]
 
@@ -92,8 +93,6 @@ def motion_csv_text(times, values, channels) -> str:
 
 
 def write_motion_csv(path: str | Path, motion: Motion) -> None:
-    from ..io import atomic_write_text
-
     atomic_write_text(path, motion_csv_text(motion.times, motion.values, motion.channels))
 
 

@@ -24,7 +24,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+import parselmouth
+from parselmouth.praat import call
+
 from ..errors import AlignmentError
+from ..io import atomic_write_text
 from .model import PAUSE_LABELS, Phone, Word
 
 __all__ = ["Alignment", "read_textgrid", "write_textgrid", "TIER_NAMES"]
@@ -49,8 +53,6 @@ class Alignment:
 
 
 def _intervals(tg, index: int) -> list[tuple[float, float, str]]:
-    from parselmouth.praat import call
-
     n = int(call(tg, "Get number of intervals", index))
     out = []
     for i in range(1, n + 1):
@@ -92,9 +94,6 @@ def read_textgrid(path: str | Path, *, phone_tier: str | None = None, word_tier:
         Missing or unreadable file, no phone tier, labelled intervals of zero
         length.
     """
-    import parselmouth
-    from parselmouth.praat import call
-
     path = Path(path)
     if not path.is_file():
         raise AlignmentError(path, "TextGrid file not found")
@@ -142,8 +141,6 @@ def write_textgrid(path: str | Path, *, xmax: float, tiers: Sequence[tuple[str, 
 
     Gaps between intervals are filled with empty intervals, as Praat requires.
     """
-    from ..io import atomic_write_text
-
     def esc(s: str) -> str:
         return s.replace('"', '""')
 

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..seeds import numpy_rng
+from scipy import stats
+
 __all__ = ["ranks_of_truth", "uniformity_test"]
 
 
@@ -31,8 +34,6 @@ def ranks_of_truth(draws, truth, *, seed: int = 0, key=None) -> np.ndarray:
     below = np.sum(x < t[None], axis=0)
     ties = np.sum(x == t[None], axis=0)
     if key is not None:
-        from ..seeds import numpy_rng
-
         rng = numpy_rng(key)
     else:
         rng = np.random.default_rng(seed)
@@ -41,8 +42,6 @@ def ranks_of_truth(draws, truth, *, seed: int = 0, key=None) -> np.ndarray:
 
 def uniformity_test(ranks, n_draws: int, *, bins: int = 10) -> dict:
     """Chi-squared test that ranks (0 … n_draws) are uniform; counts per bin and the p-value."""
-    from scipy import stats
-
     r = np.asarray(ranks, int)
     edges = np.linspace(0, n_draws + 1, bins + 1)
     counts, _ = np.histogram(r, bins=edges)

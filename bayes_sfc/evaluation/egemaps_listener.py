@@ -38,9 +38,14 @@ Examples
 from __future__ import annotations
 
 import logging
+import warnings
 from typing import NamedTuple, Sequence
 
 import numpy as np
+import opensmile
+from sklearn.linear_model import LogisticRegression
+from sklearn.model_selection import GridSearchCV, LeaveOneGroupOut
+from sklearn.pipeline import Pipeline
 
 from ..errors import InputError
 from .listener import likelihood_ratio_test, scores
@@ -67,8 +72,6 @@ _SMILE = None
 def _smile():
     global _SMILE
     if _SMILE is None:
-        import opensmile
-
         _SMILE = opensmile.Smile(feature_set=opensmile.FeatureSet.eGeMAPSv02,
                                  feature_level=opensmile.FeatureLevel.Functionals)
     return _SMILE
@@ -251,10 +254,6 @@ def train_egemaps_listener(X: np.ndarray, y: Sequence[str], *, speakers: Sequenc
     InputError
         Fewer than two styles or two sentences.
     """
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.model_selection import GridSearchCV, LeaveOneGroupOut
-    from sklearn.pipeline import Pipeline
-
     y = np.asarray(list(y))
     groups = np.asarray(list(sentences))
     if len(set(y.tolist())) < 2:
@@ -272,8 +271,6 @@ def train_egemaps_listener(X: np.ndarray, y: Sequence[str], *, speakers: Sequenc
     gs = GridSearchCV(pipe, {f"logreg__{key}": grid}, cv=LeaveOneGroupOut(), scoring="f1_macro", refit=True,
                       error_score=np.nan)
     with np.errstate(all="ignore"):
-        import warnings
-
         with warnings.catch_warnings():      # a CV fold may lack a style: its F1 is 0 by definition
             warnings.simplefilter("ignore")
             gs.fit(Xc, y, groups=groups)

@@ -36,7 +36,28 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, UnknownStyleError
+from ..corpus.assemble import utterance_from_textgrid
+from ..corpus.export import write_utterance_textgrid
+from ..corpus.model import Corpus
+from ..errors import InputError, OutputError, UnknownStyleError
+from ..features.acoustic import AcousticSettings
+from ..features.extract import extract_features
+from ..features.featureset import load_features
+from ..io import atomic_dir, atomic_write_json, atomic_write_text
+from ..models.store import load_model
+from ..progress import bar
+from ..seeds import check_seed, numpy_seed, subkeys
+from ..sources import open_corpus
+from ..synthesis.convert import convert, load_neutral
+from .figures import figures
+from .heldout import _cat, predict_heldout, score
+from .listener import (
+    likelihood_ratio_test, listen, lr_test_bootstrap, scores, take_statistics, train_listener,
+)
+from .metrics import interval_coverage, pit_values
+from .oracle import oracle_variant
+from .tables import markdown_section
+from .variants_eval import real_spread, summarise_variants, variant_rows
 
 __all__ = ["EvaluationError", "HeldoutRun", "heldout_split", "run_heldout", "summarise", "evaluate"]
 
@@ -86,8 +107,6 @@ def heldout_split(model, fs) -> tuple[list[int], list[int], list[str]]:
 
 def training_features(model):
     """(feature set, utterance indices) the model was fitted on, from the path its manifest records."""
-    from ..features.featureset import load_features
-
     path = (model.meta.get("features") or {}).get("path")
     if not path or not Path(path).is_dir():
         raise EvaluationError(None, "the corpus holds none of the model's training sentences, and the model's "
@@ -101,8 +120,6 @@ def training_features(model):
 
 
 def _bar(it, progress, desc, total):
-    from ..progress import bar
-
     return bar(it, desc=desc, total=total, unit="line", enabled=progress)
 
 
@@ -140,10 +157,6 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
         take (set ``oracle``, :mod:`bayes_sfc.evaluation.oracle`): the ceiling of
         conversion through the same synthesis path.
     """
-    from ..seeds import numpy_seed, subkeys
-    from .heldout import predict_heldout
-    from .variants_eval import real_spread
-
     # one root, one split: predictions -> predict_heldout's key; listener -> its scikit-learn seed;
     # conversions -> the seed of every convert call (variant i of a line keyed by (that seed, i))
     keys = subkeys(seed, ("predictions", "listener", "conversions"))
@@ -196,8 +209,6 @@ def _train_heldout_listener(fs_train, train_src, neutral: str, seed: int):
     EvaluationError
         When those takes hold fewer than two expressive styles.
     """
-    from .listener import take_statistics, train_listener
-
     train_expr = [k for k in train_src if fs_train.utterances[k]["style"] != neutral]
     styles = sorted({fs_train.utterances[k]["style"] for k in train_expr})
     if len(styles) < 2:
@@ -210,8 +221,6 @@ def _train_heldout_listener(fs_train, train_src, neutral: str, seed: int):
 
 def _listen_real(lis, fs, test_expr: list[int], styles: list[str]) -> dict:
     """The listener's answers on the real held-out expressive takes of a style it knows (set ``real``)."""
-    from .listener import listen, take_statistics
-
     real = [k for k in test_expr if fs.utterances[k]["style"] in styles]
     return {"truth": [fs.utterances[k]["style"] for k in real],
             "answers": listen(lis, take_statistics(fs, real)).tolist() if real else [],
@@ -239,10 +248,6 @@ def _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets, *, has_
     :class:`UnknownStyleError`, in total and by set).  The conversions are written under
     ``workdir`` (default: a temporary folder, removed).
     """
-    from ..corpus.export import write_utterance_textgrid
-    from ..corpus.model import Corpus
-    from ..features.extract import extract_features
-
     post = model.generators
     by_id = {u.id: u for u in corpus}
     conv_utts, conv_meta = [], []
@@ -298,8 +303,6 @@ def _jobs(fs, name: str, kw: dict, utt, tg, expressive: list[int]) -> list[tuple
     """
     if kw["method"] != "given":
         return [(name, kw)]
-    from ..synthesis.convert import load_neutral
-    from .oracle import oracle_variant
 
     inp = load_neutral(utt.audio, tg, inventory=utt.inventory)
     return [(f"{name}_{e}", {**kw, "given": oracle_variant(fs, e, inp)}) for e in expressive]
@@ -307,8 +310,6 @@ def _jobs(fs, name: str, kw: dict, utt, tg, expressive: list[int]) -> list[tuple
 
 def _convert_job(model, utt, tg, style: str, out: Path, kw: dict, *, samples: int, seed: int, actor):
     """One conversion of ``utt`` into ``style`` written to ``out``; ``None`` on :class:`UnknownStyleError`."""
-    from ..synthesis.convert import convert
-
     try:
         return convert(model, wav=utt.audio, textgrid=tg, style=style, out=out, samples=samples,
                        seed=seed, actor=actor, inventory=utt.inventory, plot=False, force=True, **kw)
@@ -318,8 +319,6 @@ def _convert_job(model, utt, tg, style: str, out: Path, kw: dict, *, samples: in
 
 def _listen_conversions(lis, fs, fs_conv, conv_meta: list[dict], sets) -> dict:
     """The listener's answers on the converted takes, per set (every variant, and the first of each line)."""
-    from .listener import listen, take_statistics
-
     answers = listen(lis, take_statistics(fs_conv))
     listener = {}
     for name, _ in sets:
@@ -337,8 +336,6 @@ def _listen_conversions(lis, fs, fs_conv, conv_meta: list[dict], sets) -> dict:
 
 def _variant_sets(fs, fs_conv, conv_meta: list[dict], sets) -> dict:
     """Per posterior-sampled set (method ``bayes``): the variant rows (:func:`~.variants_eval.variant_rows`)."""
-    from .variants_eval import variant_rows
-
     return {name: variant_rows(fs, fs_conv, conv_meta, variants=name) if fs_conv is not None else []
             for name, kw in sets if kw["method"] == "bayes"}
 
@@ -350,8 +347,6 @@ def _line(u: dict) -> str:
 
 def _collect(res, utt, u, k, style, name, job, jname, conv_utts, conv_meta) -> None:
     """Add the variants of one conversion to the corpus of converted takes to be measured."""
-    from ..corpus.assemble import utterance_from_textgrid
-
     out = res.out
     for j, v in enumerate(res.manifest["variants"]):
         cid = f"{utt.id}__{style}__{jname}__{v['index']}"
@@ -379,10 +374,6 @@ def summarise(runs: list[HeldoutRun], *, seed: int = 0,
     (:func:`~bayes_sfc.evaluation.listener.lr_test_bootstrap`); callers derive it from their root
     (:func:`evaluate`: the ``"bootstrap"`` subkey of its seed).
     """
-    from .heldout import score
-    from .listener import likelihood_ratio_test, lr_test_bootstrap, scores
-    from .variants_eval import summarise_variants
-
     preds = [r.predictions for r in runs]
     spreads = [x for r in runs for x in r.info.get("real_spread", [])]
     contours = score(preds)
@@ -430,9 +421,6 @@ def summarise(runs: list[HeldoutRun], *, seed: int = 0,
 
 def calibration_curves(preds, *, levels) -> dict:
     """Per feature group: empirical coverage of central intervals at ``levels``, and a PIT histogram."""
-    from .heldout import _cat
-    from .metrics import interval_coverage, pit_values
-
     out = {}
     for g in preds[0].truth if preds else []:
         t = _cat([x for p in preds for x in p.truth[g]])
@@ -447,11 +435,6 @@ def calibration_curves(preds, *, levels) -> dict:
 
 def load_for_evaluation(model_path, corpus_spec: str, *, inventory: str = "auto", progress: bool = False):
     """(model, corpus, features) with the corpus measured as the model's training features were."""
-    from ..features.acoustic import AcousticSettings
-    from ..features.extract import extract_features
-    from ..models.store import load_model
-    from ..sources import open_corpus
-
     model = load_model(model_path) if not hasattr(model_path, "generators") else model_path
     corpus = open_corpus(corpus_spec, progress=progress, inventory=inventory)
     acs = model.meta.get("acoustic_settings") or {}
@@ -474,12 +457,6 @@ def evaluate(model, corpus_spec: str, *, out, samples: int = 5, seed: int = 0, n
     >>> metrics = evaluate("model", "synthetic", out="eval", samples=5)   # doctest: +SKIP
     >>> metrics["listener"]["converted"]["macro_f1"]                       # doctest: +SKIP
     """
-    from ..errors import OutputError
-    from ..io import atomic_dir, atomic_write_json, atomic_write_text
-    from ..seeds import check_seed, numpy_seed, subkeys
-    from .figures import figures
-    from .tables import markdown_section
-
     seed = check_seed(seed)     # 0 … 2**32-1: larger seeds overflow PRNGKey
 
     out = Path(out)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import save_figure
 from .tables import VAR_UNITS
 
 __all__ = ["figures", "calibration_figure", "confusion_figure", "variants_figure"]
@@ -16,6 +17,7 @@ __all__ = ["figures", "calibration_figure", "confusion_figure", "variants_figure
 
 def calibration_figure(metrics: dict):
     """Coverage curves (nominal vs empirical) and PIT histograms, one column per feature group."""
+    # lazy: pyplot at call time, so that importing this module leaves matplotlib's backend unchosen
     import matplotlib.pyplot as plt
 
     cal = metrics["calibration"]
@@ -36,6 +38,7 @@ def calibration_figure(metrics: dict):
 
 def confusion_figure(metrics: dict):
     """The listener's confusion matrices (row-normalised shading, counts written) for each set of stimuli."""
+    # lazy: pyplot at call time, so that importing this module leaves matplotlib's backend unchosen
     import matplotlib.pyplot as plt
 
     lis = metrics["listener"]
@@ -61,6 +64,7 @@ def confusion_figure(metrics: dict):
 
 def variants_figure(metrics: dict):
     """Errors of copy-neutral, baseline and the N variants against real takes, and the spreads."""
+    # lazy: pyplot at call time, so that importing this module leaves matplotlib's backend unchosen
     import matplotlib.pyplot as plt
 
     var = metrics["variants"]
@@ -81,8 +85,6 @@ def variants_figure(metrics: dict):
 
 def figures(metrics: dict, folder: Path, *, prefix: str = "") -> dict:
     """Save the calibration, confusion and variant figures of one evaluation; returns {kind: file name}."""
-    from ..io import save_figure
-
     folder = Path(folder)
     files = {}
     if metrics.get("calibration"):

@@ -22,7 +22,13 @@ import numpy as np
 
 from ..errors import UnknownStyleError
 from ..features.featureset import FeatureSet
+from ..models.baseline import baseline_predict
+from ..models.posterior import predict_mean_std
+from ..models.take_data import GROUP_SLICES, from_model_scale, neutral_reference, paired_input
+from ..models.take_posterior import predict_take
+from ..seeds import subkeys
 from .metrics import correlation, crps_gaussian, crps_samples, interval_coverage, rmse
+from .take_eval import point_prediction
 
 __all__ = ["sentence_folds", "FoldPredictions", "predict_heldout", "score", "GROUP_ARRAYS"]
 
@@ -83,10 +89,8 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
     and ``take`` (the take model's predictions).
     """
     baselines = baselines or {}
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..models.posterior import predict_mean_std
-    from ..seeds import subkeys
 
     neutral = {}
     for j, u in enumerate(fs.utterances):
@@ -95,8 +99,6 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
     out = FoldPredictions()
     ref = None
     if take is not None:
-        from ..models.take_data import neutral_reference, paired_input
-
         ref = neutral_reference(fs)
     # acoustic groups only: visual groups are scored by the visual report (their truth is motion)
     names = [(g, spec.name) for g, spec in enumerate(post.groups) if spec.name in GROUP_ARRAYS]
@@ -142,8 +144,6 @@ def predict_heldout(fs: FeatureSet, post, baselines, test_utts, *, key, num_draw
 def _baseline_predictions(baselines: dict, u: dict, n: int, *, shape: tuple, out: FoldPredictions) -> dict:
     """Name -> (prediction (n, G, D), residual sd (G, D)) of each baseline for utterance ``u``; NaN for a
     (actor, style) a baseline never saw, recorded in ``out.no_baseline``."""
-    from ..models.baseline import baseline_predict
-
     bpred = {}
     for bname, baseline in baselines.items():
         try:
@@ -159,12 +159,7 @@ def _take_predictions(take, inp, u, *, key, num_draws: int) -> tuple[dict, dict]
 
     ``key`` is split into ``mean`` (the posterior mean's draws) and ``takes`` (the predictive takes).
     """
-    from ..models.take_data import GROUP_SLICES, from_model_scale
-    from ..models.take_posterior import predict_take
-    from ..seeds import subkeys
-
     actor = u["actor"] if u["actor"] in take.actors else None
-    from .take_eval import point_prediction
 
     k = subkeys(key, ("mean", "takes"))
     mu = predict_take(take, inp, actor=actor, style=u["style"], key=k["mean"], kind="mean", num_draws=num_draws)

@@ -33,6 +33,11 @@ import warnings
 from typing import NamedTuple, Sequence
 
 import numpy as np
+from scipy import stats
+from sklearn.linear_model import LogisticRegression
+from sklearn.metrics import confusion_matrix, f1_score
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
 
 from ..features.featureset import FeatureSet
 
@@ -78,10 +83,6 @@ class Listener(NamedTuple):
 
 
 def train_listener(X: np.ndarray, y: Sequence[str], *, seed: int = 0) -> Listener:
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
-
     clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000, random_state=seed))
     clf.fit(np.asarray(X, float), list(y))
     return Listener(model=clf, styles=tuple(clf.classes_))
@@ -94,8 +95,6 @@ def listen(listener: Listener, X: np.ndarray) -> np.ndarray:
 
 def scores(truth: Sequence[str], answers: Sequence[str], styles: Sequence[str]) -> dict:
     """Per-style F1, macro-F1 and the confusion matrix (rows: true style, columns: answer)."""
-    from sklearn.metrics import confusion_matrix, f1_score
-
     styles = list(styles)
     f1 = f1_score(list(truth), list(answers), labels=styles, average=None, zero_division=0)
     acc = float(np.mean(np.asarray(list(truth), dtype=object) == np.asarray(list(answers), dtype=object))) \
@@ -110,8 +109,6 @@ def likelihood_ratio_test(counts_a: np.ndarray, counts_b: np.ndarray) -> dict:
     ``G = 2 Σ O log(O / E)`` over both tables, with E from the pooled rows; degrees of
     freedom ``Σ_rows (non-empty answer columns − 1)``; p from the chi-squared law.
     """
-    from scipy import stats
-
     A, B = np.asarray(counts_a, float), np.asarray(counts_b, float)
     G, dof = 0.0, 0
     for a, b in zip(A, B):
@@ -138,8 +135,6 @@ def lr_test_bootstrap(truth_a, answers_a, lines_a, truth_b, answers_b, lines_b, 
     replacement, the same draw of lines for both tables.  Returns G's percentile
     interval and the share of resamples with ``p > 0.05``.
     """
-    from sklearn.metrics import confusion_matrix
-
     styles = list(styles)
     rng = np.random.default_rng(seed)
     la, lb = np.asarray(lines_a, dtype=object), np.asarray(lines_b, dtype=object)

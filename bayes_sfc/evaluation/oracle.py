@@ -23,6 +23,7 @@ import numpy as np
 
 from ..features.featureset import FeatureSet
 from ..features.align import align_syllables
+from ..synthesis.variants import Variant
 
 __all__ = ["oracle_variant"]
 
@@ -50,8 +51,6 @@ def oracle_variant(fs: FeatureSet, k: int, inp, *, register_hz: float | None = N
     register_hz : float, optional
         The actor's register (default: ``fs``'s record of it).
     """
-    from ..synthesis.variants import Variant
-
     u = fs.utterances[k]
     sl = fs.utterance_slice(k)
     reg = register_hz or fs.registers[u["actor"]]

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..models.posterior import predict_mean_std
+from ..seeds import subkeys
 from .calibration import ranks_of_truth, uniformity_test
 
 __all__ = ["PROTOTYPE_KEYS", "prototype_ranks"]
@@ -45,10 +47,8 @@ def prototype_ranks(post, truth: dict, *, key, num_draws: int = 199, seen_length
     split into ``draws`` (which posterior draws), ``predict`` (the predictions of the style and of
     neutral: the same key, paired draws) and ``ties`` (the tie-breaking of the ranks).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..models.posterior import predict_mean_std
-    from ..seeds import subkeys
 
     ranks = {g.name: {"seen": [], "unseen": []} for g in post.groups if g.name in PROTOTYPE_KEYS}
     done = set()

@@ -18,12 +18,23 @@ Posterior draws are thinned to ``num_draws`` (ranks 0 … num_draws).
 
 from __future__ import annotations
 
+import io
+import json
 import logging
+from functools import partial
+from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
-from ..models.take import GROUPS, TakeConfig, n_theta
+from ..inference.svi import fit_svi_batched
+from ..inference.take_fit import N_BUCKETS, _theta_and_contours, contour_rows, contour_values, take_model_data
+from ..io import atomic_write_bytes
+from ..models.take import GROUPS, TakeConfig, derived, n_theta, prior_theta, simulate_bucket, take_model
 from ..models.take_data import TakeData, buckets
+from ..models.take_posterior import SITES
+from ..progress import bar
+from ..seeds import numpy_rng, subkeys
 
 logger = logging.getLogger(__name__)
 
@@ -32,14 +43,10 @@ __all__ = ["simulate_take_data", "run_sbc", "rank_uniformity"]
 
 def simulate_take_data(td: TakeData, *, key, config: TakeConfig = TakeConfig()) -> tuple[TakeData, dict]:
     """One prior-predictive data set at the shape of ``td``: (simulated TakeData, the true values)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
     from numpyro.infer import Predictive
-
-    from ..inference.take_fit import N_BUCKETS, contour_values, take_model_data
-    from ..models.take import derived, prior_theta, simulate_bucket, take_model
-
-    from ..seeds import subkeys
 
     data = take_model_data(td)
     k = subkeys(key, ("prior", "theta", "simulate"))    # the prior draw, its θ, the simulated values
@@ -62,8 +69,6 @@ def simulate_take_data(td: TakeData, *, key, config: TakeConfig = TakeConfig()) 
 
 def rank_uniformity(ranks: np.ndarray, n_draws: int, *, bins: int = 10) -> dict:
     """χ² test that ranks in 0 … n_draws are uniform (counts in ``bins`` bins)."""
-    from scipy import stats
-
     r = np.asarray(ranks, float).ravel()
     counts, _ = np.histogram(r / (n_draws + 1), bins=bins, range=(0.0, 1.0))
     chi = stats.chisquare(counts)
@@ -72,9 +77,6 @@ def rank_uniformity(ranks: np.ndarray, n_draws: int, *, bins: int = 10) -> dict:
 
 def _load_checkpoint(path, meta: dict) -> dict[int, dict]:
     """Ranks of the data sets a previous run with the same settings finished (``{}`` if none)."""
-    import json
-    from pathlib import Path
-
     path = Path(path)
     if not path.is_file():
         return {}
@@ -92,11 +94,6 @@ def _load_checkpoint(path, meta: dict) -> dict[int, dict]:
 
 
 def _save_checkpoint(path, meta: dict, done: dict[int, dict]) -> None:
-    import io
-    import json
-
-    from ..io import atomic_write_bytes
-
     ids = sorted(done)
     buf = io.BytesIO()
     np.savez(buf, meta=np.asarray(json.dumps(meta, sort_keys=True)), ids=np.asarray(ids, np.int64),
@@ -126,17 +123,9 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
     atomically), and a run with the same key, settings and data shape resumes from it, skipping the
     data sets already done; a checkpoint of other settings is ignored (and replaced).
     """
-    from functools import partial
-
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
-
-    from ..inference.svi import fit_svi_batched
-    from ..inference.take_fit import _theta_and_contours, contour_rows, take_model_data
-    from ..models.take import take_model
-    from ..models.take_posterior import SITES
-    from ..progress import bar
-    from ..seeds import numpy_rng, subkeys
 
     A, J = len(td.actors), len(td.sentences)
     q = n_theta(config, A, J)

@@ -22,12 +22,23 @@ interval coverage of syllable values and of utterance means.
 from __future__ import annotations
 
 import logging
+import time
 
 import numpy as np
 
+from ..errors import UnknownStyleError
 from ..features.featureset import FeatureSet
-from ..models.take_data import from_model_scale, neutral_reference, paired_input
+from ..inference.fit import fit_generators
+from ..inference.take_fit import fit_take
+from ..models.baseline import baseline_predict, fit_baseline
+from ..models.data import build_data
+from ..models.posterior import predict_mean_std
+from ..models.take import TakeConfig
+from ..models.take_data import build_take_data, from_model_scale, neutral_reference, paired_input
+from ..models.take_posterior import predict_take
+from ..seeds import subkeys
 from .metrics import crps_samples, rmse
+from .variants_eval import real_spread
 
 logger = logging.getLogger(__name__)
 
@@ -114,10 +125,8 @@ def take_fold(fs: FeatureSet, post, test: list[int], *, key, num_draws: int = 20
     Test take ``i`` (position in ``test``) has its own key ``fold_in(key, i)``, split into ``mean``
     (the posterior mean's draws) and ``takes`` (the predictive takes).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..models.take_posterior import predict_take
-    from ..seeds import subkeys
 
     ref = neutral_reference(fs)
     mean, draws = {}, {}
@@ -174,12 +183,8 @@ def score_fold_rows(fs: FeatureSet, preds: dict, draws: dict, keys: list[int]) -
 
 def _ramps_predictions(fs: FeatureSet, post, baselines: dict, test: list[int], *, key, num_draws: int) -> dict:
     """Posterior-mean and draws of the ramps-only generators, and the baselines' contours, as (n, 5) raw."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..errors import UnknownStyleError
-    from ..models.baseline import baseline_predict
-    from ..models.posterior import predict_mean_std
-    from ..seeds import subkeys
 
     names = {s.name: g for g, s in enumerate(post.groups)}
     out = {"previous": {}, "previous_draws": {}, **{b: {} for b in baselines}}
@@ -222,7 +227,6 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
                      take_steps: int | None = None, num_draws: int = 200, baseline_steps: int = 1500,
                      config=None, new_actor: bool = False, ramps_models: bool = True, keep_posteriors: bool = False,
                      progress: bool = False) -> dict:
-    # over 60 lines: one loop over folds: fit, predict (take_fold, _ramps_fold, anchors), collect on the same keys; then pooled scores and checks
     """Comparison of every predictor (module docstring) on the same held-out values.
 
     ``folds`` is a list of held-out sentence lists (leave-sentences-out) or of
@@ -231,14 +235,8 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
     anchors are per style).  Returns the pooled scores (:func:`score_fold_rows`),
     posterior predictive checks, the number of takes scored and timings.
     """
-    import time
-
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..inference.take_fit import fit_take
-    from ..models.take import TakeConfig
-    from ..models.take_data import build_take_data
-    from ..seeds import subkeys
 
     preds: dict = {}
     draws: dict = {}
@@ -286,12 +284,6 @@ def _ramps_fold(fs: FeatureSet, train, test, *, keys: dict, steps: int, num_draw
                 timing: dict) -> dict:
     """One fold's predictions by the ramps-only predictors: the previous Bayesian model and the article's
     baseline at both regularisations (their fit times appended to ``timing``)."""
-    import time
-
-    from ..inference.fit import fit_generators
-    from ..models.baseline import fit_baseline
-    from ..models.data import build_data
-
     data = build_data(fs, utterances=train, groups=("melody", "rhythm", "energy"), actors=fs.actors,
                       styles=fs.styles)
     t0 = time.perf_counter()
@@ -364,8 +356,6 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
     take, per feature, beside the spread of real repeated takes of the
     *training* sentences (:func:`bayes_sfc.evaluation.variants_eval.real_spread`).
     """
-    from .variants_eval import real_spread
-
     real_rows, model_rows, inside = [], [], []
     for k in keys:
         sl = fs.utterance_slice(k)

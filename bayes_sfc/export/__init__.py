@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import OutputError
 from .arkit import LIVE_LINK_FACE_BLENDSHAPES, LIVE_LINK_FACE_HEADER, write_live_link_csv
 from .gltf import write_gltf
 
@@ -34,8 +35,6 @@ def export_motion(motion, out, *, head_units: str = "radians"):
     >>> sorted(p.name for p in d.iterdir())
     ['a.csv', 'a.glb']
     """
-    from ..errors import OutputError
-
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix == ".csv":

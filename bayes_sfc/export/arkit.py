@@ -36,7 +36,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..corpus.motion import read_motion_csv
 from ..errors import InputError
+from ..io import atomic_write_text
 
 __all__ = ["LIVE_LINK_FACE_BLENDSHAPES", "LIVE_LINK_FACE_ROTATIONS", "LIVE_LINK_FACE_HEADER", "ArkitFrames",
            "arkit_frames", "live_link_csv_text", "write_live_link_csv", "read_live_link_csv", "timecode"]
@@ -201,9 +203,6 @@ def write_live_link_csv(motion, out, *, head_units: str = "radians") -> ArkitFra
     >>> out.read_text().splitlines()[1][:20]
     '00:00:00:00.000,61,0'
     """
-    from ..corpus.motion import read_motion_csv
-    from ..io import atomic_write_text
-
     path = None
     if isinstance(motion, (str, Path)):
         path = Path(motion)

@@ -25,8 +25,13 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+import pygltflib as gl
 
+from ..corpus.motion import read_motion_csv
 from ..errors import InputError, OutputError
+from ..io import atomic_write_bytes
+from .arkit import arkit_frames
+from .head import head_mesh
 
 __all__ = ["GltfResult", "motion_to_gltf", "write_gltf", "GLTF_SUFFIXES"]
 
@@ -109,11 +114,6 @@ def motion_to_gltf(motion, *, name: str = "bayes_sfc head", path=None):
     >>> len(g.meshes[0].extras["targetNames"]), g.accessors[g.animations[0].samplers[0].input].count
     (52, 4)
     """
-    import pygltflib as gl
-
-    from .arkit import arkit_frames
-    from .head import head_mesh
-
     fr = arkit_frames(motion, head_units="radians", path=path)
     if len(fr.times) < 2:
         raise InputError(path, "the motion needs at least 2 frames to animate")
@@ -176,9 +176,6 @@ def write_gltf(motion, out, *, name: str | None = None) -> GltfResult:
     >>> r.n_frames, r.n_targets
     (5, 52)
     """
-    from ..corpus.motion import read_motion_csv
-    from ..io import atomic_write_bytes
-
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix not in GLTF_SUFFIXES:

@@ -31,6 +31,8 @@ from dataclasses import asdict, dataclass, fields
 from typing import Mapping, Sequence
 
 import numpy as np
+import parselmouth
+from parselmouth.praat import call
 
 from ..corpus.inventory import get_inventory
 from ..corpus.model import Corpus, Utterance
@@ -114,11 +116,6 @@ def measure_pitch(sound, *, floor: float, ceiling: float, time_step: float = 0.0
     short for the analysis window (``PERIODS_PER_WINDOW / floor`` s, 60 ms at
     50 Hz) or any other Praat failure, instead of Praat's own message.
     """
-    import parselmouth
-    from parselmouth.praat import call
-
-    from ..errors import AudioError
-
     need = PERIODS_PER_WINDOW / floor
     if sound.duration < need:
         raise AudioError(path, f"too short for pitch analysis: {1000 * sound.duration:.0f} ms, "

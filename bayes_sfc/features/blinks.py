@@ -62,6 +62,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..corpus.channels import assign, detect_channel_map, load_channel_map
+from ..errors import InputError
+from scipy.signal import find_peaks
+
 __all__ = ["MIN_AMPLITUDE", "HIGH", "LOW", "RELEASE", "MIN_GAP", "BASELINE_WINDOW", "BASELINE_QUANTILE", "Blinks",
            "BlinkStats", "eyelid_signal", "running_quantile", "detection_levels", "detect_blinks",
            "blink_statistics", "pooled_blink_statistics"]
@@ -109,9 +113,6 @@ def eyelid_signal(values, channels, cmap=None, *, path=None) -> np.ndarray:
     InputError
         The map has no eyelid channel among ``channels``.
     """
-    from ..corpus.channels import assign, detect_channel_map, load_channel_map
-    from ..errors import InputError
-
     cm = detect_channel_map(channels, path=path) if cmap is None else load_channel_map(cmap)
     idx = assign(list(channels), cm, strict=False).get("eyelids", [])
     if not idx:
@@ -195,8 +196,6 @@ def detect_blinks(times, eyelid_values, *, threshold: float | None = None, min_g
     Blinks
         ``onsets``, ``durations``, ``peaks`` (float arrays, sorted by onset).
     """
-    from scipy.signal import find_peaks
-
     t = np.asarray(times, dtype=float)
     x = _signal(eyelid_values)
     empty = Blinks(np.zeros(0), np.zeros(0), np.zeros(0))

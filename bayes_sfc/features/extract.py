@@ -11,24 +11,26 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+import parselmouth
 
 from .. import SCHEMA_VERSION, __version__
 from ..corpus.audio import load_audio
 from ..corpus.model import Corpus, Utterance
 from ..errors import AudioError, InputError
 from ..io import sha256_file
+from ..progress import bar
 from .acoustic import (AcousticSettings, measure_pitch, nucleus_energy, phone_means, pitch_range, rhythm_coefficients,
                        stylise_f0)
 from .featureset import FeatureSet
 from .positions import position_features
 from .ramps import RAMP_NAMES, RAMP_SCALE, ramps
+from .visual import add_visual, extract_visual
+from .voice_quality import VQ_NAMES, voice_quality_features
 
 __all__ = ["extract_features", "extract_all", "pitch_ranges"]
 
 
 def _sound(utt: Utterance):
-    import parselmouth
-
     y, sr = load_audio(utt.audio)
     return y, sr, parselmouth.Sound(y, sampling_frequency=sr)
 
@@ -36,7 +38,6 @@ def _sound(utt: Utterance):
 def _bar(it, progress: bool, desc: str, total: int):
     if not progress:
         return it
-    from ..progress import bar
 
     return bar(it, desc=desc, total=total, unit="take")
 
@@ -129,8 +130,6 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         "sources": _provenance(corpus) if hash_files else [],
     }
     if voice_quality:
-        from .voice_quality import VQ_NAMES
-
         meta["voice_quality"] = {"names": list(VQ_NAMES), "pitch_track": "second-pass Praat pitch",
                                  "max_formant_hz": 5500.0}
     return FeatureSet(arrays=arrays, utterances=utt_rows, meta=meta)
@@ -175,8 +174,6 @@ def _measure_takes(corpus: Corpus, ranges: dict, settings: AcousticSettings, *, 
         energies.append(np.array([nucleus_energy(y, sr, s.nucleus_phone.start, s.nucleus_phone.end)
                                   for s in u.syllables]))
         if voice_quality:
-            from .voice_quality import voice_quality_features
-
             vqs.append(voice_quality_features(y, sr, [(s.nucleus_phone.start, s.nucleus_phone.end)
                                                       for s in u.syllables], tr, path=u.audio)[0])
     return tracks, energies, vqs
@@ -239,8 +236,6 @@ def extract_all(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings
     fs = extract_features(corpus, settings=settings, progress=progress, hash_files=hash_files,
                           voice_quality=voice_quality)
     if visual and any(u.motion is not None for u in corpus):
-        from .visual import add_visual, extract_visual
-
         fs = add_visual(fs, extract_visual(corpus, fs, channel_map=channel_map, n_components=n_components,
                                            seed=seed, progress=progress))
     return fs

@@ -58,12 +58,14 @@ name                       shape        meaning
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import xarray as xr
 
 from .. import SCHEMA_VERSION, __version__
 from ..errors import FeatureSetError, UnknownStyleError
@@ -233,8 +235,6 @@ class FeatureSet:
 
     def content_hash(self) -> str:
         """sha256 of the arrays' names, dtypes, shapes and bytes (identifies the training data)."""
-        import hashlib
-
         h = hashlib.sha256()
         for k in sorted(self.arrays):
             a = np.ascontiguousarray(self.arrays[k])
@@ -244,8 +244,6 @@ class FeatureSet:
 
     def to_dataset(self):
         """The per-syllable arrays as an :class:`xarray.Dataset` with named dimensions."""
-        import xarray as xr
-
         a = self.arrays
         data = {}
         for name, arr in a.items():

@@ -52,6 +52,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..corpus.channels import assign
+from sklearn.decomposition import NMF, non_negative_factorization
+
 __all__ = ["N_COMPONENTS", "NEGATIVE_TOL", "FaceNMF", "fit_face_nmf", "fit_group_nmfs", "relative_error",
            "nmf_to_arrays", "nmf_from_arrays"]
 
@@ -121,8 +124,6 @@ class FaceNMF(NamedTuple):
 
     def transform(self, frames, *, negative_tol: float = NEGATIVE_TOL) -> np.ndarray:
         """Activations (F, k) of new frames (F, C), components fixed."""
-        from sklearn.decomposition import non_negative_factorization
-
         X = _prepare(frames, len(self.channels), negative_tol)
         A = np.zeros((X.shape[0], self.n_components))
         act = self.active
@@ -175,8 +176,6 @@ def fit_face_nmf(motion_frames, channels, *, n_components: int = N_COMPONENTS, s
     -------
     FaceNMF
     """
-    from sklearn.decomposition import NMF
-
     channels = tuple(str(c) for c in channels)
     if int(n_components) < 1:
         raise ValueError(f"n_components must be >= 1, got {n_components!r}")
@@ -225,8 +224,6 @@ def fit_group_nmfs(values, channels, cmap="arkit", *, groups=("upper", "lower"),
     :func:`bayes_sfc.corpus.channels.assign` (unknown channels ignored unless
     ``strict``).  Groups without channels are skipped.
     """
-    from ..corpus.channels import assign
-
     idx = assign(list(channels), cmap, strict=strict)
     values = np.asarray(values, float)
     out = {}

@@ -33,10 +33,16 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..corpus.audio import audio_duration
+from ..corpus.channels import assign, detect_channel_map, load_channel_map
 from ..corpus.model import Corpus, Utterance
+from ..corpus.motion import check_motion_length, read_motion_csv
 from ..errors import AlignmentError, InputError
+from ..progress import bar
 from .acoustic import POINTS
+from .blinks import detect_blinks, eyelid_signal
 from .featureset import BlinkEvents, FeatureSet, VisualFeatures
+from .nmf import fit_face_nmf
 
 __all__ = ["VIRTUAL_DURATION", "POINTS", "syllable_spans", "phone_time_map", "stylise_channels",
            "extract_visual", "FACE_GROUPS", "DIRECT_GROUPS", "read_motions", "channel_groups", "fit_group_nmf",
@@ -113,10 +119,6 @@ class _Job(NamedTuple):
 
 def read_motions(takes: list, *, progress: bool = False) -> tuple[dict, list]:
     """Motion of every take (checked against its audio's length) and the channels they share."""
-    from ..corpus.audio import audio_duration
-    from ..corpus.motion import check_motion_length, read_motion_csv
-    from ..progress import bar
-
     motions = {}
     for u in bar(takes, desc="reading motion", unit="take", enabled=progress):
         motions[u.id] = read_motion_csv(u.motion)
@@ -134,8 +136,6 @@ def channel_groups(channels: list, channel_map: str, *, path=None) -> tuple[obje
     An auto-detected map ignores the channels it does not know (listed in the metadata); a map the
     user names must know every channel (else one error listing the unknown ones).
     """
-    from ..corpus.channels import assign, detect_channel_map, load_channel_map
-
     auto = channel_map == "auto"
     cmap = detect_channel_map(channels) if auto else load_channel_map(channel_map)
     idx = assign(channels, cmap, strict=not auto, path=path)
@@ -147,8 +147,6 @@ def channel_groups(channels: list, channel_map: str, *, path=None) -> tuple[obje
 
 def fit_group_nmf(takes: list, motions: dict, channels: list, groups: dict, *, n_components: int, seed: int) -> dict:
     """One NMF per face group over (an even subsample of) the frames of all the takes."""
-    from .nmf import fit_face_nmf
-
     nmf = {}
     for g in FACE_GROUPS:
         if not groups[g]:
@@ -164,8 +162,6 @@ def fit_group_nmf(takes: list, motions: dict, channels: list, groups: dict, *, n
 
 def warp_jobs(corpus: Corpus, takes: list, motions: dict, uidx: dict, *, progress: bool = False) -> list[_Job]:
     """Step 1: every expressive take's motion warped onto its neutral take's frames."""
-    from ..progress import bar
-
     neutral = {}
     for u in takes:
         if u.style == corpus.neutral_style:
@@ -245,9 +241,6 @@ def differential_rows(jobs: list[_Job], groups: dict, nmf: dict, acts: dict, mot
 
 def blink_events(takes: list, motions: dict, uidx: dict, channels: list, cmap) -> BlinkEvents:
     """Blinks of every take with motion (for the blink model)."""
-    from ..corpus.audio import audio_duration
-    from .blinks import detect_blinks, eyelid_signal
-
     b_utt, b_on, b_dur, m_utt, m_dur = [], [], [], [], []
     for u in takes:
         k = uidx.get(u.id)

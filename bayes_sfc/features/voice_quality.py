@@ -51,8 +51,12 @@ import logging
 from typing import Sequence
 
 import numpy as np
+import parselmouth
+from parselmouth.praat import call
 
+from ..corpus.audio import load_audio
 from ..errors import InputError
+from .acoustic import PitchTrack, measure_pitch
 from .align import align_syllables
 
 __all__ = ["VQ_NAMES", "MIN_NUCLEUS", "MIN_VOICED_FRAMES", "voice_quality_features", "spectral_measures",
@@ -107,8 +111,6 @@ def spectral_measures(frame: np.ndarray, sr: float, f0: float) -> np.ndarray:
 
 
 def _pitch(snd, pitch_track_or_params):
-    from .acoustic import PitchTrack, measure_pitch
-
     if isinstance(pitch_track_or_params, PitchTrack):
         return pitch_track_or_params
     floor, ceiling = pitch_track_or_params
@@ -146,9 +148,6 @@ def voice_quality_features(y: np.ndarray, sr: float, nuclei: Sequence[tuple[floa
     >>> bool(np.isnan(X).all())                # noise: no voiced frame, masked
     True
     """
-    import parselmouth
-    from parselmouth.praat import call
-
     y = np.asarray(y, float)
     nuc = np.asarray(nuclei, float).reshape(-1, 2)
     out = np.full((len(nuc), len(VQ_NAMES)), np.nan)
@@ -199,8 +198,6 @@ def voice_quality_features(y: np.ndarray, sr: float, nuclei: Sequence[tuple[floa
 def utterance_voice_quality(utt, *, pitch_range: tuple[float, float], max_formant: float = 5500.0
                             ) -> np.ndarray:
     """:func:`voice_quality_features` of an :class:`~bayes_sfc.corpus.model.Utterance` (reads its audio)."""
-    from ..corpus.audio import load_audio
-
     y, sr = load_audio(utt.audio)
     nuc = [(s.nucleus_phone.start, s.nucleus_phone.end) for s in utt.syllables]
     return voice_quality_features(y, sr, nuc, pitch_range, max_formant=max_formant, path=utt.audio)[0]

@@ -12,6 +12,11 @@ into clear messages.
 from __future__ import annotations
 
 import numpy as np
+import xarray as xr
+
+from ..features.ramps import ramps
+from ..jaxconfig import configure
+from ..models.generators import contour_mean, hidden_features, unpack
 
 __all__ = ["GRID_LENGTHS", "group_contours", "svi_diagnostics", "nuts_diagnostics", "warnings_for",
            "RHAT_LIMIT"]
@@ -22,14 +27,10 @@ RHAT_LIMIT = 1.05
 
 def group_contours(draws: dict, config, dims, style_idx, *, lengths=GRID_LENGTHS, batch: int = 100) -> dict:
     """Standardised contour means of every group at each grid length: {n: (S, K, n, G, D)}."""
-    from ..jaxconfig import configure
-
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
-
-    from ..features.ramps import ramps
-    from ..models.generators import contour_mean, hidden_features, unpack
 
     style_idx = jnp.asarray(style_idx)
 
@@ -53,8 +54,6 @@ def group_contours(draws: dict, config, dims, style_idx, *, lengths=GRID_LENGTHS
 
 
 def _contour_dataset(contours: dict, chains: int, out_mask):
-    import xarray as xr
-
     data = {}
     for n, arr in contours.items():
         S = arr.shape[0]
@@ -66,8 +65,6 @@ def _contour_dataset(contours: dict, chains: int, out_mask):
 
 def svi_diagnostics(losses: np.ndarray, contours: dict, out_mask):
     """DataTree with the ELBO trace and the predictive contour draws; summary dict."""
-    import xarray as xr
-
     losses = np.asarray(losses, float)
     n = len(losses)
     tail = losses[int(0.8 * n):]
@@ -84,8 +81,8 @@ def svi_diagnostics(losses: np.ndarray, contours: dict, out_mask):
 
 def nuts_diagnostics(result, contours: dict, out_mask):
     """DataTree with sample stats and predictive contours; summary with r-hat / ESS of contours."""
+    # lazy: JAX, numpyro and arviz (which imports both) load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import arviz as az
-    import xarray as xr
 
     chains = result.chains
     ds = _contour_dataset(contours, chains, out_mask)

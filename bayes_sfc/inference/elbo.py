@@ -14,13 +14,14 @@ must wait for :func:`bayes_sfc.jaxconfig.configure_jax`.
 
 from __future__ import annotations
 
+from ..jaxconfig import configure_jax
+
 __all__ = ["SortedTraceELBO"]
 
 
 def _make():
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     from numpyro.infer import Trace_ELBO
-
-    from ..jaxconfig import configure_jax
 
     configure_jax()
 
@@ -31,6 +32,7 @@ def _make():
             super().__init__(num_particles=num_particles, sum_sites=False)
 
         def loss_with_mutable_state(self, rng_key, param_map, model, guide, *args, **kwargs):
+            # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
             import jax.numpy as jnp
 
             out = super().loss_with_mutable_state(rng_key, param_map, model, guide, *args, **kwargs)

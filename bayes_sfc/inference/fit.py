@@ -10,10 +10,23 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..jaxconfig import configure
-from ..models.data import GeneratorData
+from ..errors import InputError
+from ..inference.diagnostics import group_contours, nuts_diagnostics, svi_diagnostics, warnings_for
+from ..jaxconfig import configure, settings
+from ..models.baseline import fit_baseline
+from ..models.blinks import BlinkTake, fit_blink_posterior
+from ..models.data import GeneratorData, available_groups, build_data
 from ..models.generators import Dims, GeneratorConfig, generator_model
+from ..models.gv import fit_gv
 from ..models.posterior import GeneratorPosterior
+from ..models.process import take_to_take_sd
+from ..models.store import FittedModel
+from ..models.take import TakeConfig
+from ..models.take_data import build_take_data
+from ..seeds import check_seed, numpy_seed, subkeys
+from .nuts import fit_nuts
+from .svi import fit_svi
+from .take_fit import fit_take
 
 __all__ = ["model_kwargs", "fit_generators", "FitConfig", "fit_model", "DiagnosticsWarning"]
 
@@ -24,6 +37,7 @@ class DiagnosticsWarning(UserWarning):
 
 def model_kwargs(data: GeneratorData) -> dict:
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     return dict(X=jnp.asarray(data.X, jnp.float32), style_idx=jnp.asarray(data.style_idx),
@@ -45,15 +59,11 @@ def fit_generators(data: GeneratorData, *, key, method: str = "svi", config: Gen
         summary (also in ``posterior.inference["diagnostics"]``) is judged on
         predicted contours.  Bad diagnostics raise a :class:`DiagnosticsWarning`.
     """
-    from ..inference.diagnostics import group_contours, nuts_diagnostics, svi_diagnostics, warnings_for
-
     dims = Dims(K=data.X.shape[0], S=len(data.styles), G=data.out_mask.shape[0], D=data.out_mask.shape[1],
                 R=data.X.shape[2])
     model = partial(generator_model, n_styles=len(data.styles), config=config)
     kw = model_kwargs(data)
     if method == "svi":
-        from .svi import fit_svi
-
         res = fit_svi(model, kw, key=key, steps=steps, lr=lr, num_draws=num_draws, progress=progress)
         draws = res.draws
         timing = {"compile_s": res.compile_s, "run_s": res.run_s}
@@ -61,8 +71,6 @@ def fit_generators(data: GeneratorData, *, key, method: str = "svi", config: Gen
         contours = group_contours(draws, config, dims, data.style_idx)
         tree, summary = svi_diagnostics(res.losses, contours, data.out_mask)
     elif method == "nuts":
-        from .nuts import fit_nuts
-
         res = fit_nuts(model, kw, key=key, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                        max_tree_depth=max_tree_depth, progress=progress)
         draws = res.draws
@@ -85,8 +93,7 @@ def fit_generators(data: GeneratorData, *, key, method: str = "svi", config: Gen
 
 
 def _jax_settings() -> dict:
-    from ..jaxconfig import settings
-
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     return {**settings(), "jax_version": jax.__version__}
@@ -200,15 +207,11 @@ def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=Non
     --------
     >>> model = fit_model(fs, seed=0, fit=FitConfig(steps=500, baseline=False))   # doctest: +SKIP
     """
-    from ..seeds import check_seed, numpy_seed, subkeys
-
     seed = check_seed(seed)     # 0 … 2**32-1: larger seeds overflow PRNGKey
     fit = (fit or FitConfig()).with_options(**options).checked()
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..models.data import available_groups, build_data
-    from ..models.store import FittedModel
 
     data = build_data(fs, utterances=utterances, groups=groups or available_groups(fs))
     # one split of the root: generators, GV posterior, baseline and take model each take their JAX subkey;
@@ -228,8 +231,6 @@ def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=Non
     gv_post = _fit_gv(data, key=keys["gv"], fit=fit, meta=meta) if fit.gv else None
     base = None
     if fit.baseline:
-        from ..models.baseline import fit_baseline
-
         base = fit_baseline(data, key=keys["baseline"], steps=fit.baseline_steps, progress=progress)
         meta["baseline"] = {"config": base.config, "info": base.info}
     visual = None
@@ -243,8 +244,6 @@ def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=Non
 
 def _training_meta(fs, utterances, *, seed: int, features_path) -> dict:
     """The model metadata that describes the training data: features, settings, seed, what was fitted on."""
-    from ..models.process import take_to_take_sd
-
     used = range(len(fs.utterances)) if utterances is None else utterances
     meta = {"features": {"path": None if features_path is None else str(features_path),
                          "corpus": fs.meta.get("corpus"), "content_sha256": fs.content_hash(),
@@ -262,8 +261,6 @@ def _training_meta(fs, utterances, *, seed: int, features_path) -> dict:
 
 def _fit_gv(data, *, key, fit: FitConfig, meta: dict):
     """The GV posterior (its NUTS diagnostics in ``meta["gv"]``, a warning when they look bad)."""
-    from ..models.gv import fit_gv
-
     g = fit_gv(data, key=key, num_warmup=fit.gv_warmup, num_samples=fit.gv_samples)
     meta["gv"] = {"settings": g.settings, "divergences": g.divergences, "rhat_mu_max": g.rhat_mu_max,
                   "ess_mu_min": g.ess_mu_min, "wall_s": g.wall_s}
@@ -278,7 +275,6 @@ def _fit_blinks(fs, utterances, *, seed: int, meta: dict):
     ``seed`` is emcee's (derived from the root key's ``"blinks"`` subkey)."""
     if fs.blinks is None:
         return None
-    from ..models.blinks import fit_blink_posterior
 
     takes = blink_takes(fs, utterances)
     if not takes:
@@ -293,11 +289,6 @@ def _fit_blinks(fs, utterances, *, seed: int, meta: dict):
 
 def _fit_take(fs, utterances, *, key, method, config, steps, num_draws, num_warmup, num_samples, progress, meta):
     """The take model of ``fs`` (None, recorded in ``meta["take"]`` with a warning, without paired takes)."""
-    from ..errors import InputError
-    from ..models.take import TakeConfig
-    from ..models.take_data import build_take_data
-    from .take_fit import fit_take
-
     try:
         td = build_take_data(fs, utterances=utterances)
     except InputError as e:
@@ -317,8 +308,6 @@ def _fit_take(fs, utterances, *, key, method, config, steps, num_draws, num_warm
 
 def blink_takes(fs, utterances=None) -> list:
     """:class:`~bayes_sfc.models.blinks.BlinkTake` of every take with motion (of ``utterances``)."""
-    from ..models.blinks import BlinkTake
-
     use = None if utterances is None else set(int(u) for u in utterances)
     ev = fs.blinks
     out = []

@@ -35,6 +35,7 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
     sorted site-name order (:func:`unconstrained_covariance` makes one from draws); default identity.
     ``adapt_mass_matrix=False`` keeps it as the metric (only the step size is adapted in warm-up).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     from numpyro.infer import MCMC, NUTS, init_to_sample
 
@@ -70,6 +71,7 @@ def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shr
     at an SVI fit's covariance instead of the identity, so the first warm-up window is not spent at
     the maximum tree depth.  ``dense=False``: the diagonal only.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
     from numpyro import handlers

@@ -7,6 +7,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..progress import bar as _bar
+
 __all__ = ["SVIResult", "fit_svi", "fit_svi_batched"]
 
 
@@ -37,6 +39,8 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     guide : {"normal", "lowrank"}
         ``AutoNormal`` (mean-field) or ``AutoLowRankMultivariateNormal``.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    # lazy: SortedTraceELBO subclasses numpyro's Trace_ELBO, so inference/elbo.py builds it on first access
     import jax
     from numpyro.infer import SVI, init_to_median
     from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal
@@ -67,7 +71,6 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     losses = np.empty(n_chunks * chunk)
     bar = None
     if progress:
-        from ..progress import bar as _bar
         bar = _bar(total=n_chunks * chunk, desc="SVI", unit="step")
     for c in range(n_chunks):
         state, ls = run_chunk(state)
@@ -97,6 +100,8 @@ def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: 
     dict of numpy draws (site → (num_draws, ...)) per data set.  The same batch gives the same bytes;
     the same data set in a batch of another size agrees only to rounding (vectorised reductions).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    # lazy: SortedTraceELBO subclasses numpyro's Trace_ELBO, so inference/elbo.py builds it on first access
     import jax
     from numpyro.infer import SVI, init_to_median
     from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal

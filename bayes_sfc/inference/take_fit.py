@@ -17,9 +17,11 @@ from functools import lru_cache, partial
 import numpy as np
 
 from ..jaxconfig import configure
-from ..models.take import GROUPS, TakeConfig, take_model
+from ..models.take import GROUPS, TakeConfig, _group_parts, derived, style_stats_all, take_model
 from ..models.take_data import TakeData, buckets
 from ..models.take_posterior import SITES, TakePosterior
+from .nuts import fit_nuts, unconstrained_covariance
+from .svi import fit_svi
 
 __all__ = ["take_model_data", "fit_take", "contour_draws", "contour_rows"]
 
@@ -32,6 +34,7 @@ N_BUCKETS = int(os.environ.get("BAYES_SFC_TAKE_BUCKETS", "1"))
 def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
     """The jnp data dict :func:`~bayes_sfc.models.take.take_model` reads."""
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     def jb(b):
@@ -55,9 +58,8 @@ def contour_rows(data: dict) -> np.ndarray:
 
 def contour_values(p: dict, thetas: list, data: dict, config: TakeConfig):
     """The contour means ``X θ`` of every training take and output, flattened (jnp; fixed order)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
-
-    from ..models.take import _group_parts
 
     out = []
     for g in range(len(GROUPS)):
@@ -74,10 +76,9 @@ def _theta_fn(config: TakeConfig, n_styles: int, n_actors: int, n_sentences: int
     serves every data set of the same shape (refits, SBC).  ``of="mean"``: the contours of θ's
     conditional mean (what convergence is judged on); ``"draw"``: of the θ draw itself (a posterior draw
     of the contour, what SBC ranks a true contour among)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
-
-    from ..models.take import derived, style_stats_all
 
     def one(d, k, buckets_):
         data = {"buckets": buckets_, "n_styles": n_styles, "n_actors": n_actors, "n_sentences": n_sentences}
@@ -98,6 +99,7 @@ def _theta_fn(config: TakeConfig, n_styles: int, n_actors: int, n_sentences: int
 def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk: int = 50, of: str = "mean"):
     """θ draws (one per posterior draw) and the contours of the training takes: of θ's conditional mean
     (``of="mean"``) or of the θ draw (``"draw"``)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
@@ -120,6 +122,7 @@ def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk:
 
 def contour_draws(post: TakePosterior, td: TakeData) -> np.ndarray:
     """Conditional-mean contours (S, values) of the takes of ``td`` (for diagnostics and tests)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     data = take_model_data(td)
@@ -164,6 +167,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
         ESS of the predicted contours; for SVI the ELBO trace.
     """
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     data = take_model_data(td)
@@ -172,8 +176,6 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     t0 = time.perf_counter()
     diag: dict = {"method": method}
     if method == "svi":
-        from .svi import fit_svi
-
         res = fit_svi(model, {"data": data}, key=k_fit, steps=steps, lr=lr, num_draws=num_draws, guide=guide,
                       progress=progress)
         draws = {k: res.draws[k] for k in SITES}
@@ -222,13 +224,11 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, gu
     An SVI fit first where the chains start at its draws, the hidden layer is held at its mean, or the
     mass matrix starts at its covariance.  Records the sampler's statistics in ``diag``.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
     from numpyro.handlers import condition
     from numpyro.infer.util import unconstrain_fn
-
-    from .nuts import fit_nuts, unconstrained_covariance
-    from .svi import fit_svi
 
     init, fixed, sampled, nuts_model, k_fit = None, {}, SITES, model, key
     if nuts_init == "svi" or nuts_hidden == "svi":
@@ -276,6 +276,7 @@ def contour_convergence(contours: np.ndarray, num_chains: int) -> dict:
 
     Values that do not vary over the draws (e.g. a fixed offset) are left out.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     from numpyro.diagnostics import effective_sample_size, split_gelman_rubin
 
     c = contours.reshape(num_chains, -1, contours.shape[-1])

@@ -53,11 +53,13 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from ..errors import UnknownStyleError
 from ..features.ramps import ramps
 from ..jaxconfig import configured_jax as _jax   # _jax(): JAX, configured first
 from .data import GeneratorData, Scaler
+from .generators import contour_mean, hidden_features
 from .gv import gv_equalise, utterance_variances
 
 __all__ = ["DEFAULT_WEIGHT_DECAY", "CHUNK", "BaselineModel", "fit_baseline", "baseline_predict",
@@ -135,6 +137,7 @@ class BaselineModel:
 
 def _init_params(key, K: int, G: int, R: int, H: int, D: int):
     """Random initial weights (jitted by the caller: one compile instead of one per operation)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     k1, k2, k3 = jax.random.split(key, 3)
@@ -144,13 +147,12 @@ def _init_params(key, K: int, G: int, R: int, H: int, D: int):
 
 
 def _predict_std(params, X):
-    from .generators import contour_mean, hidden_features
-
     return contour_mean(hidden_features(X, params["W1"], params["b1"]), params["V"])
 
 
 def _objective(params, X, Y, W, inv_count, weight_decay):
     """Sum over networks of (masked MSE + weight decay)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     err = (_predict_std(params, X) - Y) ** 2 * W                 # (K, N, G, D)
@@ -161,6 +163,7 @@ def _objective(params, X, Y, W, inv_count, weight_decay):
 
 def _adam_step(params, m, v, grads, t, lr):
     """One Adam update (Kingma & Ba 2015, bias-corrected); ``t`` counts from 1."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     m = jax.tree.map(lambda a, g: ADAM_B1 * a + (1 - ADAM_B1) * g, m, grads)
@@ -173,6 +176,7 @@ def _adam_step(params, m, v, grads, t, lr):
 
 def _run_chunk(state, X, Y, W, inv_count, lr, weight_decay, total_steps):
     """``CHUNK`` full-batch Adam steps; steps beyond ``total_steps`` leave the state unchanged."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
@@ -220,6 +224,7 @@ def fit_baseline(data: GeneratorData, *, key, steps: int = 3000, lr: float = 0.0
     if steps < 1:
         raise ValueError("steps must be at least 1")
     jax = _jax()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     K, N, R = data.X.shape
@@ -262,7 +267,6 @@ def _optimise(chunk, state, args, *, steps: int, progress: bool):
     n_chunks = -(-steps // CHUNK)
     bar = None
     if progress:
-        from tqdm.auto import tqdm
         bar = tqdm(total=steps, desc="baseline", unit="step")
     losses = []
     t1 = time.perf_counter()
@@ -337,7 +341,6 @@ def baseline_predict(model: BaselineModel, n_syllables: int, actor: str, style: 
     """
     k = model.group_of(actor, style)
     _jax()
-    from .generators import contour_mean, hidden_features
 
     X = ramps(int(n_syllables))[None].astype(np.float32)
     z = np.asarray(contour_mean(hidden_features(X, model.W1[k:k + 1], model.b1[k:k + 1]), model.V[k:k + 1]),

@@ -104,8 +104,13 @@ import warnings
 import zlib
 from typing import NamedTuple
 
+import emcee
 import numpy as np
+from scipy.optimize import minimize
 from scipy.special import erfcx, log_ndtr, ndtri
+
+from ..errors import UnknownStyleError
+from ..seeds import numpy_rng
 
 __all__ = ["FAMILIES", "FIRST_MODES", "MIN_INTERVAL", "PRIORS", "POOL_SCALE", "BlinkTake", "BlinkPosterior",
            "BlinkFit", "BlinkPPC", "fit_blink_posterior", "log_posterior", "sample_blink_onsets",
@@ -385,8 +390,6 @@ class BlinkPosterior(NamedTuple):
 
     def group_index(self, group) -> int:
         """Index of ``group`` -- an int or an ``(actor, style)`` pair."""
-        from ..errors import UnknownStyleError
-
         if isinstance(group, (int, np.integer)):
             if not 0 <= int(group) < len(self.group_actor):
                 raise IndexError(f"group {group} out of range (0..{len(self.group_actor) - 1})")
@@ -423,9 +426,6 @@ def _group_seed(seed: int, actor: str, style: str) -> np.random.SeedSequence:
 
 def _run_group(gd, fam, first, prior, ss, *, nwalkers, nsteps, burn, n_draws):
     """One emcee run: (draws of theta (n, 2), acceptance, autocorr (2,), kept steps)."""
-    import emcee
-    from scipy.optimize import minimize
-
     def lp(th):
         return log_posterior(th, gd, fam, first, prior)
 
@@ -640,8 +640,6 @@ def _rng(seed=None, key=None) -> np.random.Generator:
     if (seed is None) == (key is None):
         raise ValueError("pass exactly one of seed= (int or numpy Generator) and key= (a JAX PRNG key)")
     if key is not None:
-        from ..seeds import numpy_rng
-
         return numpy_rng(key)       # default_rng of the key's words
     if isinstance(seed, np.random.Generator):
         return seed

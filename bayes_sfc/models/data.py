@@ -16,6 +16,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from ..features.featureset import FEATURE_GROUPS, FeatureSet
+from ..features.ramps import ramps_at
 
 __all__ = ["GroupSpec", "Scaler", "GeneratorData", "group_values", "build_data", "DEFAULT_GROUPS", "VISUAL_GROUPS",
            "available_groups", "specs_for"]
@@ -123,8 +124,6 @@ def build_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None,
     masked.  ``actors``/``styles`` fix the group index order (default: those of
     ``fs``), so that training folds and prediction agree on indices.
     """
-    from ..features.ramps import ramps_at
-
     specs = specs_for(groups, fs)
     actors = tuple(actors or fs.actors)
     styles = tuple(styles or fs.styles)

@@ -66,6 +66,7 @@ def _blocks(z, dims: Dims, config: GeneratorConfig) -> dict:
 def unpack(z, tau, dims: Dims, style_idx, config: GeneratorConfig) -> dict:
     """Weights of one draw: ``W1``, ``b1`` (shared or per group), ``V`` (K, G, H+1, D), and for the
     hierarchical prior the style-level ``Vs`` (S, G, H+1, D) and ``tau_actor`` (G, 1, D)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     b = _blocks(z, dims, config)
@@ -83,6 +84,7 @@ def unpack(z, tau, dims: Dims, style_idx, config: GeneratorConfig) -> dict:
 
 def hidden_features(X, W1, b1):
     """Logistic hidden layer: X (K, N, R), W1 (G, R, H) or (K, G, R, H) → (K, N, G, H+1) with a bias column."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
@@ -96,6 +98,7 @@ def hidden_features(X, W1, b1):
 
 def contour_mean(h, V):
     """Output layer: h (K, N, G, H+1), V (K, G, H+1, D) → (K, N, G, D)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     return jnp.einsum("kngh,kghd->kngd", h, V)
@@ -114,6 +117,7 @@ def generator_model(X, style_idx, out_mask, *, n_styles: int, Y=None, M=None,
     Y, M : (K, N, G, D) standardised values and observed-mask (None: prior predictive mean)
     config : GeneratorConfig
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import numpyro
     import numpyro.distributions as dist
 

@@ -164,6 +164,7 @@ def gv_model(group, style, style_of_group, mask, *, n_styles: int, center, logv=
     logv : (U, G, D) float or None
         Observations (None: prior predictive).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
     import numpyro
     import numpyro.distributions as dist
@@ -239,6 +240,7 @@ class GVFit(NamedTuple):
 def _nuts_run(key, group, style, style_of_group, mask, center, logv, *, n_styles, num_warmup, num_samples,
               num_chains, target_accept):
     """One NUTS run (fresh MCMC object); jitted as a whole by :func:`fit_gv`."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     from numpyro.infer import MCMC, NUTS
 
     mcmc = MCMC(NUTS(gv_model, target_accept_prob=target_accept), num_warmup=num_warmup,
@@ -279,6 +281,7 @@ def fit_gv(data: GeneratorData, *, key, num_warmup: int = 500, num_samples: int 
         ``posterior`` holds ``num_chains * num_samples`` draws (chains concatenated).
     """
     jax = _jax()
+    # lazy: JAX, numpyro and arviz (which imports both) load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import arviz as az
     import jax.numpy as jnp
 
@@ -463,6 +466,7 @@ def gv_equalise(contour, target_var, *, mask=None):
     """
     jax = sys.modules.get("jax")
     if jax is not None and isinstance(contour, jax.Array):   # also true for tracers under jit
+        # lazy: JAX is already loaded here (the input is a JAX array); this function never imports it first
         import jax.numpy as xp
         c = contour
     else:

@@ -14,12 +14,15 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
+import xarray as xr
 
 from ..errors import UnknownStyleError
 from ..features.acoustic import POINTS
 from ..features.ramps import ramps_at
+from ..jaxconfig import configure
 from .data import GroupSpec, Scaler
 from .generator_types import Dims, GeneratorConfig
+from .generators import contour_mean, hidden_features, unpack
 
 __all__ = ["GeneratorPosterior", "predict_contours", "predict_mean_std", "POINT_COORDS"]
 
@@ -69,13 +72,10 @@ def _padded(n: int) -> int:
 @lru_cache(maxsize=32)
 def _predict_fn(config: GeneratorConfig, dims: Dims, n_pad: int, known: bool):
     """A jitted (draw-vectorised) function: weights of one group → contour means (n_pad, G, D)."""
-    from ..jaxconfig import configure
-
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
-
-    from .generators import contour_mean, hidden_features, unpack
 
     def one(z, tau, style_idx, k, s, eps):
         w = unpack(z, tau, dims, style_idx, config)
@@ -106,9 +106,8 @@ def predict_mean_std(post: GeneratorPosterior, n_syllables: int, actor: str | No
     posterior draws explicitly (else all, or ``num_draws`` resampled with ``key``).
     ``positions`` (default ``0 … n-1``) may include the virtual syllables -1 and n.
     """
-    from ..jaxconfig import configure
-
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
@@ -175,8 +174,6 @@ def predict_contours(post: GeneratorPosterior, n_syllables: int, *, actor: str |
     >>> ds = predict_contours(post, 25, actor=None, style="anger", key=jax.random.key(0))  # doctest: +SKIP
     >>> ds["melody"].mean("draw")                                                        # doctest: +SKIP
     """
-    import xarray as xr
-
     raw, _ = predict_mean_std(post, n_syllables, actor, style, key=key, num_draws=num_draws, noise=noise)
     data = {}
     for g, spec in enumerate(post.groups):

@@ -27,13 +27,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import xarray as xr
 
 from .. import SCHEMA_VERSION, __version__
 from ..errors import InputError
 from ..io import atomic_dir, jsonable, read_manifest, sha256_file, sha256_json
+from .baseline import baseline_from_arrays, baseline_to_arrays
+from .blinks import blinks_from_arrays, blinks_to_arrays
 from .data import GroupSpec, Scaler
-from .generator_types import Dims, GeneratorConfig
+from .generator_types import Dims, GeneratorConfig, z_size
+from .gv import gv_from_arrays, gv_to_arrays
 from .posterior import GeneratorPosterior
+from .take import GROUPS, TakeConfig, n_theta
+from .take_posterior import SITES, TakePosterior
 
 __all__ = ["FittedModel", "ModelStoreError", "save_model", "load_model", "KIND"]
 
@@ -91,16 +97,10 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
     files = {"generators.npz": {**{f"draw_{k}": v for k, v in g.draws.items()},
                                 "scaler_mean": g.scaler.mean, "scaler_sd": g.scaler.sd}}
     if model.gv is not None:
-        from .gv import gv_to_arrays
-
         files["gv.npz"] = gv_to_arrays(model.gv)
     if model.baseline is not None:
-        from .baseline import baseline_to_arrays
-
         files["baseline.npz"] = baseline_to_arrays(model.baseline)
     if model.blinks is not None:
-        from .blinks import blinks_to_arrays
-
         files["blinks.npz"] = blinks_to_arrays(model.blinks)
     if model.visual:
         files["visual.npz"] = dict(model.visual)
@@ -139,8 +139,6 @@ CHECKSUM_FIELD = "manifest_sha256"
 
 def _check_dims(post: GeneratorPosterior, man: Path, npz: Path) -> None:
     """Every dimension in model.json against the others and against the arrays (one line naming the file)."""
-    from .generator_types import z_size
-
     d, cfg = post.dims, post.config
     if not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in d):
         raise ModelStoreError(man, f"generators.dims must be positive integers, got {dict(d._asdict())}")
@@ -214,17 +212,11 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
         _check_dims(post, man, path / "generators.npz")
         gv = baseline = None
         if "gv.npz" in files:
-            from .gv import gv_from_arrays
-
             gv = gv_from_arrays(_load_npz(path / "gv.npz", files["gv.npz"]))
         if "baseline.npz" in files:
-            from .baseline import baseline_from_arrays
-
             baseline = baseline_from_arrays(_load_npz(path / "baseline.npz", files["baseline.npz"]))
         blinks = visual = None
         if "blinks.npz" in files:
-            from .blinks import blinks_from_arrays
-
             blinks = blinks_from_arrays(_load_npz(path / "blinks.npz", files["blinks.npz"]))
         if "visual.npz" in files:
             visual = _load_npz(path / "visual.npz", files["visual.npz"])
@@ -238,8 +230,6 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
     meta = {k: v for k, v in doc.items() if k not in ("kind", "schema_version", "files", "generators", "take_model")}
     tree = None
     if diagnostics and (path / "diagnostics.nc").is_file():
-        import xarray as xr
-
         tree = xr.open_datatree(path / "diagnostics.nc", engine="netcdf4")
     return FittedModel(generators=post, gv=gv, baseline=baseline, meta=meta, diagnostics=tree, blinks=blinks,
                        visual=visual, take=take)
@@ -247,9 +237,6 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
 
 def _load_take(path: Path, checksum: str, tdoc: dict):
     """The take-model posterior, every site checked against the manifest's dimensions."""
-    from .take import GROUPS, TakeConfig, n_theta
-    from .take_posterior import SITES, TakePosterior
-
     arr = _load_npz(path, checksum)
     draws = {k[len("draw_"):]: v for k, v in arr.items() if k.startswith("draw_")}
     # models saved before the field existed were fitted with every log-sd non-centred (its default)

@@ -107,6 +107,7 @@ def scale_prior(config: "TakeConfig", shape):
     ``"lognormal"``: LogNormal(log 0.674, 0.5), the same median; curvature ``1 / 0.5² = 4`` in log space
     everywhere, which bounds those directions; 90 % of its mass in [0.30, 1.53].
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import numpyro.distributions as dist
 
     if config.scale_prior == "halfnormal":
@@ -123,6 +124,7 @@ def n_theta(config: TakeConfig, A: int, J: int) -> int:
 
 def hidden(P, W1, b1):
     """Hidden features of every group: P (..., R), W1 (G, R, H), b1 (G, H) → (..., G, H)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
@@ -137,6 +139,7 @@ def sd_levels(ls_mu, ls_tau, ls_eta, ls_eps, centred, xp=None):
     are then ``N(μ, τ_s)`` and ``N(log σ_s, τ_a)``): the same model, another parametrisation.
     """
     if xp is None:
+        # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
     style = xp.where(centred, ls_eta, ls_mu + ls_tau[0] * ls_eta)
     return style, xp.where(centred, ls_eps, style[None] + ls_tau[1] * ls_eps)
@@ -145,6 +148,7 @@ def sd_levels(ls_mu, ls_tau, ls_eta, ls_eps, centred, xp=None):
 def sd_table(ls_mu, ls_tau, ls_eta, ls_eps, centred=CENTRED_SDS, xp=None):
     """(A, S, 9) take-level sds from the log-scale hierarchy."""
     if xp is None:
+        # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
     return xp.exp(sd_levels(ls_mu, ls_tau, ls_eta, ls_eps, xp.asarray(centred), xp=xp)[1])
 
@@ -152,6 +156,7 @@ def sd_table(ls_mu, ls_tau, ls_eta, ls_eps, centred=CENTRED_SDS, xp=None):
 def new_actor_sd(draw: dict, config: "TakeConfig", z, xp=None):
     """(S, 9) sds of a new actor: ``exp(log σ_s + τ_a z)`` with ``z`` (S, 9) standard normal."""
     if xp is None:
+        # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
     ls_tau = 0.5 * draw["ls_tau_raw"]
     style, _ = sd_levels(draw["ls_mu"], ls_tau, draw["ls_eta"], draw["ls_eps"], _centred(config, xp), xp=xp)
@@ -160,6 +165,7 @@ def new_actor_sd(draw: dict, config: "TakeConfig", z, xp=None):
 
 def _ar1(phi, N: int, xp=None):
     if xp is None:
+        # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
     k = xp.abs(xp.arange(N)[:, None] - xp.arange(N)[None, :])
     sign = xp.where(k % 2 == 0, 1.0, xp.sign(phi))
@@ -200,6 +206,7 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     compilation, for few draws).
     """
     if xp is None:
+        # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
     jnp = xp
 
@@ -264,6 +271,7 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
 def dense_cov(cov: TakeCov, xp=None):
     """The matrix B (U, n·Dg, n·Dg) of a :class:`TakeCov` (unobserved entries: unit variance, uncorrelated)."""
     if xp is None:
+        # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
     U, N, Dg = cov.xc.shape
     R = _ar1(cov.phi, N, xp)
@@ -286,6 +294,7 @@ def whiten(cov: TakeCov, cols):
     a small compiled program (one scan over syllables instead of batched n·Dg × n·Dg factorisations).
     Returns (whitened (U, n·Dg, C), log det (U,)).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
@@ -326,6 +335,7 @@ def whiten(cov: TakeCov, cols):
 
 def prior_theta(params: dict, config: TakeConfig, A: int, J: int, key) -> list:
     """One draw of every style's output layer θ from its prior given the global level: list of (S, p_g)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
@@ -344,6 +354,7 @@ def prior_theta(params: dict, config: TakeConfig, A: int, J: int, key) -> list:
 def simulate_bucket(params: dict, bk: dict, config: TakeConfig, A: int, J: int, thetas: list, key):
     """Simulate the expressive values (U, N, 5), model scale, of one bucket's takes given θ (e.g. from
     :func:`prior_theta`): the contour mean plus take effects and residual path drawn from each take's covariance."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
@@ -365,6 +376,7 @@ def simulate_bucket(params: dict, bk: dict, config: TakeConfig, A: int, J: int, 
 
 def _pad_group(cov: TakeCov, cols, C: int):
     """A group's covariance and columns padded to three outputs and ``C`` columns (padding unobserved)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     U, N, Dg = cov.xc.shape
@@ -384,6 +396,7 @@ def _whitened_groups(params: dict, bk: dict, config: TakeConfig, A: int, J: int)
     (U,), mask, prior mean, prior variance, expansion E (U, 2 + H, q)).  The groups are independent; stacking them (padded to three outputs) makes one
     compiled scan instead of three, which is most of the compile time.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     parts = [_group_parts(g, params, bk, config, A, J, dense=False) for g in range(len(GROUPS))]
@@ -403,6 +416,7 @@ def _whitened_groups(params: dict, bk: dict, config: TakeConfig, A: int, J: int)
 
 
 def _logdet_quad_fwd(Q, u):
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     from jax.scipy.linalg import solve_triangular
     import jax.numpy as jnp
 
@@ -418,6 +432,7 @@ def _logdet_quad():
     these two scalars are needed; their derivatives are ``tr(Q⁻¹ dQ)`` and ``2 aᵀdu − aᵀ dQ a`` with
     ``a = Q⁻¹ u``, one explicit inverse.  Measured on EmoDB's melody block: the gradient 4× faster.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
     from jax.scipy.linalg import solve_triangular
@@ -448,6 +463,7 @@ def style_stats_all(params: dict, data: dict, config: TakeConfig, *, need_factor
     Cholesky factor of Q (``None`` unless ``need_factor``), prior mean (p,)); the conditional of θ_s is
     ``N(mean + Q⁻¹ u, Q⁻¹)``.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
@@ -493,6 +509,7 @@ def dense_marginal_ll(params: dict, data: dict, config: TakeConfig):
     The reference :func:`style_stats_all` is tested and benchmarked against (``benchmarks/
     bench_take_likelihood.py``); O(n³) per take and slow to differentiate on CPU, so the model does not use it.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
     from jax.scipy.linalg import solve_triangular
@@ -530,6 +547,7 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
     ``data`` holds ``buckets`` (:func:`bayes_sfc.models.take_data.buckets`, as jnp)
     and the ints ``n_styles, n_actors, n_sentences``.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
     import numpyro
     import numpyro.distributions as dist
@@ -565,6 +583,7 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
 def derived(draw: dict, config: TakeConfig, xp=None) -> dict:
     """The deterministic parameters of one draw of the sampled sites (``xp``: jax.numpy by default, or numpy)."""
     if xp is None:
+        # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
     H = config.hidden
     tau_scale = xp.asarray(np.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5])[:, None])
@@ -577,6 +596,7 @@ def derived(draw: dict, config: TakeConfig, xp=None) -> dict:
 
 def conditional_theta(draw: dict, data: dict, config: TakeConfig, key):
     """One exact draw of θ_s (every style) per group from its Gaussian conditional: list of (S, p_g)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
     from jax.scipy.linalg import solve_triangular

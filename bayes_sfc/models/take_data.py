@@ -33,6 +33,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from ..features.align import align_syllables
 from ..features.featureset import FeatureSet
 from ..features.positions import PAUSE_MIN_S, PAUSE_SCALE, model_positions
@@ -233,8 +234,6 @@ def _paired_takes(fs: FeatureSet, use: set) -> tuple[list, list]:
             continue
         takes.append((k, pi[0], pi[1]))
     if not takes:
-        from ..errors import InputError
-
         raise InputError(None, "no expressive take has a neutral take of the same actor and sentence: "
                                "the take model needs paired neutral / expressive takes")
     return takes, dropped

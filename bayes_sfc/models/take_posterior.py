@@ -34,7 +34,9 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import UnknownStyleError
-from .take import GROUPS, TakeConfig
+from ..jaxconfig import configure
+from ..seeds import numpy_rng, subkeys
+from .take import GROUPS, TakeConfig, _group_parts, derived, new_actor_sd
 from .take_data import TakeInput
 
 __all__ = ["TakePosterior", "predict_take", "style_weights", "INTENSITY_MAX", "SITES"]
@@ -73,14 +75,10 @@ def _pad(n: int) -> int:
 @lru_cache(maxsize=16)
 def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: str):
     """Jitted, draw-vectorised prediction for one padded length (compiled once per size class)."""
-    from ..jaxconfig import configure
-
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
-
-    from ..seeds import subkeys
-    from .take import _group_parts, derived, new_actor_sd
 
     def one(draw, thetas, bk, actor_on, key, w, k):
         p = derived(draw, config)
@@ -134,13 +132,10 @@ def _plan_fn(S_all: int, num_draws: int | None, n_keys: int):
     calls one by one, in one program instead of about ten (each costs a trace
     and a cache look-up in a fresh process).
     """
-    from ..jaxconfig import configure
-
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
-
-    from ..seeds import subkeys
 
     def f(key):
         k = subkeys(key, ("pick", "draws"))     # which posterior draws; one key per draw (fold_in of its index)
@@ -156,9 +151,6 @@ def _plan_fn(S_all: int, num_draws: int | None, n_keys: int):
 def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, seeds: np.ndarray, w: np.ndarray,
                    k: float) -> np.ndarray:
     """The numpy twin of :func:`_predict_fn` (same model code, ``xp=numpy``); ``seeds`` (S', 2): per-draw keys."""
-    from ..seeds import numpy_rng
-    from .take import _group_parts, derived, new_actor_sd
-
     A, J, S = len(post.actors), len(post.sentences), len(post.styles)
     out = []
     for j, i in enumerate(idx):
@@ -276,13 +268,10 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
         the same random numbers, so ``kind="mean"`` blends are exactly the
         weighted means of their styles' means.
     """
-    from ..jaxconfig import configure
-
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
-
-    from .take import derived  # noqa: F401  (documented dependency of the compiled function)
 
     if kind not in ("mean", "take"):
         raise ValueError(f"kind must be 'mean' or 'take', got {kind!r}")

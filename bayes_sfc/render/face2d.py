@@ -35,6 +35,8 @@ from __future__ import annotations
 import weakref
 
 import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.patches import Polygon
 
 from ..errors import InputError
 
@@ -378,9 +380,6 @@ class _FaceArtists:
     """The artists of one face on one axes (created once, updated per frame)."""
 
     def __init__(self, ax, lw_scale: float):
-        from matplotlib.lines import Line2D
-        from matplotlib.patches import Polygon
-
         self.ax = ax
         empty = np.zeros((3, 2))
         lw = lw_scale

@@ -24,9 +24,18 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import imageio_ffmpeg
+import matplotlib as mpl
 import numpy as np
+import soundfile as sf
+from matplotlib import animation
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
+from ..corpus.motion import Motion, read_motion_csv
 from ..errors import AudioError, InputError, OutputError
+from ..io import atomic_path
+from ..progress import bar
 from . import face2d
 
 __all__ = ["RenderResult", "SUFFIXES", "GIF_FPS", "ffmpeg_exe", "load_motion", "frame_times",
@@ -56,8 +65,6 @@ class RenderResult:
 def ffmpeg_exe() -> str:
     """Path of an ffmpeg binary: imageio-ffmpeg's bundled one, else ``ffmpeg`` on ``PATH``."""
     try:
-        import imageio_ffmpeg
-
         return imageio_ffmpeg.get_ffmpeg_exe()
     except Exception:  # noqa: BLE001 - any failure: fall back to the system binary
         exe = shutil.which("ffmpeg")
@@ -75,8 +82,6 @@ def probe(path) -> str:
 
 def load_motion(m):
     """``(Motion, path or None)`` from a :class:`Motion` or a CSV path; checks the channels."""
-    from ..corpus.motion import Motion, read_motion_csv
-
     if isinstance(m, Motion):
         path = None
     elif isinstance(m, (str, Path)):
@@ -98,9 +103,6 @@ class _Figure:
     """A figure of N face panels side by side (+ titles and a clock)."""
 
     def __init__(self, n: int, width: int, titles=None, show_time: bool = False):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
         width = max(2 * int(round(width / 2)), 64)              # even sizes for yuv420p
         height = 2 * int(round(width * face2d.PANEL_ASPECT / 2))
         self.size = (n * width, height)
@@ -159,14 +161,10 @@ def render_frames(motion, times, *, width: int = 320, head_gain: float = 1.0, ti
 
 
 def _is_motion(x) -> bool:
-    from ..corpus.motion import Motion
-
     return isinstance(x, Motion)
 
 
 def _audio_duration(audio) -> float:
-    import soundfile as sf
-
     p = Path(audio)
     if not p.is_file():
         raise AudioError(p, "audio file not found")
@@ -239,12 +237,6 @@ def _write_animation(fig, states, times, out: Path, *, fps: float, audio, head_g
     """Draw every frame into ``out`` atomically (GIF by Pillow; MP4 by ffmpeg, then remuxed with ``audio``)."""
     suffix = out.suffix.lower()
     exe = ffmpeg_exe() if suffix == ".mp4" else None
-
-    import matplotlib as mpl
-    from matplotlib import animation
-
-    from ..io import atomic_path
-    from ..progress import bar
 
     pbar = bar(total=len(times), desc=f"render {out.name}", unit="frame", enabled=progress)
 

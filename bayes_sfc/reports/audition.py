@@ -20,6 +20,15 @@ import time
 import warnings
 from pathlib import Path
 
+from ..audition.browser import dump_dom, find_chromium, media_durations, screenshot
+from ..audition.page import build_audition
+from ..corpus.directory import read_directory_corpus
+from ..errors import BayesSfcError
+from ..features.extract import extract_features
+from ..inference.fit import DiagnosticsWarning, fit_model
+from ..models.store import save_model
+from ..synthesis.convert import convert
+from ..synthetic import generate_corpus
 from .base import Report, ReportContext
 
 __all__ = ["build", "FILES", "LINES", "STYLES"]
@@ -37,15 +46,6 @@ LINES = ((STYLES[0], 1.0, None), (STYLES[1], 0.5, None), (STYLES[0], 1.0, {STYLE
 def build(ctx: ReportContext) -> Report:
     """Write the screenshots into ``ctx.out`` (module docstring)."""
     seed, fast, progress = ctx.seed, ctx.fast, ctx.progress
-    from ..corpus.directory import read_directory_corpus
-    from ..errors import BayesSfcError
-    from ..features.extract import extract_features
-    from ..inference.fit import DiagnosticsWarning, fit_model
-    from ..models.store import save_model
-    from ..synthesis.convert import convert
-    from ..synthetic import generate_corpus
-    from ..audition.browser import dump_dom, find_chromium, media_durations, screenshot
-    from ..audition.page import build_audition
 
     out = Path(ctx.out)
     exe = find_chromium()

@@ -75,6 +75,7 @@ def fit_for_report(fs, train, *, seed: int, also=None, **options) -> FitRecord:
     for which ``also(warning)`` is true.  (numpy, JAX and the fit itself are
     imported here, at call time: this module stays importable without numpy.)
     """
+    # lazy: --help imports this module (through cli/report.py); the library loads when a report runs
     from ..inference.fit import DiagnosticsWarning, fit_model
 
     t0 = time.perf_counter()
@@ -102,6 +103,7 @@ def report_seed(seed: int, stream: str, fold: int | None = None) -> int:
     fold 0 of another (as ``seed + f`` was).  JAX is imported at call time (this module stays
     importable without it).
     """
+    # lazy: --help imports this module (through cli/report.py); the library loads when a report runs
     import jax
 
     from ..seeds import numpy_seed, subkeys

@@ -59,16 +59,31 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
 import tempfile
 import time
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+import soundfile as sf
 
-from ..io import jsonable
+from ..corpus.assemble import utterance_from_textgrid
+from ..corpus.audio import load_audio
+from ..corpus.export import write_utterance_textgrid
+from ..corpus.model import Corpus
+from ..evaluation.heldout import sentence_folds
+from ..features.acoustic import AcousticSettings, measure_pitch, stylise_f0
+from ..features.extract import extract_features, pitch_ranges
+from ..io import jsonable, sha256_file
+from ..jaxconfig import configure
 from ..models.meta import ModelMeta
 from ..numeric import rms as _rms
+from ..sources import open_corpus
+from ..synthesis.convert import convert
+from ..synthesis.durations import expected_durations
+from ..synthesis.psola import sound
+from ..synthetic import EXTRAPOLATION_SENTENCES
 from .base import Report, ReportContext, fit_for_report, report_seed
 
 log = logging.getLogger(__name__)
@@ -191,8 +206,6 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
     Returns a dict with ``variants`` (per-variant scalars), ``syllables``
     (pooled per-syllable values for energy) and ``spread``.
     """
-    from ..synthesis.durations import expected_durations
-
     man, inp, vs, vutts = _read_back(out, wav=wav, textgrid=textgrid, inventory=inventory)
     n = inp.n_syllables
     # (a) the input's pitch range and register (the extractor's rule on the input take alone), applied
@@ -262,8 +275,6 @@ def _read_back(out: Path, *, wav: Path, textgrid: Path, inventory: str):
     RuntimeError
         When a variant's TextGrid reads back with a different syllable count from the input's.
     """
-    from ..corpus.assemble import utterance_from_textgrid
-
     man = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
     inp = utterance_from_textgrid(id="input", actor="speaker", style="neutral", sentence="line", take="0",
                                   audio=wav, textgrid=textgrid, inventory=inventory)
@@ -278,12 +289,6 @@ def _read_back(out: Path, *, wav: Path, textgrid: Path, inventory: str):
 
 def _input_ruler(inp, reg_m: float) -> _Ruler:
     """The extractor's pitch-range rule on the input take alone, and the input's measured register."""
-    from ..corpus.audio import load_audio
-    from ..corpus.model import Corpus
-    from ..features.acoustic import AcousticSettings, measure_pitch
-    from ..features.extract import pitch_ranges
-    from ..synthesis.psola import sound
-
     settings = AcousticSettings()
     lo, hi = pitch_ranges(Corpus([inp], name="input"), settings=settings)["speaker"]
     y_in, sr_in = load_audio(inp.audio)
@@ -296,10 +301,6 @@ def _f0_same_range(u, ruler: _Ruler, voicing: dict) -> np.ndarray:
 
     Records in ``voicing[u.id]`` the voiced fraction of the frames inside its nuclei.
     """
-    from ..corpus.audio import load_audio
-    from ..features.acoustic import measure_pitch, stylise_f0
-    from ..synthesis.psola import sound
-
     settings = ruler.settings
     y, sr = load_audio(u.audio)
     tr = measure_pitch(sound(y, sr), floor=ruler.lo, ceiling=ruler.hi, time_step=settings.time_step)
@@ -317,9 +318,6 @@ def _extractor_pass(inp, vutts: list, settings):
     Register from the neutral input; pitch range from all of them, widened to hold the
     input's own range (a range set by high variants alone can exclude the whole neutral input).
     """
-    from ..corpus.model import Corpus
-    from ..features.extract import extract_features, pitch_ranges
-
     fs_in = extract_features(Corpus([inp], name="input"), hash_files=False)
     lo_all, hi_all = pitch_ranges(Corpus([inp] + vutts, name="check"), settings=settings)["speaker"]
     spk = fs_in.meta["actors"]["speaker"]
@@ -370,8 +368,6 @@ def _f0_checks(v: dict, target, f0, f0_x, f0_in, voicing_diff: float) -> dict:
 
 def _duration_checks(out: Path, v: dict, u, inp, span, exp, input_duration_s: float) -> dict:
     """A variant's phone and syllable durations against the plan in its manifest and the duration rule."""
-    import soundfile as sf
-
     y, sr = sf.read(str(out / f"{v['name']}.wav"))
     planned = [(lab, a, b) for lab, a, b in v["durations"]["phones"] if b > a and lab]
     written = [p for p in u.phones if not p.is_pause]
@@ -413,15 +409,11 @@ def _shape(v: dict, target, f0, f0_in) -> dict:
 
 def _sha_ok(out: Path, v: dict) -> bool:
     """Whether every file of variant ``v`` still has the sha256 its manifest records."""
-    from ..io import sha256_file
-
     return all(sha256_file(out / f) == h for f, h in v["sha256"].items())
 
 
 def _convert_and_analyse(model, *, wav, textgrid, style, actor, inventory, workdir: Path, seed: int,
                          samples: int, meta: dict) -> dict:
-    from ..synthesis.convert import convert
-
     out = workdir / f"{meta['take']}_{style}"
     t0 = time.perf_counter()
     convert(model, wav=wav, textgrid=textgrid, style=style, out=out, samples=samples, seed=seed, actor=actor,
@@ -431,7 +423,6 @@ def _convert_and_analyse(model, *, wav, textgrid, style, actor, inventory, workd
     res.update(meta, style=style, actor=actor, convert_s=t_conv)
     for r in res["variants"]:
         r.update(meta, style=style, actor=actor)
-    import shutil
 
     shutil.rmtree(out, ignore_errors=True)
     return res
@@ -441,9 +432,6 @@ def _convert_and_analyse(model, *, wav, textgrid, style, actor, inventory, workd
 
 def emodb_conversions(fs, corpus, *, st: dict, seed: int, workdir: Path, progress: bool = False) -> dict:
     """Leave-sentences-out conversions of EmoDB's held-out neutral takes."""
-    from ..corpus.export import write_utterance_textgrid
-    from ..evaluation.heldout import sentence_folds
-
     # the root seed's named streams (reports.base.report_seed): the evaluation report's folds, and per fold
     # its fit and its conversions
     folds = sentence_folds(fs, n_folds=st["emodb_folds"], seed=report_seed(seed, "folds"))[:st["emodb_folds_used"]]
@@ -475,8 +463,6 @@ def emodb_conversions(fs, corpus, *, st: dict, seed: int, workdir: Path, progres
 
 def synthetic_conversions(fs, *, st: dict, seed: int, progress: bool = False) -> dict:
     """Conversions of the embedded corpus's held-out neutral takes (model fitted on the other sentences)."""
-    from ..synthetic import EXTRAPOLATION_SENTENCES
-
     sents = sorted({u["sentence"] for u in fs.utterances} - set(EXTRAPOLATION_SENTENCES))
     # the root seed's named streams (reports.base.report_seed): split, fit, conversions
     rng = np.random.default_rng(report_seed(seed, "split"))
@@ -533,9 +519,6 @@ def repeated_take_spread(fs) -> list[dict]:
 def determinism_check(model, *, wav, textgrid, style, actor, inventory, seed: int, workdir: Path,
                       figure_to: Path | None = None) -> dict:
     """Convert twice with the same seed (and once with another): sha256 of every file."""
-    from ..io import sha256_file
-    from ..synthesis.convert import convert
-
     runs = {}
     for name, s in (("a", seed), ("b", seed), ("other_seed", seed + 1)):
         out = workdir / f"det_{name}"
@@ -544,8 +527,6 @@ def determinism_check(model, *, wav, textgrid, style, actor, inventory, seed: in
         runs[name] = {p.name: sha256_file(p) for p in sorted(out.iterdir()) if p.is_file()}
     a, b, o = runs["a"], runs["b"], runs["other_seed"]
     if figure_to is not None and (workdir / "det_a" / "variants_f0.png").is_file():
-        import shutil
-
         figure_to.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(workdir / "det_a" / "variants_f0.png", figure_to)
     wavs = [f for f in a if f.endswith(".wav")]
@@ -655,11 +636,8 @@ def _spread_comparison(convs: list[dict], real: list[dict]) -> list[dict]:
 def build(ctx: ReportContext) -> Report:
     """Run every conversion and measurement; writes the variants figure into ``ctx.out``."""
     shared_data, out, seed, fast, progress = ctx.shared_data, ctx.out, ctx.seed, ctx.fast, ctx.progress
-    from ..jaxconfig import configure
 
     configure()
-    from ..features.extract import extract_features
-    from ..sources import open_corpus
 
     st = _settings(fast)
     t_start = time.perf_counter()

@@ -14,8 +14,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..evaluation.evaluate import run_heldout, summarise
 from ..evaluation.figures import figures
+from ..evaluation.heldout import sentence_folds
+from ..evaluation.sbc import prototype_ranks
 from ..evaluation.tables import fmt, markdown_section
+from ..features.extract import extract_features
+from ..jaxconfig import configure
+from ..seeds import subkeys
+from ..sources import open_corpus
+from ..synthetic import EXTRAPOLATION_SENTENCES, ensure_corpus, load_prototypes
 from .base import REPORT_STREAMS, Report, ReportContext, fit_for_report, report_seed
 
 log = logging.getLogger(__name__)
@@ -61,9 +69,6 @@ def _fit(fs, train, *, seed: int, st: dict):
 
 def emodb_evaluation(corpus, fs, *, st: dict, seed: int, progress: bool = False) -> dict:
     """Leave-sentences-out folds on EmoDB: a model per fold, evaluated on its held-out sentences."""
-    from ..evaluation.evaluate import run_heldout, summarise
-    from ..evaluation.heldout import sentence_folds
-
     # the root seed's named streams (reports.base.report_seed): folds, then per fold its fit and its evaluation
     folds = sentence_folds(fs, n_folds=st["emodb_folds"], seed=report_seed(seed, "folds"))[:st["emodb_folds_used"]]
     runs, fits = [], []
@@ -86,12 +91,6 @@ def emodb_evaluation(corpus, fs, *, st: dict, seed: int, progress: bool = False)
 
 def embedded_evaluation(corpus, fs, truth: dict, *, st: dict, seed: int, progress: bool = False) -> dict:
     """One held-out split of the embedded corpus (+ the extrapolation sentences), and SBC."""
-    from ..synthetic import EXTRAPOLATION_SENTENCES
-    from ..evaluation.evaluate import run_heldout, summarise
-    from ..evaluation.sbc import prototype_ranks
-
-    from ..seeds import subkeys
-
     # the root seed's named streams (reports.base.report_seed): split, fit, evaluation, SBC
     sents = sorted({u["sentence"] for u in fs.utterances} - set(EXTRAPOLATION_SENTENCES))
     rng = np.random.default_rng(report_seed(seed, "split"))
@@ -117,12 +116,8 @@ def embedded_evaluation(corpus, fs, truth: dict, *, st: dict, seed: int, progres
 def build(ctx: ReportContext) -> Report:
     """Run both evaluations; their figures are written into ``ctx.out``."""
     shared_data, seed, fast, progress = ctx.shared_data, ctx.seed, ctx.fast, ctx.progress
-    from ..jaxconfig import configure
 
     configure()
-    from ..features.extract import extract_features
-    from ..sources import open_corpus
-    from ..synthetic import ensure_corpus, load_prototypes
 
     st = _settings(fast)
     out = Path(ctx.out)

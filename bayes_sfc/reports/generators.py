@@ -11,8 +11,24 @@ import time
 
 import numpy as np
 
+from ..evaluation.heldout import predict_heldout, score, sentence_folds
+from ..evaluation.take_eval import actor_splits, compare_on_folds
+from ..features.extract import extract_features
 from ..features.featureset import FeatureSet
+from ..inference.fit import fit_generators
+from ..jaxconfig import configure
+from ..models.baseline import fit_baseline
+from ..models.data import build_data
+from ..models.generators import GeneratorConfig
+from ..models.posterior import predict_mean_std
+from ..seeds import subkeys
+from ..sources import open_corpus
+from ..synthetic import EXTRAPOLATION_SENTENCES, NOISE, ensure_corpus, load_prototypes
 from .base import Report, ReportContext
+from .generators_take import (
+    comparison_markdown, noise_recovery, nuts_markdown, nuts_vs_svi, ppc_markdown, prototype_coverage_take,
+    prototype_markdown,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -32,12 +48,6 @@ def _settings(fast: bool) -> dict:
 
 def _fit_both(fs: FeatureSet, train_utts, *, key, st: dict, prior: str = "hierarchical", baseline: bool = True):
     """The generators (subkey ``generators`` of ``key``) and, with ``baseline``, the baselines (``baseline``)."""
-    from ..inference.fit import fit_generators
-    from ..models.baseline import fit_baseline
-    from ..models.data import build_data
-    from ..models.generators import GeneratorConfig
-    from ..seeds import subkeys
-
     data = build_data(fs, utterances=train_utts, actors=fs.actors, styles=fs.styles)
     ks = subkeys(key, ("generators", "baseline"))      # = split(key)
     k1, k2 = ks["generators"], ks["baseline"]
@@ -62,10 +72,8 @@ def lso_evaluation(fs: FeatureSet, *, key, st: dict, progress: bool = False) -> 
     ``key`` is split into ``fits`` and ``predictions``; fold *f* fits with ``fold_in(fits, f)`` and
     predicts with ``fold_in(predictions, f)``.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..evaluation.heldout import predict_heldout, score, sentence_folds
-    from ..seeds import subkeys
 
     keys = subkeys(key, ("fits", "predictions"))
     folds = sentence_folds(fs, n_folds=st["folds"], seed=0)
@@ -89,10 +97,8 @@ def pooling_experiment(fs: FeatureSet, *, key, st: dict, actor: str, n_train_sen
     Fold *f* has its own key ``fold_in(key, f)``, split into ``fit`` (both fits: a paired comparison)
     and ``predict`` (both predictions).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..evaluation.heldout import predict_heldout, score, sentence_folds
-    from ..seeds import subkeys
 
     folds = sentence_folds(fs, n_folds=st["folds"], seed=0)
     res = {"actor": actor, "n_train_sentences": n_train_sentences, "folds": []}
@@ -128,11 +134,8 @@ def prototype_coverage(fs: FeatureSet, truth: dict, *, key, st: dict, train_sent
     training and lengths outside it.  ``key`` is split into ``fit`` and ``predict``; contour *c* (1, 2 …)
     is predicted with ``fold_in(predict, c)`` (the same key for the style and neutral: paired draws).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..models.posterior import predict_mean_std
-    from ..seeds import subkeys
-    from ..synthetic import EXTRAPOLATION_SENTENCES
 
     extrap = set(EXTRAPOLATION_SENTENCES)
     train_sentences = train_sentences or sorted({u["sentence"] for u in fs.utterances} - extrap)
@@ -167,9 +170,6 @@ def prototype_coverage(fs: FeatureSet, truth: dict, *, key, st: dict, train_sent
 
 
 def nuts_full(fs: FeatureSet, *, key, st: dict) -> dict:
-    from ..inference.fit import fit_generators
-    from ..models.data import build_data
-
     data = build_data(fs)
     t0 = time.perf_counter()
     post, _ = fit_generators(data, key=key, method="nuts", num_warmup=st["nuts_warmup"],
@@ -182,19 +182,10 @@ def nuts_full(fs: FeatureSet, *, key, st: dict) -> dict:
 def build(ctx: ReportContext) -> Report:
     """Every comparison of the module docstring that has its data (no figures)."""
     shared_data, seed, fast, progress = ctx.shared_data, ctx.seed, ctx.fast, ctx.progress
-    from ..jaxconfig import configure
 
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..evaluation.heldout import sentence_folds
-    from ..evaluation.take_eval import actor_splits, compare_on_folds
-    from ..features.extract import extract_features
-    from ..sources import open_corpus
-    from ..synthetic import NOISE, ensure_corpus, load_prototypes
-    from .generators_take import noise_recovery, nuts_vs_svi, prototype_coverage_take
-
-    from ..seeds import subkeys
 
     st = _settings(fast)
     # one split of the root: NUTS vs SVI on EmoDB, and the take model's prototype coverage (fold i:
@@ -278,8 +269,6 @@ def _pooling_table(p: dict, where: str) -> list[str]:
 
 
 def markdown(m: dict) -> str:
-    from .generators_take import comparison_markdown, nuts_markdown, ppc_markdown, prototype_markdown
-
     st = m["settings"]
     L = ["# Contour generators: held-out evaluation", "",
          f"Made by `bayes-sfc report generators --out reports`{' --fast' if st['folds'] == 2 else ''} "

@@ -19,6 +19,10 @@ import time
 import numpy as np
 
 from ..features.featureset import FeatureSet
+from ..inference.take_fit import fit_take
+from ..models.take import SD_NAMES, TakeConfig, derived
+from ..models.take_data import build_take_data, from_model_scale, neutral_reference, paired_input
+from ..models.take_posterior import predict_take
 
 __all__ = ["nuts_vs_svi", "prototype_coverage_take", "noise_recovery", "comparison_markdown", "ppc_markdown",
            "nuts_markdown", "prototype_markdown"]
@@ -39,11 +43,8 @@ def nuts_vs_svi(fs: FeatureSet, *, key, steps: int, num_draws: int, num_warmup: 
     ``interval_agreement``: the share of NUTS's draws of each predicted contour
     value that fall inside SVI's 90 % interval of it (90 % when the two agree).
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..inference.take_fit import fit_take
-    from ..models.take import TakeConfig
-    from ..models.take_data import build_take_data
 
     td = build_take_data(fs)
     k1, k2 = jax.random.split(key)
@@ -75,10 +76,8 @@ def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], 
     neutral input (mean kind: no take effects) against the noise-free prototype
     (style − neutral) of that take.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..models.take_data import from_model_scale, neutral_reference, paired_input
-    from ..models.take_posterior import predict_take
 
     keys = {"melody": ("f0_delta_st_prototype", slice(0, 3)), "rhythm": ("deltaC_prototype", slice(3, 4)),
             "energy": ("energy_delta_db_prototype", slice(4, 5))}
@@ -111,8 +110,7 @@ def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], 
 
 def noise_recovery(post, noise: dict) -> dict:
     """The take model's posterior of the take-noise sds (median over actors, styles and draws) beside the truth."""
-    from ..models.take import SD_NAMES, derived
-
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     sd = np.stack([np.asarray(derived({k: jnp.asarray(v[i]) for k, v in post.draws.items()

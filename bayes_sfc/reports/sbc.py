@@ -15,10 +15,19 @@ over-confidence, a ∩ shape under-confidence, a slope bias.
 from __future__ import annotations
 
 import logging
+import time
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 
+from ..evaluation.sbc_take import run_sbc
+from ..features.extract import extract_features
+from ..io import atomic_path
+from ..jaxconfig import configure
+from ..models.take_data import build_take_data
+from ..sources import open_corpus
+from ..synthetic import ensure_corpus
 from .base import Report, ReportContext
 
 __all__ = ["build", "FILES", "markdown", "ranks_figure"]
@@ -42,11 +51,8 @@ def _settings(fast: bool) -> dict:
 def ranks_figure(res: dict, path: Path) -> None:
     """One rank histogram per quantity (counts in 10 bins, the uniform expectation dashed), written
     atomically to ``path`` (its folder is made if missing)."""
-    import matplotlib
-
-    from ..io import atomic_path
-
     matplotlib.use("Agg")
+    # lazy: pyplot at call time, so that importing this module leaves matplotlib's backend unchosen
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(QUANTITIES), figsize=(3.2 * len(QUANTITIES), 2.6))
@@ -88,25 +94,16 @@ def markdown(m: dict) -> str:
 def build(ctx: ReportContext) -> Report:
     """Run the SBC (module docstring); writes the rank figure into ``ctx.out``."""
     shared_data, out, seed, fast, progress = ctx.shared_data, ctx.out, ctx.seed, ctx.fast, ctx.progress
-    import time
-
-    from ..jaxconfig import configure
 
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..evaluation.sbc_take import run_sbc
-    from ..features.extract import extract_features
-    from ..models.take_data import build_take_data
-    from ..sources import open_corpus
 
     st = _settings(fast)
     emodb = None if shared_data is None else Path(shared_data) / "emodb"
     if emodb is not None and emodb.is_dir():
         spec, shape = f"emodb:{emodb}", "the shared EmoDB set"
     else:
-        from ..synthetic import ensure_corpus
-
         ensure_corpus(seed=seed)
         spec, shape = f"synthetic:{seed}", "the embedded corpus"
     td = build_take_data(extract_features(open_corpus(spec), progress=progress))

@@ -14,9 +14,25 @@ visual groups on the embedded corpus: several minutes).
 
 from __future__ import annotations
 
-import numpy as np
+import warnings
 
+import numpy as np
+from scipy import stats
+
+from ..corpus.channels import assign, load_channel_map
+from ..corpus.facegood import read_facegood
+from ..features.blinks import blink_statistics, detect_blinks, eyelid_signal, pooled_blink_statistics
+from ..features.extract import extract_all
+from ..features.nmf import fit_group_nmfs
+from ..inference.fit import DiagnosticsWarning, fit_model
+from ..jaxconfig import configure
+from ..models.blinks import BlinkTake, blink_ppc, fit_blink_posterior
+from ..models.data import VISUAL_GROUPS
+from ..models.posterior import predict_mean_std
 from ..numeric import rms
+from ..seeds import numpy_seed, subkeys
+from ..sources import open_corpus
+from ..synthetic import ensure_corpus, load_prototypes
 from .base import Report, ReportContext
 
 __all__ = ["motion_prototype_coverage", "blink_rate_coverage", "build", "FILES", "markdown"]
@@ -26,10 +42,8 @@ FILES = ("visual.json", "visual.md")
 
 
 def motion_prototype_coverage(model, truth: dict, *, key, num_draws: int = 200) -> dict:
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..models.data import VISUAL_GROUPS
-    from ..models.posterior import predict_mean_std
 
     post = model.generators
     vm = model.meta["visual"]
@@ -92,7 +106,6 @@ def blink_rate_coverage(model, truth: dict) -> dict:
         if true_mean is None:
             continue
         # mean of the truncated-normal IBI for each draw (truncation at min_interval)
-        from scipy import stats
 
         loc, scale = b.loc[:, k], b.scale[:, k]
         alpha = (b.min_interval - loc) / scale
@@ -109,12 +122,6 @@ def facegood_section(directory, *, seed: int = 0) -> dict:
 
     ``seed`` is split into ``nmf`` (scikit-learn's seed), ``blinks`` (emcee's) and ``ppc`` (the PPC's numpy seed).
     """
-    from ..corpus.facegood import read_facegood
-    from ..features.blinks import blink_statistics, detect_blinks, eyelid_signal, pooled_blink_statistics
-    from ..features.nmf import fit_group_nmfs
-    from ..models.blinks import BlinkTake, blink_ppc, fit_blink_posterior
-    from ..seeds import numpy_seed, subkeys
-
     seeds = {name: numpy_seed(k) for name, k in subkeys(seed, ("nmf", "blinks", "ppc")).items()}
     takes = read_facegood(directory)
     channels = takes[0].motion.channels
@@ -144,8 +151,6 @@ def facegood_section(directory, *, seed: int = 0) -> dict:
 
 
 def _groups(channels) -> dict:
-    from ..corpus.channels import assign, load_channel_map
-
     idx = assign(list(channels), load_channel_map("facegood"), strict=False)
     return {g: [channels[i] for i in v] for g, v in idx.items() if v}
 
@@ -153,17 +158,8 @@ def _groups(channels) -> dict:
 def build(ctx: ReportContext) -> Report:
     """FACEGOOD (when present) and the embedded corpus's motion and blinks (no figures)."""
     shared_data, seed, fast, progress = ctx.shared_data, ctx.seed, ctx.fast, ctx.progress
-    import warnings
-
-    from ..jaxconfig import configure
 
     configure()
-    from ..seeds import numpy_seed, subkeys
-
-    from ..features.extract import extract_all
-    from ..inference.fit import DiagnosticsWarning, fit_model
-    from ..sources import open_corpus
-    from ..synthetic import ensure_corpus, load_prototypes
 
     cdir = ensure_corpus(seed=seed)
     fs = extract_all(open_corpus(f"synthetic:{seed}"))

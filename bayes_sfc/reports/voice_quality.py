@@ -31,11 +31,24 @@ from __future__ import annotations
 
 import logging
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from ..corpus.audio import load_audio
+from ..evaluation.egemaps_listener import (
+    egemaps_functionals, egemaps_names, likelihood_ratio_test, listen_egemaps, prosody_columns, scores,
+    sentence_folds, train_egemaps_listener,
+)
+from ..features.acoustic import measure_pitch
+from ..features.extract import extract_features
+from ..features.voice_quality import VQ_NAMES, paired_differential, voice_quality_features
 from ..numeric import rmse
+from ..progress import bar
+from ..sources import open_corpus
+from ..synthesis.psola import Warp, resynthesise, sound
+from ..synthesis.world import identity_warp, tilt_gain_db, world_analyse, world_resynthesise
 from .base import Report, ReportContext
 
 __all__ = ["EXPECTED", "build", "FILES", "listener_section", "paired_vq_section", "copy_synthesis_section",
@@ -67,15 +80,11 @@ SHOWN = ("alpha_ratio_db", "hammarberg_db", "h1_h2_db", "hnr_db", "slope_0_500",
 def _bar(it, progress: bool, desc: str, total: int | None = None):
     if not progress:
         return it
-    from ..progress import bar
 
     return bar(it, desc=desc, total=total, unit="take")
 
 
 def _pitch_track(y, sr, floor=60.0, ceiling=500.0):
-    from ..features.acoustic import measure_pitch
-    from ..synthesis.psola import sound
-
     return measure_pitch(sound(y, sr), floor=floor, ceiling=ceiling)
 
 
@@ -86,9 +95,6 @@ def listener_section(corpus, X: np.ndarray, *, seed: int = 0, n_folds: int = 4) 
 
     Returns the metrics and, per fold, ``(test take indices, full listener, prosody listener)``.
     """
-    from ..evaluation.egemaps_listener import prosody_columns, egemaps_names, scores, sentence_folds, \
-        listen_egemaps, train_egemaps_listener
-
     utts = list(corpus)
     neutral = corpus.neutral_style
     sents = [u.sentence for u in utts]
@@ -124,8 +130,6 @@ def listener_section(corpus, X: np.ndarray, *, seed: int = 0, n_folds: int = 4) 
 
 def paired_vq_section(fs) -> dict:
     """Per emotion, per speaker and pooled: mean ± se over takes of the take-mean expressive − neutral."""
-    from ..features.voice_quality import VQ_NAMES, paired_differential
-
     rows = {}
     for k, u in enumerate(fs.utterances):
         if u["style"] == fs.neutral_style:
@@ -135,8 +139,6 @@ def paired_vq_section(fs) -> dict:
         except Exception:        # no neutral take of that sentence
             continue
         with np.errstate(all="ignore"):
-            import warnings
-
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 m = np.nanmean(d, axis=0)
@@ -171,10 +173,6 @@ def paired_vq_section(fs) -> dict:
 
 def _copies(utt, *, praat_seed: int = 0):
     """(original, WORLD copy, PSOLA copy) of a take: own Praat f0, identity warp."""
-    from ..corpus.audio import load_audio
-    from ..synthesis.psola import resynthesise
-    from ..synthesis.world import identity_warp, world_resynthesise
-
     y, sr = load_audio(utt.audio)
     tr = _pitch_track(y, sr)
     w = identity_warp(len(y) / sr)
@@ -187,9 +185,6 @@ def _copies(utt, *, praat_seed: int = 0):
 def copy_synthesis_section(corpus, X: np.ndarray, per_fold: list, *, progress: bool = False,
                            max_takes: int | None = None) -> dict:
     """eGeMAPS distances of WORLD and PSOLA copies to the originals, and unchanged listener answers."""
-    from ..evaluation.egemaps_listener import egemaps_functionals, egemaps_names, likelihood_ratio_test, listen_egemaps, \
-        prosody_columns, scores
-
     utts = list(corpus)
     names = egemaps_names()
     pros = np.array([n in set(prosody_columns(names)) for n in names])
@@ -236,10 +231,6 @@ def copy_synthesis_section(corpus, X: np.ndarray, per_fold: list, *, progress: b
 
 def tilt_section(corpus, *, n_takes: int = 6, seed: int = 0, max_tilt: float = 4.0) -> dict:
     """Requested vs measured alpha-ratio / Hammarberg changes of WORLD tilt changes on a few takes."""
-    from ..corpus.audio import load_audio
-    from ..features.voice_quality import voice_quality_features
-    from ..synthesis.world import identity_warp, tilt_gain_db, world_analyse, world_resynthesise
-
     rng = np.random.default_rng(seed)
     utts = [u for u in corpus][:: max(1, len(corpus) // max(n_takes, 1))][:n_takes]
     req_a, req_h, mea_a, mea_h, tilts = [], [], [], [], []
@@ -294,8 +285,6 @@ def tilt_section(corpus, *, n_takes: int = 6, seed: int = 0, max_tilt: float = 4
 def three_second_line(corpus=None, *, seconds: float = 3.0, seed: int = 0) -> tuple[np.ndarray, int]:
     """A ``seconds`` line: EmoDB takes joined end to end and cut (or a toy harmonic signal without a corpus)."""
     if corpus is not None and len(corpus):
-        from ..corpus.audio import load_audio
-
         parts, sr, n = [], None, 0
         for u in corpus:
             y, sr = load_audio(u.audio)
@@ -315,9 +304,6 @@ def three_second_line(corpus=None, *, seconds: float = 3.0, seed: int = 0) -> tu
 
 def vocoder_speed(y: np.ndarray, sr: int, *, repeats: int = 5) -> dict:
     """Seconds for ``repeats`` WORLD and ``repeats`` PSOLA resyntheses (+2 st, stretched ×1.2), and their ratio."""
-    from ..synthesis.psola import Warp, resynthesise
-    from ..synthesis.world import world_resynthesise
-
     tr = _pitch_track(y, sr)
     total = len(y) / sr
     w = Warp([0.1, total - 0.1], [1.2], total)
@@ -347,8 +333,6 @@ def build(ctx: ReportContext) -> Report:
     Without ``shared_data/emodb`` only the speed section is measured (on a toy line).
     """
     shared_data, seed, fast, progress = ctx.shared_data, ctx.seed, ctx.fast, ctx.progress
-    from ..features.extract import extract_features
-    from ..sources import open_corpus
 
     emodb = None if shared_data is None else Path(shared_data) / "emodb"
     metrics: dict = {"seed": seed, "fast": bool(fast)}
@@ -363,7 +347,6 @@ def build(ctx: ReportContext) -> Report:
         md += _speed_md(metrics["speed"])
         return Report(metrics, "\n".join(md) + "\n", {})
     corpus = open_corpus(f"emodb:{emodb}")
-    from ..evaluation.egemaps_listener import egemaps_functionals
 
     X = egemaps_functionals([u.audio for u in corpus])
     lres, per_fold = listener_section(corpus, X, seed=seed)

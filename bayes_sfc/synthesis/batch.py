@@ -33,13 +33,20 @@ import csv
 import hashlib
 import json
 import logging
+import os
 import re
 import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+from distributed import Client, LocalCluster, as_completed
+
 from ..errors import BayesSfcError, InputError
+from ..io import atomic_write_json, sha256_file
+from ..models.store import load_model
+from ..progress import bar
+from .convert import convert
 
 __all__ = ["BatchLine", "BatchResult", "read_script", "line_complete", "worker_model", "convert_line",
            "convert_batch", "REPORT_NAME", "REPORT_KIND"]
@@ -165,8 +172,6 @@ def line_complete(out_dir, line: BatchLine, *, model_path=None) -> bool:
     ...               None, "ironic", 5, 0, None))
     False
     """
-    from ..io import sha256_file
-
     out_dir = Path(out_dir)
     man = out_dir / "manifest.json"
     if not man.is_file():
@@ -214,8 +219,6 @@ def model_digest(model_path) -> str:
 
 def worker_model(model_path, digest: str):
     """The model at ``model_path``, loaded once per process (cache keyed by path and digest)."""
-    from ..models.store import load_model
-
     key = (str(Path(model_path).resolve()), digest)
     with _MODELS_LOCK:
         if key not in _MODELS:
@@ -240,8 +243,6 @@ def convert_line(line: dict, *, model_path: str, digest: str, out_root: str, for
         if not force and line_complete(out, ln, model_path=model_path):
             res["status"] = "skipped"
         else:
-            from .convert import convert
-
             model = worker_model(model_path, digest)
             r = convert(model, wav=ln.wav, textgrid=ln.textgrid, motion=ln.motion, style=ln.style,
                         samples=ln.samples, seed=ln.seed, actor=ln.actor, out=out, force=True,
@@ -276,8 +277,6 @@ class BatchResult:
 
 
 def _client(scheduler, workers, processes):
-    from distributed import Client, LocalCluster
-
     if scheduler:
         try:
             return Client(scheduler, timeout=SCHEDULER_TIMEOUT), None
@@ -316,11 +315,6 @@ def convert_batch(script, *, model, out, scheduler: str | None = None, workers: 
     >>> [r["status"] for r in res.lines]                                  # doctest: +SKIP
     ['done', 'done', 'failed']
     """
-    import os
-
-    from ..io import atomic_write_json
-    from ..models.store import load_model
-
     t0 = time.perf_counter()
     script = Path(script)
     lines = read_script(script)
@@ -382,10 +376,6 @@ def _triage(lines, out: Path, *, model_path: str, force: bool) -> tuple[dict, li
 
 def _run_lines(client, todo, out: Path, *, model_path: str, digest: str, force: bool, progress: bool) -> dict:
     """Convert ``todo`` on ``client``'s workers; one record per line by row (a lost worker fails its line only)."""
-    from distributed import as_completed
-
-    from ..progress import bar
-
     results: dict[int, dict] = {}
     futs = {client.submit(convert_line, asdict(ln), model_path=model_path, digest=digest, out_root=str(out),
                           force=force, pure=False, key=f"bayes_sfc-line-{ln.row}-{ln.name}-{time.time_ns()}"): ln

@@ -38,14 +38,36 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+import soundfile as sf
 
 from .. import __version__
+from ..corpus.assemble import make_utterance
+from ..corpus.audio import load_audio
+from ..corpus.inventory import get_inventory
+from ..corpus.motion import Motion, check_motion_length, motion_csv_text, read_motion_csv
+from ..corpus.textgrid import read_textgrid, write_textgrid
 from ..errors import AlignmentError, FallbackWarning, InputError, OutputError, UnknownStyleError
-from ..features.acoustic import POINTS, AcousticSettings
+from ..features.acoustic import (
+    AcousticSettings, POINTS, measure_pitch, nucleus_energy, pitch_range, stylise_f0,
+)
+from ..features.blinks import detect_blinks, eyelid_signal
+from ..features.positions import position_features
 from ..models.meta import ModelMeta
-from ..io import jsonable
+from ..io import atomic_dir, check_output, jsonable, save_figure, sha256_file
+from ..models.blinks import NEW_SPEAKER, sample_blink_onsets
+from ..models.data import VISUAL_GROUPS
+from ..models.store import load_model
+from ..models.take_data import take_input, to_model_scale
 from ..numeric import rmse
+from ..progress import bar
 from ..seeds import check_seed, praat_key_seed
+from .control import check_intensity, mix_label, normalise_blend
+from .durations import plan_durations
+from .figure import variants_figure
+from .motion import reconstruct_motion
+from .psola import match_energy, resynthesise, sound
+from .variants import baseline_variant, sample_variants, variant_subkeys
+from .world import world_analyse, world_resynthesise
 
 __all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTGRID_SLACK", "ConvertConfig",
            "PreparedInput", "RenderedVariant", "prepare_input", "draw_variants", "render_variant", "write_variant",
@@ -77,14 +99,6 @@ class NeutralInput:
 def load_neutral(wav, textgrid, *, inventory: str = "auto", phone_tier=None, word_tier=None,
                  syllable_tier=None) -> NeutralInput:
     """Read and analyse the neutral take (clear errors for bad or mismatched files)."""
-    import soundfile as sf
-
-    from ..corpus.assemble import make_utterance
-    from ..corpus.audio import load_audio
-    from ..corpus.textgrid import read_textgrid
-    from ..features.acoustic import measure_pitch, nucleus_energy, pitch_range, stylise_f0
-    from .psola import sound
-
     wav, textgrid = Path(wav), Path(textgrid)
     y, sr = load_audio(wav)
     info = sf.info(str(wav))
@@ -145,9 +159,6 @@ def _insert_silences(y: np.ndarray, sr: int, insertions: np.ndarray) -> np.ndarr
 
 
 def _measure(y: np.ndarray, sr: int, timing, register_hz: float, pitch_range) -> dict:
-    from ..features.acoustic import measure_pitch, nucleus_energy, stylise_f0
-    from .psola import sound
-
     st = AcousticSettings()
     tr = measure_pitch(sound(y, sr), floor=pitch_range[0], ceiling=pitch_range[1])
     f0 = np.stack([stylise_f0(tr, a, b, register_hz, settings=st) for a, b in timing.nuclei])
@@ -168,17 +179,12 @@ VOCODERS = ("psola", "world")
 
 
 def _render(inp: NeutralInput, variant, model, *, praat_seed: int, vocoder: str = "psola", world_analysis=None):
-    from .durations import plan_durations
-    from .psola import match_energy, resynthesise
-
     meta = ModelMeta.of(model)
     st = meta.acoustic_settings
     timing = plan_durations(inp.utt, variant.contours["rhythm"][:, 0], meta.phone_means_s,
                             total=inp.duration, r=st.r, D=st.D)
     pt, hz = _pitch_points(inp, variant.contours["melody"])
     if vocoder == "world":
-        from .world import world_resynthesise
-
         y = world_resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp,
                                analysis=world_analysis, path=inp.utt.audio)
     else:
@@ -202,10 +208,6 @@ def neutral_take_input(inp: NeutralInput, model):
     with the mean of all phone means); energy is re the input's own register
     energy, as the training features are re their actor's.
     """
-    from ..corpus.inventory import get_inventory
-    from ..features.positions import position_features
-    from ..models.take_data import take_input, to_model_scale
-
     meta = ModelMeta.of(model)
     r, D = meta.acoustic_settings.r, meta.acoustic_settings.D
     means = meta.phone_means_s
@@ -232,13 +234,9 @@ def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new
 
     Fall-backs (no neutral blinks detected, another group's blink posterior) are added to ``fallbacks``.
     """
-    from ..models.data import VISUAL_GROUPS
-
     visual = {g: c for g, c in variant.contours.items() if g in VISUAL_GROUPS}
     if not visual or "visual" not in model.meta:
         return _warp_motion(motion, timing, total_new)
-    from ..features.blinks import detect_blinks, eyelid_signal
-    from .motion import reconstruct_motion
 
     vm = model.meta["visual"]
     comps = {g: np.asarray(model.visual[f"nmf_{g}_components"]) for g in ("upper", "lower")
@@ -254,10 +252,6 @@ def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new
             _fallback(fallbacks, {"what": "neutral blinks", "fallback": "none: the input's blinks are not removed",
                                   "reason": f"blink detection failed: {' '.join(str(e).split())}"})
         if model.blinks is not None:
-            from ..models.blinks import sample_blink_onsets
-
-            from ..models.blinks import NEW_SPEAKER
-
             keys = model.blinks.keys
             # a known actor: its own (style-pooled) posterior; a new speaker: the style level; models fitted
             # before style pooling have no style level and fall back to the first actor of the style
@@ -283,8 +277,6 @@ def _variant_motion(model, motion, inp: NeutralInput, variant, timing, total_new
 
 
 def _warp_motion(motion, timing, total_new: float):
-    from ..corpus.motion import Motion
-
     fps = motion.fps
     t_new = np.arange(0.0, total_new, 1.0 / fps)
     grid = np.linspace(0.0, timing.warp.total, int(timing.warp.total * 1000) + 2)
@@ -313,8 +305,6 @@ class ConvertConfig:
 
     def check_options(self) -> "ConvertConfig":
         """Seed, vocoder, count, intensity and blend checked; a blend of one style made that style."""
-        from .control import check_intensity, normalise_blend
-
         seed = check_seed(self.seed)
         if self.vocoder not in VOCODERS:
             raise InputError(None, f"unknown vocoder {self.vocoder!r} ({' or '.join(VOCODERS)})")
@@ -349,8 +339,6 @@ class ConvertConfig:
 
     @property
     def label(self) -> str:
-        from .control import mix_label
-
         return mix_label(self.style, self.blend)
 
     @property
@@ -388,15 +376,12 @@ def _has_take(model) -> bool:
 
 def prepare_input(wav, textgrid, motion, cfg: ConvertConfig) -> PreparedInput:
     """Read the neutral take, its motion and (WORLD) its analysis, before anything is written."""
-    from ..corpus.motion import check_motion_length, read_motion_csv
-
     inp = load_neutral(wav, textgrid, inventory=cfg.inventory)
     mot = read_motion_csv(motion) if motion is not None else None
     if mot is not None:
         check_motion_length(mot, inp.duration, path=motion)
     world_analysis = None
     if cfg.vocoder == "world":     # analysed once, before anything is written: a take WORLD cannot use fails here
-        from .world import world_analyse
 
         world_analysis = world_analyse(inp.samples, inp.sr, f0_floor=inp.pitch_range[0],
                                        f0_ceil=inp.pitch_range[1], path=wav)
@@ -405,13 +390,10 @@ def prepare_input(wav, textgrid, motion, cfg: ConvertConfig) -> PreparedInput:
 
 def draw_variants(model, inp: NeutralInput, cfg: ConvertConfig, given=None) -> list:
     """The variants' contours: posterior draws, the baseline's one contour, or ``given``."""
-    from .variants import sample_variants
-
     n = inp.utt.n_syllables
     if cfg.method == "baseline":     # the article's deterministic method: one contour, point GV
         if cfg.actor is None:
             raise UnknownStyleError(None, "the deterministic baseline needs --actor (it has one network per actor)")
-        from .variants import baseline_variant
 
         return [baseline_variant(model, n, style=cfg.style, actor=cfg.actor, gv=cfg.gv)]
     if cfg.method == "bayes":
@@ -512,8 +494,6 @@ def _render_keys(seed: int, index: int) -> dict:
     ``praat`` seeds Praat's overlap-add, ``blinks`` the blink onsets: both depend on ``(seed, index)``
     only, whatever the style, method or number of variants.
     """
-    from .variants import variant_subkeys
-
     return variant_subkeys(seed, index)
 
 
@@ -557,11 +537,6 @@ def render_variant(model, prepared: PreparedInput, v, cfg: ConvertConfig, *, n_v
 
 def write_variant(folder: Path, rendered: RenderedVariant) -> list[str]:
     """Write a rendered variant's files (wav, TextGrid, motion CSV) into ``folder``; returns their names."""
-    import soundfile as sf
-
-    from ..corpus.motion import motion_csv_text
-    from ..corpus.textgrid import write_textgrid
-
     name = rendered.name
     sf.write(str(folder / f"{name}.wav"), rendered.audio, rendered.sr, subtype=rendered.subtype)
     xmax, tiers = rendered.textgrid
@@ -574,9 +549,6 @@ def write_variant(folder: Path, rendered: RenderedVariant) -> list[str]:
 
 def write_figure(folder: Path, model, inp: NeutralInput, rendered: list, cfg: ConvertConfig) -> None:
     """``variants_f0.png``: the variants' targets and measured f0 (matplotlib only when drawn)."""
-    from ..io import save_figure
-    from .figure import variants_figure
-
     take_in = neutral_take_input(inp, model) if _has_take(model) else None
     fig = variants_figure(model, inp, [(r.variant, r.timing, r.measured, r.audio) for r in rendered],
                           style=cfg.style, actor=cfg.actor, seed=cfg.seed, intensity=cfg.intensity, blend=cfg.blend,
@@ -586,8 +558,6 @@ def write_figure(folder: Path, model, inp: NeutralInput, rendered: list, cfg: Co
 
 def write_manifest(folder: Path, manifest: dict) -> None:
     """``manifest.json`` with each variant's file hashes (``elapsed_s`` None: timings differ run to run)."""
-    from ..io import sha256_file
-
     for vm in manifest["variants"]:
         vm["sha256"] = {f: sha256_file(folder / f) for f in vm["files"]}
     manifest["elapsed_s"] = None   # left out of the bytes: timings differ run to run
@@ -647,10 +617,6 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
     -------
     ConversionResult
     """
-    from ..io import atomic_dir, check_output
-    from ..models.store import load_model
-    from ..progress import bar
-
     cfg = ConvertConfig(style=style, samples=samples, seed=seed, actor=actor, force=force, inventory=inventory, gv=gv,
                         plot=plot, progress=progress, method=method, process=process, vocoder=vocoder,
                         intensity=intensity, blend=blend).check_options()

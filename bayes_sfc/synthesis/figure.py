@@ -9,6 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..features.acoustic import measure_pitch
+from ..models.posterior import POINT_COORDS, predict_contours
+from ..models.take_posterior import predict_take
+from ..seeds import subkeys
+from .control import mix_label
+from .psola import sound
+from matplotlib import colormaps
+from matplotlib.figure import Figure
+
 __all__ = ["variants_figure"]
 
 
@@ -22,15 +31,6 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
     model reads of the neutral input
     (:func:`bayes_sfc.synthesis.convert.neutral_take_input`; take model only).
     """
-    from matplotlib import colormaps
-    from matplotlib.figure import Figure       # no pyplot: a third of a second less at a cold start
-
-    from ..features.acoustic import measure_pitch
-    from ..models.posterior import POINT_COORDS
-    from ..seeds import subkeys
-    from .control import mix_label
-    from .psola import sound
-
     n = inp.utt.n_syllables
     x = (np.arange(n)[:, None] + np.asarray(POINT_COORDS)[None]).ravel()
     # the band's own key: a named subkey of the conversion's seed, not the root the variant keys fold from
@@ -74,11 +74,8 @@ def variants_figure(model, inp, rendered, *, style: str | None, actor: str | Non
 def _band_draws(model, n: int, *, style, actor, key, band_draws: int, intensity: float, blend, take_input):
     """Draws (draws, n, 3) of the f0 contour mean the band shows (3 points per syllable), and the labels
     of the band and of the lines."""
-    from ..models.posterior import predict_contours
-
     take = getattr(model, "take", None)
     if take is not None:       # the take model's contour mean given this neutral input
-        from ..models.take_posterior import predict_take
 
         v = predict_take(take, take_input, actor=actor, style=None if blend else style,
                          key=key, kind="mean", num_draws=band_draws, intensity=intensity,

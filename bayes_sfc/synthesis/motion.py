@@ -20,8 +20,13 @@ virtual syllables included):
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
+from ..corpus.motion import Motion
+from ..errors import InputError
 from ..features.acoustic import POINTS
+from ..features.visual import syllable_spans
+from .blinks import insert_blinks, remove_blinks
 
 __all__ = ["differential_frames", "reconstruct_motion"]
 
@@ -29,8 +34,6 @@ __all__ = ["differential_frames", "reconstruct_motion"]
 def differential_frames(times: np.ndarray, spans: np.ndarray, flat_points: np.ndarray, n_channels: int,
                         *, points=POINTS) -> np.ndarray:
     """(frames, channels) from (rows, channels * 3) stylised points by cubic-spline interpolation."""
-    from scipy.interpolate import CubicSpline
-
     at = (spans[:, :1] + np.asarray(points)[None] * (spans[:, 1:] - spans[:, :1])).ravel()    # (rows * 3,)
     vals = np.asarray(flat_points, float).reshape(len(spans), n_channels, len(points))
     vals = vals.transpose(0, 2, 1).reshape(-1, n_channels)                                     # time-ordered
@@ -70,9 +73,6 @@ def reconstruct_motion(motion, utt, timing, contours: dict, visual_meta: dict, n
     ranges : dict, optional
         Group -> (lo, hi) valid range (default [0, 1] for face groups and eyelids).
     """
-    from ..corpus.motion import Motion
-    from ..features.visual import syllable_spans
-
     chan_index = {c: i for i, c in enumerate(motion.channels)}
     spans = syllable_spans(utt)
     values = motion.values.copy()
@@ -81,8 +81,6 @@ def reconstruct_motion(motion, utt, timing, contours: dict, visual_meta: dict, n
         chans = groups.get(g, [])
         missing = [c for c in chans if c not in chan_index]
         if missing:
-            from ..errors import InputError
-
             raise InputError(None, f"the motion lacks channels the model needs: {', '.join(missing[:5])}")
         cols = [chan_index[c] for c in chans]
         if g in nmf_components:
@@ -93,8 +91,6 @@ def reconstruct_motion(motion, utt, timing, contours: dict, visual_meta: dict, n
             values[:, cols] += differential_frames(motion.times, spans, pts, len(cols))
     eyelid_cols = [chan_index[c] for c in groups.get("eyelids", []) if c in chan_index]
     if eyelid_cols and neutral_blinks is not None and len(neutral_blinks[0]):
-        from .blinks import remove_blinks
-
         for c in eyelid_cols:
             values[:, c] = remove_blinks(motion.times, values[:, c], *neutral_blinks)
     # warp onto the new timing
@@ -104,8 +100,6 @@ def reconstruct_motion(motion, utt, timing, contours: dict, visual_meta: dict, n
     u = np.interp(t_new, timing.to_new(grid), grid)
     warped = Motion(times=motion.times, values=values, channels=motion.channels).sample(u)
     if eyelid_cols and blink_onsets is not None and len(blink_onsets):
-        from .blinks import insert_blinks
-
         for c in eyelid_cols:
             warped[:, c] = insert_blinks(t_new, warped[:, c], blink_onsets)
     rng = {"upper": (0.0, 1.0), "lower": (0.0, 1.0), "eyelids": (0.0, 1.0), **(ranges or {})}

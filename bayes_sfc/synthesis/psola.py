@@ -20,6 +20,8 @@ Used by conversion and by the embedded corpus alike.
 from __future__ import annotations
 
 import numpy as np
+import parselmouth
+from parselmouth.praat import call, run
 
 __all__ = ["RAMP", "CROSSFADE", "Warp", "seed_praat", "sound", "resynthesise", "gain_curve",
            "nucleus_energy_db", "match_energy"]
@@ -32,8 +34,6 @@ CROSSFADE = 0.02
 
 def seed_praat(seed: int | None) -> None:
     """Seed Praat's random generator (its overlap-add draws random numbers), or unseed it with ``None``."""
-    from parselmouth.praat import run
-
     if seed is None:
         run("random_initializeSafelyAndUnpredictably ()\n")
     else:
@@ -41,8 +41,6 @@ def seed_praat(seed: int | None) -> None:
 
 
 def sound(samples: np.ndarray, sr: float):
-    import parselmouth
-
     return parselmouth.Sound(np.asarray(samples, dtype=float), sampling_frequency=float(sr))
 
 
@@ -96,8 +94,6 @@ class Warp:
         return np.interp(np.asarray(t, dtype=float), self.forward(grid), grid)
 
     def duration_tier(self):
-        from parselmouth.praat import call
-
         dt = call("Create DurationTier", "stretch", 0.0, self.total)
         for t, k in zip(self.points_t, self.points_k):
             call(dt, "Add point", float(t), float(k))
@@ -107,8 +103,6 @@ class Warp:
 def resynthesise(samples: np.ndarray, sr: float, *, pitch_t, pitch_hz, warp: Warp, time_step: float = 0.01,
                  floor: float = 75.0, ceiling: float = 600.0, praat_seed: int | None = None) -> np.ndarray:
     """Praat overlap-add of ``samples`` with a PitchTier (points at *original* times) and the Warp."""
-    from parselmouth.praat import call
-
     if praat_seed is not None:
         seed_praat(praat_seed)
     try:

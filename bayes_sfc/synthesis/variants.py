@@ -81,12 +81,23 @@ after GV.  Models without a take model reject both controls.
 
 from __future__ import annotations
 
+import zlib
 from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import InputError
+from ..jaxconfig import configure
+from ..models.baseline import baseline_predict
+from ..models.data import VISUAL_GROUPS
+from ..models.gv import group_index as gv_group_index, gv_equalise_channels, sample_target_variance
 from ..models.meta import ModelMeta
+from ..models.posterior import predict_mean_std
+from ..models.take_data import GROUP_SLICES, from_model_scale
+from ..models.take_posterior import predict_take
+from ..seeds import subkeys
+from .control import check_intensity, mix_label, normalise_blend
 
 __all__ = ["Variant", "variant_key", "variant_subkeys", "VARIANT_STREAMS", "sample_variants", "process_draw",
            "OFFSET_SHARE"]
@@ -107,16 +118,13 @@ class Variant(NamedTuple):
 
 def style_code(style: str) -> int:
     """A stable 31-bit code of a style name (folded into the variant keys)."""
-    import zlib
-
     return zlib.crc32(style.encode("utf-8")) & 0x7FFFFFFF
 
 
 def variant_key(seed: int, index: int, style: str | None = None):
     """The PRNG key of variant ``index`` (1-based) for ``seed`` (and ``style``, for take-model variants)."""
-    from ..jaxconfig import configure
-
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     key = jax.random.PRNGKey(seed)
@@ -136,8 +144,6 @@ def variant_subkeys(seed: int, index: int, style: str | None = None) -> dict:
     >>> list(k) == list(VARIANT_STREAMS)
     True
     """
-    from ..seeds import subkeys
-
     return subkeys(variant_key(seed, index, style), VARIANT_STREAMS)
 
 
@@ -149,6 +155,7 @@ def process_draw(sd: np.ndarray, n_syllables: int, *, key, offset_share: float =
     are ``D // points`` channels of ``points`` stylisation points each, and the
     points of one syllable and channel share their draws.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     sd = np.asarray(sd, float)
@@ -202,8 +209,6 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
     InputError
         Intensity out of range, bad blend weights, or a control without a take model.
     """
-    from ..models.data import VISUAL_GROUPS
-
     post = model.generators
     mix, label, style, blend, intensity, take = _resolve_controls(model, style, blend, intensity, neutral)
     visual = any(g.name in VISUAL_GROUPS for g in post.groups)
@@ -252,8 +257,6 @@ def _resolve_controls(model, style, blend, intensity, neutral):
     InputError
         Intensity out of range, bad blend weights, or a control without a take model.
     """
-    from .control import check_intensity, mix_label, normalise_blend
-
     post = model.generators
     intensity = check_intensity(intensity)
     mix = {style: 1.0} if blend is None else normalise_blend(blend)
@@ -267,8 +270,6 @@ def _resolve_controls(model, style, blend, intensity, neutral):
         for st in mix:
             take.check_style(st)
     elif intensity != 1.0 or blend is not None:
-        from ..errors import InputError
-
         raise InputError(None, "--intensity and --blend need a take model (fitted with --inputs neutral, "
                                "the default) and the neutral take")
     return mix, label, style, blend, intensity, take
@@ -282,10 +283,6 @@ def _generator_draw(model, n_syllables: int, actor, mix: dict, *, draw: int, pos
     blend weights the styles' outputs of the same draw and key: their output is affine in
     the style's output layer, so this is the blended layer's output.
     """
-    from ..models.gv import group_index as gv_group_index
-    from ..models.gv import sample_target_variance
-    from ..models.posterior import predict_mean_std
-
     post = model.generators
     mu = sig = 0.0
     for st, w in mix.items():
@@ -318,10 +315,8 @@ def _generator_group(model, g: int, spec, mu, sig, target, *, real: slice, n_syl
     Acoustic groups: the ``n`` real syllables, plus a process draw (``process``); visual
     groups: with the two virtual syllables, scaled by ``intensity`` after GV.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..models.data import VISUAL_GROUPS
-    from ..models.gv import gv_equalise_channels
 
     c = mu[:, g, :spec.dim] if spec.name in VISUAL_GROUPS else mu[real, g, :spec.dim]
     if process and spec.name not in VISUAL_GROUPS:
@@ -357,6 +352,7 @@ def _variant_plan(seed: int, label: str | None, indices: np.ndarray, *, n_gen: i
     ``d_take = randint(k["take_draw"], 0, n_take)``.  One compiled program for all of them (cached
     persistently): a fresh process traces and looks up one program instead of a dozen.
     """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     base = jax.random.PRNGKey(seed)
@@ -367,12 +363,9 @@ def _variant_plan(seed: int, label: str | None, indices: np.ndarray, *, n_gen: i
 
 @lru_cache(maxsize=16)
 def _plan_fn(code: int | None, n_gen: int, n_take: int):
-    from ..jaxconfig import configure
-
     configure()
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-
-    from ..seeds import subkeys
 
     def one(base, i):
         # = variant_subkeys(seed, i, label), traced
@@ -387,9 +380,6 @@ def _plan_fn(code: int | None, n_gen: int, n_take: int):
 
 def _take_contours(take, neutral, *, actor, style, key, draw: int, intensity: float = 1.0, blend=None):
     """Acoustic contours of one take-model variant (posterior draw ``draw``): (contours, before_gv, gv_target)."""
-    from ..models.take_data import GROUP_SLICES, from_model_scale
-    from ..models.take_posterior import predict_take
-
     y = from_model_scale(predict_take(take, neutral, actor=actor, style=None if blend else style, key=key,
                                       kind="take", draw_indices=[draw], intensity=intensity, blend=blend)[0])
     contours = {g: y[:, sl] for g, sl in GROUP_SLICES.items()}
@@ -404,12 +394,7 @@ def baseline_variant(model, n_syllables: int, *, style: str, actor: str, gv: boo
     Acoustic groups only (the baseline was fitted on the model's groups; visual groups, if any,
     are left out so that conversion passes the motion through unchanged).
     """
-    from ..models.baseline import baseline_predict
-    from ..models.data import VISUAL_GROUPS
-
     if model.baseline is None:
-        from ..errors import InputError
-
         raise InputError(None, "this model has no deterministic baseline (fit it with the baseline)")
     y = baseline_predict(model.baseline, n_syllables, actor, style, gv=gv)           # (n, G, D)
     contours = {}

@@ -50,9 +50,10 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+import pyworld as pw
 
 from ..errors import AudioError
-from .psola import Warp
+from .psola import RAMP, Warp
 
 __all__ = ["MIN_DURATION", "MIN_VOICED_FRAMES", "MIN_VOICED_FRACTION", "FRAME_PERIOD_MS", "TILT_REF_HZ", "WorldAnalysis", "identity_warp",
            "world_analyse", "world_resynthesise", "tilt_gain_db"]
@@ -89,16 +90,12 @@ def identity_warp(total: float) -> Warp:
     >>> float(identity_warp(1.0).forward(0.5))
     0.5
     """
-    from .psola import RAMP
-
     return Warp([RAMP, total - RAMP], [1.0], total)
 
 
 def world_analyse(y: np.ndarray, sr: int, *, f0_floor: float = 60.0, f0_ceil: float = 600.0,
                   f0_method: str = "dio", path=None) -> WorldAnalysis:
     """WORLD analysis of a mono take; :class:`AudioError` (naming ``path``) when it cannot be vocoded."""
-    import pyworld as pw
-
     y = np.ascontiguousarray(np.asarray(y, dtype=np.float64))
     name = "the take" if path is None else "it"
     if y.ndim != 1:
@@ -195,8 +192,6 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
     >>> len(world_resynthesise(y, sr, pitch_t=[], pitch_hz=[], warp=w)) == round(w.new_total * sr)
     True
     """
-    import pyworld as pw
-
     a = analysis if analysis is not None else world_analyse(y, sr, f0_floor=f0_floor, f0_ceil=f0_ceil,
                                                               f0_method=f0_method, path=path)
     fp = FRAME_PERIOD_MS / 1000.0

@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 from .. import __version__
+from .generate import generate_corpus
 
 __all__ = ["cache_root", "default_corpus_dir", "ensure_corpus"]
 
@@ -31,6 +32,7 @@ def _lock(path: Path):
     """An exclusive advisory lock on ``path`` (no-op where fcntl is missing)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
+        # lazy: fcntl exists on POSIX only (the lock is skipped elsewhere)
         import fcntl
     except ImportError:  # pragma: no cover - Windows
         yield
@@ -49,8 +51,6 @@ def ensure_corpus(seed: int = 0, *, progress: bool = False) -> Path:
     Safe when several processes call it at once: they take turns on a lock
     file beside the folder, and the folder is written atomically.
     """
-    from .generate import generate_corpus
-
     out = default_corpus_dir(seed)
     if _complete(out):
         return out

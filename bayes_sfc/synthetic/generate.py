@@ -110,20 +110,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import parselmouth
+import soundfile as sf
 
 from .. import __version__
 from ..corpus.inventory import get_inventory
 from ..corpus.model import Phone, Word
 from ..corpus.syllabify import syllabify
 from ..corpus.textgrid import write_textgrid
+from ..errors import InputError
 from ..features.acoustic import AcousticSettings
 from ..io import atomic_dir, atomic_write_text, jsonable
+from ..progress import bar as _bar
 from ..seeds import praat_seed
 from . import motion as mo
 from . import speech as sp
 from .prototypes import (ACTORS, BLINK_CLOSING, BLINK_DURATION, BLINK_MIN_INTERVAL, FINAL_WEIGHTS,
                          HEAD_CHANNELS, LOWER_CHANNELS, NEUTRAL, NOISE, NUCLEUS_POINTS, STYLES,
                          UPPER_CHANNELS, acoustic_prototype, motion_prototype)
+from .readme import corpus_readme
 from .sentences import SENTENCES, Sentence
 
 __all__ = ["generate_corpus", "load_prototypes", "PROTOTYPES_SCHEMA", "PROTOTYPES_SCHEMA_VERSION",
@@ -321,8 +326,6 @@ def _realised_rhythm(takes: list[_Take]) -> tuple[dict, dict]:
 # ----------------------------------------------------------------------------- rendering
 def _render(take: _Take, seed: int, out: Path) -> dict:
     """Write the wav, TextGrid and motion CSV of one take; return its metadata."""
-    import soundfile as sf
-
     b = take.base
     sname = b.sentence.id
     gain = None
@@ -401,8 +404,6 @@ def _scaled_prototypes() -> dict:
 
 
 def _truth(seed: int, bases: dict, takes: list[_Take], meta: dict, dbar: dict, C: dict) -> dict:
-    import parselmouth
-
     register = {}
     for a in ACTORS:
         f = np.concatenate([b.pitch_hz for (aa, _), b in bases.items() if aa == a])
@@ -457,8 +458,6 @@ def _truth(seed: int, bases: dict, takes: list[_Take], meta: dict, dbar: dict, C
 
 
 def _readme(truth: dict) -> str:
-    from .readme import corpus_readme
-
     return corpus_readme(truth)
 
 
@@ -524,7 +523,6 @@ def _generate(out_dir: Path, seed: int, sentences, force: bool, progress: bool) 
     dbar, C = _realised_rhythm(takes)
     bar = None
     if progress:
-        from ..progress import bar as _bar
         bar = _bar(total=len(takes), desc="synthetic corpus", unit="take")
     try:
         with atomic_dir(out_dir, force=force) as tmp:
@@ -562,8 +560,6 @@ def load_prototypes(corpus_dir) -> dict:
     InputError
         Missing or unreadable file, or another schema or schema version.
     """
-    from ..errors import InputError
-
     p = Path(corpus_dir)
     if p.is_dir():
         p = p / "prototypes.json"

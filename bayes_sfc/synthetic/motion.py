@@ -27,6 +27,7 @@ from __future__ import annotations
 import io
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from ..corpus.inventory import get_inventory
 from .prototypes import (BLINK_MIN_INTERVAL, HEAD_CHANNELS, MOTION_CHANNELS, NUCLEUS_POINTS,
@@ -112,8 +113,6 @@ def base_motion(phones, nucleus_mid, duration: float, rng: np.random.Generator) 
 
 def _articulation(ch: dict, grid, phones):
     """Mouth and jaw channels from the phones' articulatory latents (in place); returns the lip spread."""
-    from scipy.ndimage import gaussian_filter1d
-
     tt, lat = [], {k: [] for k in _REST}
     for a, b, lab in phones:
         la = _latents(lab)
@@ -168,8 +167,6 @@ def _head_and_brows(ch: dict, grid, nucleus_mid, rng) -> None:
 
 def _gaze(ch: dict, grid, duration: float, rng, spread) -> None:
     """Gaze: fixations and fast saccades; the eye squint follows the lip spread."""
-    from scipy.ndimage import gaussian_filter1d
-
     starts = [0.0]
     while starts[-1] < duration:
         starts.append(starts[-1] + rng.uniform(0.4, 1.5))

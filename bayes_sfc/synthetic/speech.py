@@ -12,9 +12,15 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+from scipy.signal import resample_poly
 
 from ..synthesis import psola as _psola
 from ..synthesis.psola import RAMP, Warp, seed_praat  # noqa: F401  (re-exported)
@@ -56,8 +62,6 @@ class NeutralSpeech:
 
 def _to_neutral(y: np.ndarray, rate: float, xmin: float, tiers: dict) -> NeutralSpeech:
     """Lead silence, resampling to 16 kHz and scaling of one eSpeak output."""
-    from scipy.signal import resample_poly
-
     if int(round(rate)) != ESPEAK_RATE:
         raise RuntimeError(f"eSpeak produced {rate} Hz audio, expected {ESPEAK_RATE}")
     names = {n.strip().lower(): n for n in tiers}
@@ -91,12 +95,6 @@ def synthesize_neutral(jobs: dict[str, list[str]]) -> dict[str, list[NeutralSpee
     are left out of ``phones`` (the TextGrid writer fills gaps with empty
     intervals).  Word labels lose their surrounding punctuation.
     """
-    import json
-    import subprocess
-    import sys
-    import tempfile
-    from pathlib import Path
-
     worker = Path(__file__).with_name("_espeak_worker.py")
     out: dict[str, list[NeutralSpeech]] = {}
     with tempfile.TemporaryDirectory(prefix="bayes_sfc_espeak_") as tmp:
