@@ -46,13 +46,13 @@ convention above.  Fit time ≈ 1.5-3 s on 2 CPU cores.
 
 from __future__ import annotations
 
-import json
 import warnings
 from typing import NamedTuple
 
 import numpy as np
 
 from ..corpus.channels import assign
+from ..records import pack, unpack
 from sklearn.decomposition import NMF, non_negative_factorization
 
 __all__ = ["N_COMPONENTS", "NEGATIVE_TOL", "FaceNMF", "fit_face_nmf", "fit_group_nmfs", "relative_error",
@@ -237,13 +237,11 @@ def fit_group_nmfs(values, channels, cmap="arkit", *, groups=("upper", "lower"),
 
 def nmf_to_arrays(nmf: FaceNMF, prefix: str = "nmf") -> dict[str, np.ndarray]:
     """Plain arrays (float, str; no objects) for an ``npz`` file; ``prefix`` lets several groups share one file."""
-    return {
-        f"{prefix}_components": np.asarray(nmf.components, dtype=float),
-        f"{prefix}_channels": np.asarray(nmf.channels, dtype=str),
-        f"{prefix}_error": np.asarray(float(nmf.reconstruction_error)),
-        f"{prefix}_format": np.asarray(json.dumps({**_FORMAT, "n_iter": int(nmf.n_iter), "seed": int(nmf.seed),
-                                                   "max_iter": int(nmf.max_iter), "tol": float(nmf.tol)})),
-    }
+    return pack(prefix, {"components": np.asarray(nmf.components, dtype=float),
+                         "channels": np.asarray(nmf.channels, dtype=str),
+                         "error": np.asarray(float(nmf.reconstruction_error))},
+                meta={**_FORMAT, "n_iter": int(nmf.n_iter), "seed": int(nmf.seed), "max_iter": int(nmf.max_iter),
+                      "tol": float(nmf.tol)})
 
 
 def nmf_from_arrays(d, prefix: str = "nmf") -> FaceNMF:
@@ -256,17 +254,12 @@ def nmf_from_arrays(d, prefix: str = "nmf") -> FaceNMF:
     ValueError
         Foreign format or shapes that do not fit.
     """
-    names = [f"{prefix}_{f}" for f in ("components", "channels", "error", "format")]
-    missing = [n for n in names if n not in d]
-    if missing:
-        raise KeyError(f"NMF arrays missing: {', '.join(missing)}")
-    meta = json.loads(str(np.asarray(d[f"{prefix}_format"])))
-    if meta.get("kind") != _FORMAT["kind"] or meta.get("version") != _FORMAT["version"]:
-        raise ValueError(f"not a bayes_sfc face NMF (format {meta!r})")
-    comp = np.asarray(d[f"{prefix}_components"], dtype=float)
-    chans = tuple(str(c) for c in np.asarray(d[f"{prefix}_channels"]).astype(str).tolist())
+    a, meta = unpack(d, prefix, ("components", "channels", "error"), what="face NMF", kind=_FORMAT["kind"],
+                     version=_FORMAT["version"])
+    comp = a["components"].astype(float)
+    chans = tuple(str(c) for c in a["channels"].astype(str).tolist())
     if comp.ndim != 2 or comp.shape[1] != len(chans):
         raise ValueError(f"components of shape {comp.shape} do not fit {len(chans)} channels")
-    return FaceNMF(components=comp, channels=chans, reconstruction_error=float(np.asarray(d[f"{prefix}_error"])),
+    return FaceNMF(components=comp, channels=chans, reconstruction_error=float(a["error"]),
                    n_iter=int(meta.get("n_iter", 0)), seed=int(meta.get("seed", 0)),
                    max_iter=int(meta.get("max_iter", 2000)), tol=float(meta.get("tol", 1e-5)))

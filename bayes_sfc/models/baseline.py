@@ -48,7 +48,6 @@ After fitting
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 
@@ -58,6 +57,7 @@ from tqdm.auto import tqdm
 from ..errors import UnknownStyleError
 from ..features.ramps import ramps
 from ..jaxconfig import configured_jax as _jax   # _jax(): JAX, configured first
+from ..records import check_shapes, pack, unpack
 from .data import GeneratorData, Scaler
 from .generators import contour_mean, hidden_features
 from .gv import gv_equalise, utterance_variances
@@ -356,22 +356,21 @@ def baseline_predict(model: BaselineModel, n_syllables: int, actor: str, style: 
 
 # --------------------------------------------------------------------------- store
 
+_FORMAT = {"kind": "bayes_sfc.baseline", "version": 1}
 _FIELDS = ("W1", "b1", "V", "resid_sd", "gv_mean", "gv_var", "out_mask", "losses")
+_KEYS = ("scaler_mean", "scaler_sd", "key_actor", "key_style", "group_names")
 
 
 def baseline_to_arrays(model: BaselineModel) -> dict[str, np.ndarray]:
     """Plain numpy arrays (no objects: loadable with ``allow_pickle=False``)."""
-    out = {f"bl_{f}": np.asarray(getattr(model, f)) for f in _FIELDS}
-    out["bl_scaler_mean"] = np.asarray(model.scaler.mean)
-    out["bl_scaler_sd"] = np.asarray(model.scaler.sd)
-    out["bl_key_actor"] = np.array([a for a, _ in model.keys], dtype=str)
-    out["bl_key_style"] = np.array([s for _, s in model.keys], dtype=str)
-    out["bl_group_names"] = np.array(model.group_names, dtype=str)
+    arrays = {f: getattr(model, f) for f in _FIELDS}
+    arrays.update(scaler_mean=model.scaler.mean, scaler_sd=model.scaler.sd,
+                  key_actor=np.array([a for a, _ in model.keys], dtype=str),
+                  key_style=np.array([s for _, s in model.keys], dtype=str),
+                  group_names=np.array(model.group_names, dtype=str))
     # timings are left out: the same seed must give the same bytes
     info = {k: v for k, v in model.info.items() if k not in ("compile_s", "run_s", "wall_s")}
-    out["bl_meta"] = np.array(json.dumps({"kind": "bayes_sfc.baseline", "version": 1, "config": model.config,
-                                          "info": info}, sort_keys=True))
-    return out
+    return pack("bl", arrays, meta={**_FORMAT, "config": model.config, "info": info}, meta_key="meta")
 
 
 def baseline_from_arrays(d) -> BaselineModel:
@@ -384,28 +383,17 @@ def baseline_from_arrays(d) -> BaselineModel:
     ValueError
         Foreign metadata or shapes that do not fit together.
     """
-    need = [f"bl_{f}" for f in _FIELDS] + ["bl_scaler_mean", "bl_scaler_sd", "bl_key_actor", "bl_key_style",
-                                           "bl_group_names", "bl_meta"]
-    missing = [n for n in need if n not in d]
-    if missing:
-        raise KeyError(f"baseline arrays missing: {', '.join(missing)}")
-    meta = json.loads(str(np.asarray(d["bl_meta"])))
-    if meta.get("kind") != "bayes_sfc.baseline":
-        raise ValueError("not baseline arrays")
-    a = {f: np.asarray(d[f"bl_{f}"]) for f in _FIELDS}
+    a, meta = unpack(d, "bl", _FIELDS + _KEYS, what="baseline", kind=_FORMAT["kind"], meta_key="meta")
     K, G, H1, D = a["V"].shape
-    for f, shp in {"W1": (K, G, a["W1"].shape[2], H1 - 1), "b1": (K, G, H1 - 1), "resid_sd": (K, G, D),
-                   "gv_mean": (K, G, D), "gv_var": (K, G, D), "out_mask": (G, D)}.items():
-        if a[f].shape != shp:
-            raise ValueError(f"baseline array {f!r} has shape {a[f].shape}, expected {shp}")
-    actors = np.asarray(d["bl_key_actor"]).astype(str)
-    styles = np.asarray(d["bl_key_style"]).astype(str)
+    check_shapes(a, {"W1": (K, G, a["W1"].shape[2], H1 - 1), "b1": (K, G, H1 - 1), "resid_sd": (K, G, D),
+                     "gv_mean": (K, G, D), "gv_var": (K, G, D), "out_mask": (G, D)}, what="baseline")
+    actors = a["key_actor"].astype(str)
+    styles = a["key_style"].astype(str)
     if actors.shape != (K,) or styles.shape != (K,):
         raise ValueError("baseline group keys do not match the weights")
     return BaselineModel(W1=a["W1"], b1=a["b1"], V=a["V"], resid_sd=a["resid_sd"], gv_mean=a["gv_mean"],
-                         gv_var=a["gv_var"], scaler=Scaler(np.asarray(d["bl_scaler_mean"]),
-                                                           np.asarray(d["bl_scaler_sd"])),
+                         gv_var=a["gv_var"], scaler=Scaler(a["scaler_mean"], a["scaler_sd"]),
                          keys=[(str(x), str(y)) for x, y in zip(actors, styles)],
-                         group_names=tuple(str(g) for g in np.asarray(d["bl_group_names"])),
+                         group_names=tuple(str(g) for g in a["group_names"]),
                          out_mask=a["out_mask"].astype(bool), config=dict(meta.get("config", {})),
                          info=dict(meta.get("info", {})), losses=a["losses"])

@@ -97,7 +97,6 @@ the post-burn-in chain is shorter than 50 autocorrelation times (emcee's advice)
 
 from __future__ import annotations
 
-import json
 import math
 import time
 import warnings
@@ -110,6 +109,7 @@ from scipy.optimize import minimize
 from scipy.special import erfcx, log_ndtr, ndtri
 
 from ..errors import UnknownStyleError
+from ..records import pack, unpack
 from ..seeds import numpy_rng
 
 __all__ = ["FAMILIES", "FIRST_MODES", "MIN_INTERVAL", "PRIORS", "POOL_SCALE", "BlinkTake", "BlinkPosterior",
@@ -751,11 +751,10 @@ def blink_ppc(post: BlinkPosterior, takes, *, seed: int = 0, n_sims: int = 1000)
 
 def blinks_to_arrays(post: BlinkPosterior, prefix: str = "blinks") -> dict[str, np.ndarray]:
     """Plain numpy arrays (float, str; no objects) for an ``npz`` file."""
-    meta = {**_FORMAT, "family": post.family, "first": post.first, "min_interval": float(post.min_interval)}
-    return {f"{prefix}_loc": np.asarray(post.loc, float), f"{prefix}_scale": np.asarray(post.scale, float),
-            f"{prefix}_group_actor": np.asarray(post.group_actor, dtype=str),
-            f"{prefix}_group_style": np.asarray(post.group_style, dtype=str),
-            f"{prefix}_format": np.asarray(json.dumps(meta))}
+    return pack(prefix, {"loc": np.asarray(post.loc, float), "scale": np.asarray(post.scale, float),
+                         "group_actor": np.asarray(post.group_actor, dtype=str),
+                         "group_style": np.asarray(post.group_style, dtype=str)},
+                meta={**_FORMAT, "family": post.family, "first": post.first, "min_interval": float(post.min_interval)})
 
 
 def blinks_from_arrays(d, prefix: str = "blinks") -> BlinkPosterior:
@@ -768,19 +767,12 @@ def blinks_from_arrays(d, prefix: str = "blinks") -> BlinkPosterior:
     ValueError
         Foreign format or shapes that do not fit.
     """
-    names = [f"{prefix}_{f}" for f in ("loc", "scale", "group_actor", "group_style", "format")]
-    missing = [n for n in names if n not in d]
-    if missing:
-        raise KeyError(f"blink arrays missing: {', '.join(missing)}")
-    meta = json.loads(str(np.asarray(d[f"{prefix}_format"])))
-    if meta.get("kind") != _FORMAT["kind"] or meta.get("version") != _FORMAT["version"]:
-        raise ValueError(f"not a bayes_sfc blink posterior (format {meta!r})")
+    a, meta = unpack(d, prefix, ("loc", "scale", "group_actor", "group_style"), what="blink posterior",
+                     kind=_FORMAT["kind"], version=_FORMAT["version"])
     if meta.get("family") not in FAMILIES or meta.get("first") not in FIRST_MODES:
         raise ValueError(f"unknown family or first-interval mode in {meta!r}")
-    loc = np.asarray(d[f"{prefix}_loc"], float)
-    scale = np.asarray(d[f"{prefix}_scale"], float)
-    ga = np.asarray(d[f"{prefix}_group_actor"]).astype(str)
-    gs = np.asarray(d[f"{prefix}_group_style"]).astype(str)
+    loc, scale = a["loc"].astype(float), a["scale"].astype(float)
+    ga, gs = a["group_actor"].astype(str), a["group_style"].astype(str)
     if loc.ndim != 2 or scale.shape != loc.shape or ga.shape != (loc.shape[1],) or gs.shape != ga.shape:
         raise ValueError(f"blink arrays do not fit together: loc {loc.shape}, scale {scale.shape}, "
                          f"groups {ga.shape}/{gs.shape}")

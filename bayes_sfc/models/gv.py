@@ -40,7 +40,6 @@ standard-normal offsets, ``omega``): few sites keep the JIT compile short.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from typing import NamedTuple
@@ -48,6 +47,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..jaxconfig import configured_jax as _jax   # _jax(): JAX, configured first
+from ..records import check_shapes, pack, unpack
 from .data import GeneratorData
 
 __all__ = [
@@ -486,15 +486,14 @@ def gv_equalise(contour, target_var, *, mask=None):
 
 # --------------------------------------------------------------------------- store
 
+_FORMAT = {"kind": "bayes_sfc.gv", "version": 1}
 _ARRAY_FIELDS = ("mu", "mu_style", "tau_actor", "omega", "group_actor", "group_style", "style_names",
                  "style_idx", "out_mask", "feature_groups")
 
 
 def gv_to_arrays(post: GVPosterior) -> dict[str, np.ndarray]:
     """Plain numpy arrays (str, bool, int, float; no objects) for an ``npz`` file."""
-    out = {f"gv_{f}": np.asarray(getattr(post, f)) for f in _ARRAY_FIELDS}
-    out["gv_format"] = np.array(json.dumps({"kind": "bayes_sfc.gv", "version": 1}))
-    return out
+    return pack("gv", {f: getattr(post, f) for f in _ARRAY_FIELDS}, meta=_FORMAT)
 
 
 def gv_from_arrays(d) -> GVPosterior:
@@ -507,10 +506,7 @@ def gv_from_arrays(d) -> GVPosterior:
     ValueError
         Shapes that do not fit together.
     """
-    missing = [f for f in _ARRAY_FIELDS if f"gv_{f}" not in d]
-    if missing:
-        raise KeyError(f"GV arrays missing: {', '.join(missing)}")
-    a = {f: np.asarray(d[f"gv_{f}"]) for f in _ARRAY_FIELDS}
+    a, _ = unpack(d, "gv", _ARRAY_FIELDS, what="GV posterior", kind=_FORMAT["kind"], version=_FORMAT["version"])
     for f in ("group_actor", "group_style", "style_names", "feature_groups"):
         a[f] = a[f].astype(str)
     a["out_mask"] = a["out_mask"].astype(bool)
@@ -520,7 +516,5 @@ def gv_from_arrays(d) -> GVPosterior:
     expect = {"mu_style": (S, n_st, G, D), "tau_actor": (S, G, D), "omega": (S, n_st, G, D),
               "group_actor": (K,), "group_style": (K,), "style_idx": (K,), "out_mask": (G, D),
               "feature_groups": (G,)}
-    for f, shp in expect.items():
-        if a[f].shape != shp:
-            raise ValueError(f"GV array {f!r} has shape {a[f].shape}, expected {shp}")
+    check_shapes(a, expect, what="GV")
     return GVPosterior(**a)
