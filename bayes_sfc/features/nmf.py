@@ -247,12 +247,8 @@ def nmf_to_arrays(nmf: FaceNMF, prefix: str = "nmf") -> dict[str, np.ndarray]:
 def nmf_from_arrays(d, prefix: str = "nmf") -> FaceNMF:
     """Inverse of :func:`nmf_to_arrays` (``d``: a dict or an open ``np.load(..., allow_pickle=False)`` file).
 
-    Raises
-    ------
-    KeyError
-        An array is missing.
-    ValueError
-        Foreign format or shapes that do not fit.
+    Raises ``KeyError`` or ``ValueError`` as :func:`bayes_sfc.records.unpack` does, and ``ValueError`` for
+    channels that do not fit the components.
     """
     a, meta = unpack(d, prefix, ("components", "channels", "error"), what="face NMF", kind=_FORMAT["kind"],
                      version=_FORMAT["version"])

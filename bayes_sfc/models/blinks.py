@@ -760,12 +760,8 @@ def blinks_to_arrays(post: BlinkPosterior, prefix: str = "blinks") -> dict[str, 
 def blinks_from_arrays(d, prefix: str = "blinks") -> BlinkPosterior:
     """Inverse of :func:`blinks_to_arrays` (``d``: a dict or an open ``np.load`` file).
 
-    Raises
-    ------
-    KeyError
-        An array is missing.
-    ValueError
-        Foreign format or shapes that do not fit.
+    Raises ``KeyError`` or ``ValueError`` as :func:`bayes_sfc.records.unpack` does, and ``ValueError`` for
+    an unknown family, or arrays that do not fit together.
     """
     a, meta = unpack(d, prefix, ("loc", "scale", "group_actor", "group_style"), what="blink posterior",
                      kind=_FORMAT["kind"], version=_FORMAT["version"])
