@@ -6,11 +6,13 @@ Prints
   package reports (``jit(svi.init)`` + the step chunk) and every compile JAX
   logs during the fit (trace + lowering + XLA, ``jax.monitoring`` events);
 - SVI fit wall time / deterministic-baseline fit wall time (same data, same
-  process), cold and with a warm persistent cache;
+  process), cold and with a warm persistent cache, for the ramps-only
+  generators and for the take model (``fit_take``, the default ``fit``'s
+  acoustic model; issue 10 asks for ≤ 2);
 - NUTS wall time / SVI wall time for a short NUTS run (``--nuts-warmup``/``--nuts-samples``,
   2 vectorised chains, maximum tree depth 8), in the same cold process as the SVI fit.
 
-Usage: ``python benchmarks/bench_fit.py [--features DIR] [--steps N]``.
+Usage: ``python benchmarks/bench_fit.py [--features DIR] [--steps N] [--nuts-samples 0]`` (0: no NUTS run).
 :func:`fit_timings_subprocess` is also used by ``bench_all.py``.
 """
 
@@ -69,7 +71,7 @@ class CompileClock:
 
 
 def fit_timings(features: str, *, steps: int = 3000, baseline_steps: int = 3000, nuts_warmup: int = 0,
-                nuts_samples: int = 0, seed: int = 0) -> dict:
+                nuts_samples: int = 0, seed: int = 0, take: bool = True) -> dict:
     """Time an SVI fit, a baseline fit and (optionally) a short NUTS run in this process.
 
     Parameters
@@ -80,13 +82,16 @@ def fit_timings(features: str, *, steps: int = 3000, baseline_steps: int = 3000,
         SVI and baseline training steps.
     nuts_warmup, nuts_samples : int
         NUTS run (2 chains); skipped when ``nuts_samples`` is 0.
+    take : bool
+        Also time the take model's SVI fit (``steps`` steps, 400 draws).
 
     Returns
     -------
     dict
         Seconds: ``svi_wall``, ``svi_compile`` (as the package reports it),
         ``svi_jax_compile`` (every JAX compile during the fit) and
-        ``svi_compiles`` (their number), ``baseline_wall``, ``nuts_wall`` and
+        ``svi_compiles`` (their number), ``take_wall`` and ``take_jax_compile`` (the take
+        model's SVI fit), ``baseline_wall``, ``nuts_wall`` and
         the NUTS diagnostics; ``cache_dir`` is JAX's persistent cache (None: off).
     """
     import warnings
@@ -117,6 +122,16 @@ def fit_timings(features: str, *, steps: int = 3000, baseline_steps: int = 3000,
         b = fit_baseline(d, key=jax.random.PRNGKey(seed + 1), steps=baseline_steps)
         out["baseline_wall"] = time.perf_counter() - t
     out.update(baseline_compile=b.info.get("compile_s"), baseline_jax_compile=clock.seconds)
+    if take:
+        from bayes_sfc.inference.take_fit import fit_take
+        from bayes_sfc.models.take_data import build_take_data
+
+        td = build_take_data(load_features(features))
+        with clock:
+            t = time.perf_counter()
+            fit_take(td, key=jax.random.PRNGKey(seed + 2), steps=steps)
+            out["take_wall"] = time.perf_counter() - t
+        out["take_jax_compile"] = clock.seconds
     if nuts_samples > 0:
         with clock:
             t = time.perf_counter()
@@ -156,18 +171,23 @@ def main() -> int:
     cold = fit_timings_subprocess(feats, steps=args.steps, baseline_steps=3000, nuts_warmup=args.nuts_warmup,
                                   nuts_samples=args.nuts_samples)
     warm = fit_timings_subprocess(feats, cache=True, steps=args.steps, baseline_steps=3000)
-    nd = cold["nuts_diagnostics"]
+    nd = cold.get("nuts_diagnostics")
     print(f"features: {feats}; SVI {args.steps} steps; baseline 3000 steps")
     print(f"cold compile (no persistent cache)   : {cold['svi_compile']:.2f} s = "
           f"{cold['svi_compile'] / cold['svi_wall']:.0%} of the SVI fit; all JAX compiles "
           f"{cold['svi_jax_compile']:.2f} s = {cold['svi_jax_compile'] / cold['svi_wall']:.0%} ({cold['svi_compiles']} compiles)")
     print(f"SVI fit / baseline fit, cold process : {cold['svi_wall'] / cold['baseline_wall']:.2f}")
     print(f"SVI fit / baseline fit, warm cache   : {warm['svi_wall'] / warm['baseline_wall']:.2f}")
+    print(f"take-model SVI fit / baseline fit    : {cold['take_wall'] / cold['baseline_wall']:.2f} cold process, "
+          f"{warm['take_wall'] / warm['baseline_wall']:.2f} warm cache (JAX compiles {cold['take_jax_compile']:.1f} s "
+          f"= {cold['take_jax_compile'] / cold['take_wall']:.0%} of it cold)")
     print(f"compile cold / warm cache            : {cold['svi_compile'] / warm['svi_compile']:.1f}")
-    print(f"NUTS ({args.nuts_warmup}+{args.nuts_samples} x 2 chains) / SVI fit : {cold['nuts_wall'] / cold['svi_wall']:.1f}  "
-          f"(worst predictive r-hat {nd['predictive_rhat_max']:.3f}, "
-          f"{nd['fraction_at_max_tree_depth']:.0%} of steps at max tree depth)")
-    print(f"(context: SVI {cold['svi_wall']:.1f} s, baseline {cold['baseline_wall']:.1f} s, NUTS {cold['nuts_wall']:.1f} s)")
+    if nd is not None:
+        print(f"NUTS ({args.nuts_warmup}+{args.nuts_samples} x 2 chains) / SVI fit : {cold['nuts_wall'] / cold['svi_wall']:.1f}  "
+              f"(worst predictive r-hat {nd['predictive_rhat_max']:.3f}, "
+              f"{nd['fraction_at_max_tree_depth']:.0%} of steps at max tree depth)")
+    print(f"(context: SVI {cold['svi_wall']:.1f} s, take SVI {cold['take_wall']:.1f} s, baseline {cold['baseline_wall']:.1f} s"
+          + (f", NUTS {cold['nuts_wall']:.1f} s)" if nd is not None else ")"))
     return 0
 
 

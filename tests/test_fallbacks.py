@@ -7,10 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import bayes_sfc.features.blinks as fb
-import bayes_sfc.models.blinks as mb
-import bayes_sfc.synthesis.motion as sm
 from bayes_sfc.errors import FallbackWarning, InputError
+from bayes_sfc.models.blinks import NEW_SPEAKER
 from bayes_sfc.synthesis import convert as cv
 
 
@@ -27,10 +25,11 @@ def _motion(monkeypatch, *, detect_fails: bool):
             raise InputError(None, "the eyelid track is flat")
         return SimpleNamespace(onsets=np.array([0.5]), durations=np.array([0.2]))
 
-    monkeypatch.setattr(fb, "detect_blinks", detect)
-    monkeypatch.setattr(fb, "eyelid_signal", lambda *a, **k: np.zeros(3))
-    monkeypatch.setattr(mb, "sample_blink_onsets", lambda post, *, duration, group, **kw: got.setdefault("group", group))
-    monkeypatch.setattr(sm, "reconstruct_motion", lambda *a, **k: k)
+    # patched where convert looks them up (its module namespace: it imports them at its top)
+    monkeypatch.setattr(cv, "detect_blinks", detect)
+    monkeypatch.setattr(cv, "eyelid_signal", lambda *a, **k: np.zeros(3))
+    monkeypatch.setattr(cv, "sample_blink_onsets", lambda post, *, duration, group, **kw: got.setdefault("group", group))
+    monkeypatch.setattr(cv, "reconstruct_motion", lambda *a, **k: k)
     return got
 
 
@@ -65,15 +64,15 @@ def test_a_known_actor_without_a_blink_posterior_gets_the_style_level_recorded(m
     got = _motion(monkeypatch, detect_fails=False)
     fallbacks = []
     with pytest.warns(FallbackWarning, match="no blink posterior in style"):
-        _run(_model([(mb.NEW_SPEAKER, "joy")]), fallbacks, actor="a1")
-    assert got["group"] == (mb.NEW_SPEAKER, "joy") and fallbacks[0]["fallback"].startswith("the style level")
+        _run(_model([(NEW_SPEAKER, "joy")]), fallbacks, actor="a1")
+    assert got["group"] == (NEW_SPEAKER, "joy") and fallbacks[0]["fallback"].startswith("the style level")
 
 
 def test_a_planned_group_records_nothing(monkeypatch, recwarn):
     got = _motion(monkeypatch, detect_fails=False)
     fallbacks = []
-    _run(_model([("a1", "joy"), (mb.NEW_SPEAKER, "joy")]), fallbacks, actor="a1")
-    _run(_model([("a1", "joy"), (mb.NEW_SPEAKER, "joy")]), fallbacks, actor=None)   # a new speaker: as designed
+    _run(_model([("a1", "joy"), (NEW_SPEAKER, "joy")]), fallbacks, actor="a1")
+    _run(_model([("a1", "joy"), (NEW_SPEAKER, "joy")]), fallbacks, actor=None)   # a new speaker: as designed
     assert fallbacks == [] and got["group"] == ("a1", "joy")
     assert not [w for w in recwarn if issubclass(w.category, FallbackWarning)]
 

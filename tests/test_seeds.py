@@ -90,7 +90,6 @@ def test_conversion_praat_and_blink_seeds_are_per_variant():
 
 def test_run_heldout_gives_predictions_listener_and_conversions_their_own_streams(monkeypatch):
     import bayes_sfc.evaluation.evaluate as ev
-    import bayes_sfc.evaluation.heldout as ho
 
     class Stop(Exception):
         pass
@@ -110,7 +109,7 @@ def test_run_heldout_gives_predictions_listener_and_conversions_their_own_stream
         raise Stop
 
     monkeypatch.setattr(ev, "heldout_split", lambda model, fs: ([0], [1, 2], ["s2"]))
-    monkeypatch.setattr(ho, "predict_heldout", fake_predict)
+    monkeypatch.setattr(ev, "predict_heldout", fake_predict)
     monkeypatch.setattr(ev, "_train_heldout_listener", fake_listener)
     monkeypatch.setattr(ev, "_listen_real", lambda *a: {})
     monkeypatch.setattr(ev, "_convert_heldout", fake_convert)

@@ -333,7 +333,7 @@ def test_ensure_corpus_generates_once(monkeypatch, tmp_path):
         (Path(out) / "prototypes.json").write_text("{}")
         return Path(out)
 
-    monkeypatch.setattr("bayes_sfc.synthetic.generate.generate_corpus", fake)
+    monkeypatch.setattr("bayes_sfc.synthetic.cache.generate_corpus", fake)
     p = ensure_corpus(7)
     assert p == default_corpus_dir(7) and calls == [(p, 7)]
     assert ensure_corpus(7) == p and len(calls) == 1

@@ -351,7 +351,7 @@ def test_sbc_ranks_every_quantity_of_every_refit(tmp_path, monkeypatch):
     def no_fit(*a, **k):
         raise AssertionError("a finished data set was refitted")
 
-    monkeypatch.setattr("bayes_sfc.inference.svi.fit_svi_batched", no_fit)
+    monkeypatch.setattr("bayes_sfc.evaluation.sbc_take.fit_svi_batched", no_fit)
     again = run_sbc(td, checkpoint=ck, **kw)
     assert again.pop("resumed") == 2 and res.pop("resumed") == 0 and again == res
     with np.load(ck) as z:
