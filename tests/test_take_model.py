@@ -495,3 +495,8 @@ def test_contour_draws_carry_theta_spread_beyond_the_conditional_means(tfs, fitt
     assert np.median(np.abs(mean[:, ok].mean(0) - draw[:, ok].mean(0)) / sd_d) < 0.5
     with pytest.raises(ValueError, match="of must be"):
         _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(3), of="both")
+    # the conditional means use no randomness (contour_draws passes a fixed key for that reason); the draws do
+    _, mean9 = _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(9), of="mean")
+    _, draw9 = _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(9), of="draw")
+    np.testing.assert_array_equal(mean9, mean)
+    assert not np.array_equal(draw9, draw)

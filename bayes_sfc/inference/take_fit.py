@@ -127,6 +127,8 @@ def contour_draws(post: TakePosterior, td: TakeData) -> np.ndarray:
 
     data = take_model_data(td)
     draws = {k: post.draws[k] for k in SITES}
+    # the contours of θ's conditional *mean* use no randomness: the key only feeds the θ draws, which are
+    # dropped here, so any fixed key gives the same contours (tests/test_take_model.py checks it)
     return _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(0))[1]
 
 
