@@ -179,9 +179,6 @@ def main(argv: list[str] | None = None) -> int:
         except BayesSfcError as e:
             message, code = f"bayes-sfc: error: {e}", 2
         except Terminated as e:
-            # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
-            import signal
-
             message, code = f"bayes-sfc: terminated by {signal.Signals(e.signum).name}", 128 + e.signum
         except KeyboardInterrupt:
             message, code = "bayes-sfc: interrupted", 130
