@@ -2,7 +2,7 @@
 
 ``[tool.importlinter]`` declares the layers top to bottom (cli, reports,
 evaluation | audition, sources, synthetic | plots, synthesis, render | export,
-inference, models, features, corpus, io | progress | seeds | jaxconfig, errors)
+inference, models, features, corpus, io | progress | seeds | jaxconfig | numeric | records, errors)
 and that no package's modules import each other in a cycle.  Imports inside
 functions count.  The layers contract is exhaustive: a new subpackage or
 top-level module fails here until it is given a layer.
