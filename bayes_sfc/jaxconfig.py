@@ -8,6 +8,10 @@
   (default ``~/.cache/bayes_sfc/jax``) so a second process reuses compiled code;
   set ``BAYES_SFC_JAX_CACHE=0`` to turn it off.
 - 64-bit floats stay off (SPEC §6: 1.6× slower for no accuracy gain).
+- ``BAYES_SFC_CPU_DEVICES=N`` (unset: one device) adds
+  ``--xla_force_host_platform_device_count=N`` to ``XLA_FLAGS``: JAX then sees N CPU devices, so that
+  NUTS can run its chains in parallel (``fit_nuts(chain_method="parallel")``,
+  ``fit_take(nuts_chains="parallel")``), one per core, each at the pace of its own trees.
 - ``BAYES_SFC_CACHE_STATS=PATH``: count the persistent cache's hits and misses
   in this process (JAX logs one line per compile request) and write them as
   JSON to ``PATH`` at exit — how ``benchmarks/bench_cold_start.py`` and
@@ -118,7 +122,15 @@ def configure_jax() -> None:
     _STATE["jax_imported_before"] = "jax" in sys.modules
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_backend_optimization_level" not in flags:
-        os.environ["XLA_FLAGS"] = (flags + " --xla_backend_optimization_level=1").strip()
+        flags = (flags + " --xla_backend_optimization_level=1").strip()
+    devices = os.environ.get("BAYES_SFC_CPU_DEVICES", "").strip()
+    if devices and "xla_force_host_platform_device_count" not in flags:
+        if devices.isdigit() and int(devices) >= 1:
+            flags += f" --xla_force_host_platform_device_count={int(devices)}"
+        else:
+            log.warning("BAYES_SFC_CPU_DEVICES=%r is not a positive integer: ignored (one CPU device)", devices)
+            _STATE["cpu_devices_error"] = f"BAYES_SFC_CPU_DEVICES={devices!r} is not a positive integer"
+    os.environ["XLA_FLAGS"] = flags
     # lazy: JAX is imported only once the XLA flag above is set
     import jax
 

@@ -94,3 +94,41 @@ def test_a_writer_that_replaces_the_temporary_still_gets_the_usual_mode(tmp_path
         os.close(fd)
     assert stat.S_IMODE((tmp_path / "x.bin").stat().st_mode) == mode
     assert (tmp_path / "x.bin").read_bytes() == b"z"
+
+
+_PARALLEL = (
+    "import json, warnings\n"
+    "from bayes_sfc.jaxconfig import configure_jax, settings\n"
+    "configure_jax()\n"
+    "import jax, numpyro, numpyro.distributions as dist\n"
+    "from bayes_sfc.inference.nuts import fit_nuts\n"
+    "def model():\n"
+    "    numpyro.sample('x', dist.Normal(0.0, 1.0))\n"
+    "with warnings.catch_warnings(record=True) as w:\n"
+    "    warnings.simplefilter('always')\n"
+    "    r = fit_nuts(model, {}, key=jax.random.PRNGKey(0), num_warmup=50, num_samples=40, num_chains=2,\n"
+    "                 chain_method='parallel')\n"
+    "print(json.dumps([jax.local_device_count(), r.settings['chain_method'], list(r.draws['x'].shape),\n"
+    "                  [type(x.message).__name__ for x in w], settings().get('cpu_devices_error')]))\n")
+
+
+def test_cpu_devices_let_nuts_run_its_chains_in_parallel():
+    """BAYES_SFC_CPU_DEVICES=2: two CPU devices, and fit_nuts(chain_method="parallel") runs one chain on each."""
+    devices, method, shape, warned, error = json.loads(_python(_PARALLEL, BAYES_SFC_CPU_DEVICES="2"))
+    assert (devices, method, shape, error) == (2, "parallel", [80], None)
+    assert "FallbackWarning" not in warned
+
+
+def test_parallel_chains_on_one_device_fall_back_to_sequential_with_a_warning():
+    """Without the devices, "parallel" runs the chains one after another, says so, and records it; a value
+    of BAYES_SFC_CPU_DEVICES that is not a positive integer is ignored and recorded."""
+    devices, method, shape, warned, error = json.loads(_python(_PARALLEL, BAYES_SFC_CPU_DEVICES="two"))
+    assert (devices, method, shape) == (1, "sequential", [80]) and "FallbackWarning" in warned
+    assert "not a positive integer" in error
+
+
+def test_an_unknown_chain_method_is_refused():
+    from bayes_sfc.inference.nuts import chain_method_for
+
+    with pytest.raises(ValueError, match="chain_method must be one of"):
+        chain_method_for("threads", 2, 2)

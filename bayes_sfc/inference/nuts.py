@@ -5,9 +5,16 @@ from __future__ import annotations
 import time
 from typing import NamedTuple
 
+import warnings
+
 import numpy as np
 
-__all__ = ["NUTSResult", "fit_nuts", "unconstrained_covariance"]
+from ..errors import FallbackWarning
+
+#: how numpyro runs the chains: in one vectorised program (default), one per device, or one after another
+CHAIN_METHODS = ("vectorized", "parallel", "sequential")
+
+__all__ = ["NUTSResult", "fit_nuts", "unconstrained_covariance", "CHAIN_METHODS", "chain_method_for"]
 
 
 class NUTSResult(NamedTuple):
@@ -22,8 +29,8 @@ class NUTSResult(NamedTuple):
 def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_samples: int = 300,
              num_chains: int = 2, max_tree_depth: int = 8, target_accept: float = 0.9,
              dense_mass: bool = False, init_params: dict | None = None, inverse_mass_matrix=None,
-             adapt_mass_matrix: bool = True, progress: bool = False) -> NUTSResult:
-    """Run NUTS with ``num_chains`` vectorised chains; return draws on the host.
+             adapt_mass_matrix: bool = True, chain_method: str = "vectorized", progress: bool = False) -> NUTSResult:
+    """Run NUTS with ``num_chains`` chains (vectorised by default); return draws on the host.
 
     A fresh :class:`numpyro.infer.MCMC` is built for every run (SPEC §6) and the
     samples are moved to the host with ``jax.device_get`` before any further
@@ -34,16 +41,23 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
     starting value of the (adapted) inverse mass matrix, over the unconstrained sites flattened in
     sorted site-name order (:func:`unconstrained_covariance` makes one from draws); default identity.
     ``adapt_mass_matrix=False`` keeps it as the metric (only the step size is adapted in warm-up).
+    ``chain_method`` (:data:`CHAIN_METHODS`): ``"vectorized"`` runs the chains as one program, so every
+    iteration lasts as long as the longest chain's tree; ``"parallel"`` runs one chain per JAX device
+    (on CPU, start the process with ``BAYES_SFC_CPU_DEVICES=N``, see :mod:`bayes_sfc.jaxconfig`), each at
+    its own pace.  With fewer devices than chains, ``"parallel"`` falls back to ``"sequential"`` with a
+    :class:`~bayes_sfc.errors.FallbackWarning`; ``settings["chain_method"]`` records what ran.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     from numpyro.infer import MCMC, NUTS, init_to_sample
 
+    method = chain_method_for(chain_method, num_chains, jax.local_device_count())
+
     kernel = NUTS(model, max_tree_depth=max_tree_depth, target_accept_prob=target_accept,
                   init_strategy=init_to_sample, dense_mass=dense_mass, inverse_mass_matrix=inverse_mass_matrix,
                   adapt_mass_matrix=adapt_mass_matrix)
     mcmc = MCMC(kernel, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
-                chain_method="vectorized", progress_bar=progress)
+                chain_method=method, progress_bar=progress)
     t0 = time.perf_counter()
     mcmc.run(key, extra_fields=("diverging", "num_steps", "accept_prob"), init_params=init_params, **model_kwargs)
     samples = jax.device_get(mcmc.get_samples(group_by_chain=True))
@@ -57,7 +71,28 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
                                 "target_accept": target_accept, "dense_mass": dense_mass,
                                 "init": "given" if init_params is not None else "prior",
                                 "mass_init": "given" if inverse_mass_matrix is not None else "identity",
-                                "mass_adapted": bool(adapt_mass_matrix)}, mcmc=mcmc)
+                                "mass_adapted": bool(adapt_mass_matrix), "chain_method": method}, mcmc=mcmc)
+
+
+def chain_method_for(chain_method: str, num_chains: int, devices: int) -> str:
+    """The chain method that will run: ``chain_method``, or ``"sequential"`` (with a
+    :class:`~bayes_sfc.errors.FallbackWarning`) for ``"parallel"`` with fewer ``devices`` than chains.
+
+    Examples
+    --------
+    >>> chain_method_for("parallel", 2, 2)
+    'parallel'
+    >>> chain_method_for("vectorized", 2, 1)
+    'vectorized'
+    """
+    if chain_method not in CHAIN_METHODS:
+        raise ValueError(f"chain_method must be one of {', '.join(CHAIN_METHODS)}, got {chain_method!r}")
+    if chain_method == "parallel" and devices < num_chains:
+        warnings.warn(f"{num_chains} parallel chains need {num_chains} JAX devices, {devices} found: the chains "
+                      "run one after another (on CPU, set BAYES_SFC_CPU_DEVICES before the process starts)",
+                      FallbackWarning, stacklevel=3)
+        return "sequential"
+    return chain_method
 
 
 def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shrink: float = 0.1,

@@ -137,7 +137,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
              num_chains: int = 2, max_tree_depth: int = 7, guide: str = "lowrank", progress: bool = False,
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
              nuts_hidden: str = "sample", nuts_mass: str = "identity",
-             nuts_precision: str = "float64") -> tuple[TakePosterior, dict]:
+             nuts_precision: str = "float64", nuts_chains: str = "vectorized") -> tuple[TakePosterior, dict]:
     # over 60 lines: a 31-line docstring (every NUTS option); the body (~35 lines) dispatches to fit_svi / _nuts_draws
     """Fit the take model to ``td`` by SVI or NUTS.
 
@@ -160,6 +160,8 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     to the maximum (255) right after that window (issue 10 notes).
     ``nuts_precision="float64"`` (default) runs NUTS in double precision (``jax.enable_x64``): in float32
     the gradient of the collapsed likelihood is too inexact for long leapfrog trajectories (issue 10 notes).
+    ``nuts_chains`` is :func:`~bayes_sfc.inference.nuts.fit_nuts`'s ``chain_method`` (``"parallel"``: one
+    chain per device, each at the pace of its own trees).
 
     Returns
     -------
@@ -187,7 +189,8 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
         draws = _nuts_draws(model, data, key=k_fit, diag=diag, steps=steps, lr=lr, guide=guide, progress=progress,
                             num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                             max_tree_depth=max_tree_depth, dense_mass=dense_mass, nuts_init=nuts_init,
-                            nuts_hidden=nuts_hidden, nuts_mass=nuts_mass, nuts_precision=nuts_precision)
+                            nuts_hidden=nuts_hidden, nuts_mass=nuts_mass, nuts_precision=nuts_precision,
+                            nuts_chains=nuts_chains)
     else:
         raise ValueError(f"unknown method {method!r} (svi or nuts)")
     thetas, contours = _theta_and_contours(draws, data, config, k_theta)
@@ -220,7 +223,8 @@ def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_p
 
 def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, guide: str, progress: bool,
                 num_warmup: int, num_samples: int, num_chains: int, max_tree_depth: int, dense_mass: bool,
-                nuts_init: str, nuts_hidden: str, nuts_mass: str, nuts_precision: str) -> dict:
+                nuts_init: str, nuts_hidden: str, nuts_mass: str, nuts_precision: str,
+                nuts_chains: str = "vectorized") -> dict:
     """NUTS draws of every site of the collapsed take model (the options of :func:`fit_take`).
 
     An SVI fit first where the chains start at its draws, the hidden layer is held at its mean, or the
@@ -262,7 +266,7 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, gu
         res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
                        num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
                        init_params=init, inverse_mass_matrix=imm, adapt_mass_matrix=nuts_mass != "svi_fixed",
-                       progress=progress)
+                       chain_method=nuts_chains, progress=progress)
     n_draws = res.draws["c0"].shape[0]
     st = res.sample_stats
     diag.update(precision=nuts_precision, hidden=nuts_hidden, mass=nuts_mass, settings=res.settings,
