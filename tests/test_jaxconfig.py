@@ -132,3 +132,17 @@ def test_an_unknown_chain_method_is_refused():
 
     with pytest.raises(ValueError, match="chain_method must be one of"):
         chain_method_for("threads", 2, 2)
+
+
+def test_parallel_chains_run_in_float64_with_progress_asked():
+    """numpyro's progress bar over parallel chains fails under jax.enable_x64 (an int32 counter where int64
+    is expected); fit_nuts then runs without the bar instead of failing (fit_take's NUTS runs in float64)."""
+    code = ("from bayes_sfc.jaxconfig import configure_jax; configure_jax()\n"
+            "import jax, numpyro, numpyro.distributions as dist\n"
+            "from bayes_sfc.inference.nuts import fit_nuts\n"
+            "def model(): numpyro.sample('x', dist.Normal(0.0, 1.0))\n"
+            "with jax.enable_x64(True):\n"
+            "    r = fit_nuts(model, {}, key=jax.random.PRNGKey(0), num_warmup=20, num_samples=20, num_chains=2,\n"
+            "                 chain_method='parallel', progress=True)\n"
+            "print(r.settings['chain_method'], r.draws['x'].dtype)\n")
+    assert _python(code, BAYES_SFC_CPU_DEVICES="2").split() == ["parallel", "float64"]

@@ -52,12 +52,15 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
     from numpyro.infer import MCMC, NUTS, init_to_sample
 
     method = chain_method_for(chain_method, num_chains, jax.local_device_count())
+    # numpyro's progress bar over parallel chains fails under jax.enable_x64 (its host callback returns an
+    # int32 counter where an int64 is expected: "Incorrect output dtype for return value #0"); no bar then
+    bar = progress and not (method == "parallel" and jax.numpy.asarray(0).dtype == jax.numpy.int64)
 
     kernel = NUTS(model, max_tree_depth=max_tree_depth, target_accept_prob=target_accept,
                   init_strategy=init_to_sample, dense_mass=dense_mass, inverse_mass_matrix=inverse_mass_matrix,
                   adapt_mass_matrix=adapt_mass_matrix)
     mcmc = MCMC(kernel, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
-                chain_method=method, progress_bar=progress)
+                chain_method=method, progress_bar=bar)
     t0 = time.perf_counter()
     mcmc.run(key, extra_fields=("diverging", "num_steps", "accept_prob"), init_params=init_params, **model_kwargs)
     samples = jax.device_get(mcmc.get_samples(group_by_chain=True))
