@@ -44,7 +44,7 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
     iteration lasts as long as the longest chain's tree; ``"parallel"`` runs one chain per JAX device
     (on CPU, start the process with ``BAYES_SFC_CPU_DEVICES=N``, see :mod:`bayes_sfc.jaxconfig`), each at
     its own pace, but its memory grows with each iteration (on EmoDB's take model in float64, ~15 MB an
-    iteration against ~1.3 MB vectorised; issue 10 notes), so it suits short runs only.  With fewer
+    iteration against ~1.4 MB vectorised; issue 10 notes), so it suits short runs only.  With fewer
     devices than chains, ``"parallel"`` falls back to ``"sequential"`` with a
     :class:`~bayes_sfc.errors.FallbackWarning`; ``settings["chain_method"]`` records what ran.
     """
