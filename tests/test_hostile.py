@@ -626,3 +626,29 @@ def test_demo_out_below_a_file_or_empty(tmp_path, capsys):
         rc, err = _cli(["demo", "--out", out, "--quiet"], capsys)
         _one_line(rc, err, needle)
     assert _listing(tmp_path) == {"FILE"}
+
+
+def test_report_only_names_sections_the_report_has(tmp_path, capsys, monkeypatch):
+    """``report --only`` takes the report's own sections; anything else is one line, exit 2, nothing built."""
+    import bayes_sfc.reports.generators as gr
+
+    seen = []
+    monkeypatch.setattr(gr, "build", lambda ctx: seen.append(ctx.only) or Report({}, "# g\n", {}))
+    rc, err = _cli(["report", "generators", "--only", "lso,bogus", "--out", tmp_path / "r", "--quiet"], capsys)
+    _one_line(rc, err, "--only", "not bogus")
+    rc, err = _cli(["report", "features", "--only", "lso", "--out", tmp_path / "r", "--quiet"], capsys)
+    _one_line(rc, err, "--only", "no sections")
+    assert not seen and not (tmp_path / "r").exists()
+    rc, _ = _cli(["report", "generators", "--only", "embedded, nuts", "--out", tmp_path / "r", "--quiet"], capsys)
+    assert rc == 0 and seen == [("embedded", "nuts")]
+
+
+def test_generators_markdown_says_which_sections_it_holds():
+    from bayes_sfc.reports.generators import markdown
+
+    st = {"folds": 4, "take_steps": 2000, "take_steps_embedded": 800, "steps": 3000, "baseline_steps": 3000,
+          "num_draws": 200}
+    text = markdown({"settings": st, "seed": 0, "sections": ["nuts"]})
+    assert "--only nuts" in text and "holds the sections nuts only" in text and "Embedded corpus" not in text
+    assert "--only" not in markdown({"settings": st, "seed": 0,
+                                     "sections": ["lso", "new_speaker", "nuts", "embedded"]})

@@ -61,3 +61,16 @@ def test_every_report_has_one_interface_and_keeps_its_file_names():
         assert files(name) == expected[name]
         assert list(inspect.signature(builder(name)).parameters) == ["ctx"]
         assert build_parser().parse_args(["report", name]).which == name
+
+
+def test_interval_agreement_is_the_nominal_level_for_the_same_distribution_and_less_for_a_narrower_one():
+    from bayes_sfc.reports.generators_take import interval_agreement
+
+    rng = np.random.default_rng(0)
+    ref = rng.standard_normal((4000, 50))
+    same = interval_agreement(ref, rng.standard_normal((4000, 50)))
+    assert abs(same["inside"] - 0.9) < 0.01 and abs(same["width_ratio"] - 1.0) < 0.05
+    narrow = interval_agreement(0.5 * ref, rng.standard_normal((4000, 50)))
+    assert narrow["inside"] < 0.65 and abs(narrow["width_ratio"] - 0.5) < 0.03
+    shifted = interval_agreement(ref + 1.0, rng.standard_normal((4000, 50)))
+    assert shifted["inside"] < 0.8 and shifted["inside_q05"] <= shifted["inside"]

@@ -472,7 +472,8 @@ def test_a_fixed_mass_matrix_stays_the_metric_through_warm_up():
     assert not np.allclose(got(moved), imm) and kept.settings["mass_adapted"] is False
     td = build_take_data(take_featureset(n_sentences=3))
     with pytest.raises(ValueError, match="needs an SVI fit"):
-        fit_take(td, key=jax.random.PRNGKey(0), method="nuts", nuts_init="prior", nuts_mass="svi_fixed")
+        fit_take(td, key=jax.random.PRNGKey(0), method="nuts", nuts_init="prior", nuts_mass="svi_fixed",
+                 nuts_hidden="sample")
 
 
 def test_contour_draws_carry_theta_spread_beyond_the_conditional_means(tfs, fitted):
@@ -500,3 +501,112 @@ def test_contour_draws_carry_theta_spread_beyond_the_conditional_means(tfs, fitt
     _, draw9 = _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(9), of="draw")
     np.testing.assert_array_equal(mean9, mean)
     assert not np.array_equal(draw9, draw)
+
+
+def test_predictive_draws_cover_the_training_values_and_are_wider_than_the_contours(tfs, fitted):
+    """A posterior predictive take adds take effects and a residual path to the contour mean: its 90 %
+    intervals hold about 90 % of the real training values, where the contour means' intervals hold far fewer."""
+    import jax
+
+    from bayes_sfc.inference.take_fit import contour_draws, contour_rows, predictive_draws, take_model_data
+
+    post, _, train = fitted
+    td = build_take_data(tfs, utterances=train)
+    values, y, m = predictive_draws(post, td, key=jax.random.PRNGKey(1))
+    assert values.shape == (post.num_draws, y.size) and m.dtype == bool and 0 < m.sum() < m.size
+    lo, hi = np.quantile(values[:, m], [0.05, 0.95], axis=0)
+    cover = float(np.mean((y[m] >= lo) & (y[m] <= hi)))
+    assert 0.82 <= cover <= 0.97, cover
+    # the contour means' intervals (no take effects, no residual) are much narrower
+    c = contour_draws(post, td)
+    rows = contour_rows(take_model_data(td))
+    assert np.median(values[:, m].std(0)) > 2 * np.median(c[:, rows].std(0))
+    again, _, _ = predictive_draws(post, td, key=jax.random.PRNGKey(1))
+    np.testing.assert_array_equal(again, values)
+    other, _, _ = predictive_draws(post, td, key=jax.random.PRNGKey(2))
+    assert not np.array_equal(other, values)
+
+
+@pytest.mark.parametrize("n_draws", [3, 257])          # the numpy path and the jitted one (over NUMPY_MAX_DRAWS)
+@pytest.mark.parametrize("actor", ["a", None])          # a known actor, a new speaker
+def test_a_line_key_shares_the_line_level_effects_across_draw_keys(tfs, fitted, n_draws, actor):
+    """With ``line_key`` the sentence × style effect (and a new speaker's deviations) come from the line:
+    a take at intensity 1 minus the same take at intensity 0 (same keys: the same take effects and residual)
+    is X θ + the line effects, so it no longer depends on the draw key; without it, it does."""
+    import jax
+
+    from bayes_sfc.models.take_posterior import predict_take
+
+    post, _, _ = fitted
+    k = next(k for k, u in enumerate(tfs.utterances) if u["style"] == "happy" and u["sentence"] == "s8")
+    inp, _ = paired_input(tfs, k, neutral_reference(tfs))
+    idx = [0] * n_draws
+
+    def effect(key, line):
+        a = predict_take(post, inp, actor=actor, style="happy", key=key, kind="take", draw_indices=idx,
+                         line_key=line)
+        b = predict_take(post, inp, actor=actor, style="happy", key=key, kind="take", draw_indices=idx,
+                         line_key=line, intensity=0.0)
+        return a - b
+
+    line = jax.random.PRNGKey(77)
+    e1, e2 = effect(jax.random.PRNGKey(1), line), effect(jax.random.PRNGKey(2), line)
+    np.testing.assert_allclose(e1, e2, atol=1e-4)
+    np.testing.assert_allclose(e1[0], e1[-1], atol=1e-4)             # every draw (the same index) shares them
+    f1, f2 = effect(jax.random.PRNGKey(1), None), effect(jax.random.PRNGKey(2), None)
+    assert np.max(np.abs(f1 - f2)) > 1e-2
+    # the take effects and the residual still differ from draw to draw
+    t = predict_take(post, inp, actor=actor, style="happy", key=jax.random.PRNGKey(1), kind="take",
+                     draw_indices=idx, line_key=line)
+    assert np.max(np.abs(t[0] - t[1])) > 1e-2
+
+
+@pytest.mark.parametrize("r_true", [0.3, 1.0])
+def test_the_take_share_is_recovered_from_repeated_takes(tfs, fitted, r_true):
+    """Second takes made from the first plus a contrast drawn from r · B (B: one draw's take covariance):
+    the exact conditional draws of the take share r centre on r, per feature group."""
+    import jax
+
+    from bayes_sfc.inference.take_fit import take_share_draws
+    from bayes_sfc.models.take import GROUPS, _group_parts, derived
+    from bayes_sfc.models.take_posterior import SITES
+    from bayes_sfc.models.take_repeats import repeat_contrasts
+
+    post, _, train = fitted
+    td = build_take_data(tfs, utterances=train)
+    cb = repeat_contrasts(td)
+    assert cb is not None and cb["n_lines"] == len(cb["take"]) == 8 * 2 * 2     # 8 sentences, 2 actors, 2 styles
+    draw = {k: np.asarray(post.draws[k][0], float) for k in SITES}
+    p = derived(draw, post.config, xp=np)
+    A, J = len(td.actors), len(td.sentences)
+    rng = np.random.default_rng(4)
+    Y = td.Y.copy()
+    first = {int(t): i for i, t in enumerate(cb["take"])}
+    for g, (name, d0, Dg) in enumerate(GROUPS):
+        _, _, mf, B, _, _ = _group_parts(g, p, cb, post.config, A, J, xp=np)
+        c = np.sqrt(r_true) * np.einsum("unm,um->un", np.linalg.cholesky(B), rng.standard_normal(mf.shape))
+        U, N = cb["Y"].shape[:2]
+        c = c.reshape(U, N, Dg)
+        for t, i in first.items():          # pairs: y2 = y1 + √2 c
+            u1 = np.flatnonzero((td.actor == cb["actor"][i]) & (td.sentence == cb["sentence"][i])
+                                & (td.style == cb["style"][i]))[0]
+            Y[t, :N, d0:d0 + Dg] = Y[u1, :N, d0:d0 + Dg] + np.sqrt(2.0) * c[i]
+    draws = {k: np.repeat(np.asarray(post.draws[k][:1]), 200, axis=0) for k in SITES}
+    r = take_share_draws(draws, td._replace(Y=Y), post.config, key=jax.random.PRNGKey(0))
+    assert r.shape == (200, 3) and np.all((r > 0) & (r <= 1))
+    med = np.median(r, axis=0)
+    if r_true < 1:
+        np.testing.assert_allclose(med, r_true, atol=0.08)
+        lo, hi = np.quantile(r, [0.005, 0.995], axis=0)
+        assert np.all((lo < r_true) & (r_true < hi))
+    else:
+        assert np.all(med > 0.85)
+    # the same key, the same draws
+    np.testing.assert_array_equal(r, take_share_draws(draws, td._replace(Y=Y), post.config, key=jax.random.PRNGKey(0)))
+
+
+def test_a_fit_with_repeated_takes_stores_its_take_shares(fitted):
+    """The simulated takes repeat independently (no line-level part): the shares sit near 1."""
+    post, diag, _ = fitted
+    assert post.draws["take_share"].shape == (post.num_draws, 3)
+    assert np.all(np.median(post.draws["take_share"], axis=0) > 0.7), diag["take_share_median"]

@@ -26,6 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-gv", action="store_true", help="skip GV equalisation")
     p.add_argument("--no-process", action="store_true",
                    help="variants without process draws (only the posterior uncertainty of the mean contour)")
+    p.add_argument("--independent-variants", action="store_true",
+                   help="take model: each variant draws its own sentence effect (and new-speaker deviations), as if "
+                        "of a different line; default: the variants are repeated takes of this one line")
     p.add_argument("--method", choices=("bayes", "baseline"), default="bayes",
                    help="posterior variants (default) or the deterministic baseline's single contour (needs --actor)")
     p.add_argument("--vocoder", choices=("psola", "world"), default="psola",
@@ -54,7 +57,7 @@ def run(args) -> int:
                   samples=args.samples, actor=args.actor, out=args.out, seed=args.seed, force=args.force,
                   inventory=args.inventory, gv=not args.no_gv, model_path=args.model, progress=not args.quiet,
                   method=args.method, process=not args.no_process, vocoder=args.vocoder, intensity=intensity,
-                  blend=blend)
+                  blend=blend, one_line=not args.independent_variants)
     m = res.manifest
     control = "" if m.get("intensity", 1.0) == 1.0 else f" at intensity {m['intensity']:g}"
     print(f"{len(m['variants'])} variants of {m['input']['n_syllables']} syllables in style {m['style']!r}{control} "

@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import InputError
-from ..reports import REPORTS, ReportContext, builder, files
+from ..reports import REPORTS, ReportContext, builder, files, sections
 from .options import add_quiet, add_seed
 
 
@@ -22,6 +22,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shared-data", default=None, metavar="DIR",
                    help="real data folder (default ../shared/data beside the current folder, if present)")
     p.add_argument("--fast", action="store_true", help="fewer steps and draws (for tests)")
+    p.add_argument("--only", default=None, metavar="A,B",
+                   help="build only these sections (generators: lso, new_speaker, nuts, embedded); the report "
+                        "says which it holds")
     add_seed(p)
     add_quiet(p)
 
@@ -37,11 +40,21 @@ def run(args) -> int:
     else:
         shared = Path.cwd().parent / "shared" / "data"
         shared = shared if shared.is_dir() else None
+    only = None
+    if args.only is not None:
+        have = sections(args.which)
+        only = tuple(s.strip() for s in args.only.split(",") if s.strip())
+        bad = [s for s in only if s not in have]
+        if not have or bad or not only:
+            raise InputError(None, f"--only: report {args.which!r} has "
+                             + (f"the sections {', '.join(have)}" if have else "no sections")
+                             + (f", not {', '.join(bad)}" if bad else ""))
     # the output is checked before the work (a report takes seconds to minutes)
     out = probe_writable(check_output(args.out, force=True, what="report folder"))
     if out.exists() and not out.is_dir():
         raise InputError(out, "is not a folder; --out names the report folder")
-    ctx = ReportContext(out=out, seed=args.seed, fast=args.fast, progress=not args.quiet, shared_data=shared)
+    ctx = ReportContext(out=out, seed=args.seed, fast=args.fast, progress=not args.quiet, shared_data=shared,
+                        only=only)
     report = builder(args.which)(ctx)
     names = files(args.which)          # (metrics, markdown), e.g. metrics.json + evaluation.md
     with atomic_files(out, names) as stage:     # both files or neither

@@ -46,6 +46,8 @@ __all__ = ["anchor_predictions", "energy_score", "take_fold", "score_fold_rows",
 
 #: feature group -> columns of the (n, 5) raw layout (f0 ×3, C, energy)
 GROUP_COLUMNS = {"melody": slice(0, 3), "rhythm": slice(3, 4), "energy": slice(4, 5)}
+#: variants drawn per held-out line for the diversity check (`convert --samples 5`)
+N_VARIANTS = 5
 
 
 def _raw(fs: FeatureSet, k: int) -> np.ndarray:
@@ -120,30 +122,35 @@ def point_prediction(mean_draws: np.ndarray, take_draws: np.ndarray) -> np.ndarr
 
 
 def take_fold(fs: FeatureSet, post, test: list[int], *, key, num_draws: int = 200, new_actor: bool = False) -> dict:
-    """Take-model posterior mean and predictive take draws (raw, C scale) for each test take with an input.
+    """Take-model posterior mean, predictive take draws and variants (raw, C scale) for each test take with an input.
 
     Test take ``i`` (position in ``test``) has its own key ``fold_in(key, i)``, split into ``mean``
-    (the posterior mean's draws) and ``takes`` (the predictive takes).
+    (the posterior mean's draws), ``takes`` (the predictive takes: independent draws of the marginal
+    predictive, for scores and intervals) and ``line`` (the line key of its ``N_VARIANTS`` variants:
+    repeated takes of that one line, as :func:`~bayes_sfc.synthesis.variants.sample_variants` draws them,
+    for the diversity check).
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     ref = neutral_reference(fs)
-    mean, draws = {}, {}
+    mean, draws, variants = {}, {}, {}
     for i, k in enumerate(test):
         u = fs.utterances[k]
         pi = paired_input(fs, k, ref)
         if u["style"] == fs.neutral_style or pi is None or u["style"] not in post.styles:
             continue
         actor = None if new_actor else u["actor"]
-        kk = subkeys(jax.random.fold_in(key, i), ("mean", "takes"))
+        kk = subkeys(jax.random.fold_in(key, i), ("mean", "takes", "line"))
         m = predict_take(post, pi[0], actor=actor, style=u["style"], key=kk["mean"], kind="mean",
                          num_draws=num_draws)
         d = predict_take(post, pi[0], actor=actor, style=u["style"], key=kk["takes"], kind="take",
                          num_draws=num_draws)
         mean[k] = point_prediction(m, d)
         draws[k] = from_model_scale(d)
-    return {"mean": mean, "draws": draws}
+        variants[k] = from_model_scale(predict_take(post, pi[0], actor=actor, style=u["style"], key=kk["line"],
+                                                    kind="take", num_draws=N_VARIANTS, line_key=kk["line"]))
+    return {"mean": mean, "draws": draws, "variants": variants}
 
 
 def score_fold_rows(fs: FeatureSet, preds: dict, draws: dict, keys: list[int]) -> dict:
@@ -240,6 +247,7 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
 
     preds: dict = {}
     draws: dict = {}
+    variants: dict = {}
     keys: list[int] = []
     timing = {"take_fit_s": [], "previous_fit_s": [], "baseline_fit_s": []}
     fold_keys, posts = [], []
@@ -271,9 +279,11 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
                             ("take", tk["mean"])):
                 preds.setdefault(name, {})[k] = p[k]
             draws.setdefault("take", {})[k] = tk["draws"][k]
+            variants.setdefault("take", {})[k] = tk["variants"][k]
             if "previous_draws" in rp:
                 draws.setdefault("previous", {})[k] = rp["previous_draws"][k]
-    ppc = {name: pool_checks([(len(fk), posterior_predictive_checks(fs, draws[name], fk, tr))
+    ppc = {name: pool_checks([(len(fk), posterior_predictive_checks(fs, draws[name], fk, tr,
+                                                                    variants=variants.get(name)))
                               for fk, tr in fold_keys if fk]) for name in draws}
     return {"scores": score_fold_rows(fs, preds, draws, keys), "ppc": ppc, "n_takes": len(keys),
             **({"posteriors": posts} if keep_posteriors else {}),
@@ -346,7 +356,7 @@ def _pairwise_rms(draws: np.ndarray) -> float:
 
 
 def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], train: list[int] | None = None,
-                                *, n_variants: int = 5) -> dict:
+                                *, n_variants: int = 5, variants: dict | None = None) -> dict:
     """Utterance-level PPC on held-out takes: the real statistic beside the model's predictive takes.
 
     For every statistic of :func:`utterance_stats`: the mean over held-out takes of
@@ -354,7 +364,8 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
     and the share of takes whose real value lies in the model's 90 % predictive
     interval.  ``diversity``: mean pairwise RMS among ``n_variants`` draws of a
     take, per feature, beside the spread of real repeated takes of the
-    *training* sentences (:func:`bayes_sfc.evaluation.variants_eval.real_spread`).
+    *training* sentences (:func:`bayes_sfc.evaluation.variants_eval.real_spread`); from ``variants``
+    (take -> the variants of its line) where given, else from the first ``draws``.
     """
     real_rows, model_rows, inside = [], [], []
     for k in keys:
@@ -378,8 +389,9 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
         out[s] = {"real": r, "model": m, "ratio": m / r if r else float("nan"),
                   "inside_90": float(np.nanmean([x[s] for x in inside]))}
     div = {}
+    src = draws if variants is None else variants
     for name, cols in GROUP_COLUMNS.items():
-        div[name] = float(np.nanmean([_pairwise_rms(draws[k][:n_variants, :, cols].reshape(min(n_variants, len(draws[k])), -1))
+        div[name] = float(np.nanmean([_pairwise_rms(src[k][:n_variants, :, cols].reshape(min(n_variants, len(src[k])), -1))
                                       for k in keys]))
     spreads = real_spread(fs, train)
     real_div = {g: float(np.nanmean([x[f] for x in spreads])) if spreads else float("nan")

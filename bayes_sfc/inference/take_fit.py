@@ -15,15 +15,21 @@ import time
 from functools import lru_cache, partial
 
 import numpy as np
+from scipy.stats import gamma
 
 from ..jaxconfig import configure
-from ..models.take import GROUPS, TakeConfig, _group_parts, derived, style_stats_all, take_model
+from ..models.take import GROUPS, TakeConfig, _group_parts, derived, simulate_bucket, style_stats_all, take_model
 from ..models.take_data import TakeData, buckets
 from ..models.take_posterior import SITES, TakePosterior
+from ..models.take_repeats import repeat_contrasts, share_statistics
+from ..seeds import numpy_rng
 from .nuts import fit_nuts, unconstrained_covariance
 from .svi import fit_svi
 
-__all__ = ["take_model_data", "fit_take", "contour_draws", "contour_rows"]
+__all__ = ["take_model_data", "fit_take", "contour_draws", "contour_rows", "predictive_draws", "take_share_draws"]
+
+#: folded into the fit's key for the take-share draws (:func:`take_share_draws`), apart from the fit's own split
+TAKE_SHARE_STREAM = 0x5E7A
 
 import os
 
@@ -132,11 +138,102 @@ def contour_draws(post: TakePosterior, td: TakeData) -> np.ndarray:
     return _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(0))[1]
 
 
+@lru_cache(maxsize=8)
+def _predictive_fn(config: TakeConfig, n_actors: int, n_sentences: int):
+    """Jitted, draw-vectorised posterior predictive of the training takes (the data is an argument)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+    import jax.numpy as jnp
+
+    def one(d, thetas, k, buckets_):
+        p = derived(d, config)
+        return jnp.concatenate([simulate_bucket(p, bk, config, n_actors, n_sentences, thetas,
+                                                jax.random.fold_in(k, b)).reshape(-1)
+                                for b, bk in enumerate(buckets_)])
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, 0, None)))
+
+
+def predictive_draws(post: TakePosterior, td: TakeData, *, key, chunk: int = 50):
+    """Posterior predictive draws of the takes of ``td``: one new take per posterior draw.
+
+    Each draw of ``post`` (its sites and its θ draw) gives a new take of every training
+    take's (actor, style, sentence): the contour mean plus fresh take effects and a
+    residual path from the take covariance (:func:`~bayes_sfc.models.take.simulate_bucket`).
+    The intervals of these draws are the model's *predictive* intervals, wider than
+    those of :func:`contour_draws` (the contour means).
+
+    Returns
+    -------
+    values : ndarray (S, n)
+        The draws, model scale, flattened over (bucket, take, syllable, output).
+    observed : ndarray (n,)
+        The real values in the same order (model scale).
+    mask : ndarray (n,) bool
+        Which entries are observed real values (the rest: padding or unvoiced).
+
+    Examples
+    --------
+    >>> values, y, m = predictive_draws(post, td, key=jax.random.PRNGKey(0))  # doctest: +SKIP
+    >>> lo, hi = np.quantile(values[:, m], [0.05, 0.95], axis=0)             # doctest: +SKIP
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+    import jax.numpy as jnp
+
+    data = take_model_data(td)
+    f = _predictive_fn(post.config, data["n_actors"], data["n_sentences"])
+    S = post.num_draws
+    keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(S))
+    parts = []
+    chunk = min(chunk, S)
+    for a in range(0, S, chunk):
+        idx = np.minimum(np.arange(a, a + chunk), S - 1)          # the last chunk padded: one compiled shape
+        d = {k: jnp.asarray(np.asarray(post.draws[k])[idx]) for k in SITES}
+        th = [jnp.asarray(np.asarray(post.draws[f"theta_{name}"])[idx]) for name, _, _ in GROUPS]
+        parts.append(np.asarray(f(d, th, keys[idx], data["buckets"]))[:min(chunk, S - a)])
+    obs = np.concatenate([np.asarray(bk["Y"]).reshape(-1) for bk in data["buckets"]])
+    mask = np.concatenate([(np.asarray(bk["M"]) & np.asarray(bk["row"])[..., None]).reshape(-1)
+                           for bk in data["buckets"]])
+    return np.concatenate(parts), obs, mask
+
+
+def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> np.ndarray | None:
+    """One exact draw of each group's take share ``r`` per posterior draw (:mod:`bayes_sfc.models.take_repeats`).
+
+    Given a draw's take covariance, the Helmert contrasts of the repeated takes in ``td`` are ``N(0, r B)``;
+    with a uniform prior on ``(0, 1]`` the conditional of ``r`` is an inverse gamma (shape ``n/2 − 1``, scale
+    ``Q/2``) truncated at 1, drawn by inverting its CDF (through ``1/r``, a gamma truncated below at 1).
+    A cut: ``r`` does not feed back into the other parameters, whose likelihood treats the takes as
+    independent (repeated lines are few; on EmoDB about one take in twenty).  None if ``td`` has no
+    repeated line.  Returns float32 (S, 3).
+    """
+    cb = repeat_contrasts(td)
+    if cb is None:
+        return None
+    S = int(np.asarray(draws["c0"]).shape[0])
+    A, J = len(td.actors), len(td.sentences)
+    rng = numpy_rng(key)
+    out = np.ones((S, len(GROUPS)))
+    for i in range(S):
+        p = derived({k: np.asarray(draws[k][i], float) for k in SITES}, config, xp=np)
+        Q, n = share_statistics(p, cb, config, A, J)
+        for g in range(len(GROUPS)):
+            a, b = n[g] / 2.0 - 1.0, Q[g] / 2.0
+            u = rng.uniform()
+            if a <= 0 or b <= 0:                      # too few values: the prior
+                out[i, g] = 1.0 - u
+                continue
+            tail = gamma.sf(1.0, a, scale=1.0 / b)    # P(1/r ≥ 1) under the untruncated conditional
+            out[i, g] = 1.0 if tail < 1e-300 else 1.0 / gamma.isf(u * tail, a, scale=1.0 / b)
+    return np.clip(out, 1e-6, 1.0).astype(np.float32)
+
+
 def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = TakeConfig(), steps: int = 3000,
              lr: float = 0.01, num_draws: int = 400, num_warmup: int = 500, num_samples: int = 500,
-             num_chains: int = 2, max_tree_depth: int = 7, guide: str = "lowrank", progress: bool = False,
+             num_chains: int = 2, max_tree_depth: int = 8, guide: str = "lowrank", progress: bool = False,
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
-             nuts_hidden: str = "sample", nuts_mass: str = "identity",
+             nuts_hidden: str = "svi", nuts_mass: str = "svi_fixed",
              nuts_precision: str = "float64", nuts_chains: str = "vectorized") -> tuple[TakePosterior, dict]:
     # over 60 lines: a 31-line docstring (every NUTS option); the body (~35 lines) dispatches to fit_svi / _nuts_draws
     """Fit the take model to ``td`` by SVI or NUTS.
@@ -147,14 +244,15 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     draws places the chains in the SVI fit's mode: their r-hat then measures mixing within it, not
     whether other modes of the hidden layer exist.
 
-    ``nuts_hidden="svi"`` holds the hidden layer (``W1``, ``b1``) at the SVI fit's posterior mean and
-    runs NUTS on the rest (global level, scales, correlations): a posterior *given* the hidden layer,
-    whose r-hat says nothing about the hidden layer's own uncertainty (which the SVI guide carries).
-    It removes hidden-unit symmetry from what NUTS sees; on EmoDB the rest still ran at the maximum
-    tree depth (issue 10 notes: negative curvature along the θ-prior sds ``tau``).  ``"sample"``
-    (default) samples everything.  ``nuts_mass="svi"`` starts the mass-matrix adaptation at the
-    covariance of the SVI draws in unconstrained space instead of the identity (default);
-    ``"svi_fixed"`` keeps that covariance as the metric throughout (only the step size adapts).  A dense
+    ``nuts_hidden="svi"`` (default) holds the hidden layer (``W1``, ``b1``) at the SVI fit's posterior
+    mean and runs NUTS on the rest (global level, scales, correlations): a posterior *given* the hidden
+    layer, whose r-hat says nothing about the hidden layer's own uncertainty (which the SVI guide
+    carries).  It removes hidden-unit symmetry from what NUTS sees.  ``"sample"`` samples everything
+    (on EmoDB it never left the maximum tree depth: issue 10 notes).  ``nuts_mass="svi_fixed"``
+    (default) keeps the covariance of the SVI draws in unconstrained space as the metric throughout
+    (only the step size adapts); ``"svi"`` starts the mass-matrix adaptation there, ``"identity"`` at
+    the identity.  These defaults are the first settings under which NUTS converged on EmoDB's
+    predicted contours (with ``TakeConfig(scale_prior="lognormal", sd_centring="residuals")``).  A dense
     matrix re-estimated from numpyro's first short warm-up window (25 draws for a few hundred
     dimensions) is nearly singular: on EmoDB the trees went from 31 leapfrog steps under the SVI metric
     to the maximum (255) right after that window (issue 10 notes).
@@ -200,6 +298,10 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     all_draws = {k: np.asarray(v, np.float32) for k, v in draws.items()}
     for (name, _, _), th in zip(GROUPS, thetas):
         all_draws[f"theta_{name}"] = np.asarray(th, np.float32)
+    share = take_share_draws(draws, td, config, key=jax.random.fold_in(key, TAKE_SHARE_STREAM))
+    if share is not None:
+        all_draws["take_share"] = share
+        diag["take_share_median"] = [float(v) for v in np.median(share, axis=0)]
     post = TakePosterior(config=config, draws=all_draws, actors=td.actors, styles=td.styles,
                          sentences=td.sentences, scale=td.scale, neutral_style=neutral_style,
                          inference={k: v for k, v in diag.items() if k != "losses"})

@@ -251,6 +251,8 @@ def _load_take(path: Path, checksum: str, tdoc: dict):
         if draws[f"theta_{g}"].shape != want:
             raise ModelStoreError(path, f"theta_{g} has shape {draws[f'theta_{g}'].shape}, expected {want} "
                                         "from model.json")
+    if "take_share" in draws and draws["take_share"].shape != (n, len(GROUPS)):
+        raise ModelStoreError(path, f"take_share has shape {draws['take_share'].shape}, expected {(n, len(GROUPS))}")
     if draws["ls_eps"].shape[1:] != (A, S, 9) or draws["W1"].shape[-1] != config.hidden:
         raise ModelStoreError(path, "take-model draws disagree with the actors, styles or hidden size in model.json")
     return TakePosterior(config=config, draws=draws, actors=tuple(tdoc["actors"]), styles=tuple(tdoc["styles"]),

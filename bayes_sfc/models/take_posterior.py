@@ -39,7 +39,7 @@ from ..seeds import numpy_rng, subkeys
 from .take import GROUPS, TakeConfig, _group_parts, derived, new_actor_sd
 from .take_data import TakeInput
 
-__all__ = ["TakePosterior", "predict_take", "style_weights", "INTENSITY_MAX", "SITES"]
+__all__ = ["TakePosterior", "predict_take", "style_weights", "take_shares", "INTENSITY_MAX", "SITES"]
 
 #: the sampled sites of :func:`bayes_sfc.models.take.take_model`
 SITES = ("W1", "b1", "c0", "g0", "V0", "tau_raw", "ls_mu", "ls_tau_raw", "ls_eta", "ls_eps", "phi_raw", "L3")
@@ -50,7 +50,7 @@ class TakePosterior:
     """Posterior draws of the take model (see :mod:`bayes_sfc.models.take`)."""
 
     config: TakeConfig
-    draws: dict                 # site -> (S, ...) and theta_<group> -> (S, n_styles, p_g)
+    draws: dict                 # site -> (S, ...), theta_<group> -> (S, n_styles, p_g), take_share -> (S, 3)
     actors: tuple
     styles: tuple               # expressive styles
     sentences: tuple
@@ -73,17 +73,23 @@ def _pad(n: int) -> int:
 
 
 @lru_cache(maxsize=16)
-def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: str):
-    """Jitted, draw-vectorised prediction for one padded length (compiled once per size class)."""
+def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: str, shared: bool = False):
+    """Jitted, draw-vectorised prediction for one padded length (compiled once per size class); ``shared``:
+    the line-level effects come from the line key (:func:`predict_take`'s ``line_key``)."""
     configure()
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
     import jax.numpy as jnp
 
-    def one(draw, thetas, bk, actor_on, key, w, k):
+    def one(draw, thetas, share, bk, actor_on, key, w, k, line_key, shared):
         p = derived(draw, config)
-        # the draw's key: a new actor's sds, the fresh effects (per group g) and the residual path (per g)
+        # the draw's key: a new actor's sds, the fresh effects (per group g) and the residual path (per g);
+        # with ``shared``, the line's key gives the first two and the line's part of the residual (the same for
+        # every draw: one line, one speaker; take_repeats)
         keys = subkeys(key, ("new_actor", "effects", "residual"))
+        line = subkeys(line_key, ("new_actor", "effects", "residual"))
+        if shared:
+            keys = dict(keys, new_actor=line["new_actor"], effects=line["effects"])
         # a new actor: its deviations and sds drawn around the style level; a blend mixes the styles' sds
         sd_new = w @ new_actor_sd(draw, config, jax.random.normal(keys["new_actor"], (A, S, 9))[0])
         sd_known = w @ p["sd"][bk["actor"][0]]
@@ -105,12 +111,17 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
                 xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, jnp.arange(Dg), jnp.arange(Dg) * q + 1]  # (n, Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
                 L = jnp.linalg.cholesky(B[0])
-                mu = mu + L @ jax.random.normal(jax.random.fold_in(keys["residual"], g), (n_pad * Dg,))
+                e = jax.random.normal(jax.random.fold_in(keys["residual"], g), (n_pad * Dg,))
+                if shared:       # the line's share of the take covariance, and this take's own (take_repeats)
+                    e = (jnp.sqrt(1.0 - share[g]) * jax.random.normal(jax.random.fold_in(line["residual"], g),
+                                                                      (n_pad * Dg,)) + jnp.sqrt(share[g]) * e)
+                mu = mu + L @ e
             outs.append(mu.reshape(n_pad, Dg))
         return jnp.concatenate(outs, axis=-1)                                 # (n, 5) deviation from x̄ + xc
 
-    def f(draws, thetas, bk, actor_on, keys, w, k):
-        return jax.vmap(one, in_axes=(0, 0, None, None, 0, None, None))(draws, thetas, bk, actor_on, keys, w, k)
+    def f(draws, thetas, shares, bk, actor_on, keys, w, k, line_key):
+        return jax.vmap(one, in_axes=(0, 0, 0, None, None, 0, None, None, None, None))(
+            draws, thetas, shares, bk, actor_on, keys, w, k, line_key, shared)
 
     return jax.jit(f)
 
@@ -149,15 +160,20 @@ def _plan_fn(S_all: int, num_draws: int | None, n_keys: int):
 
 
 def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, seeds: np.ndarray, w: np.ndarray,
-                   k: float) -> np.ndarray:
-    """The numpy twin of :func:`_predict_fn` (same model code, ``xp=numpy``); ``seeds`` (S', 2): per-draw keys."""
+                   k: float, line_seed=None, share=None) -> np.ndarray:
+    """The numpy twin of :func:`_predict_fn` (same model code, ``xp=numpy``); ``seeds`` (S', 2): per-draw keys;
+    ``line_seed``: the line key's words, from which every draw takes the same line-level numbers; ``share``
+    (S', 3): the draws' take shares."""
     A, J, S = len(post.actors), len(post.sentences), len(post.styles)
     out = []
     for j, i in enumerate(idx):
         rng = numpy_rng(seeds[j])      # = default_rng of the draw key's words
+        # the line-level numbers (a new speaker's sds and deviations, the sentence × style effect): from the
+        # line's generator, restarted for every draw so that all draws share them; the residual from the draw's
+        line = rng if line_seed is None else numpy_rng(line_seed)
         draw = {k: np.asarray(post.draws[k][i], float) for k in SITES}
         p = derived(draw, post.config, xp=np)
-        sd_new = w @ new_actor_sd(draw, post.config, rng.standard_normal((A, S, 9))[0], xp=np)
+        sd_new = w @ new_actor_sd(draw, post.config, line.standard_normal((A, S, 9))[0], xp=np)
         on = float(known)
         sd = on * (w @ p["sd"][int(bk["actor"][0])]) + (1.0 - on) * sd_new
         parts = []
@@ -170,11 +186,15 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
                 t = p["tau"][:, d0:d0 + Dg]
                 n_pad = Xd.shape[1] // Dg
                 xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, np.arange(Dg), np.arange(Dg) * q + 1]
-                beta = k * t[5] * rng.standard_normal(Dg)
-                dc = k * (1.0 - on) * t[3] * rng.standard_normal(Dg)
-                dg = k * (1.0 - on) * t[4] * rng.standard_normal(Dg)
+                beta = k * t[5] * line.standard_normal(Dg)
+                dc = k * (1.0 - on) * t[3] * line.standard_normal(Dg)
+                dg = k * (1.0 - on) * t[4] * line.standard_normal(Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
-                mu = mu + np.linalg.cholesky(B[0]) @ rng.standard_normal(B.shape[-1])
+                e = rng.standard_normal(B.shape[-1])
+                if line_seed is not None:     # the line's share of the take covariance, and this take's own
+                    r = float(share[j, g])
+                    e = np.sqrt(1.0 - r) * line.standard_normal(B.shape[-1]) + np.sqrt(r) * e
+                mu = mu + np.linalg.cholesky(B[0]) @ e
             parts.append(mu.reshape(-1, Dg))
         out.append(np.concatenate(parts, axis=-1))
     return np.stack(out)
@@ -225,7 +245,7 @@ INTENSITY_MAX = 1.5
 
 def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, style: str | None, key,
                  kind: str = "mean", draw_indices=None, num_draws: int | None = None, intensity: float = 1.0,
-                 blend=None) -> np.ndarray:
+                 blend=None, line_key=None) -> np.ndarray:
     # over 60 lines: a 47-line docstring (every keyword and the units); the body (~35 lines) is checks, the draw plan, and one compiled (or numpy) prediction
     """Draws (S', n, 5) of an expressive take of ``style`` from the neutral input ``inp``.
 
@@ -258,6 +278,16 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
         each posterior draw, θ is the weighted mean of the styles' θ and the
         take-level sds the weighted mean of the styles' sds: a blend at the
         style level of the posterior, not a mix of finished contours.
+    line_key : jax PRNG key, optional
+        For ``kind="take"``: the key of the *line*.  Every draw then takes the
+        line-level random effects from it — the sentence × style effect of the
+        (new) sentence, for a new speaker that speaker's deviations and sds, and
+        the line's part ``1 − r`` of the take covariance (take effects and
+        residual; ``r`` the draw's take share, :mod:`bayes_sfc.models.take_repeats`)
+        — so draws made with the same ``line_key`` (in one call or in several,
+        e.g. one variant each) are repeated takes of one line by one speaker:
+        they differ by their posterior draw and each take's own part ``r``.  Without it (default) each draw has its own: independent
+        takes of lines like this one (the marginal predictive, for intervals).
 
     Returns
     -------
@@ -299,16 +329,28 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
     xs = inp.x / post.scale
     bk = _input_bucket(xs, inp.P, n_pad, style=s, actor=a)
     if len(idx) <= NUMPY_MAX_DRAWS:
-        dev = _predict_numpy(post, idx, bk, known, kind, np.asarray(keys), w, intensity)[:, :n]
+        line_seed = None if line_key is None else np.asarray(line_key)
+        dev = _predict_numpy(post, idx, bk, known, kind, np.asarray(keys), w, intensity, line_seed,
+                             take_shares(post)[idx])[:, :n]
     else:
         bk = {k: jnp.asarray(v) for k, v in bk.items()}
         draws = {k: jnp.asarray(post.draws[k][idx]) for k in SITES}
         thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in GROUPS]
-        fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind)
-        dev = np.asarray(fn(draws, thetas, bk, float(known), keys, jnp.asarray(w, jnp.float32),
-                            jnp.float32(intensity)))[:, :n]                   # (S', n, 5), model units
+        fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind,
+                         line_key is not None)
+        shares = jnp.asarray(take_shares(post)[idx], jnp.float32)
+        dev = np.asarray(fn(draws, thetas, shares, bk, float(known), keys, jnp.asarray(w, jnp.float32),
+                            jnp.float32(intensity), keys[0] if line_key is None else line_key))[:, :n]                   # (S', n, 5), model units
     # back to raw units: y = x̄ + xc + deviation, where x̄ is the neutral mean of each group
     return (_neutral_base(xs)[None] + dev) * post.scale
+
+
+def take_shares(post: TakePosterior) -> np.ndarray:
+    """(S, 3) take shares of the draws (:mod:`bayes_sfc.models.take_repeats`); 1 (no line part) for a model
+    fitted without repeated takes, or saved before the field existed."""
+    if "take_share" in post.draws:
+        return np.asarray(post.draws["take_share"], float)
+    return np.ones((post.num_draws, len(GROUPS)))
 
 
 def _input_bucket(xs: np.ndarray, P_in: np.ndarray, n_pad: int, *, style: int, actor: int) -> dict:

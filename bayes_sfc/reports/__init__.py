@@ -26,7 +26,7 @@ from typing import Callable
 
 from .base import Report, ReportContext
 
-__all__ = ["REPORTS", "Report", "ReportContext", "builder", "files"]
+__all__ = ["REPORTS", "Report", "ReportContext", "builder", "files", "sections"]
 
 #: report name (the CLI's word) -> its module under bayes_sfc.reports
 REPORTS = {"features": "features", "generators": "generators", "sbc": "sbc", "conversion": "conversion",
@@ -47,3 +47,8 @@ def builder(name: str) -> Callable[[ReportContext], Report]:
 def files(name: str) -> tuple[str, str]:
     """The (metrics, markdown) file names of report ``name``."""
     return _module(name).FILES
+
+
+def sections(name: str) -> tuple[str, ...]:
+    """The sections report ``name`` can build alone (``report NAME --only A,B``); () if it has none."""
+    return tuple(getattr(_module(name), "SECTIONS", ()))

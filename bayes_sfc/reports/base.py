@@ -31,6 +31,9 @@ class ReportContext:
         Progress bars and progress lines on the terminal.
     shared_data : Path or None
         The real-data folder (``../shared/data``); None skips its sections.
+    only : tuple of str or None
+        The sections to build, for a report that has them (its ``SECTIONS``);
+        None builds all.
     """
 
     out: Path
@@ -38,6 +41,7 @@ class ReportContext:
     fast: bool = False
     progress: bool = False
     shared_data: Path | None = None
+    only: tuple | None = None
 
 
 class Report(NamedTuple):

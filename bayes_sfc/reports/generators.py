@@ -36,6 +36,9 @@ __all__ = ["build", "FILES", "lso_evaluation", "pooling_experiment", "prototype_
 
 #: (metrics file, markdown file) written by ``bayes-sfc report``
 FILES = ("generators.json", "generators.md")
+#: the sections ``bayes-sfc report generators --only A,B`` can build alone: EmoDB leave-sentences-out, EmoDB
+#: leave-one-actor-out (new speaker), NUTS against SVI on the whole of EmoDB, the embedded corpus
+SECTIONS = ("lso", "new_speaker", "nuts", "embedded")
 
 
 def _settings(fast: bool) -> dict:
@@ -43,7 +46,7 @@ def _settings(fast: bool) -> dict:
         return {"steps": 400, "take_steps": 300, "take_steps_embedded": 300, "baseline_steps": 400, "num_draws": 60,
                 "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "folds": 2, "folds_embedded": 2}
     return {"steps": 3000, "take_steps": 2000, "take_steps_embedded": 800, "baseline_steps": 3000, "num_draws": 200,
-            "nuts_warmup": 200, "nuts_samples": 200, "nuts_depth": 5, "folds": 4, "folds_embedded": 2}
+            "nuts_warmup": 200, "nuts_samples": 600, "nuts_depth": 8, "folds": 4, "folds_embedded": 2}
 
 
 def _fit_both(fs: FeatureSet, train_utts, *, key, st: dict, prior: str = "hierarchical", baseline: bool = True):
@@ -184,26 +187,40 @@ def build(ctx: ReportContext) -> Report:
     shared_data, seed, fast, progress = ctx.shared_data, ctx.seed, ctx.fast, ctx.progress
 
     configure()
-    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
-    import jax
-
     st = _settings(fast)
+    want = set(SECTIONS if ctx.only is None else ctx.only)
     # one split of the root: NUTS vs SVI on EmoDB, and the take model's prototype coverage (fold i:
     # fold_in of it); compare_on_folds takes the seed itself and splits it per fold
     keys = subkeys(seed, ("emodb_nuts", "prototypes_take"))
-    m: dict = {"settings": st, "seed": seed}
+    m: dict = {"settings": st, "seed": seed, "sections": [x for x in SECTIONS if x in want]}
     cmp = dict(steps=st["steps"], take_steps=st["take_steps"], num_draws=st["num_draws"],
                baseline_steps=st["baseline_steps"], progress=progress)
-    if shared_data is not None and (shared_data / "emodb").is_dir():
+    if shared_data is not None and (shared_data / "emodb").is_dir() and want & {"lso", "new_speaker", "nuts"}:
         fs = extract_features(open_corpus(f"emodb:{shared_data / 'emodb'}"))
-        logger.info("EmoDB leave-sentences-out ...")
-        m["emodb_compare"] = compare_on_folds(fs, sentence_folds(fs, n_folds=st["folds"], seed=0), seed=seed, **cmp)
-        logger.info("EmoDB leave-one-actor-out (new speaker) ...")
-        m["emodb_new_speaker"] = compare_on_folds(fs, actor_splits(fs), seed=seed, new_actor=True, **cmp)
-        logger.info("EmoDB: NUTS and SVI on the full set ...")
-        m["emodb_nuts"] = nuts_vs_svi(fs, key=keys["emodb_nuts"], steps=st["take_steps"],
-                                      num_draws=st["num_draws"], num_warmup=st["nuts_warmup"],
-                                      num_samples=st["nuts_samples"], max_tree_depth=st["nuts_depth"])
+        if "lso" in want:
+            logger.info("EmoDB leave-sentences-out ...")
+            m["emodb_compare"] = compare_on_folds(fs, sentence_folds(fs, n_folds=st["folds"], seed=0), seed=seed,
+                                                  **cmp)
+        if "new_speaker" in want:
+            logger.info("EmoDB leave-one-actor-out (new speaker) ...")
+            m["emodb_new_speaker"] = compare_on_folds(fs, actor_splits(fs), seed=seed, new_actor=True, **cmp)
+        if "nuts" in want:
+            logger.info("EmoDB: NUTS and SVI on the full set ...")
+            m["emodb_nuts"] = nuts_vs_svi(fs, key=keys["emodb_nuts"], steps=st["take_steps"],
+                                          num_draws=st["num_draws"], num_warmup=st["nuts_warmup"],
+                                          num_samples=st["nuts_samples"], max_tree_depth=st["nuts_depth"])
+    if "embedded" in want:
+        _embedded(m, seed=seed, st=st, cmp=cmp, key=keys["prototypes_take"])
+    # the pooling experiment of the ramps-only generators (pooling_experiment) is no longer run by default:
+    # it is about the previous model; the take model's own pooling experiment is still to be written
+    return Report(m, markdown(m), {})
+
+
+def _embedded(m: dict, *, seed: int, st: dict, cmp: dict, key) -> None:
+    """The embedded corpus's section: comparison on sentence folds, prototype coverage, noise recovery."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
     cdir = ensure_corpus(seed=seed)
     fs = extract_features(open_corpus(f"synthetic:{seed}"))
     truth = load_prototypes(cdir)
@@ -212,15 +229,12 @@ def build(ctx: ReportContext) -> Report:
                            **{**cmp, "take_steps": st["take_steps_embedded"]})
     posts = emb.pop("posteriors")
     m["synthetic_compare"] = emb
-    parts = [prototype_coverage_take(fs, truth, p, test, key=jax.random.fold_in(keys["prototypes_take"], i),
+    parts = [prototype_coverage_take(fs, truth, p, test, key=jax.random.fold_in(key, i),
                                      num_draws=st["num_draws"]) for i, (p, test) in enumerate(posts)]
     n = sum(p["n_takes"] for p in parts)
     m["synthetic_prototypes_take"] = {"n_takes": n, **{g: float(sum(p[g] * p["n_takes"] for p in parts) / n)
                                                        for g in ("melody", "rhythm", "energy")}}
     m["synthetic_noise"] = noise_recovery(posts[0][0], NOISE)
-    # the pooling experiment of the ramps-only generators (pooling_experiment) is no longer run by default:
-    # it is about the previous model; the take model's own pooling experiment is still to be written
-    return Report(m, markdown(m), {})
 
 
 def _fmt(x, p=3):
@@ -270,8 +284,10 @@ def _pooling_table(p: dict, where: str) -> list[str]:
 
 def markdown(m: dict) -> str:
     st = m["settings"]
+    secs = m.get("sections", list(SECTIONS))
+    only = "" if set(secs) == set(SECTIONS) else f" --only {','.join(secs)}"
     L = ["# Contour generators: held-out evaluation", "",
-         f"Made by `bayes-sfc report generators --out reports`{' --fast' if st['folds'] == 2 else ''} "
+         f"Made by `bayes-sfc report generators --out reports{only}{' --fast' if st['folds'] == 2 else ''}` "
          f"(seed {m['seed']}; take model SVI {st['take_steps']} steps ({st['take_steps_embedded']} on the embedded "
          f"corpus), ramps-only generators {st['steps']} steps, baseline {st['baseline_steps']} steps, "
          f"{st['num_draws']} posterior draws).",
@@ -279,22 +295,29 @@ def markdown(m: dict) -> str:
          "energy in dB.  Every score is on sentences (or, for the new speaker, an actor) the models were not "
          "fitted on; every predictor is scored on the same values: the held-out expressive takes that have a "
          "neutral take of the same actor and sentence (the input of a conversion).", ""]
+    if only:
+        L += [f"This run holds the sections {', '.join(secs)} only (of {', '.join(SECTIONS)}).", ""]
+    if any(k in m for k in ("emodb_compare", "emodb_new_speaker", "emodb_nuts")):
+        L += ["## EmoDB", ""]
     if "emodb_compare" in m:
         e = m["emodb_compare"]
-        L += [f"## EmoDB, {len(e['folds'])}-fold leave-sentences-out", ""]
+        L += [f"### {len(e['folds'])}-fold leave-sentences-out", ""]
         L += comparison_markdown(e, "Known actors")
         L += ppc_markdown(e)
+    if "emodb_new_speaker" in m:
         L += comparison_markdown(m["emodb_new_speaker"], "New speaker: leave-one-actor-out (no --actor)")
         L += ["(For a new speaker the anchors are per style, over the training actor; the article's baseline "
               "has no network for an actor it never saw.)", ""]
+    if "emodb_nuts" in m:
         L += nuts_markdown(m["emodb_nuts"])
-        if "emodb_pooling" in m:
-            L += _pooling_table(m["emodb_pooling"], "EmoDB, ramps-only generators") + [""]
-    s_ = m["synthetic_compare"]
-    L += [f"## Embedded corpus, {len(s_['folds'])}-fold leave-sentences-out", ""]
-    L += comparison_markdown(s_, "Known actors")
-    L += ppc_markdown(s_)
-    L += prototype_markdown(m["synthetic_prototypes_take"], m["synthetic_noise"])
+    if "emodb_pooling" in m:
+        L += _pooling_table(m["emodb_pooling"], "EmoDB, ramps-only generators") + [""]
+    if "synthetic_compare" in m:
+        s_ = m["synthetic_compare"]
+        L += [f"## Embedded corpus, {len(s_['folds'])}-fold leave-sentences-out", ""]
+        L += comparison_markdown(s_, "Known actors")
+        L += ppc_markdown(s_)
+        L += prototype_markdown(m["synthetic_prototypes_take"], m["synthetic_noise"])
     if "synthetic_pooling" in m:
         L += _pooling_table(m["synthetic_pooling"], "embedded corpus, ramps-only generators") + [""]
     return "\n".join(L) + "\n"

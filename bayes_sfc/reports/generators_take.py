@@ -19,12 +19,12 @@ import time
 import numpy as np
 
 from ..features.featureset import FeatureSet
-from ..inference.take_fit import fit_take
+from ..inference.take_fit import fit_take, predictive_draws
 from ..models.take import SD_NAMES, TakeConfig, derived
 from ..models.take_data import build_take_data, from_model_scale, neutral_reference, paired_input
 from ..models.take_posterior import predict_take
 
-__all__ = ["nuts_vs_svi", "prototype_coverage_take", "noise_recovery", "comparison_markdown", "ppc_markdown",
+__all__ = ["nuts_vs_svi", "svi_nuts_agreement", "interval_agreement", "NUTS_CONFIG", "NUTS_OPTIONS", "prototype_coverage_take", "noise_recovery", "comparison_markdown", "ppc_markdown",
            "nuts_markdown", "prototype_markdown"]
 
 PREDICTORS = (("constant", "constant per (actor, style)"), ("neutral_shift", "neutral + group shift"),
@@ -36,37 +36,79 @@ def _fmt(x, p: int = 3) -> str:
     return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{p}f}"
 
 
+#: NUTS settings of the report: the hidden layer held at the SVI mean, the SVI covariance as a fixed metric,
+#: the log-normal scale prior with centred residual sds (issue 10 notes: the first settings under which NUTS
+#: converged on EmoDB's predicted contours)
+NUTS_CONFIG = TakeConfig(scale_prior="lognormal", sd_centring="residuals")
+NUTS_OPTIONS = {"nuts_hidden": "svi", "nuts_mass": "svi_fixed"}
+
+
+def interval_agreement(reference: np.ndarray, other: np.ndarray, *, level: float = 0.9) -> dict:
+    """How well ``reference``'s central intervals match ``other``'s, per value (columns), draws in rows.
+
+    ``inside``: the share of ``other``'s draws inside ``reference``'s ``level`` interval (``level`` when the
+    two agree), averaged over values, and its 5th percentile over values; ``width_ratio``: mean width of
+    ``reference``'s intervals over ``other``'s.
+    """
+    a = (1.0 - level) / 2
+    lo, hi = np.quantile(reference, [a, 1.0 - a], axis=0)
+    inside = ((other >= lo[None]) & (other <= hi[None])).mean(0)
+    lo_o, hi_o = np.quantile(other, [a, 1.0 - a], axis=0)
+    return {"inside": float(inside.mean()), "inside_q05": float(np.quantile(inside, 0.05)),
+            "width_ratio": float(np.mean(hi - lo) / np.mean(hi_o - lo_o))}
+
+
 def nuts_vs_svi(fs: FeatureSet, *, key, steps: int, num_draws: int, num_warmup: int, num_samples: int,
-                max_tree_depth: int, config=None) -> dict:
-    """Fit the full set by SVI and by NUTS; NUTS convergence, timings, and SVI's intervals vs NUTS's.
+                max_tree_depth: int, config=None, nuts_options=None) -> dict:
+    """Fit the full set by SVI and by NUTS (the same model); NUTS convergence, timings, and SVI's intervals vs NUTS's.
 
     ``interval_agreement``: the share of NUTS's draws of each predicted contour
-    value that fall inside SVI's 90 % interval of it (90 % when the two agree).
+    value (conditional mean) that fall inside SVI's 90 % interval of it (90 % when
+    the two agree); ``predictive_agreement``: the same for the posterior predictive
+    takes (:func:`~bayes_sfc.inference.take_fit.predictive_draws`), with each
+    method's coverage of the real values.  ``config`` and ``nuts_options``
+    default to :data:`NUTS_CONFIG` and :data:`NUTS_OPTIONS`.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
     td = build_take_data(fs)
-    k1, k2 = jax.random.split(key)
-    cfg = config or TakeConfig()
+    k1, k2, k3 = jax.random.split(key, 3)
+    cfg = NUTS_CONFIG if config is None else config
+    opts = NUTS_OPTIONS if nuts_options is None else nuts_options
     t0 = time.perf_counter()
-    _, d_svi = fit_take(td, key=k1, method="svi", steps=steps, num_draws=num_draws, config=cfg)
+    p_svi, d_svi = fit_take(td, key=k1, method="svi", steps=steps, num_draws=num_draws, config=cfg)
     t_svi = time.perf_counter() - t0
     t0 = time.perf_counter()
-    _, d_nuts = fit_take(td, key=k2, method="nuts", num_warmup=num_warmup, num_samples=num_samples,
-                         max_tree_depth=max_tree_depth, config=cfg)
+    p_nuts, d_nuts = fit_take(td, key=k2, method="nuts", num_warmup=num_warmup, num_samples=num_samples,
+                              max_tree_depth=max_tree_depth, config=cfg, steps=steps, **opts)
     t_nuts = time.perf_counter() - t0
-    cs, cn = d_svi["contours"], d_nuts["contours"]
-    lo, hi = np.quantile(cs, [0.05, 0.95], axis=0)
-    inside = ((cn >= lo[None]) & (cn <= hi[None])).mean(0)
-    lo_n, hi_n = np.quantile(cn, [0.05, 0.95], axis=0)
-    width = float(np.mean(hi - lo) / np.mean(hi_n - lo_n))
+    return {"svi_wall_s": t_svi, "nuts_wall_s": t_nuts, "nuts_over_svi": t_nuts / t_svi,
+            **svi_nuts_agreement(p_svi, d_svi, p_nuts, d_nuts, td, key=k3),
+            "config": cfg._asdict(), "nuts_options": dict(opts), "n_takes": int(td.length.size)}
+
+
+def svi_nuts_agreement(p_svi, d_svi: dict, p_nuts, d_nuts: dict, td, *, key) -> dict:
+    """NUTS's convergence figures and SVI's 90 % intervals against NUTS's, of contours and predictive takes."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    cont = interval_agreement(d_svi["contours"], d_nuts["contours"])
+    ks, kn = jax.random.split(key)
+    vs, y, m = predictive_draws(p_svi, td, key=ks)
+    vn, _, _ = predictive_draws(p_nuts, td, key=kn)
+    pred = interval_agreement(vs[:, m], vn[:, m])
+
+    def cover(v):
+        lo, hi = np.quantile(v, [0.05, 0.95], axis=0)
+        return float(np.mean((y[m] >= lo) & (y[m] <= hi)))
+
+    pred.update(svi_covers_real=cover(vs[:, m]), nuts_covers_real=cover(vn[:, m]), n_values=int(m.sum()))
     keep = ("divergences", "mean_steps", "max_steps", "at_max_depth", "rhat_max", "rhat_q99", "ess_bulk_min",
             "ess_bulk_q01", "n_contour_values")
-    return {"svi_wall_s": t_svi, "nuts_wall_s": t_nuts, "nuts_over_svi": t_nuts / t_svi,
-            "nuts": {k: d_nuts[k] for k in keep if k in d_nuts}, "nuts_settings": d_nuts["settings"],
-            "interval_agreement": float(inside.mean()), "interval_agreement_q05": float(np.quantile(inside, 0.05)),
-            "svi_over_nuts_interval_width": width, "n_takes": int(td.length.size)}
+    return {"nuts": {k: d_nuts[k] for k in keep if k in d_nuts}, "nuts_settings": d_nuts["settings"],
+            "interval_agreement": cont["inside"], "interval_agreement_q05": cont["inside_q05"],
+            "svi_over_nuts_interval_width": cont["width_ratio"], "predictive_agreement": pred}
 
 
 def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], *, key, num_draws: int = 200) -> dict:
@@ -171,7 +213,8 @@ def ppc_markdown(r: dict) -> list[str]:
             L.append(f"| {s} | {m} | {_fmt(v['real'])} | {_fmt(v['model'])} | {_fmt(v['ratio'], 2)} | "
                      f"{_fmt(v['inside_90'], 2)} |")
     L += ["", "Diversity of 5 variants (mean pairwise RMS) against the spread of real repeated takes of the training "
-          "sentences:", "", "| group | model | variants | real repeated takes | ratio |", "|---|---|---|---|---|"]
+          "sentences (the take model's variants are repeated takes of one line: they share its line-level part, "
+          "`models/take_repeats.py`; the previous model's are independent draws):", "", "| group | model | variants | real repeated takes | ratio |", "|---|---|---|---|---|"]
     for m, p in r["ppc"].items():
         for g in ("melody", "rhythm", "energy"):
             d = p["diversity"][g]
@@ -192,7 +235,22 @@ def nuts_markdown(n: dict) -> list[str]:
             f"{_fmt(d.get('ess_bulk_min'), 0)} (1st percentile {_fmt(d.get('ess_bulk_q01'), 0)}).", "",
             f"SVI against NUTS: {100 * n['interval_agreement']:.1f} % of NUTS's draws of the predicted contours fall "
             f"inside SVI's 90 % intervals (5th percentile over values {100 * n['interval_agreement_q05']:.1f} %); "
-            f"SVI's intervals are {n['svi_over_nuts_interval_width']:.2f}× as wide as NUTS's.", ""]
+            f"SVI's intervals are {n['svi_over_nuts_interval_width']:.2f}× as wide as NUTS's.", "",
+            *_predictive_lines(n)]
+
+
+def _predictive_lines(n: dict) -> list[str]:
+    p = n.get("predictive_agreement")
+    if not p:
+        return []
+    cfg, opts = n.get("config", {}), n.get("nuts_options", {})
+    return [f"Posterior predictive takes ({p['n_values']} real values): {100 * p['inside']:.1f} % of NUTS's "
+            f"predictive draws fall inside SVI's 90 % predictive intervals (5th percentile over values "
+            f"{100 * p['inside_q05']:.1f} %; target 90 ± 2); SVI's are {p['width_ratio']:.2f}× as wide. The 90 % "
+            f"predictive intervals hold {100 * p['svi_covers_real']:.1f} % (SVI) and {100 * p['nuts_covers_real']:.1f} % "
+            f"(NUTS) of the real training values.", "",
+            f"Model and sampler settings of both fits: {', '.join(f'{k}={v}' for k, v in cfg.items())}; NUTS "
+            f"{', '.join(f'{k}={v}' for k, v in opts.items())}.", ""]
 
 
 def prototype_markdown(p: dict, noise: dict) -> list[str]:

@@ -302,6 +302,7 @@ class ConvertConfig:
     vocoder: str = "psola"
     intensity: float = 1.0
     blend: dict | None = None
+    one_line: bool = True
 
     def check_options(self) -> "ConvertConfig":
         """Seed, vocoder, count, intensity and blend checked; a blend of one style made that style."""
@@ -400,7 +401,7 @@ def draw_variants(model, inp: NeutralInput, cfg: ConvertConfig, given=None) -> l
         neutral = neutral_take_input(inp, model) if _has_take(model) else None
         return sample_variants(model, n, style=cfg.style, actor=cfg.actor, n_variants=cfg.samples, seed=cfg.seed,
                                gv=cfg.gv, process=cfg.process, neutral=neutral, intensity=cfg.intensity,
-                               blend=cfg.blend)
+                               blend=cfg.blend, one_line=cfg.one_line)
     if cfg.method == "given":
         if given is None or given.contours["melody"].shape[0] != n:
             raise InputError(None, f"method 'given' needs a variant of the input's {n} syllables")
@@ -431,6 +432,7 @@ def manifest_head(model, model_path, cfg: ConvertConfig, inp: NeutralInput, *, w
         "generator": ("take model (reads the neutral take)" if take and cfg.method == "bayes"
                       else "ramps-only generators"),
         "process_draws": (bool(cfg.process) and not take) if cfg.method == "bayes" else False,
+        "variants_share_line": bool(cfg.one_line and take and cfg.method == "bayes"),
         "samples": n_variants,
         "model": {"path": None if model_path is None else str(model_path), "features": ModelMeta.of(model).features},
         "input": {"wav": str(wav), "textgrid": str(textgrid), "motion": None if motion is None else str(motion),
@@ -568,7 +570,8 @@ def write_manifest(folder: Path, manifest: dict) -> None:
 def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, seed: int = 0, actor: str | None = None,
             motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
             model_path=None, progress: bool = False, method: str = "bayes", process: bool = True,
-            given=None, vocoder: str = "psola", intensity: float = 1.0, blend=None) -> ConversionResult:
+            given=None, vocoder: str = "psola", intensity: float = 1.0, blend=None,
+            one_line: bool = True) -> ConversionResult:
     # over 60 lines only for its docstring (every public keyword documented); the body is ~30 lines of named steps
     """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
 
@@ -608,6 +611,10 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
     blend : mapping of str to float, optional
         Style -> weight (normalised to sum to 1): a blend at the style level
         of the posterior; ``style`` is then None (or ignored).  Take model only.
+    one_line : bool
+        Take model: the variants are repeated takes of this one line (default:
+        they share its sentence × style effect); False draws it per variant
+        (:func:`~bayes_sfc.synthesis.variants.sample_variants`).
 
     The options (all but the paths, ``model`` and ``given``) form a :class:`ConvertConfig`;
     the steps are :func:`prepare_input`, :func:`draw_variants`, :func:`render_variant`,
@@ -619,7 +626,7 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
     """
     cfg = ConvertConfig(style=style, samples=samples, seed=seed, actor=actor, force=force, inventory=inventory, gv=gv,
                         plot=plot, progress=progress, method=method, process=process, vocoder=vocoder,
-                        intensity=intensity, blend=blend).check_options()
+                        intensity=intensity, blend=blend, one_line=one_line).check_options()
     out = check_output(out, force=force, what="output folder")
     if isinstance(model, (str, Path)):
         model_path = Path(model)

@@ -4,12 +4,18 @@
 variant's acoustic contours (melody, rhythm, energy) are one draw of a whole new
 take from the take model given the neutral input
 (:func:`bayes_sfc.models.take_posterior.predict_take` with ``kind="take"``): one
-posterior draw of the parameters, a fresh sentence × style effect, take-level
-effects (f0 offset, f0 range gain — the model's GV —, tempo, energy offset) and
-a residual path correlated across the three f0 points and along the syllables.
-Nothing is added after the fact: no process draws and no GV equalisation of the
-acoustic groups.  The key of variant ``i`` depends on the style too, so that
-variant 1 of two styles does not share its tempo draw.
+posterior draw of the parameters, take-level effects (f0 offset, f0 range gain —
+the model's GV —, tempo, energy offset) and a residual path correlated across the
+three f0 points and along the syllables.  The variants of one call are repeated
+takes of one line (``one_line=True``, default): they share one draw of the new
+sentence's sentence × style effect (and, for a new speaker, of that speaker's
+deviations and sds) from the line's key ``variant_key(seed, 0, style)``, as an
+actor's repeated takes of a sentence share what is particular to it; each variant
+alone is still a draw of the marginal predictive.  ``one_line=False`` gives each
+variant its own, like takes of different lines.  Nothing is added after the fact:
+no process draws and no GV equalisation of the acoustic groups.  The key of
+variant ``i`` depends on the style too, so that variant 1 of two styles does not
+share its tempo draw.
 
 **Ramps-only generators** (``inputs="ramps"``, the article's mode and the
 previous model, kept for comparison) work as follows; visual groups always do.
@@ -170,7 +176,7 @@ def process_draw(sd: np.ndarray, n_syllables: int, *, key, offset_share: float =
 def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | None = None, n_variants: int = 5,
                     seed: int = 0, gv: bool = True, first: int = 1, process: bool = True,
                     offset_share: float = OFFSET_SHARE, neutral=None, intensity: float = 1.0,
-                    blend=None) -> list[Variant]:
+                    blend=None, one_line: bool = True) -> list[Variant]:
     # over 60 lines: a 37-line docstring; the body (~35 lines) is the per-variant loop over named steps
     """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
 
@@ -197,6 +203,13 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
     blend : mapping of str to float, optional
         Style -> weight (normalised): a blend of styles at the style level of
         the posterior (module docstring "Control"); needs a take model.
+    one_line : bool
+        Take model: the variants are repeated takes of *one* line by one speaker
+        (default): they share the line's sentence × style effect and, for a new
+        speaker, that speaker's deviations, drawn from the line's key
+        ``variant_key(seed, 0, style)``, and differ by their posterior draw, take
+        effects and residual path.  ``False``: each variant draws its own, as if
+        each were a different line like this one (module docstring).
 
     Returns
     -------
@@ -231,7 +244,8 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
         if take is not None:
             d = int(plan["d_take"][j])
             contours, before, tv = _take_contours(take, neutral, actor=actor, style=style, key=k_take, draw=d,
-                                                  intensity=intensity, blend=blend)
+                                                  intensity=intensity, blend=blend,
+                                                  line_key=plan["k_line"] if one_line else None)
         for g, spec in enumerate(post.groups):
             if take is not None and spec.name in TAKE_GROUPS:
                 continue
@@ -349,7 +363,8 @@ def _variant_plan(seed: int, label: str | None, indices: np.ndarray, *, n_gen: i
     Per variant ``i``, ``k = variant_subkeys(seed, i, label)`` (one split of ``variant_key(seed, i, label)``
     into :data:`VARIANT_STREAMS`): ``d = randint(k["draw"], 0, n_gen)``, ``k_pred = k["predict"]``,
     ``k_gv = k["gv"]``, ``k_proc = k["process"]`` and, for the take model, ``k_take = k["take"]`` and
-    ``d_take = randint(k["take_draw"], 0, n_take)``.  One compiled program for all of them (cached
+    ``d_take = randint(k["take_draw"], 0, n_take)``; and the line's key ``k_line = variant_key(seed, 0, label)``
+(shared by all variants of the line).  One compiled program for all of them (cached
     persistently): a fresh process traces and looks up one program instead of a dozen.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
@@ -367,21 +382,29 @@ def _plan_fn(code: int | None, n_gen: int, n_take: int):
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
+    def root(base):
+        return base if code is None else jax.random.fold_in(base, code)
+
     def one(base, i):
         # = variant_subkeys(seed, i, label), traced
-        k = subkeys(jax.random.fold_in(base if code is None else jax.random.fold_in(base, code), i),
-                    VARIANT_STREAMS)
+        k = subkeys(jax.random.fold_in(root(base), i), VARIANT_STREAMS)
         return {"k_pred": k["predict"], "k_gv": k["gv"], "d": jax.random.randint(k["draw"], (), 0, n_gen),
                 "k_proc": k["process"], "k_take": k["take"],
                 "d_take": jax.random.randint(k["take_draw"], (), 0, n_take)}
 
-    return jax.jit(jax.vmap(one, in_axes=(None, 0)))
+    def f(base, idx):
+        # the line's key: variant_key(seed, 0, label) (variants are numbered from 1, so index 0 is the line's)
+        return dict(jax.vmap(one, in_axes=(None, 0))(base, idx), k_line=jax.random.fold_in(root(base), 0))
+
+    return jax.jit(f)
 
 
-def _take_contours(take, neutral, *, actor, style, key, draw: int, intensity: float = 1.0, blend=None):
+def _take_contours(take, neutral, *, actor, style, key, draw: int, intensity: float = 1.0, blend=None,
+                   line_key=None):
     """Acoustic contours of one take-model variant (posterior draw ``draw``): (contours, before_gv, gv_target)."""
     y = from_model_scale(predict_take(take, neutral, actor=actor, style=None if blend else style, key=key,
-                                      kind="take", draw_indices=[draw], intensity=intensity, blend=blend)[0])
+                                      kind="take", draw_indices=[draw], intensity=intensity, blend=blend,
+                                      line_key=line_key)[0])
     contours = {g: y[:, sl] for g, sl in GROUP_SLICES.items()}
     before = {g: v.copy() for g, v in contours.items()}
     tv = {g: np.full(v.shape[1], np.nan) for g, v in contours.items()}
