@@ -652,3 +652,36 @@ def test_generators_markdown_says_which_sections_it_holds():
     assert "--only nuts" in text and "holds the sections nuts only" in text and "Embedded corpus" not in text
     assert "--only" not in markdown({"settings": st, "seed": 0,
                                      "sections": ["lso", "new_speaker", "nuts", "embedded"]})
+
+
+def test_report_only_keeps_the_other_sections_of_the_report_in_the_folder(tmp_path, monkeypatch):
+    """``--only embedded`` over a report with the NUTS section (same seed and settings) keeps that section and
+    says which run made which; with other settings the old sections are dropped."""
+    import bayes_sfc.reports.generators as gr
+    from bayes_sfc.reports import ReportContext
+
+    def embedded(m, **kw):
+        m.update(synthetic_compare={"new": 1}, synthetic_prototypes_take={}, synthetic_noise={})
+
+    monkeypatch.setattr(gr, "_embedded", embedded)
+    monkeypatch.setattr(gr, "markdown", lambda m: "")
+    st = gr._settings(True)
+    old = {"settings": st, "seed": 0, "sections": ["nuts"], "runs": [["nuts"]], "emodb_nuts": {"old": 1},
+           "synthetic_compare": {"old": 1}}
+    (tmp_path / "generators.json").write_text(json.dumps(old))
+    m = gr.build(ReportContext(out=tmp_path, fast=True, only=("embedded",))).metrics
+    assert m["emodb_nuts"] == {"old": 1} and m["synthetic_compare"] == {"new": 1}
+    assert m["sections"] == ["nuts", "embedded"] and m["runs"] == [["nuts"], ["embedded"]]
+    (tmp_path / "generators.json").write_text(json.dumps({**old, "seed": 5}))
+    m = gr.build(ReportContext(out=tmp_path, fast=True, only=("embedded",))).metrics
+    assert "emodb_nuts" not in m and m["sections"] == ["embedded"] and m["runs"] == [["embedded"]]
+
+
+def test_generators_markdown_names_each_run():
+    from bayes_sfc.reports.generators import markdown
+
+    st = {"folds": 4, "take_steps": 2000, "take_steps_embedded": 800, "steps": 3000, "baseline_steps": 3000,
+          "num_draws": 200}
+    text = markdown({"settings": st, "seed": 0, "sections": ["lso", "nuts"], "runs": [["lso"], ["nuts"]]})
+    assert "`bayes-sfc report generators --out reports --only lso` then `bayes-sfc report generators --out " \
+           "reports --only nuts`" in text and "kept the others" in text

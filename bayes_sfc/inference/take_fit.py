@@ -205,7 +205,7 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
     with a uniform prior on ``(0, 1]`` the conditional of ``r`` is an inverse gamma (shape ``n/2 − 1``, scale
     ``Q/2``) truncated at 1, drawn by inverting its CDF (through ``1/r``, a gamma truncated below at 1).
     A cut: ``r`` does not feed back into the other parameters, whose likelihood treats the takes as
-    independent (repeated lines are few; on EmoDB about one take in twenty).  None if ``td`` has no
+    independent (repeated lines are few: 5 of EmoDB's 48 lines, 10 of its 53 expressive takes).  None if ``td`` has no
     repeated line.  Returns float32 (S, 3).
     """
     cb = repeat_contrasts(td)

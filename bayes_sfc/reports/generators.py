@@ -6,8 +6,10 @@ quick smoke run with few steps; the committed report is the full one).
 
 from __future__ import annotations
 
+import json
 import logging
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -39,6 +41,25 @@ FILES = ("generators.json", "generators.md")
 #: the sections ``bayes-sfc report generators --only A,B`` can build alone: EmoDB leave-sentences-out, EmoDB
 #: leave-one-actor-out (new speaker), NUTS against SVI on the whole of EmoDB, the embedded corpus
 SECTIONS = ("lso", "new_speaker", "nuts", "embedded")
+#: the metrics keys of each section
+SECTION_KEYS = {"lso": ("emodb_compare",), "new_speaker": ("emodb_new_speaker",), "nuts": ("emodb_nuts",),
+                "embedded": ("synthetic_compare", "synthetic_prototypes_take", "synthetic_noise")}
+
+
+def _earlier(out, *, seed: int, st: dict, want: set) -> dict:
+    """The sections *not* in ``want`` of the report already in ``out`` (``generators.json``), if it was made
+    with the same seed and settings: ``--only`` rebuilds its sections and keeps the others."""
+    path = out / FILES[0]
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    if old.get("seed") != seed or old.get("settings") != st:
+        return {}
+    keep = {k: old[k] for sec in SECTIONS if sec not in want for k in SECTION_KEYS[sec] if k in old}
+    runs = [r for r in old.get("runs", [old.get("sections", list(SECTIONS))])
+            if any(sec not in want for sec in r)]
+    return {**keep, "runs": [[sec for sec in r if sec not in want] for r in runs]} if keep else {}
 
 
 def _settings(fast: bool) -> dict:
@@ -193,6 +214,10 @@ def build(ctx: ReportContext) -> Report:
     # fold_in of it); compare_on_folds takes the seed itself and splits it per fold
     keys = subkeys(seed, ("emodb_nuts", "prototypes_take"))
     m: dict = {"settings": st, "seed": seed, "sections": [x for x in SECTIONS if x in want]}
+    if ctx.only is not None and ctx.out is not None:
+        m.update(_earlier(Path(ctx.out), seed=seed, st=st, want=want))
+    m["runs"] = m.get("runs", []) + [m["sections"]]
+    m["sections"] = [x for x in SECTIONS if x in want or any(k in m for k in SECTION_KEYS[x])]
     cmp = dict(steps=st["steps"], take_steps=st["take_steps"], num_draws=st["num_draws"],
                baseline_steps=st["baseline_steps"], progress=progress)
     if shared_data is not None and (shared_data / "emodb").is_dir() and want & {"lso", "new_speaker", "nuts"}:
@@ -285,9 +310,13 @@ def _pooling_table(p: dict, where: str) -> list[str]:
 def markdown(m: dict) -> str:
     st = m["settings"]
     secs = m.get("sections", list(SECTIONS))
+    runs = m.get("runs", [secs])
+    fast = " --fast" if st["folds"] == 2 else ""
     only = "" if set(secs) == set(SECTIONS) else f" --only {','.join(secs)}"
+    cmds = " then ".join(f"`bayes-sfc report generators --out reports"
+                         f"{'' if set(r) == set(SECTIONS) else ' --only ' + ','.join(r)}{fast}`" for r in runs)
     L = ["# Contour generators: held-out evaluation", "",
-         f"Made by `bayes-sfc report generators --out reports{only}{' --fast' if st['folds'] == 2 else ''}` "
+         f"Made by {cmds} "
          f"(seed {m['seed']}; take model SVI {st['take_steps']} steps ({st['take_steps_embedded']} on the embedded "
          f"corpus), ramps-only generators {st['steps']} steps, baseline {st['baseline_steps']} steps, "
          f"{st['num_draws']} posterior draws).",
@@ -296,7 +325,10 @@ def markdown(m: dict) -> str:
          "fitted on; every predictor is scored on the same values: the held-out expressive takes that have a "
          "neutral take of the same actor and sentence (the input of a conversion).", ""]
     if only:
-        L += [f"This run holds the sections {', '.join(secs)} only (of {', '.join(SECTIONS)}).", ""]
+        L += [f"This report holds the sections {', '.join(secs)} only (of {', '.join(SECTIONS)}).", ""]
+    if len(runs) > 1:
+        L += ["Each `--only` run rebuilt its sections and kept the others from the report already in the folder "
+              "(same seed and settings).", ""]
     if any(k in m for k in ("emodb_compare", "emodb_new_speaker", "emodb_nuts")):
         L += ["## EmoDB", ""]
     if "emodb_compare" in m:
