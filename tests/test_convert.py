@@ -567,3 +567,15 @@ def test_variant_names_sort_with_many_samples(tiny, tmp_path):
     res = _convert(tiny, tmp_path / "out", samples=10, motion=None, plot=False)
     names = [v["name"] for v in res.manifest["variants"]]
     assert names[0] == "variant_01" and names[-1] == "variant_10" and names == sorted(names)
+
+
+def test_independent_variants_draw_their_own_line_effects(tiny, cli_runs, tmp_path):
+    """By default the variants of one call are repeated takes of one line (the manifest says so);
+    ``--independent-variants`` gives each its own line-level draws, so the same seed gives other contours."""
+    out = tmp_path / "indep"
+    assert main(_cli_args(tiny, out, samples=3, seed=0, extra=("--independent-variants",))) == 0
+    shared = json.loads((cli_runs["a"] / "manifest.json").read_text())
+    indep = json.loads((out / "manifest.json").read_text())
+    assert shared["variants_share_line"] is True and indep["variants_share_line"] is False
+    assert [v["posterior_draw"] for v in shared["variants"]] == [v["posterior_draw"] for v in indep["variants"]]
+    assert shared["variants"][0]["predicted"]["f0_st"] != indep["variants"][0]["predicted"]["f0_st"]

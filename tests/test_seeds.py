@@ -72,7 +72,14 @@ def test_variant_subkeys_depend_on_seed_index_and_style_only():
     many = _variant_plan(4, None, np.arange(1, 7), n_gen=50, n_take=40)
     one = _variant_plan(4, None, np.array([3]), n_gen=50, n_take=40)
     for name, v in one.items():
-        np.testing.assert_array_equal(v[0], many[name][2])
+        if name != "k_line":
+            np.testing.assert_array_equal(v[0], many[name][2])
+    # the line's key (shared by all variants of a call) is variant_key(seed, 0, label), whatever is drawn
+    np.testing.assert_array_equal(one["k_line"], many["k_line"])
+    np.testing.assert_array_equal(one["k_line"], np.asarray(variant_key(4, 0)))
+    joy = _variant_plan(4, "joy", np.array([3]), n_gen=50, n_take=40)
+    np.testing.assert_array_equal(joy["k_line"], np.asarray(variant_key(4, 0, "joy")))
+    assert not np.array_equal(joy["k_line"], one["k_line"])
     np.testing.assert_array_equal(one["k_proc"][0], np.asarray(k["process"]))
     np.testing.assert_array_equal(one["k_take"][0], np.asarray(k["take"]))
     # the plan's keys are the named subkeys, not the same key twice
