@@ -246,7 +246,7 @@ INTENSITY_MAX = 1.5
 def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, style: str | None, key,
                  kind: str = "mean", draw_indices=None, num_draws: int | None = None, intensity: float = 1.0,
                  blend=None, line_key=None) -> np.ndarray:
-    # over 60 lines: a 47-line docstring (every keyword and the units); the body (~35 lines) is checks, the draw plan, and one compiled (or numpy) prediction
+    # over 60 lines: a 51-line docstring (every keyword and the units); the body (~33 lines) is checks, the draw plan, and the prediction (_predict_deviations)
     """Draws (S', n, 5) of an expressive take of ``style`` from the neutral input ``inp``.
 
     Parameters
@@ -299,10 +299,6 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
         weighted means of their styles' means.
     """
     configure()
-    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
-    import jax
-    import jax.numpy as jnp
-
     if kind not in ("mean", "take"):
         raise ValueError(f"kind must be 'mean' or 'take', got {kind!r}")
     w = style_weights(post, style=style, blend=blend)
@@ -328,21 +324,31 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
     n_pad = _pad(n)
     xs = inp.x / post.scale
     bk = _input_bucket(xs, inp.P, n_pad, style=s, actor=a)
-    if len(idx) <= NUMPY_MAX_DRAWS:
-        line_seed = None if line_key is None else np.asarray(line_key)
-        dev = _predict_numpy(post, idx, bk, known, kind, np.asarray(keys), w, intensity, line_seed,
-                             take_shares(post)[idx])[:, :n]
-    else:
-        bk = {k: jnp.asarray(v) for k, v in bk.items()}
-        draws = {k: jnp.asarray(post.draws[k][idx]) for k in SITES}
-        thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in GROUPS]
-        fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind,
-                         line_key is not None)
-        shares = jnp.asarray(take_shares(post)[idx], jnp.float32)
-        dev = np.asarray(fn(draws, thetas, shares, bk, float(known), keys, jnp.asarray(w, jnp.float32),
-                            jnp.float32(intensity), keys[0] if line_key is None else line_key))[:, :n]                   # (S', n, 5), model units
+    dev = _predict_deviations(post, idx, bk, known=known, kind=kind, keys=keys, w=w, intensity=intensity,
+                              line_key=line_key, n_pad=n_pad)[:, :n]               # (S', n, 5), model units
     # back to raw units: y = x̄ + xc + deviation, where x̄ is the neutral mean of each group
     return (_neutral_base(xs)[None] + dev) * post.scale
+
+
+def _predict_deviations(post: TakePosterior, idx, bk: dict, *, known: bool, kind: str, keys, w, intensity: float,
+                        line_key, n_pad: int) -> np.ndarray:
+    """The deviations from the neutral base (S', n_pad, 5) of draws ``idx``: numpy for a few draws (no
+    compilation), one jitted, draw-vectorised program for more (:data:`NUMPY_MAX_DRAWS`)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax.numpy as jnp
+
+    if len(idx) <= NUMPY_MAX_DRAWS:
+        line_seed = None if line_key is None else np.asarray(line_key)
+        return _predict_numpy(post, idx, bk, known, kind, np.asarray(keys), w, intensity, line_seed,
+                              take_shares(post)[idx])
+    bk = {k: jnp.asarray(v) for k, v in bk.items()}
+    draws = {k: jnp.asarray(post.draws[k][idx]) for k in SITES}
+    thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in GROUPS]
+    fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind,
+                     line_key is not None)
+    shares = jnp.asarray(take_shares(post)[idx], jnp.float32)
+    return np.asarray(fn(draws, thetas, shares, bk, float(known), keys, jnp.asarray(w, jnp.float32),
+                         jnp.float32(intensity), keys[0] if line_key is None else line_key))
 
 
 def take_shares(post: TakePosterior) -> np.ndarray:
