@@ -74,3 +74,20 @@ def test_interval_agreement_is_the_nominal_level_for_the_same_distribution_and_l
     assert narrow["inside"] < 0.65 and abs(narrow["width_ratio"] - 0.5) < 0.03
     shifted = interval_agreement(ref + 1.0, rng.standard_normal((4000, 50)))
     assert shifted["inside"] < 0.8 and shifted["inside_q05"] <= shifted["inside"]
+
+
+def test_the_committed_generators_report_renders_again_from_its_json():
+    """``report --only`` re-reads the report in the folder: its JSON (NaN written as null, keys sorted) must give
+    the same markdown rows as the run that wrote it (the rows may come in another order)."""
+    import json
+    from pathlib import Path
+
+    from bayes_sfc.reports.generators import markdown
+
+    root = Path(__file__).resolve().parents[1] / "reports"
+    m = json.loads((root / "generators.json").read_text(encoding="utf-8"))
+    wording = ("This run holds", "This report holds")     # the sentence was reworded after the committed run
+    again = sorted(x for x in markdown(m).splitlines() if not x.startswith(wording))
+    committed = sorted(x for x in (root / "generators.md").read_text(encoding="utf-8").splitlines()
+                       if not x.startswith(wording))
+    assert again == committed

@@ -32,6 +32,11 @@ PREDICTORS = (("constant", "constant per (actor, style)"), ("neutral_shift", "ne
               ("previous", "previous model (ramps only)"), ("take", "take model"))
 
 
+def _num(x) -> float:
+    """A metric as a float: None (JSON's null, written for NaN) is NaN."""
+    return float("nan") if x is None else float(x)
+
+
 def _fmt(x, p: int = 3) -> str:
     return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{p}f}"
 
@@ -180,10 +185,11 @@ def comparison_markdown(r: dict, title: str) -> list[str]:
          "| group | n | " + " | ".join(lbl for _, lbl in names) + " | take / best anchor |",
          "|---|---|" + "---|" * len(names) + "---|"]
     for g, v in sc.items():
-        best = min(v.get(f"rmse_{k}", np.inf) for k in ("constant", "neutral_shift", "baseline_wd1e-2")
-                   if np.isfinite(v.get(f"rmse_{k}", np.nan)))
+        # a report read back from its JSON has null where NaN was written (io.json_text)
+        anchors = [_num(v.get(f"rmse_{k}")) for k in ("constant", "neutral_shift", "baseline_wd1e-2")]
+        best = min((x for x in anchors if np.isfinite(x)), default=float("nan"))
         L.append(f"| {g} | {v['n_values']} | " + " | ".join(_fmt(v.get(f"rmse_{k}")) for k, _ in names)
-                 + f" | {_fmt(v['rmse_take'] / best if best else float('nan'))} |")
+                 + f" | {_fmt(_num(v.get('rmse_take')) / best if best else float('nan'))} |")
     L += ["", "Distributional scores of the predictive takes (CRPS, energy score: lower is better) and interval "
           "coverage of syllable values and of utterance means:", "",
           "| group | model | CRPS | energy score | cov50 | cov90 | utterance cov50 | utterance cov90 |",
