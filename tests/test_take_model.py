@@ -295,18 +295,20 @@ def test_comparison_on_folds_scores_every_predictor_on_the_same_values(tfs):
     assert "take model" in md and "| melody |" in md
 
 
-def test_kalman_whitening_equals_the_dense_cholesky(tfs):
-    """The likelihood's Kalman filter gives the dense Cholesky whitening, log det and gradient."""
+@pytest.mark.parametrize("student", [(), ("rhythm", "melody")])
+def test_kalman_whitening_equals_the_dense_cholesky(tfs, student):
+    """The likelihood's Kalman filter gives the dense Cholesky whitening, log det and gradient (with
+    Student-t weights: per-syllable residual scales)."""
     import jax
     import jax.numpy as jnp
 
     from bayes_sfc.inference.take_fit import take_model_data
     from bayes_sfc.models.take import TakeConfig, dense_marginal_ll, derived, marginal_ll
-    from bayes_sfc.models.take_posterior import SITES
+    from bayes_sfc.models.take_posterior import model_sites
 
     td = build_take_data(take_featureset(n_sentences=3))
     data = take_model_data(td, n_buckets=2)
-    config = TakeConfig(hidden=3)
+    config = TakeConfig(hidden=3, student=student)
     key = jax.random.PRNGKey(4)
     shapes = {"W1": (3, td.P.shape[-1], 3), "b1": (3, 3), "c0": (5,), "g0": (5,), "V0": (5, 3), "tau_raw": (6, 5),
               "ls_mu": (9,), "ls_tau_raw": (2, 9), "ls_eta": (len(td.styles), 9),
@@ -316,7 +318,9 @@ def test_kalman_whitening_equals_the_dense_cholesky(tfs):
     draw["ls_tau_raw"] = jnp.abs(draw["ls_tau_raw"])
     draw["phi_raw"] = jnp.array([0.8, 0.3, 0.6])
     draw["L3"] = jnp.linalg.cholesky(jnp.array([[1.0, 0.8, 0.5], [0.8, 1.0, 0.8], [0.5, 0.8, 1.0]]))
-    assert set(draw) == set(SITES)
+    for i, g in enumerate(student):
+        draw[f"tail_{g}"] = jnp.exp(0.7 * jax.random.normal(jax.random.fold_in(key, 50 + i), (data[f"n_tail_{g}"],)))
+    assert set(draw) == set(model_sites(config))
 
     def dense_ll(p):
         return dense_marginal_ll(p, data, config)
@@ -568,7 +572,7 @@ def test_the_take_share_is_recovered_from_repeated_takes(tfs, fitted, r_true):
     import jax
 
     from bayes_sfc.inference.take_fit import take_share_draws
-    from bayes_sfc.models.take import GROUPS, _group_parts, derived
+    from bayes_sfc.models.take import GROUPS, _group_parts, derived, residual_sd_factor
     from bayes_sfc.models.take_posterior import SITES
     from bayes_sfc.models.take_repeats import repeat_contrasts
 
@@ -582,8 +586,11 @@ def test_the_take_share_is_recovered_from_repeated_takes(tfs, fitted, r_true):
     rng = np.random.default_rng(4)
     Y = td.Y.copy()
     first = {int(t): i for i, t in enumerate(cb["take"])}
+    # a Student-t group's take covariance, without the fit's weights: the t residual's variance (take_fit)
+    f = residual_sd_factor(post.config)
+    cbt = dict(cb, tail_sw=np.stack([np.full(cb["row"].shape, f[d0]) for _, d0, _ in GROUPS], axis=-1))
     for g, (name, d0, Dg) in enumerate(GROUPS):
-        _, _, mf, B, _, _ = _group_parts(g, p, cb, post.config, A, J, xp=np)
+        _, _, mf, B, _, _ = _group_parts(g, p, cbt, post.config, A, J, xp=np)
         c = np.sqrt(r_true) * np.einsum("unm,um->un", np.linalg.cholesky(B), rng.standard_normal(mf.shape))
         U, N = cb["Y"].shape[:2]
         c = c.reshape(U, N, Dg)

@@ -25,6 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="neutral (default): also fit the take model, whose generators read the neutral take "
                         "being converted; ramps: the article's ramps-only generators alone")
     add_number(p, "fit", "--take-hidden", default=8, help="hidden logistic units of the take model (default 8)")
+    p.add_argument("--take-student", default=None, metavar="GROUPS",
+                   help="feature groups (melody, rhythm, energy; comma-separated, or none) whose take-model residual "
+                        "is Student-t (default: those of TakeConfig, rhythm)")
     p.add_argument("--prior", choices=("hierarchical", "independent"), default="hierarchical",
                    help="prior over (actor, style) generators (default hierarchical)")
     p.add_argument("--hold-out", default=None, metavar="S1,S2,...",
@@ -79,11 +82,20 @@ def fit_config(args):
     # lazy: --help imports every command module (cli/main.py); the library loads when the command runs
     from ..inference.fit import FitConfig
     from ..models.generators import GeneratorConfig
-    from ..models.take import TakeConfig
+    from ..models.take import TakeConfig, tail_sites
 
+    take = TakeConfig(hidden=args.take_hidden)
+    if getattr(args, "take_student", None) is not None:
+        names = () if args.take_student.strip() == "none" else tuple(
+            g.strip() for g in args.take_student.split(",") if g.strip())
+        take = take._replace(student=names)
+        try:
+            tail_sites(take)
+        except ValueError as e:
+            raise InputError(None, f"--take-student: {e}") from None
     return FitConfig(method=args.method, steps=args.steps, num_draws=args.draws, num_warmup=args.warmup,
                      num_samples=args.nuts_samples, generator=GeneratorConfig(hidden=args.hidden, prior=args.prior),
-                     inputs=args.inputs, take=TakeConfig(hidden=args.take_hidden))
+                     inputs=args.inputs, take=take)
 
 
 def summary(model) -> str:

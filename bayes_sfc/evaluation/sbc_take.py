@@ -32,7 +32,7 @@ from ..inference.take_fit import N_BUCKETS, _theta_and_contours, contour_rows, c
 from ..io import atomic_write_bytes
 from ..models.take import GROUPS, TakeConfig, derived, n_theta, prior_theta, simulate_bucket, take_model
 from ..models.take_data import TakeData, buckets
-from ..models.take_posterior import SITES
+from ..models.take_posterior import SITES, model_sites
 from ..progress import bar
 from ..seeds import numpy_rng, subkeys
 
@@ -141,6 +141,7 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
             "steps": steps, "num_draws": num_draws, "n_contour_values": n_contour_values, "batch": batch,
             "contours_of": "draw", "keys": "named subkeys", "contour_pick": "real syllables",
             "config": list(config), "shape": [int(td.Y.shape[0]), int(td.Y.shape[1]), A, J, len(td.styles)]}
+    meta = json.loads(json.dumps(meta))       # as the checkpoint gives it back (tuples in the config → lists)
     done = _load_checkpoint(checkpoint, meta) if checkpoint is not None else {}
     resumed = sum(i in done for i in range(n_datasets))
 
@@ -165,7 +166,7 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
                 # the true contour X θ (θ drawn from its prior) is ranked among posterior draws of X θ, not
                 # among conditional means E[X θ | scales, data], which are narrower (the first full run,
                 # stop 6, ranked those: 2308 of 4000 ranks in the lowest bin)
-                thetas, c = _theta_and_contours({k: draws[k] for k in SITES}, data, config,
+                thetas, c = _theta_and_contours({k: draws[k] for k in model_sites(config)}, data, config,
                                                 ks[i]["contours"], of="draw")
                 if pick is None:        # among real syllables: a padded entry is 0 in truth and draws (a tie)
                     real = np.flatnonzero(contour_rows(data))

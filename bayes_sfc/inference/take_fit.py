@@ -18,9 +18,10 @@ import numpy as np
 from scipy.stats import gamma
 
 from ..jaxconfig import configure
-from ..models.take import GROUPS, TakeConfig, _group_parts, derived, simulate_bucket, style_stats_all, take_model
+from ..models.take import (GROUPS, TakeConfig, _group_parts, derived, residual_sd_factor, simulate_bucket,
+                           style_stats_all, tail_sites, take_model)
 from ..models.take_data import TakeData, buckets
-from ..models.take_posterior import SITES, TakePosterior
+from ..models.take_posterior import SITES, TakePosterior, model_sites
 from ..models.take_repeats import repeat_contrasts, share_statistics
 from ..seeds import numpy_rng
 from .nuts import fit_nuts, unconstrained_covariance
@@ -47,8 +48,31 @@ def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
         return {k: (jnp.asarray(v, jnp.float32) if v.dtype.kind == "f" else jnp.asarray(v))
                 for k, v in b.items() if k != "take"}
 
-    return {"buckets": [jb(b) for b in buckets(td, n_buckets=n_buckets)], "n_styles": len(td.styles),
-            "n_actors": len(td.actors), "n_sentences": len(td.sentences)}
+    bks = buckets(td, n_buckets=n_buckets)
+    counts = tail_indices(bks)
+    return {"buckets": [jb(b) for b in bks], "n_styles": len(td.styles), "n_actors": len(td.actors),
+            "n_sentences": len(td.sentences), **counts}
+
+
+def tail_indices(bks: list) -> dict:
+    """Number the observed syllables of every feature group across the buckets (in place).
+
+    Adds ``tail_index_<group>`` (U, N) int32 to each bucket: the syllable's entry in the group's vector of
+    Student-t weights (:func:`~bayes_sfc.models.take.tail_sites`), or the vector's length (a dummy entry
+    of weight 1) where none of the group's outputs is observed.  Returns ``{"n_tail_<group>": count}``.
+    """
+    counts = {}
+    for name, d0, Dg in GROUPS:
+        obs = [np.asarray(b["M"][..., d0:d0 + Dg]).any(-1) & np.asarray(b["row"]) for b in bks]
+        n = int(sum(o.sum() for o in obs))
+        start = 0
+        for b, o in zip(bks, obs):
+            idx = np.full(o.shape, n, np.int32)
+            idx[o] = start + np.arange(int(o.sum()), dtype=np.int32)
+            start += int(o.sum())
+            b[f"tail_index_{name}"] = idx
+        counts[f"n_tail_{name}"] = n
+    return counts
 
 
 def contour_rows(data: dict) -> np.ndarray:
@@ -205,7 +229,9 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
     with a uniform prior on ``(0, 1]`` the conditional of ``r`` is an inverse gamma (shape ``n/2 − 1``, scale
     ``Q/2``) truncated at 1, drawn by inverting its CDF (through ``1/r``, a gamma truncated below at 1).
     A cut: ``r`` does not feed back into the other parameters, whose likelihood treats the takes as
-    independent (repeated lines are few: 5 of EmoDB's 48 lines, 10 of its 53 expressive takes).  None if ``td`` has no
+    independent (repeated lines are few: 5 of EmoDB's 48 lines, 10 of its 53 expressive takes).  A Student-t
+    group's contrasts are taken as Gaussian with the fitted residual variance (:func:`_tail_moments`).  None if
+    ``td`` has no
     repeated line.  Returns float32 (S, 3).
     """
     cb = repeat_contrasts(td)
@@ -217,7 +243,7 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
     out = np.ones((S, len(GROUPS)))
     for i in range(S):
         p = derived({k: np.asarray(draws[k][i], float) for k in SITES}, config, xp=np)
-        Q, n = share_statistics(p, cb, config, A, J)
+        Q, n = share_statistics(p, _tail_moments(cb, draws, config, i), config, A, J)
         for g in range(len(GROUPS)):
             a, b = n[g] / 2.0 - 1.0, Q[g] / 2.0
             u = rng.uniform()
@@ -227,6 +253,24 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
             tail = gamma.sf(1.0, a, scale=1.0 / b)    # P(1/r ≥ 1) under the untruncated conditional
             out[i, g] = 1.0 if tail < 1e-300 else 1.0 / gamma.isf(u * tail, a, scale=1.0 / b)
     return np.clip(out, 1e-6, 1.0).astype(np.float32)
+
+
+def _tail_moments(cb: dict, draws: dict, config: TakeConfig, i: int) -> dict:
+    """The contrasts bucket with a Gaussian stand-in for draw ``i``'s Student-t residuals (``tail_sw``).
+
+    Each t group's residual sd is multiplied by ``√mean(1/λ)`` over the training syllables' weights of
+    the draw, where the draw has them (at fit time): the residual variance the fit gives the training
+    syllables.  Without them, by ``√(ν / (ν − 2))``, the t residual's prior variance
+    (:func:`~bayes_sfc.models.take.residual_sd_factor`), which over-states it where the residuals are
+    lighter-tailed than t(ν).
+    """
+    if not config.student:
+        return cb
+    f = residual_sd_factor(config)
+    for g, (name, d0, _) in enumerate(GROUPS):
+        if f"tail_{name}" in draws:
+            f[d0] = float(np.sqrt(np.mean(1.0 / np.asarray(draws[f"tail_{name}"][i], float))))
+    return dict(cb, tail_sw=np.stack([np.full(cb["row"].shape, f[d0]) for _, d0, _ in GROUPS], axis=-1))
 
 
 def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = TakeConfig(), steps: int = 3000,
@@ -280,12 +324,12 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     if method == "svi":
         res = fit_svi(model, {"data": data}, key=k_fit, steps=steps, lr=lr, num_draws=num_draws, guide=guide,
                       progress=progress)
-        draws = {k: res.draws[k] for k in SITES}
+        draws = {k: res.draws[k] for k in model_sites(config)}
         diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
     elif method == "nuts":
         _check_nuts_options(nuts_hidden, nuts_init, nuts_mass, nuts_precision)
-        draws = _nuts_draws(model, data, key=k_fit, diag=diag, steps=steps, lr=lr, guide=guide, progress=progress,
-                            num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
+        draws = _nuts_draws(model, data, key=k_fit, diag=diag, sites=model_sites(config), steps=steps, lr=lr,
+                            guide=guide, progress=progress, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                             max_tree_depth=max_tree_depth, dense_mass=dense_mass, nuts_init=nuts_init,
                             nuts_hidden=nuts_hidden, nuts_mass=nuts_mass, nuts_precision=nuts_precision,
                             nuts_chains=nuts_chains)
@@ -295,7 +339,13 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     diag["wall_s"] = time.perf_counter() - t0
     if method == "nuts":
         diag.update(contour_convergence(contours, num_chains))
-    all_draws = {k: np.asarray(v, np.float32) for k, v in draws.items()}
+    # the training syllables' Student-t weights served θ's conditional; a posterior keeps what predicts new takes
+    all_draws = {k: np.asarray(v, np.float32) for k, v in draws.items() if k in SITES}
+    if config.student:
+        # posterior-mean precision weight of the training syllables: the outliers are the smallest
+        diag["tail_weight_quantiles"] = {k: [float(q) for q in np.quantile(np.asarray(draws[k]).mean(0),
+                                                                           [0.01, 0.5, 0.99])]
+                                         for k in tail_sites(config)}
     for (name, _, _), th in zip(GROUPS, thetas):
         all_draws[f"theta_{name}"] = np.asarray(th, np.float32)
     share = take_share_draws(draws, td, config, key=jax.random.fold_in(key, TAKE_SHARE_STREAM))
@@ -323,7 +373,7 @@ def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_p
         raise ValueError(f"nuts_precision must be 'float64' or 'float32', got {nuts_precision!r}")
 
 
-def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, guide: str, progress: bool,
+def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int, lr: float, guide: str, progress: bool,
                 num_warmup: int, num_samples: int, num_chains: int, max_tree_depth: int, dense_mass: bool,
                 nuts_init: str, nuts_hidden: str, nuts_mass: str, nuts_precision: str,
                 nuts_chains: str = "vectorized") -> dict:
@@ -338,7 +388,7 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, gu
     from numpyro.handlers import condition
     from numpyro.infer.util import unconstrain_fn
 
-    init, fixed, sampled, nuts_model, k_fit = None, {}, SITES, model, key
+    init, fixed, sampled, nuts_model, k_fit = None, {}, sites, model, key
     if nuts_init == "svi" or nuts_hidden == "svi":
         k_svi, k_fit = jax.random.split(key)
         sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, lr=lr,
@@ -354,7 +404,7 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, gu
     with jax.enable_x64(nuts_precision == "float64"):
         if nuts_hidden == "svi":
             fixed = {k: jnp.asarray(np.mean(sv.draws[k], axis=0, dtype=np.float64)) for k in ("W1", "b1")}
-            sampled = tuple(k for k in SITES if k not in fixed)
+            sampled = tuple(k for k in sites if k not in fixed)
             nuts_model = condition(model, data=fixed)
         if nuts_init == "svi":
             per_chain = [unconstrain_fn(nuts_model, (), {"data": data},
@@ -376,7 +426,7 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, steps: int, lr: float, gu
                 max_steps=int(np.max(st["num_steps"])),
                 at_max_depth=float(np.mean(st["num_steps"] >= 2 ** max_tree_depth - 1)))
     return {k: (np.broadcast_to(np.asarray(fixed[k]), (n_draws,) + fixed[k].shape) if k in fixed else res.draws[k])
-            for k in SITES}
+            for k in sites}
 
 
 def contour_convergence(contours: np.ndarray, num_chains: int) -> dict:

@@ -38,7 +38,7 @@ from .data import GroupSpec, Scaler
 from .generator_types import Dims, GeneratorConfig, z_size
 from .gv import gv_from_arrays, gv_to_arrays
 from .posterior import GeneratorPosterior
-from .take import GROUPS, TakeConfig, n_theta
+from .take import GROUPS, TakeConfig, n_theta, tail_sites
 from .take_posterior import SITES, TakePosterior
 
 __all__ = ["FittedModel", "ModelStoreError", "save_model", "load_model", "KIND"]
@@ -239,8 +239,14 @@ def _load_take(path: Path, checksum: str, tdoc: dict):
     """The take-model posterior, every site checked against the manifest's dimensions."""
     arr = _load_npz(path, checksum)
     draws = {k[len("draw_"):]: v for k, v in arr.items() if k.startswith("draw_")}
-    # models saved before the field existed were fitted with every log-sd non-centred (its default)
-    config = TakeConfig(**{"sd_centring": "none", "scale_prior": "halfnormal", **tdoc["config"]})
+    # fields a model saved before them lacks, at the values it was fitted with (Gaussian residuals, ...)
+    config = TakeConfig(**{"sd_centring": "none", "scale_prior": "halfnormal", "student": (), "student_df": 4.0,
+                           **tdoc["config"]})
+    config = config._replace(student=tuple(config.student))      # JSON gives a list; the config is hashed
+    try:
+        tail_sites(config)
+    except ValueError as e:
+        raise ModelStoreError(path, f"model.json: {e}") from None
     S, A, J = len(tdoc["styles"]), len(tdoc["actors"]), len(tdoc["sentences"])
     missing = [k for k in SITES + tuple(f"theta_{g}" for g, _, _ in GROUPS) if k not in draws]
     if missing or "scale" not in arr or arr["scale"].shape != (5,):

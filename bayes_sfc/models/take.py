@@ -31,7 +31,9 @@ is unvoiced)::
   energy offset, and an f0 range gain ``ρ`` (the take-level range scale: the
   GV of the article, as a distribution inside the model); a residual correlated
   across the three f0 points (3 × 3 correlation, LKJ prior) and along the
-  syllables (AR(1), one coefficient per feature group).  The nine take-level sds
+  syllables (AR(1), one coefficient per feature group); optionally Student-t per
+  feature group (``TakeConfig.student``: a per-syllable precision weight, :func:`tail_sites`),
+  where the residuals are heavy-tailed (EmoDB's rhythm).  The nine take-level sds
   (five residual sds, three offset sds, the range sd) are per (actor, style),
   pooled on the log scale: ``log σ[a, s] = μ + τ_s η[s] + τ_a ε[a, s]``, the
   residual sds optionally parametrised centred (``TakeConfig.sd_centring``, :func:`sd_levels`).
@@ -41,7 +43,7 @@ is unvoiced)::
   of each style are integrated out in closed form (the styles are independent
   given the global level), and the take effects too (they sit in each take's
   covariance).  Inference (NUTS or SVI, :mod:`bayes_sfc.inference.take_fit`) runs
-  on the hidden layer, the global level and the scales only; ``θ_s`` is then drawn
+  on the hidden layer, the global level, the scales (and the Student-t weights) only; ``θ_s`` is then drawn
   from its exact Gaussian conditional (:func:`conditional_theta`).
 
 Everything is vectorised over styles and takes (padded and masked): one compiled
@@ -55,7 +57,7 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "scale_prior", "new_actor_sd", "SD_NAMES",
-           "hidden", "n_theta"]
+           "hidden", "n_theta", "tail_sites", "tail_scales", "residual_sd_factor"]
 
 #: feature group -> (first output, number of outputs)
 GROUPS = (("melody", 0, 3), ("rhythm", 3, 1), ("energy", 4, 1))
@@ -72,6 +74,8 @@ class TakeConfig(NamedTuple):
     inputs: str = "neutral"          # the take model reads the neutral take (the article's mode is "ramps")
     sd_centring: str = "none"        # which log-sd levels are centred (:func:`sd_levels`): "none" or "residuals"
     scale_prior: str = "halfnormal"  # prior of the hierarchy's sds ``tau_raw``, ``ls_tau_raw`` (:func:`scale_prior`)
+    student: tuple = ("rhythm",)     # feature groups whose residual is Student-t (:func:`tail_sites`); () for none
+    student_df: float = 4.0          # its degrees of freedom (fixed; see :data:`STUDENT_DF_NOTE`)
 
 
 #: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
@@ -115,6 +119,75 @@ def scale_prior(config: "TakeConfig", shape):
     if config.scale_prior == "lognormal":
         return dist.LogNormal(float(np.log(0.674)), SCALE_LOG_SD).expand(list(shape)).to_event(len(shape))
     raise ValueError(f"scale_prior must be 'halfnormal' or 'lognormal', got {config.scale_prior!r}")
+
+
+#: Why ν is fixed at 4 by default.  On EmoDB the rhythm residuals (``log(1 + C)`` about a per-style regression
+#: on the neutral take, take-centred, 733 syllables) have an excess kurtosis of 14: a few syllables last 8× or
+#: 0.1× their expected duration.  Profile log likelihoods of a t fit: ν = 3: −65.7, ν = 4: −66.6, ν = 6: −74.8,
+#: ν = 10: −91.5, Gaussian: −185.6 (the maximum at ν ≈ 3.3).  Sampling ν as well couples it to every latent
+#: weight (a funnel for NUTS) for little gain over a value inside the likelihood's flat top.
+STUDENT_DF_NOTE = "nu fixed: EmoDB rhythm residuals, t profile maximum at 3.3, nu = 4 within 1 log unit"
+
+
+def tail_sites(config: "TakeConfig") -> tuple:
+    """Sample sites of the Student-t residuals: ``tail_<group>`` for each group of ``config.student``.
+
+    A Student-t residual is a Gaussian one whose variance is divided, per syllable, by a latent
+    precision weight ``λ ~ Gamma(ν/2, ν/2)`` (the scale-mixture form).  Given the weights the model stays
+    linear-Gaussian, so the output layer and the take effects are still integrated out exactly; the
+    weights of the training syllables (one per observed syllable of the group, shared by its outputs) are
+    sampled with the other sites.  A new take draws fresh weights from their prior: its residual is
+    Student-t.  Only the syllable residual is heavy-tailed; take effects stay Gaussian.
+    """
+    names = [name for name, _, _ in GROUPS]
+    bad = [g for g in config.student if g not in names]
+    if bad or len(set(config.student)) != len(config.student):
+        raise ValueError(f"TakeConfig.student names feature groups ({', '.join(names)}) at most once each, "
+                         f"got {tuple(config.student)!r}")
+    if not (np.isfinite(config.student_df) and config.student_df > 2):
+        # ν > 2: a finite residual variance (utterance variance, the take share's moment match)
+        raise ValueError(f"TakeConfig.student_df must be a number above 2, got {config.student_df!r}")
+    return tuple(f"tail_{g}" for g in config.student)
+
+
+def tail_scales(config: "TakeConfig", shape: tuple, draw_gamma, xp) -> object:
+    """(…, G) residual sd multipliers ``λ^(-1/2)`` of new syllables, ``shape + (G,)`` (1 for Gaussian groups).
+
+    ``draw_gamma(g, shape)`` returns standard Gamma(ν/2) draws for group ``g`` (jax or numpy, ``xp``); it is
+    called only for the Student-t groups, so a Gaussian configuration draws no extra random numbers.
+    """
+    half = 0.5 * config.student_df
+    return xp.stack([(draw_gamma(g, shape) / half) ** -0.5 if name in config.student else xp.ones(shape)
+                     for g, (name, _, _) in enumerate(GROUPS)], axis=-1)
+
+
+def residual_sd_factor(config: "TakeConfig") -> np.ndarray:
+    """(9,) factors from the take-level sds (:data:`SD_NAMES`) to the sds of what they scale.
+
+    A Student-t residual of scale σ has sd ``σ √(ν / (ν − 2))``; every other sd is its own.  What compares
+    with a simulation's noise sd, and what moment-matches the t residual with a Gaussian.
+    """
+    f = np.ones(9)
+    for g, (name, d0, Dg) in enumerate(GROUPS):
+        if name in config.student:
+            f[d0:d0 + Dg] = np.sqrt(config.student_df / (config.student_df - 2.0))
+    return f
+
+
+def _residual_scale(g: int, params: dict, bk: dict, shape: tuple, xp):
+    """(U, N, Dg) per-syllable residual sd multiplier of group ``g`` in one bucket.
+
+    ``bk["tail_sw"]`` (U, N, G): given (new takes, drawn by :func:`tail_scales`); else the training
+    weights ``params["tail_<group>"]`` at the bucket's ``tail_index_<group>`` (the last, dummy entry for an
+    unobserved syllable); else 1.
+    """
+    name = GROUPS[g][0]
+    if "tail_sw" in bk:
+        return xp.broadcast_to(bk["tail_sw"][..., g][..., None], shape)
+    if f"tail_{name}" in params and f"tail_index_{name}" in bk:
+        lam = xp.concatenate([params[f"tail_{name}"], xp.ones(1)])
+        return xp.broadcast_to((lam[bk[f"tail_index_{name}"]] ** -0.5)[..., None], shape)
+    return xp.ones(shape)
 
 
 def n_theta(config: TakeConfig, A: int, J: int) -> int:
@@ -175,8 +248,9 @@ def _ar1(phi, N: int, xp=None):
 class TakeCov(NamedTuple):
     """The covariance of one feature group's values in each take, in structured form.
 
-    ``B = (R(φ) ⊗ Ce) + σ_off² 1 1ᵀ + σ_rng² xc xcᵀ`` (the range term for melody only), restricted to the
-    observed entries ``m``, where ``R(φ)`` is the AR(1) correlation along syllables.  :func:`dense_cov`
+    ``B = S (R(φ) ⊗ Ce) S + σ_off² 1 1ᵀ + σ_rng² xc xcᵀ`` (the range term for melody only), restricted to the
+    observed entries ``m``, where ``R(φ)`` is the AR(1) correlation along syllables and ``S = diag(sw)`` the
+    per-syllable scale of a Student-t residual (:func:`tail_sites`; the identity otherwise).  :func:`dense_cov`
     builds the matrix (for one take's prediction); :func:`whiten` applies ``L⁻¹`` (``B = L Lᵀ``) with a
     Kalman filter along the syllables, never forming ``B``.
     """
@@ -187,6 +261,7 @@ class TakeCov(NamedTuple):
     rng_sd: object    # (U,) f0 range-gain sd (0 for the other groups)
     xc: object        # (U, N, Dg) neutral values about their take mean (the range term's direction)
     m: object         # (U, N, Dg) bool: observed entries
+    sw: object        # (U, N, Dg) residual sd multiplier per syllable (λ^(-1/2) of a Student-t group, else 1)
 
 
 #: added to every observed variance (model units, where residual sds are about 0.4): keeps float32 filters and
@@ -262,7 +337,7 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     else:
         Ce = (s_e ** 2)[..., None]
     cov = TakeCov(Ce=Ce, phi=params["phi"][g], off_sd=sd[:, 5 + g], rng_sd=sd[:, 8] if Dg == 3 else 0.0 * sd[:, 8],
-                  xc=xc, m=m)
+                  xc=xc, m=m, sw=_residual_scale(g, params, bk, xc.shape, xp))
     if dense:
         return Xd, zf, mf, dense_cov(cov, xp=xp), mean.reshape(-1), var.reshape(-1)
     return Xd, zf, mf, cov, mean.reshape(-1), var.reshape(-1), E
@@ -276,6 +351,8 @@ def dense_cov(cov: TakeCov, xp=None):
     U, N, Dg = cov.xc.shape
     R = _ar1(cov.phi, N, xp)
     B = (R[None, :, None, :, None] * cov.Ce[:, None, :, None, :]).reshape(U, N * Dg, N * Dg)
+    swf = cov.sw.reshape(U, N * Dg)
+    B = B * swf[:, :, None] * swf[:, None, :]
     B = B + (cov.off_sd ** 2)[:, None, None]
     xcf = cov.xc.reshape(U, N * Dg)
     B = B + (cov.rng_sd ** 2)[:, None, None] * xcf[:, :, None] * xcf[:, None, :]
@@ -307,14 +384,15 @@ def whiten(cov: TakeCov, cols):
     Q = jnp.zeros((U, K, K)).at[:, :Dg, :Dg].set((1.0 - phi ** 2)[:, None, None] * cov.Ce)
     F = jnp.concatenate([jnp.broadcast_to(phi[:, None], (U, Dg)), jnp.ones((U, 2))], axis=1)   # (U, K)
     Y = cols.reshape(U, N, Dg, C)
-    xs = (jnp.moveaxis(Y, 1, 0), jnp.moveaxis(cov.xc, 1, 0), jnp.moveaxis(cov.m, 1, 0))
+    xs = (jnp.moveaxis(Y, 1, 0), jnp.moveaxis(cov.xc, 1, 0), jnp.moveaxis(cov.m, 1, 0), jnp.moveaxis(cov.sw, 1, 0))
 
     def step(carry, x):
         P, Mx, ld = carry
-        y, xc, m = x                                 # (U, Dg, C), (U, Dg), (U, Dg)
+        y, xc, m, sw = x                             # (U, Dg, C), (U, Dg), (U, Dg), (U, Dg)
         ws = []
         for d in range(Dg):
-            h = jnp.zeros((U, K)).at[:, d].set(1.0).at[:, Dg].set(1.0).at[:, Dg + 1].set(xc[:, d])
+            # the residual state enters scaled by the syllable's sd multiplier (Student-t weights; else 1)
+            h = jnp.zeros((U, K)).at[:, d].set(sw[:, d]).at[:, Dg].set(1.0).at[:, Dg + 1].set(xc[:, d])
             Ph = jnp.einsum("ukl,ul->uk", P, h)
             f = jnp.einsum("uk,uk->u", h, Ph) + JITTER
             v = y[:, d] - jnp.einsum("uk,ukc->uc", h, Mx)
@@ -360,6 +438,9 @@ def simulate_bucket(params: dict, bk: dict, config: TakeConfig, A: int, J: int, 
 
     U, N, _ = bk["Y"].shape
     full = dict(bk, M=jnp.broadcast_to(bk["row"][..., None], bk["M"].shape))
+    if config.student:      # new takes: fresh Student-t weights (no extra draws for a Gaussian model)
+        full["tail_sw"] = tail_scales(config, (U, N), lambda g, sh: jax.random.gamma(
+            jax.random.fold_in(key, 100 + g), 0.5 * config.student_df, sh), jnp)
     ys = []
     for g, (name, d0, Dg) in enumerate(GROUPS):
         Xd, _, _, B, _, _ = _group_parts(g, params, full, config, A, J)
@@ -384,7 +465,8 @@ def _pad_group(cov: TakeCov, cols, C: int):
     Ce = jnp.pad(cov.Ce, ((0, 0), (0, e), (0, e))) + jnp.diag(jnp.array([0.0] * Dg + [1.0] * e))
     cov = TakeCov(Ce=Ce, phi=jnp.broadcast_to(cov.phi, (U,)), off_sd=cov.off_sd,
                   rng_sd=jnp.broadcast_to(cov.rng_sd, (U,)),
-                  xc=jnp.pad(cov.xc, ((0, 0), (0, 0), (0, e))), m=jnp.pad(cov.m, ((0, 0), (0, 0), (0, e))))
+                  xc=jnp.pad(cov.xc, ((0, 0), (0, 0), (0, e))), m=jnp.pad(cov.m, ((0, 0), (0, 0), (0, e))),
+                  sw=jnp.pad(cov.sw, ((0, 0), (0, 0), (0, e)), constant_values=1.0))
     cols = jnp.pad(cols.reshape(U, N, Dg, -1), ((0, 0), (0, 0), (0, e), (0, C - cols.shape[-1])))
     return cov, cols.reshape(U, N * 3, C)
 
@@ -577,6 +659,10 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
     L3 = numpyro.sample("L3", dist.LKJCholesky(3, concentration=2.0))
     params = {"W1": W1, "b1": b1, "c0": c0, "g0": g0, "V0": V0, "tau": tau, "phi": phi, "L3": L3,
               "sd": sd_table(ls_mu, ls_tau, ls_eta, ls_eps, c)}
+    half = 0.5 * config.student_df
+    for site in tail_sites(config):
+        # one precision weight per observed syllable of the group (take_model_data's tail_index_<group>)
+        params[site] = numpyro.sample(site, dist.Gamma(half, half).expand([data[f"n_{site}"]]).to_event(1))
     numpyro.factor("marginal", marginal_ll(params, data, config))
 
 
@@ -591,7 +677,9 @@ def derived(draw: dict, config: TakeConfig, xp=None) -> dict:
             "g0": draw["g0"], "V0": draw["V0"], "tau": tau_scale * draw["tau_raw"],
             "phi": -0.5 + 1.45 * draw["phi_raw"], "L3": draw["L3"],
             "sd": sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], draw["ls_eps"],
-                           _centred(config, xp), xp=xp)}
+                           _centred(config, xp), xp=xp),
+            # the training syllables' Student-t weights, where the draw has them (fit time; not stored)
+            **{k: draw[k] for k in tail_sites(config) if k in draw}}
 
 
 def conditional_theta(draw: dict, data: dict, config: TakeConfig, key):

@@ -36,13 +36,19 @@ import numpy as np
 from ..errors import UnknownStyleError
 from ..jaxconfig import configure
 from ..seeds import numpy_rng, subkeys
-from .take import GROUPS, TakeConfig, _group_parts, derived, new_actor_sd
+from .take import GROUPS, TakeConfig, _group_parts, derived, new_actor_sd, tail_scales, tail_sites
 from .take_data import TakeInput
 
-__all__ = ["TakePosterior", "predict_take", "style_weights", "take_shares", "INTENSITY_MAX", "SITES"]
+__all__ = ["TakePosterior", "predict_take", "style_weights", "take_shares", "INTENSITY_MAX", "SITES", "model_sites"]
 
 #: the sampled sites of :func:`bayes_sfc.models.take.take_model`
 SITES = ("W1", "b1", "c0", "g0", "V0", "tau_raw", "ls_mu", "ls_tau_raw", "ls_eta", "ls_eps", "phi_raw", "L3")
+
+
+def model_sites(config: TakeConfig) -> tuple:
+    """Every sample site of the take model: :data:`SITES` (what a posterior stores) and the training
+    syllables' Student-t weights (:func:`~bayes_sfc.models.take.tail_sites`; used at fit time only)."""
+    return SITES + tail_sites(config)
 
 
 @dataclass
@@ -86,7 +92,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
         # the draw's key: a new actor's sds, the fresh effects (per group g) and the residual path (per g);
         # with ``shared``, the line's key gives the first two and the line's part of the residual (the same for
         # every draw: one line, one speaker; take_repeats)
-        keys = subkeys(key, ("new_actor", "effects", "residual"))
+        keys = subkeys(key, ("new_actor", "effects", "residual") + (("tail",) if config.student else ()))
         line = subkeys(line_key, ("new_actor", "effects", "residual"))
         if shared:
             keys = dict(keys, new_actor=line["new_actor"], effects=line["effects"])
@@ -94,9 +100,13 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
         sd_new = w @ new_actor_sd(draw, config, jax.random.normal(keys["new_actor"], (A, S, 9))[0])
         sd_known = w @ p["sd"][bk["actor"][0]]
         sd = actor_on * sd_known + (1.0 - actor_on) * sd_new
+        base = dict(bk, sd=sd[None])
+        if config.student:     # this take's Student-t weights, drawn afresh (take_model.tail_sites)
+            base["tail_sw"] = tail_scales(config, (1, n_pad), lambda g, sh: jax.random.gamma(
+                jax.random.fold_in(keys["tail"], g), 0.5 * config.student_df, sh), jnp)
         outs = []
         for g, (name, d0, Dg) in enumerate(GROUPS):
-            b = dict(bk, sd=sd[None])
+            b = base
             Xd, _, _, B, mean, var = _group_parts(g, p, b, config, A, J, actor_on=actor_on, sentence_on=0.0)
             th = k * (w @ thetas[g])                                          # style level: blend, intensity
             mu = Xd[0] @ th                                                   # (n·Dg,)
@@ -176,9 +186,14 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
         sd_new = w @ new_actor_sd(draw, post.config, line.standard_normal((A, S, 9))[0], xp=np)
         on = float(known)
         sd = on * (w @ p["sd"][int(bk["actor"][0])]) + (1.0 - on) * sd_new
+        base = dict(bk, sd=sd[None])
+        if post.config.student:     # this take's Student-t weights (take_model.tail_sites)
+            half = 0.5 * post.config.student_df
+            base["tail_sw"] = tail_scales(post.config, (1, bk["P"].shape[1]),
+                                          lambda g, sh: rng.standard_gamma(half, sh), np)
         parts = []
         for g, (name, d0, Dg) in enumerate(GROUPS):
-            Xd, _, _, B, _, var = _group_parts(g, p, dict(bk, sd=sd[None]), post.config, A, J, actor_on=on,
+            Xd, _, _, B, _, var = _group_parts(g, p, base, post.config, A, J, actor_on=on,
                                                sentence_on=0.0, xp=np)
             mu = Xd[0] @ (k * (w @ np.asarray(post.draws[f"theta_{name}"][i], float)))
             if kind == "take":

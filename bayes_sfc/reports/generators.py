@@ -26,6 +26,7 @@ from ..models.baseline import fit_baseline
 from ..models.data import build_data
 from ..models.generators import GeneratorConfig
 from ..models.posterior import predict_mean_std
+from ..models.take import TakeConfig
 from ..seeds import subkeys
 from ..sources import open_corpus
 from ..synthetic import EXTRAPOLATION_SENTENCES, NOISE, ensure_corpus, load_prototypes
@@ -66,11 +67,14 @@ def _earlier(out, *, seed: int, st: dict, want: set) -> dict:
 
 
 def _settings(fast: bool) -> dict:
+    # the take model's residual families are settings too: sections made under other ones do not merge (--only)
+    tc = TakeConfig()
+    model = {"take_student": list(tc.student), "take_student_df": tc.student_df}
     if fast:
         return {"steps": 400, "take_steps": 300, "take_steps_embedded": 300, "baseline_steps": 400, "num_draws": 60,
-                "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "folds": 2, "folds_embedded": 2}
+                "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "folds": 2, "folds_embedded": 2, **model}
     return {"steps": 3000, "take_steps": 2000, "take_steps_embedded": 800, "baseline_steps": 3000, "num_draws": 200,
-            "nuts_warmup": 200, "nuts_samples": 600, "nuts_depth": 8, "folds": 4, "folds_embedded": 2}
+            "nuts_warmup": 200, "nuts_samples": 600, "nuts_depth": 8, "folds": 4, "folds_embedded": 2, **model}
 
 
 def _fit_both(fs: FeatureSet, train_utts, *, key, st: dict, prior: str = "hierarchical", baseline: bool = True):
@@ -310,6 +314,14 @@ def _pooling_table(p: dict, where: str) -> list[str]:
     return L
 
 
+def _residuals(st: dict) -> str:
+    """The take model's residual families, as the report's settings record them (older reports: Gaussian)."""
+    t = st.get("take_student", [])
+    if not t:
+        return "Gaussian take-model residuals"
+    return f"Student-t residuals (ν = {st.get('take_student_df', 4.0):g}) for {', '.join(t)}, Gaussian for the rest"
+
+
 def markdown(m: dict) -> str:
     st = m["settings"]
     secs = m.get("sections", list(SECTIONS))
@@ -321,7 +333,7 @@ def markdown(m: dict) -> str:
     L = ["# Contour generators: held-out evaluation", "",
          f"Made by {cmds} "
          f"(seed {m['seed']}; take model SVI {st['take_steps']} steps ({st['take_steps_embedded']} on the embedded "
-         f"corpus), ramps-only generators {st['steps']} steps, baseline {st['baseline_steps']} steps, "
+         f"corpus), {_residuals(st)}, ramps-only generators {st['steps']} steps, baseline {st['baseline_steps']} steps, "
          f"{st['num_draws']} posterior draws).",
          "Units: melody in semitones re the actor's register (over measured points only), rhythm in C, "
          "energy in dB.  Every score is on sentences (or, for the new speaker, an actor) the models were not "

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..features.featureset import FeatureSet
 from ..inference.take_fit import fit_take, predictive_draws
-from ..models.take import SD_NAMES, TakeConfig, derived
+from ..models.take import SD_NAMES, TakeConfig, derived, residual_sd_factor
 from ..models.take_data import build_take_data, from_model_scale, neutral_reference, paired_input
 from ..models.take_posterior import predict_take
 
@@ -44,7 +44,10 @@ def _fmt(x, p: int = 3) -> str:
 #: NUTS settings of the report: the hidden layer held at the SVI mean, the SVI covariance as a fixed metric,
 #: the log-normal scale prior with centred residual sds (issue 10 notes: the first settings under which NUTS
 #: converged on EmoDB's predicted contours)
-NUTS_CONFIG = TakeConfig(scale_prior="lognormal", sd_centring="residuals")
+#: Gaussian residuals: NUTS converged under these settings before the Student-t rhythm residual became the
+#: default; with it NUTS also samples one weight per training syllable (733 more dimensions on EmoDB), not
+#: measured yet.
+NUTS_CONFIG = TakeConfig(scale_prior="lognormal", sd_centring="residuals", student=())
 NUTS_OPTIONS = {"nuts_hidden": "svi", "nuts_mass": "svi_fixed"}
 
 
@@ -165,7 +168,7 @@ def noise_recovery(post, noise: dict) -> dict:
                    for i in range(post.num_draws)])                       # (S, A, S_styles, 9)
     units = np.array([post.scale[0]] * 3 + [post.scale[3], post.scale[4], post.scale[0], post.scale[3],
                                               post.scale[4], 1.0])
-    sd = sd * units
+    sd = sd * units * residual_sd_factor(post.config)        # a Student-t residual's scale → its sd
     med = np.median(sd, axis=(1, 2))
     q = {n: [float(np.quantile(med[:, j], 0.05)), float(np.median(med[:, j])), float(np.quantile(med[:, j], 0.95))]
          for j, n in enumerate(SD_NAMES)}

@@ -1,0 +1,163 @@
+"""Student-t residuals of the take model (TakeConfig.student): weights, likelihood, fit, prediction, store."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from test_take_model import take_featureset  # noqa: E402
+
+from bayes_sfc.models.take import GROUPS, TakeConfig, tail_scales, tail_sites  # noqa: E402
+from bayes_sfc.models.take_data import build_take_data  # noqa: E402
+
+
+def test_tail_sites_name_known_groups_once():
+    assert tail_sites(TakeConfig()) == ()
+    assert tail_sites(TakeConfig(student=("rhythm", "melody"))) == ("tail_rhythm", "tail_melody")
+    with pytest.raises(ValueError, match="feature groups"):
+        tail_sites(TakeConfig(student=("tempo",)))
+    with pytest.raises(ValueError, match="at most once"):
+        tail_sites(TakeConfig(student=("rhythm", "rhythm")))
+    with pytest.raises(ValueError, match="student_df"):
+        tail_sites(TakeConfig(student=("rhythm",), student_df=2.0))
+
+
+def test_tail_scales_draw_only_for_student_groups():
+    calls = []
+
+    def gamma(g, shape):
+        calls.append(g)
+        return np.full(shape, 8.0)          # λ = 8 / (ν/2) = 4 → sd multiplier 1/2
+
+    sw = tail_scales(TakeConfig(student=("rhythm",), student_df=4.0), (2, 3), gamma, np)
+    assert sw.shape == (2, 3, len(GROUPS)) and calls == [1]
+    assert np.allclose(sw[..., 1], 0.5) and np.allclose(sw[..., [0, 2]], 1.0)
+
+
+def test_residual_sd_factor_is_the_t_residuals_sd_per_unit_scale():
+    from bayes_sfc.models.take import SD_NAMES, residual_sd_factor
+
+    f = residual_sd_factor(TakeConfig(student=("melody",), student_df=6.0))
+    assert np.allclose(f[:3], np.sqrt(1.5)) and np.allclose(f[3:], 1.0) and len(f) == len(SD_NAMES)
+    rng = np.random.default_rng(0)
+    t = rng.standard_t(6.0, 400_000)
+    assert np.std(t) == pytest.approx(f[0], rel=0.01)
+
+
+def test_tail_indices_number_each_observed_syllable_once():
+    from bayes_sfc.inference.take_fit import take_model_data
+
+    td = build_take_data(take_featureset(n_sentences=4))
+    data = take_model_data(td, n_buckets=2)
+    for name, d0, Dg in GROUPS:
+        n = data[f"n_tail_{name}"]
+        seen = []
+        for bk in data["buckets"]:
+            idx = np.asarray(bk[f"tail_index_{name}"])
+            obs = np.asarray(bk["M"])[..., d0:d0 + Dg].any(-1) & np.asarray(bk["row"])
+            assert np.all(idx[~obs] == n)                     # the dummy entry (weight 1)
+            seen.extend(idx[obs].tolist())
+        assert sorted(seen) == list(range(n))
+
+
+def test_a_small_weight_inflates_only_its_syllables_residual_variance():
+    import jax.numpy as jnp
+
+    from bayes_sfc.inference.take_fit import take_model_data
+    from bayes_sfc.models.take import _group_parts
+
+    td = build_take_data(take_featureset(n_sentences=2))
+    data = take_model_data(td, n_buckets=1)
+    bk = data["buckets"][0]
+    A, J, S = data["n_actors"], data["n_sentences"], data["n_styles"]
+    H = 2
+    sd = jnp.full((A, S, 9), 0.3).at[..., 3].set(0.5)
+    params = {"W1": jnp.zeros((3, td.P.shape[-1], H)), "b1": jnp.zeros((3, H)), "c0": jnp.zeros(5),
+              "g0": jnp.zeros(5), "V0": jnp.zeros((5, H)), "tau": jnp.ones((6, 5)), "phi": jnp.array([0.5, 0.4, 0.3]),
+              "L3": jnp.eye(3), "sd": sd}
+    cfg = TakeConfig(hidden=H, student=("rhythm",))
+    n = data["n_tail_rhythm"]
+    lam = jnp.ones(n).at[0].set(0.25)                         # the first observed syllable: variance × 4
+    _, _, m, B1, _, _ = _group_parts(1, {**params, "tail_rhythm": jnp.ones(n)}, bk, cfg, A, J)
+    B4 = _group_parts(1, {**params, "tail_rhythm": lam}, bk, cfg, A, J)[3]
+    u, i = np.argwhere(np.asarray(bk["tail_index_rhythm"]) == 0)[0]
+    d = np.asarray(B4 - B1)[u]
+    assert d[i, i] == pytest.approx(3 * 0.5 ** 2, rel=1e-4)       # residual variance 0.25 → 1.0
+    # its covariances with the take's other observed syllables scale by 2 (one sd factor; the take offset's
+    # 0.3² stays); the other takes are untouched
+    R1 = np.asarray(B1)[u]
+    off = [k for k in np.flatnonzero(np.asarray(m)[u]) if k != i]
+    assert len(off) > 2
+    assert np.allclose(np.asarray(B4)[u][i, off] - 0.3 ** 2, 2 * (R1[i, off] - 0.3 ** 2), atol=1e-5)
+    others = [k for k in range(B1.shape[0]) if k != u]
+    assert np.allclose(np.asarray(B4)[others], np.asarray(B1)[others])
+
+
+def _with_rhythm_outliers(fs, *, share: float, size: float, seed: int):
+    """The feature set with ``share`` of the expressive syllables' ``log(1 + C)`` shifted by ±``size``."""
+    rng = np.random.default_rng(seed)
+    C = fs.arrays["C"].copy()
+    expressive = np.array([fs.utterances[k]["style"] != "neutral" for k in fs.arrays["utt"]])
+    hit = expressive & (rng.random(C.size) < share)
+    C[hit] = np.expm1(np.log1p(C[hit]) + size * rng.choice([-1.0, 1.0], hit.sum()))
+    return type(fs)(arrays={**fs.arrays, "C": C}, utterances=fs.utterances, meta=fs.meta), int(hit.sum())
+
+
+def test_student_rhythm_is_robust_to_outlying_syllables(tmp_path):
+    """With 5 % of the rhythm values 12 sd off, the Gaussian residual sd inflates; the Student-t one stays near
+    the simulation's 0.05 (log(1 + C)), and its predictive takes carry heavy-tailed rhythm."""
+    import jax
+
+    from bayes_sfc.inference.take_fit import fit_take
+    from bayes_sfc.io import sha256_file
+    from bayes_sfc.models.store import ModelStoreError, _load_take, _npz_bytes
+    from bayes_sfc.models.take import derived
+    from bayes_sfc.models.take_data import neutral_reference, paired_input
+    from bayes_sfc.models.take_posterior import SITES, predict_take
+
+    fs, n_hit = _with_rhythm_outliers(take_featureset(n_sentences=6), share=0.05, size=0.6, seed=1)
+    assert n_hit > 5
+    td = build_take_data(fs)
+    sds = {}
+    posts = {}
+    for name, cfg in (("gauss", TakeConfig(hidden=2)), ("student", TakeConfig(hidden=2, student=("rhythm",)))):
+        post, diag = fit_take(td, key=jax.random.PRNGKey(0), config=cfg, steps=800, num_draws=100)
+        sd = np.stack([derived({k: np.asarray(post.draws[k][i], float) for k in SITES}, cfg, xp=np)["sd"]
+                       for i in range(post.num_draws)])
+        sds[name] = float(np.median(sd[..., 3])) * td.scale[3]
+        posts[name] = post
+        assert not any(k.startswith("tail_") for k in post.draws)        # fit-time only, not stored
+    assert "tail_rhythm" in diag["tail_weight_quantiles"]
+    q01, q50, _ = diag["tail_weight_quantiles"]["tail_rhythm"]
+    assert q01 < 0.5 < q50                                               # the outliers get small weights
+    assert sds["student"] < 0.6 * sds["gauss"], sds
+    assert abs(sds["student"] - 0.05) < abs(sds["gauss"] - 0.05), sds
+
+    # the store keeps the configuration (a JSON list back to a tuple) and the predictions' bytes
+    post = posts["student"]
+    p = tmp_path / "take.npz"
+    p.write_bytes(_npz_bytes({**{f"draw_{k}": v for k, v in post.draws.items()}, "scale": post.scale}))
+    doc = {"config": {**post.config._asdict(), "student": list(post.config.student)}, "actors": list(post.actors),
+           "styles": list(post.styles), "sentences": list(post.sentences), "neutral_style": "neutral", "inference": {}}
+    back = _load_take(p, sha256_file(p), doc)
+    assert back.config == post.config
+    k = next(i for i, u in enumerate(fs.utterances) if u["style"] != "neutral")
+    inp, _ = paired_input(fs, k, neutral_reference(fs))
+    args = dict(actor="a", style="happy", key=jax.random.PRNGKey(3), kind="take", num_draws=20)
+    assert np.array_equal(predict_take(post, inp, **args), predict_take(back, inp, **args))
+    with pytest.raises(ModelStoreError, match="feature groups"):
+        _load_take(p, sha256_file(p), {**doc, "config": {**doc["config"], "student": ["tempo"]}})
+
+    # new takes: the Student-t model's rhythm has heavier tails than the Gaussian model's (same draws count)
+    def kurtosis(post):
+        v = predict_take(post, inp, actor="a", style="happy", key=jax.random.PRNGKey(5), kind="take",
+                         num_draws=300)[..., 3]
+        r = v - v.mean(0)
+        return float((r ** 4).mean() / (r ** 2).mean() ** 2)
+
+    assert kurtosis(posts["student"]) > kurtosis(posts["gauss"]) + 1.0
