@@ -161,3 +161,24 @@ def test_student_rhythm_is_robust_to_outlying_syllables(tmp_path):
         return float((r ** 4).mean() / (r ** 2).mean() ** 2)
 
     assert kurtosis(posts["student"]) > kurtosis(posts["gauss"]) + 1.0
+
+
+@pytest.mark.parametrize("value, want", [("none", ()), ("rhythm, melody", ("rhythm", "melody")), (None, None)])
+def test_fit_take_student_option(value, want):
+    import argparse
+
+    from bayes_sfc.cli.fit import add_arguments, fit_config
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    args = p.parse_args(["features", "--out", "m"] + ([] if value is None else ["--take-student", value]))
+    assert fit_config(args).take.student == (TakeConfig().student if want is None else want)
+
+
+def test_fit_refuses_an_unknown_student_group_in_one_line(tmp_path, capsys):
+    from bayes_sfc.cli.main import main
+
+    rc = main(["fit", str(tmp_path / "no_features"), "--out", str(tmp_path / "m"), "--take-student", "tempo"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--take-student" in err[0] and "tempo" in err[0], err
+    assert not (tmp_path / "m").exists()

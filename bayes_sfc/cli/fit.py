@@ -44,6 +44,7 @@ def run(args) -> int:
     from ..io import check_output
     from ..models.store import save_model
 
+    config = fit_config(args)            # options first: a bad one costs no loading
     out = check_output(args.out, force=args.force)
     fs = load_features(args.features)
     utterances = None
@@ -66,7 +67,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
-        model = fit_model(fs, seed=args.seed, fit=fit_config(args), progress=not args.quiet,
+        model = fit_model(fs, seed=args.seed, fit=config, progress=not args.quiet,
                           features_path=Path(args.features).resolve(), utterances=utterances)
     save_model(model, out, force=args.force)
     print(summary(model))

@@ -299,7 +299,7 @@ def _fit_take(fs, utterances, *, key, method, config, steps, num_draws, num_warm
                           num_draws=num_draws, num_warmup=num_warmup, num_samples=num_samples,
                           progress=progress, neutral_style=fs.neutral_style)
     meta["take"] = {"fitted": True, "n_takes": int(td.length.size), "dropped_no_neutral": list(td.dropped),
-                    "final_loss": float(np.mean(diag["losses"][-100:])) if "losses" in diag else None}
+                    "final_loss": float(np.nanmean(diag["losses"][-100:])) if "losses" in diag else None}
     if method == "nuts" and (diag.get("divergences", 0) or diag.get("rhat_max", 1.0) > 1.01):
         warnings.warn(f"take model NUTS: {diag.get('divergences')} divergences, worst contour r-hat "
                       f"{diag.get('rhat_max', float('nan')):.3f}", DiagnosticsWarning, stacklevel=3)

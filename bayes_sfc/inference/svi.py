@@ -59,7 +59,7 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     chunk = min(200, max(1, steps))
 
     def body(st, _):
-        return svi.update(st, **model_kwargs)
+        return _guarded_update(svi, st, model_kwargs)
 
     t0 = time.perf_counter()
     state = jax.jit(lambda k: svi.init(k, **model_kwargs))(k_init)
@@ -72,9 +72,11 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     bar = None
     if progress:
         bar = _bar(total=n_chunks * chunk, desc="SVI", unit="step")
+    skipped = 0
     for c in range(n_chunks):
-        state, ls = run_chunk(state)
+        state, (ls, ok) = run_chunk(state)
         losses[c * chunk:(c + 1) * chunk] = np.asarray(ls)
+        skipped += int(np.sum(~np.asarray(ok)))
         if bar is not None:
             bar.update(chunk)
             bar.set_postfix(loss=f"{np.mean(losses[c * chunk:(c + 1) * chunk]):.1f}")
@@ -86,7 +88,30 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     run_s = time.perf_counter() - t1
     return SVIResult(draws=draws, losses=losses, compile_s=compile_s, run_s=run_s,
                      settings={"method": "svi", "steps": steps, "lr": lr, "num_draws": num_draws,
-                               "guide": guide, "init_scale": init_scale})
+                               "guide": guide, "init_scale": init_scale,
+                               "skipped_steps": skipped})
+
+
+def _guarded_update(svi, state, kwargs: dict):
+    """One SVI step, skipped where its loss or new parameters are not finite: ``(state, (loss, ok))``.
+
+    A guide draw far in a tail can overflow the take model's float32 Kalman filter (EmoDB, one actor in
+    training, Student-t rhythm weights: one fold's guide turned NaN and every later step with it).  A
+    skipped step keeps the parameters and the optimiser state but advances the random key, so the next
+    step draws anew.  Where every step is finite this is ``svi.update`` exactly (the same bytes).  Like
+    numpyro's ``SVI.stable_update``, but it says which steps it skipped.
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+    import jax.numpy as jnp
+
+    new, loss = svi.update(state, **kwargs)
+    ok = jnp.isfinite(loss)
+    for leaf in jax.tree_util.tree_leaves(new.optim_state):
+        if jnp.issubdtype(jnp.asarray(leaf).dtype, jnp.floating):
+            ok = ok & jnp.all(jnp.isfinite(leaf))
+    kept = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new.optim_state, state.optim_state)
+    return new._replace(optim_state=kept), (loss, ok)
 
 
 def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: float = 0.01, num_draws: int = 100,
@@ -121,7 +146,7 @@ def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: 
     chunk = min(200, max(1, steps))
 
     def body(st, b):
-        return jax.vmap(lambda s, bb: svi.update(s, **make_kwargs(bb)))(st, b)
+        return jax.vmap(lambda s, bb: _guarded_update(svi, s, make_kwargs(bb))[0])(st, b)   # as in fit_svi
 
     run_chunk = jax.jit(lambda st, b: jax.lax.scan(lambda s, _: body(s, b), st, None, length=chunk))
     for _ in range(int(np.ceil(steps / chunk))):
