@@ -17,7 +17,8 @@ from bayes_sfc.models.take_data import build_take_data  # noqa: E402
 
 
 def test_tail_sites_name_known_groups_once():
-    assert tail_sites(TakeConfig()) == ()
+    assert tail_sites(TakeConfig()) == ("tail_rhythm",)         # the default: EmoDB's rhythm is heavy-tailed
+    assert tail_sites(TakeConfig(student=())) == ()
     assert tail_sites(TakeConfig(student=("rhythm", "melody"))) == ("tail_rhythm", "tail_melody")
     with pytest.raises(ValueError, match="feature groups"):
         tail_sites(TakeConfig(student=("tempo",)))
@@ -125,15 +126,18 @@ def test_student_rhythm_is_robust_to_outlying_syllables(tmp_path):
     td = build_take_data(fs)
     sds = {}
     posts = {}
-    for name, cfg in (("gauss", TakeConfig(hidden=2)), ("student", TakeConfig(hidden=2, student=("rhythm",)))):
+    for name, cfg in (("gauss", TakeConfig(hidden=2, student=())),
+                      ("student", TakeConfig(hidden=2, student=("rhythm",)))):
         post, diag = fit_take(td, key=jax.random.PRNGKey(0), config=cfg, steps=800, num_draws=100)
         sd = np.stack([derived({k: np.asarray(post.draws[k][i], float) for k in SITES}, cfg, xp=np)["sd"]
                        for i in range(post.num_draws)])
         sds[name] = float(np.median(sd[..., 3])) * td.scale[3]
         posts[name] = post
         assert not any(k.startswith("tail_") for k in post.draws)        # fit-time only, not stored
-    assert "tail_rhythm" in diag["tail_weight_quantiles"]
-    q01, q50, _ = diag["tail_weight_quantiles"]["tail_rhythm"]
+        if cfg.student:
+            q01, q50, _ = diag["tail_weight_quantiles"]["tail_rhythm"]
+        else:
+            assert "tail_weight_quantiles" not in diag
     assert q01 < 0.5 < q50                                               # the outliers get small weights
     assert sds["student"] < 0.6 * sds["gauss"], sds
     assert abs(sds["student"] - 0.05) < abs(sds["gauss"] - 0.05), sds
