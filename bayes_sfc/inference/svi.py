@@ -95,8 +95,10 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
 def _guarded_update(svi, state, kwargs: dict):
     """One SVI step, skipped where its loss or new parameters are not finite: ``(state, (loss, ok))``.
 
-    A guide draw far in a tail can overflow the take model's float32 Kalman filter (EmoDB, one actor in
-    training, Student-t rhythm weights: one fold's guide turned NaN and every later step with it).  A
+    With Student-t rhythm weights, EmoDB with one actor in training gave a non-finite loss at 26 of 2000
+    steps (the source not found: the weights clipped to [1e-3, 1e2] changed nothing; a Joseph-form Kalman
+    update ran clean but only by another rounding path, at 3× the gradient's cost), and with ``update``
+    the guide turned NaN there and stayed so.  A
     skipped step keeps the parameters and the optimiser state but advances the random key, so the next
     step draws anew.  Where every step is finite this is ``svi.update`` exactly (the same bytes).  Like
     numpyro's ``SVI.stable_update``, but it says which steps it skipped.

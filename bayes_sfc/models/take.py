@@ -400,11 +400,7 @@ def whiten(cov: TakeCov, cols):
             ws.append(jnp.where(md[:, None], v * jax.lax.rsqrt(f)[:, None], 0.0))
             gain = jnp.where(md[:, None], Ph / f[:, None], 0.0)
             Mx = Mx + gain[:, :, None] * v[:, None, :]
-            # Joseph form, (I − g hᵀ) P (I − g hᵀ)ᵀ + g JITTER gᵀ: the same P as P − g (Ph)ᵀ in exact arithmetic,
-            # but positive semi-definite to rounding.  The short form cancels catastrophically in float32
-            # where a Student-t weight makes a syllable's residual sd large (sw ≫ 1), and P went negative
-            I_gh = jnp.eye(K)[None] - gain[:, :, None] * h[:, None, :]
-            P = jnp.einsum("ukl,ulm,unm->ukn", I_gh, P, I_gh) + JITTER * gain[:, :, None] * gain[:, None, :]
+            P = P - gain[:, :, None] * Ph[:, None, :]
             P = 0.5 * (P + jnp.swapaxes(P, 1, 2))
             ld = ld + jnp.where(md, jnp.log(f), 0.0)
         Mx = F[:, :, None] * Mx
