@@ -38,6 +38,9 @@ def test_tail_scales_draw_only_for_student_groups():
     sw = tail_scales(TakeConfig(student=("rhythm",), student_df=4.0), (2, 3), gamma, np)
     assert sw.shape == (2, 3, len(GROUPS)) and calls == [1]
     assert np.allclose(sw[..., 1], 0.5) and np.allclose(sw[..., [0, 2]], 1.0)
+    # a far-tail weight is raised to NEW_WEIGHT_MIN (sd at most 10× the scale)
+    tiny = tail_scales(TakeConfig(student=("rhythm",)), (4,), lambda g, sh: np.full(sh, 1e-12), np)
+    assert np.allclose(tiny[..., 1], 10.0)
 
 
 def test_residual_sd_factor_is_the_t_residuals_sd_per_unit_scale():

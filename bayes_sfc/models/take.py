@@ -150,15 +150,22 @@ def tail_sites(config: "TakeConfig") -> tuple:
     return tuple(f"tail_{g}" for g in config.student)
 
 
+#: smallest weight a new syllable draws (its residual sd at most 10× the scale): Gamma(2, 2) puts 2e-4 of its
+#: mass below.  Unclipped, a weight of ~1e-8 made a new speaker's take covariance numerically singular (its
+#: Cholesky factor failed in the EmoDB leave-one-actor-out run).
+NEW_WEIGHT_MIN = 1e-2
+
+
 def tail_scales(config: "TakeConfig", shape: tuple, draw_gamma, xp) -> object:
     """(…, G) residual sd multipliers ``λ^(-1/2)`` of new syllables, ``shape + (G,)`` (1 for Gaussian groups).
 
     ``draw_gamma(g, shape)`` returns standard Gamma(ν/2) draws for group ``g`` (jax or numpy, ``xp``); it is
-    called only for the Student-t groups, so a Gaussian configuration draws no extra random numbers.
+    called only for the Student-t groups, so a Gaussian configuration draws no extra random numbers.  Weights
+    below :data:`NEW_WEIGHT_MIN` are raised to it.
     """
     half = 0.5 * config.student_df
-    return xp.stack([(draw_gamma(g, shape) / half) ** -0.5 if name in config.student else xp.ones(shape)
-                     for g, (name, _, _) in enumerate(GROUPS)], axis=-1)
+    return xp.stack([xp.maximum(draw_gamma(g, shape) / half, NEW_WEIGHT_MIN) ** -0.5 if name in config.student
+                     else xp.ones(shape) for g, (name, _, _) in enumerate(GROUPS)], axis=-1)
 
 
 def residual_sd_factor(config: "TakeConfig") -> np.ndarray:
