@@ -148,7 +148,7 @@ def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: 
     chunk = min(200, max(1, steps))
 
     def body(st, b):
-        return jax.vmap(lambda s, bb: _guarded_update(svi, s, make_kwargs(bb))[0])(st, b)   # as in fit_svi
+        return jax.vmap(lambda s, bb: _guarded_update(svi, s, make_kwargs(bb)))(st, b)   # as in fit_svi
 
     run_chunk = jax.jit(lambda st, b: jax.lax.scan(lambda s, _: body(s, b), st, None, length=chunk))
     for _ in range(int(np.ceil(steps / chunk))):

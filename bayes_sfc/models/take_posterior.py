@@ -120,7 +120,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
                 dg = k * (1.0 - actor_on) * t[4] * jax.random.normal(kg[2], (Dg,))
                 xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, jnp.arange(Dg), jnp.arange(Dg) * q + 1]  # (n, Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
-                L = jnp.linalg.cholesky(B[0])
+                L = _factor_jax(B[0])
                 e = jax.random.normal(jax.random.fold_in(keys["residual"], g), (n_pad * Dg,))
                 if shared:       # the line's share of the take covariance, and this take's own (take_repeats)
                     e = (jnp.sqrt(1.0 - share[g]) * jax.random.normal(jax.random.fold_in(line["residual"], g),
@@ -134,6 +134,27 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
             draws, thetas, shares, bk, actor_on, keys, w, k, line_key, shared)
 
     return jax.jit(f)
+
+
+def _factor_numpy(B: np.ndarray) -> np.ndarray:
+    """``L`` with ``L Lᵀ = B``: the Cholesky factor, or where ``B`` is numerically not positive definite (a new
+    speaker's far-tail sds and Student-t weights: condition numbers past 1e15) the symmetric square root of
+    its eigen-decomposition, negative eigenvalues set to 0.  The same draws as before wherever Cholesky works."""
+    try:
+        return np.linalg.cholesky(B)
+    except np.linalg.LinAlgError:
+        w, V = np.linalg.eigh(0.5 * (B + B.T))
+        return V * np.sqrt(np.maximum(w, 0.0))
+
+
+def _factor_jax(B):
+    """The jitted twin of :func:`_factor_numpy` (JAX's Cholesky gives NaN instead of raising)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax.numpy as jnp
+
+    L = jnp.linalg.cholesky(B)
+    w, V = jnp.linalg.eigh(0.5 * (B + B.T))
+    return jnp.where(jnp.all(jnp.isfinite(L)), L, V * jnp.sqrt(jnp.maximum(w, 0.0)))
 
 
 #: at most this many draws are predicted with numpy (no compilation: about 4 ms a draw, where one compile of the
@@ -209,7 +230,7 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
                 if line_seed is not None:     # the line's share of the take covariance, and this take's own
                     r = float(share[j, g])
                     e = np.sqrt(1.0 - r) * line.standard_normal(B.shape[-1]) + np.sqrt(r) * e
-                mu = mu + np.linalg.cholesky(B[0]) @ e
+                mu = mu + _factor_numpy(B[0]) @ e
             parts.append(mu.reshape(-1, Dg))
         out.append(np.concatenate(parts, axis=-1))
     return np.stack(out)
