@@ -163,6 +163,36 @@ def test_summarise_variants_ratio_and_dedup():
     assert s["C"]["diversity_ratio"] == pytest.approx(2.0)
 
 
+def _toy_fs(lengths, styles, *, offset=0.0):
+    from bayes_sfc.features.featureset import FeatureSet
+
+    utt = np.concatenate([np.full(n, k) for k, n in enumerate(lengths)]).astype(np.int32)
+    N = len(utt)
+    arrays = {"utt": utt, "f0": np.tile([[1.0, 2.0, 3.0]], (N, 1)) + offset + 0.1 * np.arange(N)[:, None],
+              "C": np.linspace(0, 1, N) + offset, "energy": np.linspace(-3, 3, N) + offset}
+    rows = [{"id": f"u{k}", "actor": "a", "sentence": "s", "style": st, "n_syllables": n, "take": str(k)}
+            for k, (n, st) in enumerate(zip(lengths, styles))]
+    return FeatureSet(arrays=arrays, utterances=rows, meta={})
+
+
+def test_variant_rows_leave_out_a_variant_measured_back_at_another_syllable_count():
+    """A written variant whose TextGrid re-syllabifies to another count is left out and counted (it used to
+    end the whole evaluation with a broadcasting error)."""
+    from bayes_sfc.evaluation.variants_eval import variant_rows
+
+    fs = _toy_fs([4, 4], ["neutral", "angry"])
+    conv = _toy_fs([4, 7, 4], ["angry"] * 3, offset=0.5)
+    meta = [{"input": 0, "style": "angry", "method": "converted"} for _ in range(3)]
+    rows = variant_rows(fs, conv, meta)
+    assert len(rows) == 1 and rows[0]["n_variants"] == 2 and rows[0]["n_variants_other_syllable_count"] == 1
+    assert rows[0]["f0_st"]["diversity"] == pytest.approx(1.1) and np.isfinite(rows[0]["C"]["mean_of_n"])
+    s = summarise_variants(rows, [])
+    assert s["n_variants_other_syllable_count"] == 1
+    bad = variant_rows(fs, _toy_fs([5], ["angry"]), meta[:1])      # none left: a row without figures
+    assert bad[0]["n_variants"] == 0 and np.isnan(bad[0]["f0_st"]["diversity"])
+    assert summarise_variants(bad, [])["n_variants_other_syllable_count"] == 1
+
+
 def test_corpus_of_new_sentences_is_evaluated(setup, tmp_path, capsys):
     from bayes_sfc.synthetic import generate_corpus
 

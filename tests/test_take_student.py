@@ -189,3 +189,21 @@ def test_fit_refuses_an_unknown_student_group_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--take-student" in err[0] and "tempo" in err[0], err
     assert not (tmp_path / "m").exists()
+
+
+def test_point_prediction_of_c_is_the_log_normal_mean_and_ignores_a_far_tail_draw():
+    """Rhythm's point prediction: exp(μ + σ²/2) − 1 of the predictive log(1 + C) draws; one far-tail draw of a
+    Student-t residual moves it by its share of the variance only, not by its exponential."""
+    from bayes_sfc.evaluation.take_eval import point_prediction
+
+    rng = np.random.default_rng(0)
+    mu, sd, S, n = 0.1, 0.3, 4000, 3
+    take = np.zeros((S, n, 5))
+    take[:, :, 3] = mu + sd * rng.standard_normal((S, n))
+    mean = np.zeros((S, n, 5))
+    got = point_prediction(mean, take)[:, 3]
+    np.testing.assert_allclose(got, np.expm1(mu + sd ** 2 / 2), atol=0.02)
+    take[0, 0, 3] = 12.0                    # one draw 40 sd out: the plain average of expm1 would be ~40
+    got2 = point_prediction(mean, take)[:, 3]
+    assert np.expm1(take[:, 0, 3]).mean() > 30 and got2[0] < 0.3, (got2, np.expm1(take[:, 0, 3]).mean())
+    np.testing.assert_array_equal(got2[1:], got[1:])

@@ -27,7 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_number(p, "fit", "--take-hidden", default=8, help="hidden logistic units of the take model (default 8)")
     p.add_argument("--take-student", default=None, metavar="GROUPS",
                    help="feature groups (melody, rhythm, energy; comma-separated, or none) whose take-model residual "
-                        "is Student-t (default: those of TakeConfig, rhythm)")
+                        "is Student-t (default none: Gaussian)")
     p.add_argument("--prior", choices=("hierarchical", "independent"), default="hierarchical",
                    help="prior over (actor, style) generators (default hierarchical)")
     p.add_argument("--hold-out", default=None, metavar="S1,S2,...",

@@ -165,11 +165,14 @@ def _variants_md(m: dict, h: str, figures: dict) -> list[str]:
         L += [f"{h} Variants (measured on the converted audio)", "",
               f"{var['n_lines']} converted lines of {var['n_variants']} variants, {var['n_lines_with_real_take']} "
               f"with a real take of the same actor, sentence and style; real spread from "
-              f"{var['n_real_repeat_groups']} groups of repeated takes.", "",
+              f"{var['n_real_repeat_groups']} groups of repeated takes."
+              + (f"  {var['n_variants_other_syllable_count']} written variants measured back at another syllable "
+                 f"count than their input and are left out of these figures."
+                 if var.get("n_variants_other_syllable_count") else ""), "",
               "| feature | variants | copy-neutral | baseline | mean of N | error of mean | best of N | diversity "
               "| real spread | diversity ratio |", "|---|" + "---|" * 9]
         for f in VAR_UNITS:
-            for key, label in (("variants", "with process draws"), ("variants_no_process", "without process draws")):
+            for key, label in (("variants", "converted"), ("variants_no_process", "converted, no process draws")):
                 if f in m.get(key, {}):
                     d = m[key][f]
                     L.append(f"| {f} | {label} | " + " | ".join(fmt(d.get(k)) for k in

@@ -113,11 +113,18 @@ def point_prediction(mean_draws: np.ndarray, take_draws: np.ndarray) -> np.ndarr
     """The posterior-mean take (n, 5), raw units with C, from mean-contour and predictive-take draws.
 
     Linear outputs: the average of the contour means.  Rhythm is modelled as
-    ``log(1 + C)``, so the mean of C is the average of ``expm1`` over predictive
-    takes (``exp(μ + σ²/2) − 1``, not ``exp(μ) − 1``).
+    ``log(1 + C)``, so its point prediction is the mean of C of a log-normal with
+    the predictive takes' log-scale mean ``μ`` and variance ``σ²``:
+    ``exp(μ + σ²/2) − 1``, not ``exp(μ) − 1``.  For a Gaussian residual that is
+    what the average of ``expm1`` over the takes estimates; under a Student-t
+    residual (``TakeConfig.student``) the mean of C does not exist
+    (``E exp(t) = ∞``), and that average is ruled by its largest draw (EmoDB
+    leave-sentences-out with a Student-t rhythm: RMSE 1.81, 3.4× the Gaussian
+    model's 0.53), while ``μ`` and ``σ²`` stay finite for ν > 2.
     """
     out = from_model_scale(mean_draws).mean(0)
-    out[:, 3] = from_model_scale(take_draws)[:, :, 3].mean(0)
+    lz = np.asarray(take_draws, float)[:, :, 3]
+    out[:, 3] = np.expm1(lz.mean(0) + 0.5 * lz.var(0))
     return out
 
 

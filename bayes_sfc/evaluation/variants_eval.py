@@ -65,10 +65,18 @@ def variant_rows(fs, fs_conv, conv_meta: list[dict], *, variants: str = "convert
             continue
         u = fs.utterances[k]
         n = u["n_syllables"]
+        # a written variant is compared syllable by syllable: one that measures back at another syllable count
+        # than its input (its TextGrid re-syllabified differently) is left out of the figures and counted
+        same = [i for i in idx["bayes"] if fs_conv.utterances[i]["n_syllables"] == n]
+        idx = {"bayes": same, "baseline": [i for i in idx["baseline"] if fs_conv.utterances[i]["n_syllables"] == n]}
         reals = [j for j, r in enumerate(fs.utterances) if r["actor"] == u["actor"] and r["sentence"] == u["sentence"]
                  and r["style"] == style and r["n_syllables"] == n]
         row = {"input": u["id"], "actor": u["actor"], "sentence": u["sentence"], "style": style,
-               "n_variants": len(idx["bayes"]), "n_real": len(reals)}
+               "n_variants": len(same), "n_real": len(reals),
+               "n_variants_other_syllable_count": len(groups[(k, style)]["bayes"]) - len(same)}
+        if not same:
+            rows.append({**row, **{name: {"diversity": float("nan")} for name in FEATURES}})
+            continue
         for name, arr in FEATURES.items():
             var = [_take(fs_conv, i, arr) for i in idx["bayes"]]
             r = {"diversity": _pairwise(var)}
@@ -125,7 +133,8 @@ def summarise_variants(rows: list[dict], spreads: list[dict]) -> dict:
             uniq.append(x)
     scored = [r for r in rows if r["n_real"]]
     out = {"n_lines": len(rows), "n_lines_with_real_take": len(scored), "n_real_repeat_groups": len(uniq),
-           "n_variants": max((r["n_variants"] for r in rows), default=0)}
+           "n_variants": max((r["n_variants"] for r in rows), default=0),
+           "n_variants_other_syllable_count": sum(r.get("n_variants_other_syllable_count", 0) for r in rows)}
     for name in FEATURES:
         d = {k: _mean(r[name].get(k) for r in scored)
              for k in ("mean_of_n", "of_mean", "best_of_n", "baseline", "copy_neutral")}

@@ -74,7 +74,7 @@ class TakeConfig(NamedTuple):
     inputs: str = "neutral"          # the take model reads the neutral take (the article's mode is "ramps")
     sd_centring: str = "none"        # which log-sd levels are centred (:func:`sd_levels`): "none" or "residuals"
     scale_prior: str = "halfnormal"  # prior of the hierarchy's sds ``tau_raw``, ``ls_tau_raw`` (:func:`scale_prior`)
-    student: tuple = ("rhythm",)     # feature groups whose residual is Student-t (:func:`tail_sites`); () for none
+    student: tuple = ()              # feature groups whose residual is Student-t (:func:`tail_sites`), e.g. ("rhythm",)
     student_df: float = 4.0          # its degrees of freedom (fixed; see :data:`STUDENT_DF_NOTE`)
 
 

@@ -153,6 +153,8 @@ def _factor_jax(B):
     import jax.numpy as jnp
 
     L = jnp.linalg.cholesky(B)
+    # both factorisations, always: this runs under jax.vmap over draws, where a lax.cond on the Cholesky's
+    # finiteness would become a select and evaluate both branches anyway
     w, V = jnp.linalg.eigh(0.5 * (B + B.T))
     return jnp.where(jnp.all(jnp.isfinite(L)), L, V * jnp.sqrt(jnp.maximum(w, 0.0)))
 

@@ -44,9 +44,8 @@ def _fmt(x, p: int = 3) -> str:
 #: NUTS settings of the report: the hidden layer held at the SVI mean, the SVI covariance as a fixed metric,
 #: the log-normal scale prior with centred residual sds (issue 10 notes: the first settings under which NUTS
 #: converged on EmoDB's predicted contours)
-#: Gaussian residuals: NUTS converged under these settings before the Student-t rhythm residual became the
-#: default; with it NUTS also samples one weight per training syllable (733 more dimensions on EmoDB), not
-#: measured yet.
+#: Gaussian residuals (the default); with a Student-t group NUTS would also sample one weight per training
+#: syllable (733 more dimensions on EmoDB for rhythm), not measured.
 NUTS_CONFIG = TakeConfig(scale_prior="lognormal", sd_centring="residuals", student=())
 NUTS_OPTIONS = {"nuts_hidden": "svi", "nuts_mass": "svi_fixed"}
 
