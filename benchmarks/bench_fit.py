@@ -83,7 +83,7 @@ def fit_timings(features: str, *, steps: int = 3000, baseline_steps: int = 3000,
     nuts_warmup, nuts_samples : int
         NUTS run (2 chains); skipped when ``nuts_samples`` is 0.
     take : bool
-        Also time the take model's SVI fit (``steps`` steps, 400 draws).
+        Also time the take model's SVI fit (its default schedule, ``TAKE_STEPS`` steps, 400 draws).
 
     Returns
     -------
@@ -129,7 +129,7 @@ def fit_timings(features: str, *, steps: int = 3000, baseline_steps: int = 3000,
         td = build_take_data(load_features(features))
         with clock:
             t = time.perf_counter()
-            fit_take(td, key=jax.random.PRNGKey(seed + 2), steps=steps)
+            fit_take(td, key=jax.random.PRNGKey(seed + 2))            # its own schedule (TAKE_STEPS)
             out["take_wall"] = time.perf_counter() - t
         out["take_jax_compile"] = clock.seconds
     if nuts_samples > 0:
@@ -172,7 +172,9 @@ def main() -> int:
                                   nuts_samples=args.nuts_samples)
     warm = fit_timings_subprocess(feats, cache=True, steps=args.steps, baseline_steps=3000)
     nd = cold.get("nuts_diagnostics")
-    print(f"features: {feats}; SVI {args.steps} steps; baseline 3000 steps")
+    from bayes_sfc.inference.take_fit import TAKE_STEPS
+
+    print(f"features: {feats}; SVI {args.steps} steps (take model {TAKE_STEPS}); baseline 3000 steps")
     print(f"cold compile (no persistent cache)   : {cold['svi_compile']:.2f} s = "
           f"{cold['svi_compile'] / cold['svi_wall']:.0%} of the SVI fit; all JAX compiles "
           f"{cold['svi_jax_compile']:.2f} s = {cold['svi_jax_compile'] / cold['svi_wall']:.0%} ({cold['svi_compiles']} compiles)")

@@ -17,7 +17,8 @@ from bayes_sfc.models.take_data import build_take_data  # noqa: E402
 
 
 def test_tail_sites_name_known_groups_once():
-    assert tail_sites(TakeConfig()) == ()        # the default: Gaussian (a t rhythm failed the duration PPC)
+    assert tail_sites(TakeConfig()) == ("tail_rhythm",)      # the default: t rhythm, ν = 10 (STUDENT_DF_NOTE)
+    assert TakeConfig().student_df == 10.0
     assert tail_sites(TakeConfig(student=("rhythm",))) == ("tail_rhythm",)
     assert tail_sites(TakeConfig(student=())) == ()
     assert tail_sites(TakeConfig(student=("rhythm", "melody"))) == ("tail_rhythm", "tail_melody")

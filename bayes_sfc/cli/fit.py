@@ -15,7 +15,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("features", metavar="FEATURES", help="feature-set folder written by `bayes-sfc extract`")
     p.add_argument("--out", required=True, metavar="MODEL", help="output model folder")
     p.add_argument("--method", choices=("svi", "nuts"), default="svi", help="inference (default svi; nuts is the slow reference)")
-    add_number(p, "fit", "--steps", default=3000, help="SVI steps (default 3000)")
+    add_number(p, "fit", "--steps", default=3000, help="SVI steps of the ramps-only generators (default 3000)")
+    add_number(p, "fit", "--take-steps", default=1000,
+               help="SVI steps of the take model, its step size decaying 0.03 -> 0.003 (default 1000)")
     add_number(p, "fit", "--draws", default=400, help="posterior draws kept from SVI (default 400)")
     add_number(p, "fit", "--warmup", default=300, help="NUTS warm-up draws per chain (default 300)")
     add_number(p, "fit", "--nuts-samples", default=300, help="NUTS draws per chain (default 300)")
@@ -27,7 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_number(p, "fit", "--take-hidden", default=8, help="hidden logistic units of the take model (default 8)")
     p.add_argument("--take-student", default=None, metavar="GROUPS",
                    help="feature groups (melody, rhythm, energy; comma-separated, or none) whose take-model residual "
-                        "is Student-t (default none: Gaussian)")
+                        "is Student-t, nu = 10 (default rhythm)")
     p.add_argument("--prior", choices=("hierarchical", "independent"), default="hierarchical",
                    help="prior over (actor, style) generators (default hierarchical)")
     p.add_argument("--hold-out", default=None, metavar="S1,S2,...",
@@ -96,7 +98,7 @@ def fit_config(args):
             raise InputError(None, f"--take-student: {e}") from None
     return FitConfig(method=args.method, steps=args.steps, num_draws=args.draws, num_warmup=args.warmup,
                      num_samples=args.nuts_samples, generator=GeneratorConfig(hidden=args.hidden, prior=args.prior),
-                     inputs=args.inputs, take=take)
+                     inputs=args.inputs, take=take, take_steps=args.take_steps)
 
 
 def summary(model) -> str:

@@ -27,6 +27,7 @@ LIMITS: dict[tuple[str, str], tuple[type, float, float]] = {
     ("evaluate", "--draws"): (int, 2, 100_000),
     ("evaluate", "--max-inputs"): (int, 1, 1_000_000),
     ("fit", "--steps"): (int, 1, 10_000_000),
+    ("fit", "--take-steps"): (int, 1, 10_000_000),
     ("fit", "--draws"): (int, 1, 100_000),
     ("fit", "--warmup"): (int, 0, 1_000_000),
     ("fit", "--nuts-samples"): (int, 1, 1_000_000),

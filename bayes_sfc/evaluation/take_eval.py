@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import UnknownStyleError
 from ..features.featureset import FeatureSet
 from ..inference.fit import fit_generators
-from ..inference.take_fit import fit_take
+from ..inference.take_fit import TAKE_STEPS, fit_take
 from ..models.baseline import baseline_predict, fit_baseline
 from ..models.data import build_data
 from ..models.posterior import predict_mean_std
@@ -266,7 +266,7 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
                      ("take", "previous", "baseline", "take_predictions", "ramps_predictions"))
         t0 = time.perf_counter()
         post, _ = fit_take(build_take_data(fs, utterances=train), key=kf["take"], config=config or TakeConfig(),
-                           steps=take_steps or steps, num_draws=num_draws, progress=progress)
+                           steps=take_steps or TAKE_STEPS, num_draws=num_draws, progress=progress)
         timing["take_fit_s"].append(time.perf_counter() - t0)
         if keep_posteriors:
             posts.append((post, test))

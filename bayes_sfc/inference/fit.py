@@ -26,7 +26,7 @@ from ..models.take_data import build_take_data
 from ..seeds import check_seed, numpy_seed, subkeys
 from .nuts import fit_nuts
 from .svi import fit_svi
-from .take_fit import fit_take
+from .take_fit import TAKE_STEPS, fit_take
 
 __all__ = ["model_kwargs", "fit_generators", "FitConfig", "fit_model", "DiagnosticsWarning"]
 
@@ -125,7 +125,8 @@ class FitConfig:
     take : TakeConfig, optional
         The take model's configuration (default ``TakeConfig()``).
     take_steps : int, optional
-        SVI steps of the take model (default ``steps``).
+        SVI steps of the take model (default :data:`~bayes_sfc.inference.take_fit.TAKE_STEPS`, with its
+        decaying step size; ``steps`` is the ramps-only generators').
 
     Examples
     --------
@@ -226,7 +227,7 @@ def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=Non
     take = None
     if fit.inputs == "neutral":
         take = _fit_take(fs, utterances, key=keys["take"], method=fit.method, config=fit.take,
-                         steps=fit.steps if fit.take_steps is None else fit.take_steps, num_draws=fit.num_draws,
+                         steps=TAKE_STEPS if fit.take_steps is None else fit.take_steps, num_draws=fit.num_draws,
                          num_warmup=fit.num_warmup, num_samples=fit.num_samples, progress=progress, meta=meta)
     gv_post = _fit_gv(data, key=keys["gv"], fit=fit, meta=meta) if fit.gv else None
     base = None

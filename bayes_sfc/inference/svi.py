@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from functools import partial
 from typing import NamedTuple
 
 import numpy as np
@@ -21,8 +22,9 @@ class SVIResult(NamedTuple):
 
 
 def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.01, num_draws: int = 400,
-            guide: str = "normal", init_scale: float = 0.05, progress: bool = False) -> SVIResult:
-    # over 60 lines: an 18-line docstring; the body (~45 lines) is the guide choice, one compiled step loop with its progress bar, and the draws
+            guide: str = "normal", init_scale: float = 0.05, progress: bool = False, lr_end: float | None = None,
+            prior_model=None, init_values: dict | None = None) -> SVIResult:
+    # over 60 lines: a 27-line docstring; the body (~50 lines) is the guide choice, one compiled step loop with its progress bar, and the draws
     """Fit ``model`` with an autoguide and return posterior draws.
 
     Parameters
@@ -38,23 +40,34 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         Posterior draws kept from the guide.
     guide : {"normal", "lowrank"}
         ``AutoNormal`` (mean-field) or ``AutoLowRankMultivariateNormal``.
+    lr_end : float, optional
+        Learning rate at the last step: the rate decays exponentially from ``lr`` to ``lr_end``
+        (``None``: constant ``lr``).
+    prior_model : callable, optional
+        ``model`` without its likelihood (the same latent sites, only their priors).  The guide's
+        set-up and the initial state are then traced on it: the same state (the guide's initial
+        values come from the priors either way), but the compiled initialisation no longer holds the
+        likelihood and its gradient (numpyro checks both at the initial point; the update that
+        follows evaluates them anyway).  On the take model this cut the first compile by half.
+    init_values : dict, optional
+        Constrained starting values of some sites; the others start at their prior median (of 15 draws).
+        Giving the medians of the sites whose priors are drawn by rejection samplers (Beta, Gamma, LKJ)
+        keeps those samplers out of the compiled initialisation: on the take model 14.5 s → 6 s.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     # lazy: SortedTraceELBO subclasses numpyro's Trace_ELBO, so inference/elbo.py builds it on first access
     import jax
-    from numpyro.infer import SVI, init_to_median
+    from numpyro.infer import SVI
     from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal
     from numpyro.optim import Adam
 
     from .elbo import SortedTraceELBO     # Trace_ELBO's sum order follows PYTHONHASHSEED
 
-    if guide == "normal":
-        g = AutoNormal(model, init_scale=init_scale, init_loc_fn=init_to_median(num_samples=15))
-    elif guide == "lowrank":
-        g = AutoLowRankMultivariateNormal(model, init_scale=init_scale, init_loc_fn=init_to_median(num_samples=15))
-    else:
+    cls = {"normal": AutoNormal, "lowrank": AutoLowRankMultivariateNormal}.get(guide)
+    if cls is None:
         raise ValueError(f"unknown guide {guide!r}")
-    svi = SVI(model, g, Adam(lr), SortedTraceELBO())
+    g = cls(model if prior_model is None else prior_model, init_scale=init_scale, init_loc_fn=partial(_init_given, values=init_values or {}))
+    svi = SVI(model, g, Adam(_schedule(lr, lr_end, steps)), SortedTraceELBO())
     k_init, k_draw = jax.random.split(key)
     chunk = min(200, max(1, steps))
 
@@ -62,7 +75,14 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         return _guarded_update(svi, st, model_kwargs)
 
     t0 = time.perf_counter()
-    state = jax.jit(lambda k: svi.init(k, **model_kwargs))(k_init)
+    if prior_model is None:
+        state = jax.jit(lambda k: svi.init(k, **model_kwargs))(k_init)
+    else:
+        # the same state from the likelihood-free model: its guide parameters, the optimiser's state and the
+        # constraint map of the parameters (numpyro sets it in init) do not depend on the likelihood
+        svi0 = SVI(prior_model, g, Adam(_schedule(lr, lr_end, steps)), SortedTraceELBO())
+        state = jax.jit(lambda k: svi0.init(k, **model_kwargs))(k_init)
+        svi.constrain_fn = svi0.constrain_fn
     run_chunk = jax.jit(lambda st: jax.lax.scan(body, st, None, length=chunk)).lower(state).compile()
     compile_s = time.perf_counter() - t0
 
@@ -88,8 +108,32 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     run_s = time.perf_counter() - t1
     return SVIResult(draws=draws, losses=losses, compile_s=compile_s, run_s=run_s,
                      settings={"method": "svi", "steps": steps, "lr": lr, "num_draws": num_draws,
-                               "guide": guide, "init_scale": init_scale,
+                               "guide": guide, "init_scale": init_scale, "lr_end": lr_end,
+                               "init_values": sorted(init_values or {}),
                                "skipped_steps": skipped})
+
+
+def _init_given(site=None, values=None):
+    """numpyro init strategy: ``values[name]`` for the sites it names, the prior median of 15 draws for the others."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    from numpyro.infer import init_to_median
+
+    if site is None:
+        return partial(_init_given, values=values)
+    if site["type"] == "sample" and not site["is_observed"] and site["name"] in values:
+        return values[site["name"]]
+    return init_to_median(site, num_samples=15)
+
+
+def _schedule(lr: float, lr_end: float | None, steps: int):
+    """Adam's step size: ``lr``, or a callable decaying it exponentially to ``lr_end`` at step ``steps``."""
+    if lr_end is None:
+        return lr
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax.numpy as jnp
+
+    rate = float(np.log(lr_end / lr)) / max(int(steps), 1)
+    return lambda i: lr * jnp.exp(rate * jnp.minimum(i, steps))
 
 
 def _guarded_update(svi, state, kwargs: dict):

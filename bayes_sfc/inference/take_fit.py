@@ -273,8 +273,14 @@ def _tail_moments(cb: dict, draws: dict, config: TakeConfig, i: int) -> dict:
     return dict(cb, tail_sw=np.stack([np.full(cb["row"].shape, f[d0]) for _, d0, _ in GROUPS], axis=-1))
 
 
-def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = TakeConfig(), steps: int = 3000,
-             lr: float = 0.01, num_draws: int = 400, num_warmup: int = 500, num_samples: int = 500,
+#: the take model's SVI schedule: Adam's step size decays exponentially from ``lr`` to ``lr_end`` over the steps.
+#: On the shared EmoDB set (``TakeConfig()`` of stop 10, lowrank guide; −ELBO by 200 particles at the end, seed 2):
+#: 3000 steps at a constant 0.01 (the earlier default) 2219.6; 1000 steps 0.03 → 0.003 2205.5; 600 steps 2230.1.
+TAKE_STEPS, TAKE_LR, TAKE_LR_END = 1000, 0.03, 0.003
+
+
+def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = TakeConfig(), steps: int = TAKE_STEPS,
+             lr: float = TAKE_LR, lr_end: float | None = TAKE_LR_END, num_draws: int = 400, num_warmup: int = 500, num_samples: int = 500,
              num_chains: int = 2, max_tree_depth: int = 8, guide: str = "lowrank", progress: bool = False,
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
              nuts_hidden: str = "svi", nuts_mass: str = "svi_fixed",
@@ -283,7 +289,9 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     """Fit the take model to ``td`` by SVI or NUTS.
 
     For NUTS, ``nuts_init="svi"`` (default) starts each chain at a different draw of an SVI fit of
-    ``steps`` steps (``"prior"``: at a draw from the prior); ``dense_mass`` adapts a dense mass matrix
+    ``steps`` steps (``"prior"``: at a draw from the prior); SVI's Adam step size decays from ``lr`` to
+    ``lr_end`` (:data:`TAKE_STEPS`; ``lr_end=None``: constant), the guide starting at the priors' medians
+    (:func:`start_values`); ``dense_mass`` adapts a dense mass matrix
     (a few hundred parameters, strongly correlated through the hidden layer).  Starting from SVI
     draws places the chains in the SVI fit's mode: their r-hat then measures mixing within it, not
     whether other modes of the hidden layer exist.
@@ -318,17 +326,20 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
 
     data = take_model_data(td)
     model = partial(take_model, config=config)
+    prior_model = partial(take_model, config=config, likelihood=False)
+    start = start_values(config, data)
     k_fit, k_theta = jax.random.split(key)
     t0 = time.perf_counter()
     diag: dict = {"method": method}
     if method == "svi":
-        res = fit_svi(model, {"data": data}, key=k_fit, steps=steps, lr=lr, num_draws=num_draws, guide=guide,
-                      progress=progress)
+        res = fit_svi(model, {"data": data}, key=k_fit, steps=steps, lr=lr, lr_end=lr_end, num_draws=num_draws,
+                      guide=guide, progress=progress, prior_model=prior_model, init_values=start)
         draws = {k: res.draws[k] for k in model_sites(config)}
         diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
     elif method == "nuts":
         _check_nuts_options(nuts_hidden, nuts_init, nuts_mass, nuts_precision)
-        draws = _nuts_draws(model, data, key=k_fit, diag=diag, sites=model_sites(config), steps=steps, lr=lr,
+        draws = _nuts_draws(model, data, key=k_fit, diag=diag, sites=model_sites(config), steps=steps,
+                            svi=dict(lr=lr, lr_end=lr_end, prior_model=prior_model, init_values=start),
                             guide=guide, progress=progress, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                             max_tree_depth=max_tree_depth, dense_mass=dense_mass, nuts_init=nuts_init,
                             nuts_hidden=nuts_hidden, nuts_mass=nuts_mass, nuts_precision=nuts_precision,
@@ -359,6 +370,23 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     return post, diag
 
 
+def start_values(config: TakeConfig, data: dict) -> dict:
+    """The prior medians of the take model's sites drawn by rejection samplers: AR(1) ``phi_raw`` (Beta(2, 2)),
+    the f0-point correlation ``L3`` (LKJ(2): the identity) and the Student-t weights (Gamma(ν/2, ν/2)).
+
+    :func:`~bayes_sfc.inference.svi.fit_svi` starts the guide there (the other sites at the median of 15 prior
+    draws), so its compiled initialisation needs none of those samplers.
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax.numpy as jnp
+
+    half = 0.5 * config.student_df
+    out = {"phi_raw": jnp.full(len(GROUPS), 0.5), "L3": jnp.eye(3)}
+    for site in tail_sites(config):
+        out[site] = jnp.full(data[f"n_{site}"], float(gamma.median(half, scale=1.0 / half)))
+    return out
+
+
 def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_precision: str) -> None:
     """ValueError for an unknown NUTS option of :func:`fit_take`, before any fitting starts."""
     if nuts_hidden not in ("sample", "svi"):
@@ -373,14 +401,15 @@ def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_p
         raise ValueError(f"nuts_precision must be 'float64' or 'float32', got {nuts_precision!r}")
 
 
-def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int, lr: float, guide: str, progress: bool,
+def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int, svi: dict, guide: str, progress: bool,
                 num_warmup: int, num_samples: int, num_chains: int, max_tree_depth: int, dense_mass: bool,
                 nuts_init: str, nuts_hidden: str, nuts_mass: str, nuts_precision: str,
                 nuts_chains: str = "vectorized") -> dict:
     """NUTS draws of every site of the collapsed take model (the options of :func:`fit_take`).
 
     An SVI fit first where the chains start at its draws, the hidden layer is held at its mean, or the
-    mass matrix starts at its covariance.  Records the sampler's statistics in ``diag``.
+    mass matrix starts at its covariance; ``svi`` holds its
+    :func:`~bayes_sfc.inference.svi.fit_svi` options ``lr``, ``lr_end``, ``prior_model``.  Records the sampler's statistics in ``diag``.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
@@ -391,7 +420,7 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int,
     init, fixed, sampled, nuts_model, k_fit = None, {}, sites, model, key
     if nuts_init == "svi" or nuts_hidden == "svi":
         k_svi, k_fit = jax.random.split(key)
-        sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, lr=lr,
+        sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, **svi,
                      num_draws=max(num_chains, 1000 if (nuts_hidden == "svi" or nuts_mass != "identity") else 0),
                      guide=guide, progress=progress)
         diag["svi_init_s"] = sv.compile_s + sv.run_s

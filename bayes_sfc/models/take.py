@@ -74,8 +74,8 @@ class TakeConfig(NamedTuple):
     inputs: str = "neutral"          # the take model reads the neutral take (the article's mode is "ramps")
     sd_centring: str = "none"        # which log-sd levels are centred (:func:`sd_levels`): "none" or "residuals"
     scale_prior: str = "halfnormal"  # prior of the hierarchy's sds ``tau_raw``, ``ls_tau_raw`` (:func:`scale_prior`)
-    student: tuple = ()              # feature groups whose residual is Student-t (:func:`tail_sites`), e.g. ("rhythm",)
-    student_df: float = 4.0          # its degrees of freedom (fixed; see :data:`STUDENT_DF_NOTE`)
+    student: tuple = ("rhythm",)     # feature groups whose residual is Student-t (:func:`tail_sites`); () all Gaussian
+    student_df: float = 10.0         # its degrees of freedom (fixed; see :data:`STUDENT_DF_NOTE`)
 
 
 #: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
@@ -126,7 +126,13 @@ def scale_prior(config: "TakeConfig", shape):
 #: 0.1× their expected duration.  Profile log likelihoods of a t fit: ν = 3: −65.7, ν = 4: −66.6, ν = 6: −74.8,
 #: ν = 10: −91.5, Gaussian: −185.6 (the maximum at ν ≈ 3.3).  Sampling ν as well couples it to every latent
 #: weight (a funnel for NUTS) for little gain over a value inside the likelihood's flat top.
-STUDENT_DF_NOTE = "nu fixed: EmoDB rhythm residuals, t profile maximum at 3.3, nu = 4 within 1 log unit"
+#: Why ν is fixed at 10 for rhythm (issue 10 notes, EmoDB leave-sentences-out folds).  The profile likelihood of the
+#: take-centred rhythm residuals peaks at ν ≈ 3.3 (ν = 4: −66.6, ν = 10: −91.5, Gaussian: −185.6), but new takes
+#: drawn with ν = 4 last too long (predictive total duration 1.27 × the real takes') while ν = 10 keeps the
+#: likelihood's gain over the Gaussian and predicts durations at 1.00 × (Gaussian 1.02), variant diversity at
+#: 1.14 × the real repeated takes' (Gaussian 1.33), with lower CRPS (0.187 vs 0.191) and 50 % coverage 0.55
+#: (Gaussian 0.62).  Melody and energy stay Gaussian.
+STUDENT_DF_NOTE = "nu fixed at 10: EmoDB rhythm, best predictive checks of nu in {4, 10, Gaussian}"
 
 
 def tail_sites(config: "TakeConfig") -> tuple:
@@ -630,11 +636,12 @@ def marginal_ll(params: dict, data: dict, config: TakeConfig):
     return sum(st[0].sum() for st in style_stats_all(params, data, config, need_factor=False))
 
 
-def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
+def take_model(data: dict, *, config: TakeConfig = TakeConfig(), likelihood: bool = True):
     """numpyro model of every expressive take, output layer and take effects integrated out.
 
     ``data`` holds ``buckets`` (:func:`bayes_sfc.models.take_data.buckets`, as jnp)
-    and the ints ``n_styles, n_actors, n_sentences``.
+    and the ints ``n_styles, n_actors, n_sentences``.  ``likelihood=False``: the priors alone (the same
+    sites), for setting up an SVI guide without compiling the likelihood (:func:`~bayes_sfc.inference.svi.fit_svi`).
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
@@ -670,7 +677,8 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig()):
     for site in tail_sites(config):
         # one precision weight per observed syllable of the group (take_model_data's tail_index_<group>)
         params[site] = numpyro.sample(site, dist.Gamma(half, half).expand([data[f"n_{site}"]]).to_event(1))
-    numpyro.factor("marginal", marginal_ll(params, data, config))
+    if likelihood:
+        numpyro.factor("marginal", marginal_ll(params, data, config))
 
 
 def derived(draw: dict, config: TakeConfig, xp=None) -> dict:

@@ -20,6 +20,7 @@ from ..evaluation.heldout import sentence_folds
 from ..evaluation.sbc import prototype_ranks
 from ..evaluation.tables import fmt, markdown_section
 from ..features.extract import extract_features
+from ..inference.take_fit import TAKE_STEPS
 from ..jaxconfig import configure
 from ..seeds import subkeys
 from ..sources import open_corpus
@@ -39,7 +40,7 @@ def _settings(fast: bool) -> dict:
         return {"steps": 300, "take_steps": 300, "num_draws": 100, "gv_warmup": 40, "gv_samples": 40, "baseline_steps": 300,
                 "samples": 3, "emodb_folds": 3, "emodb_folds_used": 1, "max_inputs": 2, "synthetic_heldout": 3,
                 "sbc_draws": 49}
-    return {"steps": 3000, "take_steps": 2000, "num_draws": 400, "gv_warmup": 300, "gv_samples": 300, "baseline_steps": 3000,
+    return {"steps": 3000, "take_steps": TAKE_STEPS, "num_draws": 400, "gv_warmup": 300, "gv_samples": 300, "baseline_steps": 3000,
             "samples": 5, "emodb_folds": 4, "emodb_folds_used": 4, "max_inputs": None, "synthetic_heldout": 6,
             "sbc_draws": 199}
 

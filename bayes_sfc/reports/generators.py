@@ -21,6 +21,7 @@ from ..evaluation.take_eval import actor_splits, compare_on_folds
 from ..features.extract import extract_features
 from ..features.featureset import FeatureSet
 from ..inference.fit import fit_generators
+from ..inference.take_fit import TAKE_LR, TAKE_LR_END, TAKE_STEPS
 from ..jaxconfig import configure
 from ..models.baseline import fit_baseline
 from ..models.data import build_data
@@ -69,11 +70,11 @@ def _earlier(out, *, seed: int, st: dict, want: set) -> dict:
 def _settings(fast: bool) -> dict:
     # the take model's residual families are settings too: sections made under other ones do not merge (--only)
     tc = TakeConfig()
-    model = {"take_student": list(tc.student), "take_student_df": tc.student_df}
+    model = {"take_student": list(tc.student), "take_student_df": tc.student_df, "take_lr": [TAKE_LR, TAKE_LR_END]}
     if fast:
         return {"steps": 400, "take_steps": 300, "take_steps_embedded": 300, "baseline_steps": 400, "num_draws": 60,
                 "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "folds": 2, "folds_embedded": 2, **model}
-    return {"steps": 3000, "take_steps": 2000, "take_steps_embedded": 800, "baseline_steps": 3000, "num_draws": 200,
+    return {"steps": 3000, "take_steps": TAKE_STEPS, "take_steps_embedded": TAKE_STEPS, "baseline_steps": 3000, "num_draws": 200,
             "nuts_warmup": 200, "nuts_samples": 600, "nuts_depth": 8, "folds": 4, "folds_embedded": 2, **model}
 
 
@@ -314,6 +315,11 @@ def _pooling_table(p: dict, where: str) -> list[str]:
     return L
 
 
+def _lr(st: dict) -> str:
+    lr = st.get("take_lr")
+    return f", step size {lr[0]:g} → {lr[1]:g}" if lr and lr[1] is not None else ""
+
+
 def _residuals(st: dict) -> str:
     """The take model's residual families, as the report's settings record them (older reports: Gaussian)."""
     t = st.get("take_student", [])
@@ -333,7 +339,7 @@ def markdown(m: dict) -> str:
     L = ["# Contour generators: held-out evaluation", "",
          f"Made by {cmds} "
          f"(seed {m['seed']}; take model SVI {st['take_steps']} steps ({st['take_steps_embedded']} on the embedded "
-         f"corpus), {_residuals(st)}, ramps-only generators {st['steps']} steps, baseline {st['baseline_steps']} steps, "
+         f"corpus){_lr(st)}, {_residuals(st)}, ramps-only generators {st['steps']} steps, baseline {st['baseline_steps']} steps, "
          f"{st['num_draws']} posterior draws).",
          "Units: melody in semitones re the actor's register (over measured points only), rhythm in C, "
          "energy in dB.  Every score is on sentences (or, for the new speaker, an actor) the models were not "
