@@ -617,3 +617,28 @@ def test_a_fit_with_repeated_takes_stores_its_take_shares(fitted):
     post, diag, _ = fitted
     assert post.draws["take_share"].shape == (post.num_draws, 3)
     assert np.all(np.median(post.draws["take_share"], axis=0) > 0.7), diag["take_share_median"]
+
+
+def test_the_likelihood_free_model_has_the_same_sites_and_start_values_fit_them():
+    """fit_take sets its SVI guide up on ``take_model(likelihood=False)``: the same latent sites, no likelihood;
+    ``start_values`` gives some of them (their prior medians) with the sites' own shapes."""
+    import jax
+    from numpyro.handlers import seed, trace
+
+    from bayes_sfc.inference.take_fit import start_values, take_model_data
+    from bayes_sfc.models.take import TakeConfig, take_model
+
+    data = take_model_data(build_take_data(take_featureset(n_sentences=3)))
+    cfg = TakeConfig(hidden=2)
+    full = trace(seed(take_model, jax.random.PRNGKey(0))).get_trace(data=data, config=cfg)
+    prior = trace(seed(take_model, jax.random.PRNGKey(0))).get_trace(data=data, config=cfg, likelihood=False)
+    latent = {k: v["value"].shape for k, v in full.items() if v["type"] == "sample" and not v["is_observed"]}
+    assert "marginal" in full and "marginal" not in prior
+    assert latent == {k: v["value"].shape for k, v in prior.items() if v["type"] == "sample"}
+    start = start_values(cfg, data)
+    assert set(start) == {"phi_raw", "L3", "tail_rhythm"}          # the default's t rhythm has weights
+    for k, v in start.items():
+        assert v.shape == latent[k]
+        assert np.isfinite(float(full[k]["fn"].log_prob(v).sum()))
+    assert float(start["tail_rhythm"][0]) == pytest.approx(0.934, abs=1e-3)      # median of Gamma(5, 5)
+    assert set(start_values(TakeConfig(student=()), data)) == {"phi_raw", "L3"}

@@ -1,0 +1,69 @@
+"""fit_svi's options: a decaying step size, a likelihood-free model for the guide's set-up, given start values."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def _model(y, likelihood=True):
+    import numpyro
+    import numpyro.distributions as dist
+
+    mu = numpyro.sample("mu", dist.Normal(0.0, 3.0))
+    sd = numpyro.sample("sd", dist.HalfNormal(1.0))
+    w = numpyro.sample("w", dist.Beta(2.0, 2.0))
+    if likelihood:
+        numpyro.sample("y", dist.Normal(mu + w, sd), obs=y)
+
+
+def _y():
+    return np.random.default_rng(0).normal(1.5, 0.4, size=40).astype(np.float32)
+
+
+def test_the_step_size_decays_from_lr_to_lr_end_and_stays_there():
+    from bayes_sfc.inference.svi import _schedule
+
+    assert _schedule(0.03, None, 100) == 0.03
+    f = _schedule(0.03, 0.003, 100)
+    assert float(f(0)) == pytest.approx(0.03)
+    assert float(f(50)) == pytest.approx(0.03 * 0.1 ** 0.5, rel=1e-5)
+    assert float(f(100)) == pytest.approx(0.003, rel=1e-5)
+    assert float(f(400)) == pytest.approx(0.003, rel=1e-5)
+
+
+def test_a_likelihood_free_prior_model_gives_the_same_fit():
+    """The guide set up on the priors alone: the same initial state, so the same fit, to the byte."""
+    from functools import partial
+
+    import jax
+
+    from bayes_sfc.inference.svi import fit_svi
+
+    kw = {"y": _y()}
+    a = fit_svi(_model, kw, key=jax.random.PRNGKey(3), steps=400, num_draws=20, guide="lowrank", lr=0.05, lr_end=0.005)
+    b = fit_svi(_model, kw, key=jax.random.PRNGKey(3), steps=400, num_draws=20, guide="lowrank", lr=0.05, lr_end=0.005,
+                prior_model=partial(_model, likelihood=False))
+    assert sorted(a.draws) == sorted(b.draws) == ["mu", "sd", "w"]
+    for k in a.draws:
+        np.testing.assert_array_equal(a.draws[k], b.draws[k])
+    np.testing.assert_array_equal(a.losses, b.losses)
+    assert b.settings["lr_end"] == 0.005
+    # and it fits: the posterior of mu + w is near the data mean
+    assert abs(float(np.mean(b.draws["mu"] + b.draws["w"])) - float(np.mean(kw["y"]))) < 0.3
+
+
+def test_given_start_values_are_where_the_guide_starts():
+    import jax
+    import jax.numpy as jnp
+
+    from bayes_sfc.inference.svi import fit_svi
+
+    # one step at a tiny step size: the guide's location is still its start
+    r = fit_svi(_model, {"y": _y()}, key=jax.random.PRNGKey(0), steps=1, lr=1e-8, num_draws=2000, guide="normal",
+                init_scale=1e-3, init_values={"w": jnp.asarray(0.9), "mu": jnp.asarray(-2.0)})
+    assert float(np.median(r.draws["w"])) == pytest.approx(0.9, abs=1e-3)
+    assert float(np.median(r.draws["mu"])) == pytest.approx(-2.0, abs=1e-3)
+    assert r.settings["init_values"] == ["mu", "w"]
+    # the site not given starts at its prior median (HalfNormal(1): 0.674), of 15 draws
+    assert 0.2 < float(np.median(r.draws["sd"])) < 1.5
