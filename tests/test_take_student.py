@@ -132,7 +132,7 @@ def test_student_rhythm_is_robust_to_outlying_syllables(tmp_path):
     sds = {}
     posts = {}
     for name, cfg in (("gauss", TakeConfig(hidden=2, student=())),
-                      ("student", TakeConfig(hidden=2, student=("rhythm",)))):
+                      ("student", TakeConfig(hidden=2, student=("rhythm",), student_df=4.0))):   # heavy tails: ν = 4
         post, diag = fit_take(td, key=jax.random.PRNGKey(0), config=cfg, steps=800, num_draws=100)
         sd = np.stack([derived({k: np.asarray(post.draws[k][i], float) for k in SITES}, cfg, xp=np)["sd"]
                        for i in range(post.num_draws)])
