@@ -24,7 +24,7 @@ class SVIResult(NamedTuple):
 def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.01, num_draws: int = 400,
             guide: str = "normal", init_scale: float = 0.05, progress: bool = False, lr_end: float | None = None,
             prior_model=None, init_values: dict | None = None) -> SVIResult:
-    # over 60 lines: a 27-line docstring; the body (~50 lines) is the guide choice, one compiled step loop with its progress bar, and the draws
+    # over 60 lines: a 27-line docstring; the body (~25 lines) compiles the state and the step loop (_svi_state), runs it (_run_chunks) and draws
     """Fit ``model`` with an autoguide and return posterior draws.
 
     Parameters
@@ -55,6 +55,39 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         keeps those samplers out of the compiled initialisation: on the take model 14.5 s → 6 s.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    k_init, k_draw = jax.random.split(key)
+    chunk = min(200, max(1, steps))
+    t0 = time.perf_counter()
+    svi, g, state = _svi_state(model, model_kwargs, key=k_init, guide=guide, init_scale=init_scale,
+                               step_size=_schedule(lr, lr_end, steps), prior_model=prior_model,
+                               init_values=init_values)
+
+    def body(st, _):
+        return _guarded_update(svi, st, model_kwargs)
+
+    run_chunk = jax.jit(lambda st: jax.lax.scan(body, st, None, length=chunk)).lower(state).compile()
+    compile_s = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    state, losses, skipped = _run_chunks(run_chunk, state, n_chunks=int(np.ceil(steps / chunk)), chunk=chunk,
+                                         progress=progress)
+    params = svi.get_params(state)
+    draws = g.sample_posterior(k_draw, params, sample_shape=(num_draws,))
+    draws = {k: np.asarray(v) for k, v in jax.device_get(draws).items()}
+    run_s = time.perf_counter() - t1
+    return SVIResult(draws=draws, losses=losses, compile_s=compile_s, run_s=run_s,
+                     settings={"method": "svi", "steps": steps, "lr": lr, "num_draws": num_draws,
+                               "guide": guide, "init_scale": init_scale, "lr_end": lr_end,
+                               "init_values": sorted(init_values or {}),
+                               "skipped_steps": skipped})
+
+
+def _svi_state(model, model_kwargs: dict, *, key, guide: str, init_scale: float, step_size, prior_model,
+               init_values: dict | None):
+    """numpyro's ``SVI`` object, its guide and the compiled initial state (:func:`fit_svi`'s options)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     # lazy: SortedTraceELBO subclasses numpyro's Trace_ELBO, so inference/elbo.py builds it on first access
     import jax
     from numpyro.infer import SVI
@@ -66,32 +99,23 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     cls = {"normal": AutoNormal, "lowrank": AutoLowRankMultivariateNormal}.get(guide)
     if cls is None:
         raise ValueError(f"unknown guide {guide!r}")
-    g = cls(model if prior_model is None else prior_model, init_scale=init_scale, init_loc_fn=partial(_init_given, values=init_values or {}))
-    svi = SVI(model, g, Adam(_schedule(lr, lr_end, steps)), SortedTraceELBO())
-    k_init, k_draw = jax.random.split(key)
-    chunk = min(200, max(1, steps))
-
-    def body(st, _):
-        return _guarded_update(svi, st, model_kwargs)
-
-    t0 = time.perf_counter()
+    g = cls(model if prior_model is None else prior_model, init_scale=init_scale,
+            init_loc_fn=partial(_init_given, values=init_values or {}))
+    svi = SVI(model, g, Adam(step_size), SortedTraceELBO())
     if prior_model is None:
-        state = jax.jit(lambda k: svi.init(k, **model_kwargs))(k_init)
-    else:
-        # the same state from the likelihood-free model: its guide parameters, the optimiser's state and the
-        # constraint map of the parameters (numpyro sets it in init) do not depend on the likelihood
-        svi0 = SVI(prior_model, g, Adam(_schedule(lr, lr_end, steps)), SortedTraceELBO())
-        state = jax.jit(lambda k: svi0.init(k, **model_kwargs))(k_init)
-        svi.constrain_fn = svi0.constrain_fn
-    run_chunk = jax.jit(lambda st: jax.lax.scan(body, st, None, length=chunk)).lower(state).compile()
-    compile_s = time.perf_counter() - t0
+        return svi, g, jax.jit(lambda k: svi.init(k, **model_kwargs))(key)
+    # the same state from the likelihood-free model: its guide parameters, the optimiser's state and the
+    # constraint map of the parameters (numpyro sets it in init) do not depend on the likelihood
+    svi0 = SVI(prior_model, g, Adam(step_size), SortedTraceELBO())
+    state = jax.jit(lambda k: svi0.init(k, **model_kwargs))(key)
+    svi.constrain_fn = svi0.constrain_fn
+    return svi, g, state
 
-    t1 = time.perf_counter()
-    n_chunks = int(np.ceil(steps / chunk))
+
+def _run_chunks(run_chunk, state, *, n_chunks: int, chunk: int, progress: bool):
+    """``n_chunks`` calls of the compiled ``chunk``-step loop: (state, losses, number of skipped steps)."""
     losses = np.empty(n_chunks * chunk)
-    bar = None
-    if progress:
-        bar = _bar(total=n_chunks * chunk, desc="SVI", unit="step")
+    bar = _bar(total=n_chunks * chunk, desc="SVI", unit="step") if progress else None
     skipped = 0
     for c in range(n_chunks):
         state, (ls, ok) = run_chunk(state)
@@ -102,15 +126,7 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
             bar.set_postfix(loss=f"{np.mean(losses[c * chunk:(c + 1) * chunk]):.1f}")
     if bar is not None:
         bar.close()
-    params = svi.get_params(state)
-    draws = g.sample_posterior(k_draw, params, sample_shape=(num_draws,))
-    draws = {k: np.asarray(v) for k, v in jax.device_get(draws).items()}
-    run_s = time.perf_counter() - t1
-    return SVIResult(draws=draws, losses=losses, compile_s=compile_s, run_s=run_s,
-                     settings={"method": "svi", "steps": steps, "lr": lr, "num_draws": num_draws,
-                               "guide": guide, "init_scale": init_scale, "lr_end": lr_end,
-                               "init_values": sorted(init_values or {}),
-                               "skipped_steps": skipped})
+    return state, losses, skipped
 
 
 def _init_given(site=None, values=None):
