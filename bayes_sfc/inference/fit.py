@@ -22,7 +22,8 @@ from ..models.posterior import GeneratorPosterior
 from ..models.process import take_to_take_sd
 from ..models.store import FittedModel
 from ..models.take import TakeConfig
-from ..models.take_data import build_take_data
+from ..models.take import ACOUSTIC, VOICE
+from ..models.take_data import build_take_data, has_voice_quality
 from ..seeds import check_seed, numpy_seed, subkeys
 from .nuts import fit_nuts
 from .svi import fit_svi
@@ -224,11 +225,17 @@ def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=Non
                                 num_samples=fit.num_samples, max_tree_depth=fit.max_tree_depth, progress=progress)
     meta = _training_meta(fs, utterances, seed=seed, features_path=features_path)
     meta["inputs"] = fit.inputs
-    take = None
+    take = take_voice = None
     if fit.inputs == "neutral":
-        take = _fit_take(fs, utterances, key=keys["take"], method=fit.method, config=fit.take,
-                         steps=TAKE_STEPS if fit.take_steps is None else fit.take_steps, num_draws=fit.num_draws,
-                         num_warmup=fit.num_warmup, num_samples=fit.num_samples, progress=progress, meta=meta)
+        opts = dict(method=fit.method, steps=TAKE_STEPS if fit.take_steps is None else fit.take_steps,
+                    num_draws=fit.num_draws, num_warmup=fit.num_warmup, num_samples=fit.num_samples,
+                    progress=progress, meta=meta)
+        take = _fit_take(fs, utterances, key=keys["take"], config=fit.take, **opts)
+        if has_voice_quality(fs):
+            # the voice-quality groups: the same model (hierarchy, inputs, variance components) on their own
+            # outputs; the groups are independent given their parameters, so fitting them apart is exact
+            take_voice = _fit_take(fs, utterances, key=jax.random.fold_in(keys["take"], VOICE_STREAM),
+                                   config=voice_config(fit.take), layout="voice", **opts)
     gv_post = _fit_gv(data, key=keys["gv"], fit=fit, meta=meta) if fit.gv else None
     base = None
     if fit.baseline:
@@ -240,7 +247,7 @@ def fit_model(fs, *, seed: int = 0, fit: FitConfig | None = None, utterances=Non
         visual = {k: np.asarray(v) for k, v in fs.arrays.items() if k.startswith("nmf_")}
     blinks = _fit_blinks(fs, utterances, seed=numpy_seed(keys["blinks"]), meta=meta)
     return FittedModel(generators=post, gv=gv_post, baseline=base, meta=meta, diagnostics=tree, blinks=blinks,
-                       visual=visual, take=take)
+                       visual=visual, take=take, take_voice=take_voice)
 
 
 def _training_meta(fs, utterances, *, seed: int, features_path) -> dict:
@@ -288,21 +295,34 @@ def _fit_blinks(fs, utterances, *, seed: int, meta: dict):
     return bf.posterior
 
 
-def _fit_take(fs, utterances, *, key, method, config, steps, num_draws, num_warmup, num_samples, progress, meta):
-    """The take model of ``fs`` (None, recorded in ``meta["take"]`` with a warning, without paired takes)."""
+#: folded into the take model's key for the voice-quality take model (the acoustic one keeps its key)
+VOICE_STREAM = 0x70C3
+
+
+def voice_config(config: TakeConfig | None) -> TakeConfig:
+    """The voice-quality take model's configuration: the acoustic one's (hidden size, priors, centring) on the
+    ``"voice"`` layout, all residuals Gaussian (no predictive check has asked for Student-t there)."""
+    return (config or TakeConfig())._replace(layout="voice", student=())
+
+
+def _fit_take(fs, utterances, *, key, method, config, steps, num_draws, num_warmup, num_samples, progress, meta,
+              layout: str = "acoustic"):
+    """The take model of ``fs`` (None, recorded in ``meta["take"]`` with a warning, without paired takes);
+    ``layout="voice"``: the voice-quality one (recorded in ``meta["take_voice"]``)."""
+    field_, label = ("take", "take model") if layout == "acoustic" else ("take_voice", "voice-quality take model")
     try:
-        td = build_take_data(fs, utterances=utterances)
+        td = build_take_data(fs, utterances=utterances, layout=VOICE if layout == "voice" else ACOUSTIC)
     except InputError as e:
-        meta["take"] = {"fitted": False, "reason": e.problem}
-        warnings.warn(f"take model not fitted: {meta['take']['reason']}", DiagnosticsWarning, stacklevel=3)
+        meta[field_] = {"fitted": False, "reason": e.problem}
+        warnings.warn(f"{label} not fitted: {e.problem}", DiagnosticsWarning, stacklevel=3)
         return None
     post, diag = fit_take(td, key=key, method=method, config=config or TakeConfig(), steps=steps,
                           num_draws=num_draws, num_warmup=num_warmup, num_samples=num_samples,
                           progress=progress, neutral_style=fs.neutral_style)
-    meta["take"] = {"fitted": True, "n_takes": int(td.length.size), "dropped_no_neutral": list(td.dropped),
+    meta[field_] = {"fitted": True, "n_takes": int(td.length.size), "dropped_no_neutral": list(td.dropped),
                     "final_loss": float(np.nanmean(diag["losses"][-100:])) if "losses" in diag else None}
     if method == "nuts" and (diag.get("divergences", 0) or diag.get("rhat_max", 1.0) > 1.01):
-        warnings.warn(f"take model NUTS: {diag.get('divergences')} divergences, worst contour r-hat "
+        warnings.warn(f"{label} NUTS: {diag.get('divergences')} divergences, worst contour r-hat "
                       f"{diag.get('rhat_max', float('nan')):.3f}", DiagnosticsWarning, stacklevel=3)
     return post
 

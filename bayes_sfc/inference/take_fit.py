@@ -18,10 +18,10 @@ import numpy as np
 from scipy.stats import gamma
 
 from ..jaxconfig import configure
-from ..models.take import (GROUPS, TakeConfig, _group_parts, derived, residual_sd_factor, simulate_bucket,
+from ..models.take import (TakeConfig, _group_parts, derived, layout_of, residual_sd_factor, simulate_bucket,
                            style_stats_all, tail_sites, take_model)
 from ..models.take_data import TakeData, buckets
-from ..models.take_posterior import SITES, TakePosterior, model_sites
+from ..models.take_posterior import TakePosterior, model_sites, stored_sites
 from ..models.take_repeats import repeat_contrasts, share_statistics
 from ..seeds import numpy_rng
 from .nuts import fit_nuts, unconstrained_covariance
@@ -39,7 +39,7 @@ N_BUCKETS = int(os.environ.get("BAYES_SFC_TAKE_BUCKETS", "1"))
 
 
 def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
-    """The jnp data dict :func:`~bayes_sfc.models.take.take_model` reads."""
+    """The jnp data dict :func:`~bayes_sfc.models.take.take_model` reads (the groups of ``td.layout``)."""
     configure()
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
@@ -49,12 +49,12 @@ def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
                 for k, v in b.items() if k != "take"}
 
     bks = buckets(td, n_buckets=n_buckets)
-    counts = tail_indices(bks)
+    counts = tail_indices(bks, td.layout.groups)
     return {"buckets": [jb(b) for b in bks], "n_styles": len(td.styles), "n_actors": len(td.actors),
             "n_sentences": len(td.sentences), **counts}
 
 
-def tail_indices(bks: list) -> dict:
+def tail_indices(bks: list, groups) -> dict:
     """Number the observed syllables of every feature group across the buckets (in place).
 
     Adds ``tail_index_<group>`` (U, N) int32 to each bucket: the syllable's entry in the group's vector of
@@ -62,7 +62,7 @@ def tail_indices(bks: list) -> dict:
     of weight 1) where none of the group's outputs is observed.  Returns ``{"n_tail_<group>": count}``.
     """
     counts = {}
-    for name, d0, Dg in GROUPS:
+    for name, d0, Dg in groups:
         obs = [np.asarray(b["M"][..., d0:d0 + Dg]).any(-1) & np.asarray(b["row"]) for b in bks]
         n = int(sum(o.sum() for o in obs))
         start = 0
@@ -75,11 +75,11 @@ def tail_indices(bks: list) -> dict:
     return counts
 
 
-def contour_rows(data: dict) -> np.ndarray:
+def contour_rows(data: dict, config: TakeConfig = TakeConfig()) -> np.ndarray:
     """Which entries of :func:`contour_values` are real syllables (bool, same order); the others are the
     padding of shorter takes, whose contour is 0 whatever the parameters."""
     out = []
-    for name, d0, Dg in GROUPS:
+    for name, d0, Dg in layout_of(config).groups:
         for bk in data["buckets"]:
             row = np.asarray(bk["row"], bool)
             out.append(np.broadcast_to(row[..., None], row.shape + (Dg,)).reshape(-1))
@@ -92,7 +92,7 @@ def contour_values(p: dict, thetas: list, data: dict, config: TakeConfig):
     import jax.numpy as jnp
 
     out = []
-    for g in range(len(GROUPS)):
+    for g in range(len(layout_of(config).groups)):
         for bk in data["buckets"]:
             full = dict(bk, M=jnp.broadcast_to(bk["row"][..., None], bk["M"].shape))
             Xd = _group_parts(g, p, full, config, data["n_actors"], data["n_sentences"])[0]
@@ -146,7 +146,7 @@ def _theta_and_contours(draws: dict, data: dict, config: TakeConfig, key, chunk:
         th, c = f({k: jnp.asarray(np.asarray(v)[idx]) for k, v in draws.items()}, keys[idx], data["buckets"])
         th_parts.append([np.asarray(t)[:n] for t in th])
         c_parts.append(np.asarray(c)[:n])
-    thetas = [np.concatenate([p[g] for p in th_parts]) for g in range(len(GROUPS))]
+    thetas = [np.concatenate([p[g] for p in th_parts]) for g in range(len(layout_of(config).groups))]
     return thetas, np.concatenate(c_parts)
 
 
@@ -156,7 +156,7 @@ def contour_draws(post: TakePosterior, td: TakeData) -> np.ndarray:
     import jax
 
     data = take_model_data(td)
-    draws = {k: post.draws[k] for k in SITES}
+    draws = {k: post.draws[k] for k in stored_sites(post.config)}
     # the contours of θ's conditional *mean* use no randomness: the key only feeds the θ draws, which are
     # dropped here, so any fixed key gives the same contours (tests/test_take_model.py checks it)
     return _theta_and_contours(draws, data, post.config, jax.random.PRNGKey(0))[1]
@@ -213,8 +213,8 @@ def predictive_draws(post: TakePosterior, td: TakeData, *, key, chunk: int = 50)
     chunk = min(chunk, S)
     for a in range(0, S, chunk):
         idx = np.minimum(np.arange(a, a + chunk), S - 1)          # the last chunk padded: one compiled shape
-        d = {k: jnp.asarray(np.asarray(post.draws[k])[idx]) for k in SITES}
-        th = [jnp.asarray(np.asarray(post.draws[f"theta_{name}"])[idx]) for name, _, _ in GROUPS]
+        d = {k: jnp.asarray(np.asarray(post.draws[k])[idx]) for k in stored_sites(post.config)}
+        th = [jnp.asarray(np.asarray(post.draws[f"theta_{name}"])[idx]) for name, _, _ in post.layout.groups]
         parts.append(np.asarray(f(d, th, keys[idx], data["buckets"]))[:min(chunk, S - a)])
     obs = np.concatenate([np.asarray(bk["Y"]).reshape(-1) for bk in data["buckets"]])
     mask = np.concatenate([(np.asarray(bk["M"]) & np.asarray(bk["row"])[..., None]).reshape(-1)
@@ -232,7 +232,7 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
     independent (repeated lines are few: 5 of EmoDB's 48 lines, 10 of its 53 expressive takes).  A Student-t
     group's contrasts are taken as Gaussian with the fitted residual variance (:func:`_tail_moments`).  None if
     ``td`` has no
-    repeated line.  Returns float32 (S, 3).
+    repeated line.  Returns float32 (S, G).
     """
     cb = repeat_contrasts(td)
     if cb is None:
@@ -240,11 +240,12 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
     S = int(np.asarray(draws["c0"]).shape[0])
     A, J = len(td.actors), len(td.sentences)
     rng = numpy_rng(key)
-    out = np.ones((S, len(GROUPS)))
+    G = len(layout_of(config).groups)
+    out = np.ones((S, G))
     for i in range(S):
-        p = derived({k: np.asarray(draws[k][i], float) for k in SITES}, config, xp=np)
+        p = derived({k: np.asarray(draws[k][i], float) for k in stored_sites(config)}, config, xp=np)
         Q, n = share_statistics(p, _tail_moments(cb, draws, config, i), config, A, J)
-        for g in range(len(GROUPS)):
+        for g in range(G):
             a, b = n[g] / 2.0 - 1.0, Q[g] / 2.0
             u = rng.uniform()
             if a <= 0 or b <= 0:                      # too few values: the prior
@@ -267,10 +268,11 @@ def _tail_moments(cb: dict, draws: dict, config: TakeConfig, i: int) -> dict:
     if not config.student:
         return cb
     f = residual_sd_factor(config)
-    for g, (name, d0, _) in enumerate(GROUPS):
+    groups = layout_of(config).groups
+    for g, (name, d0, _) in enumerate(groups):
         if f"tail_{name}" in draws:
             f[d0] = float(np.sqrt(np.mean(1.0 / np.asarray(draws[f"tail_{name}"][i], float))))
-    return dict(cb, tail_sw=np.stack([np.full(cb["row"].shape, f[d0]) for _, d0, _ in GROUPS], axis=-1))
+    return dict(cb, tail_sw=np.stack([np.full(cb["row"].shape, f[d0]) for _, d0, _ in groups], axis=-1))
 
 
 #: the take model's SVI schedule: Adam's step size decays exponentially from ``lr`` to ``lr_end`` over the steps.
@@ -324,6 +326,8 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
+    if layout_of(config) != td.layout:
+        raise ValueError(f"TakeConfig.layout {config.layout!r} does not match the data's outputs {td.layout.outputs}")
     data = take_model_data(td)
     model = partial(take_model, config=config)
     prior_model = partial(take_model, config=config, likelihood=False)
@@ -351,13 +355,13 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     if method == "nuts":
         diag.update(contour_convergence(contours, num_chains))
     # the training syllables' Student-t weights served θ's conditional; a posterior keeps what predicts new takes
-    all_draws = {k: np.asarray(v, np.float32) for k, v in draws.items() if k in SITES}
+    all_draws = {k: np.asarray(v, np.float32) for k, v in draws.items() if k in stored_sites(config)}
     if config.student:
         # posterior-mean precision weight of the training syllables: the outliers are the smallest
         diag["tail_weight_quantiles"] = {k: [float(q) for q in np.quantile(np.asarray(draws[k]).mean(0),
                                                                            [0.01, 0.5, 0.99])]
                                          for k in tail_sites(config)}
-    for (name, _, _), th in zip(GROUPS, thetas):
+    for (name, _, _), th in zip(layout_of(config).groups, thetas):
         all_draws[f"theta_{name}"] = np.asarray(th, np.float32)
     share = take_share_draws(draws, td, config, key=jax.random.fold_in(key, TAKE_SHARE_STREAM))
     if share is not None:
@@ -381,7 +385,8 @@ def start_values(config: TakeConfig, data: dict) -> dict:
     import jax.numpy as jnp
 
     half = 0.5 * config.student_df
-    out = {"phi_raw": jnp.full(len(GROUPS), 0.5), "L3": jnp.eye(3)}
+    lay = layout_of(config)
+    out = {"phi_raw": jnp.full(len(lay.groups), 0.5), **({"L3": jnp.eye(3)} if lay.correlated else {})}
     for site in tail_sites(config):
         out[site] = jnp.full(data[f"n_{site}"], float(gamma.median(half, scale=1.0 / half)))
     return out

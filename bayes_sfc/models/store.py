@@ -8,6 +8,7 @@
                         and the sha256 of every array file
       generators.npz    posterior draws (z, tau, sigma) and the scaler of the ramps-only generators
       take.npz          take-model posterior draws (sampled sites, θ per style)  (``--inputs neutral``)
+      take_voice.npz    the voice-quality take model's draws (features extracted with ``--voice-quality``)
       gv.npz            GV posterior draws                          (if fitted)
       baseline.npz      deterministic baseline weights and point GV  (if fitted)
       blinks.npz        inter-blink-interval posterior               (with motion)
@@ -38,8 +39,8 @@ from .data import GroupSpec, Scaler
 from .generator_types import Dims, GeneratorConfig, z_size
 from .gv import gv_from_arrays, gv_to_arrays
 from .posterior import GeneratorPosterior
-from .take import GROUPS, TakeConfig, n_theta, tail_sites
-from .take_posterior import SITES, TakePosterior
+from .take import TakeConfig, layout_of, n_theta, tail_sites
+from .take_posterior import TakePosterior, stored_sites
 
 __all__ = ["FittedModel", "ModelStoreError", "save_model", "load_model", "KIND"]
 
@@ -62,6 +63,7 @@ class FittedModel:
     blinks: object | None = None      # bayes_sfc.models.blinks.BlinkPosterior
     visual: dict | None = None        # NMF components of the face groups (nmf_<group>_components)
     take: object | None = None        # bayes_sfc.models.take_posterior.TakePosterior (inputs="neutral")
+    take_voice: object | None = None  # the voice-quality take model (layout "voice"; features with voice quality)
 
     @property
     def styles(self) -> tuple:
@@ -104,12 +106,14 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
         files["blinks.npz"] = blinks_to_arrays(model.blinks)
     if model.visual:
         files["visual.npz"] = dict(model.visual)
-    take_doc = None
-    if model.take is not None:
-        t = model.take
-        files["take.npz"] = {**{f"draw_{k}": v for k, v in t.draws.items()}, "scale": t.scale}
-        take_doc = {"config": t.config._asdict(), "actors": list(t.actors), "styles": list(t.styles),
-                    "sentences": list(t.sentences), "neutral_style": t.neutral_style, "inference": t.inference}
+    take_docs = {}
+    for file, field_, t in (("take.npz", "take_model", model.take), ("take_voice.npz", "take_voice_model",
+                                                                      model.take_voice)):
+        if t is not None:
+            files[file] = {**{f"draw_{k}": v for k, v in t.draws.items()}, "scale": t.scale}
+            take_docs[field_] = {"config": t.config._asdict(), "actors": list(t.actors), "styles": list(t.styles),
+                                 "sentences": list(t.sentences), "neutral_style": t.neutral_style,
+                                 "inference": t.inference}
     try:
         with atomic_dir(path, force=force) as tmp:
             sums = {}
@@ -124,7 +128,7 @@ def save_model(model: FittedModel, path: str | Path, *, force: bool = False) -> 
                                   "actors": list(g.actors), "styles": list(g.styles),
                                   "groups": [s._asdict() for s in g.groups],
                                   "group_keys": [list(k) for k in g.group_keys], "inference": g.inference},
-                   **({"take_model": take_doc} if take_doc else {}), **model.meta}
+                   **take_docs, **model.meta}
             doc = jsonable(_without_timings(doc), nan="keep")
             doc[CHECKSUM_FIELD] = sha256_json(doc, field=CHECKSUM_FIELD)
             (tmp / "model.json").write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n", encoding="utf-8")
@@ -220,19 +224,22 @@ def load_model(path: str | Path, *, diagnostics: bool = False) -> FittedModel:
             blinks = blinks_from_arrays(_load_npz(path / "blinks.npz", files["blinks.npz"]))
         if "visual.npz" in files:
             visual = _load_npz(path / "visual.npz", files["visual.npz"])
-        take = None
+        take = take_voice = None
         if "take.npz" in files:
             take = _load_take(path / "take.npz", files["take.npz"], doc["take_model"])
+        if "take_voice.npz" in files:
+            take_voice = _load_take(path / "take_voice.npz", files["take_voice.npz"], doc["take_voice_model"])
     except ModelStoreError:
         raise
     except (KeyError, TypeError, ValueError) as e:
         raise ModelStoreError(man, f"manifest lacks or mangles a field ({e.__class__.__name__}: {e})") from None
-    meta = {k: v for k, v in doc.items() if k not in ("kind", "schema_version", "files", "generators", "take_model")}
+    meta = {k: v for k, v in doc.items() if k not in ("kind", "schema_version", "files", "generators", "take_model",
+                                                     "take_voice_model")}
     tree = None
     if diagnostics and (path / "diagnostics.nc").is_file():
         tree = xr.open_datatree(path / "diagnostics.nc", engine="netcdf4")
     return FittedModel(generators=post, gv=gv, baseline=baseline, meta=meta, diagnostics=tree, blinks=blinks,
-                       visual=visual, take=take)
+                       visual=visual, take=take, take_voice=take_voice)
 
 
 def _load_take(path: Path, checksum: str, tdoc: dict):
@@ -245,21 +252,23 @@ def _load_take(path: Path, checksum: str, tdoc: dict):
     config = config._replace(student=tuple(config.student))      # JSON gives a list; the config is hashed
     try:
         tail_sites(config)
+        lay = layout_of(config)
     except ValueError as e:
         raise ModelStoreError(path, f"model.json: {e}") from None
     S, A, J = len(tdoc["styles"]), len(tdoc["actors"]), len(tdoc["sentences"])
-    missing = [k for k in SITES + tuple(f"theta_{g}" for g, _, _ in GROUPS) if k not in draws]
-    if missing or "scale" not in arr or arr["scale"].shape != (5,):
+    missing = [k for k in stored_sites(config) + tuple(f"theta_{g}" for g, _, _ in lay.groups) if k not in draws]
+    if missing or "scale" not in arr or arr["scale"].shape != (lay.n_out,):
         raise ModelStoreError(path, f"take-model arrays are missing or malformed ({', '.join(missing) or 'scale'})")
     n = draws["c0"].shape[0]
-    for g, _, Dg in GROUPS:
+    for g, _, Dg in lay.groups:
         want = (n, S, Dg * n_theta(config, A, J))
         if draws[f"theta_{g}"].shape != want:
             raise ModelStoreError(path, f"theta_{g} has shape {draws[f'theta_{g}'].shape}, expected {want} "
                                         "from model.json")
-    if "take_share" in draws and draws["take_share"].shape != (n, len(GROUPS)):
-        raise ModelStoreError(path, f"take_share has shape {draws['take_share'].shape}, expected {(n, len(GROUPS))}")
-    if draws["ls_eps"].shape[1:] != (A, S, 9) or draws["W1"].shape[-1] != config.hidden:
+    G = len(lay.groups)
+    if "take_share" in draws and draws["take_share"].shape != (n, G):
+        raise ModelStoreError(path, f"take_share has shape {draws['take_share'].shape}, expected {(n, G)}")
+    if draws["ls_eps"].shape[1:] != (A, S, lay.n_sd) or draws["W1"].shape[-1] != config.hidden:
         raise ModelStoreError(path, "take-model draws disagree with the actors, styles or hidden size in model.json")
     return TakePosterior(config=config, draws=draws, actors=tuple(tdoc["actors"]), styles=tuple(tdoc["styles"]),
                          sentences=tuple(tdoc["sentences"]), scale=np.asarray(arr["scale"], float),

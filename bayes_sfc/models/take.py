@@ -68,6 +68,63 @@ SD_NAMES = ("resid_f0_20", "resid_f0_50", "resid_f0_80", "resid_log1p_C", "resid
 _SD_PRIOR = np.array([0.4, 0.4, 0.4, 0.6, 0.6, 0.3, 0.3, 0.3, 0.2])
 
 
+class TakeLayout(NamedTuple):
+    """What one take model predicts: its outputs, their feature groups and its take-level sds.
+
+    Each group has its own hidden layer, AR(1) coefficient, take offset (one sd per (actor, style)) and
+    residual sds; a group of three outputs has a residual correlated across them (LKJ); ``range_group``
+    has a take-level range gain as well.  The sds are ordered: one residual sd per output, one take
+    offset sd per group, then the range sd.  The groups are independent given their own parameters, so
+    two layouts fitted apart are one model with both sets of groups.
+    """
+
+    outputs: tuple          # output names, in order
+    groups: tuple           # (name, first output, number of outputs): 1 or 3
+    sd_names: tuple         # the take-level sds (see above)
+    sd_prior: tuple         # their prior medians, model units (values / output scale)
+    range_group: str | None  # the group with a take-level range gain
+
+    @property
+    def n_out(self) -> int:
+        return len(self.outputs)
+
+    @property
+    def n_sd(self) -> int:
+        return len(self.sd_names)
+
+    @property
+    def correlated(self) -> bool:
+        """Whether a group of three outputs (and so the LKJ site ``L3``) exists."""
+        return any(Dg == 3 for _, _, Dg in self.groups)
+
+    @property
+    def max_outputs(self) -> int:
+        return max(Dg for _, _, Dg in self.groups)
+
+
+#: the acoustic take model: melody (three f0 points), rhythm (log(1 + C)), energy
+ACOUSTIC = TakeLayout(outputs=("f0_20", "f0_50", "f0_80", "log1p_C", "energy"), groups=GROUPS, sd_names=SD_NAMES,
+                      sd_prior=tuple(float(v) for v in _SD_PRIOR), range_group="melody")
+#: the voice-quality take model (issue 11; :mod:`bayes_sfc.models.take_data` says how each is measured):
+#: spectral tilt (alpha ratio, dB), harmonics-to-noise ratio (dB) and the formants' geometric mean
+#: (F1, F2; semitones re 1 kHz), one group each
+VOICE = TakeLayout(outputs=("alpha_ratio_db", "hnr_db", "formant_st"),
+                   groups=(("alpha_ratio", 0, 1), ("hnr", 1, 1), ("formants", 2, 1)),
+                   sd_names=("resid_alpha_ratio", "resid_hnr", "resid_formants", "take_alpha_ratio_offset",
+                             "take_hnr_offset", "take_formant_offset"),
+                   sd_prior=(0.6, 0.6, 0.6, 0.3, 0.3, 0.3), range_group=None)
+#: ``TakeConfig.layout`` -> layout
+LAYOUTS = {"acoustic": ACOUSTIC, "voice": VOICE}
+
+
+def layout_of(config: "TakeConfig") -> TakeLayout:
+    """The :class:`TakeLayout` a configuration names (ValueError for an unknown one)."""
+    try:
+        return LAYOUTS[config.layout]
+    except KeyError:
+        raise ValueError(f"TakeConfig.layout must be one of {', '.join(LAYOUTS)}, got {config.layout!r}") from None
+
+
 class TakeConfig(NamedTuple):
     hidden: int = 8
     w1_scale: float = 1.0
@@ -76,6 +133,7 @@ class TakeConfig(NamedTuple):
     scale_prior: str = "halfnormal"  # prior of the hierarchy's sds ``tau_raw``, ``ls_tau_raw`` (:func:`scale_prior`)
     student: tuple = ("rhythm",)     # feature groups whose residual is Student-t (:func:`tail_sites`); () all Gaussian
     student_df: float = 10.0         # its degrees of freedom (fixed; see :data:`STUDENT_DF_NOTE`)
+    layout: str = "acoustic"         # what the model predicts (:data:`LAYOUTS`): "acoustic" or "voice"
 
 
 #: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
@@ -89,10 +147,11 @@ CENTRED_SDS = np.arange(9) < 5
 
 
 def _centred(config: "TakeConfig", xp):
+    lay = layout_of(config)
     if config.sd_centring == "residuals":
-        return xp.asarray(CENTRED_SDS)
+        return xp.asarray(np.arange(lay.n_sd) < lay.n_out)
     if config.sd_centring == "none":
-        return xp.zeros(9, bool)
+        return xp.zeros(lay.n_sd, bool)
     raise ValueError(f"sd_centring must be 'residuals' or 'none', got {config.sd_centring!r}")
 
 
@@ -145,7 +204,7 @@ def tail_sites(config: "TakeConfig") -> tuple:
     sampled with the other sites.  A new take draws fresh weights from their prior: its residual is
     Student-t.  Only the syllable residual is heavy-tailed; take effects stay Gaussian.
     """
-    names = [name for name, _, _ in GROUPS]
+    names = [name for name, _, _ in layout_of(config).groups]
     bad = [g for g in config.student if g not in names]
     if bad or len(set(config.student)) != len(config.student):
         raise ValueError(f"TakeConfig.student names feature groups ({', '.join(names)}) at most once each, "
@@ -171,30 +230,31 @@ def tail_scales(config: "TakeConfig", shape: tuple, draw_gamma, xp) -> object:
     """
     half = 0.5 * config.student_df
     return xp.stack([xp.maximum(draw_gamma(g, shape) / half, NEW_WEIGHT_MIN) ** -0.5 if name in config.student
-                     else xp.ones(shape) for g, (name, _, _) in enumerate(GROUPS)], axis=-1)
+                     else xp.ones(shape) for g, (name, _, _) in enumerate(layout_of(config).groups)], axis=-1)
 
 
 def residual_sd_factor(config: "TakeConfig") -> np.ndarray:
-    """(9,) factors from the take-level sds (:data:`SD_NAMES`) to the sds of what they scale.
+    """(n_sd,) factors from the take-level sds (:attr:`TakeLayout.sd_names`) to the sds of what they scale.
 
     A Student-t residual of scale σ has sd ``σ √(ν / (ν − 2))``; every other sd is its own.  What compares
     with a simulation's noise sd, and what moment-matches the t residual with a Gaussian.
     """
-    f = np.ones(9)
-    for g, (name, d0, Dg) in enumerate(GROUPS):
+    lay = layout_of(config)
+    f = np.ones(lay.n_sd)
+    for g, (name, d0, Dg) in enumerate(lay.groups):
         if name in config.student:
             f[d0:d0 + Dg] = np.sqrt(config.student_df / (config.student_df - 2.0))
     return f
 
 
-def _residual_scale(g: int, params: dict, bk: dict, shape: tuple, xp):
+def _residual_scale(g: int, params: dict, bk: dict, shape: tuple, xp, groups=GROUPS):
     """(U, N, Dg) per-syllable residual sd multiplier of group ``g`` in one bucket.
 
     ``bk["tail_sw"]`` (U, N, G): given (new takes, drawn by :func:`tail_scales`); else the training
     weights ``params["tail_<group>"]`` at the bucket's ``tail_index_<group>`` (the last, dummy entry for an
     unobserved syllable); else 1.
     """
-    name = GROUPS[g][0]
+    name = groups[g][0]
     if "tail_sw" in bk:
         return xp.broadcast_to(bk["tail_sw"][..., g][..., None], shape)
     if f"tail_{name}" in params and f"tail_index_{name}" in bk:
@@ -218,10 +278,10 @@ def hidden(P, W1, b1):
 
 
 def sd_levels(ls_mu, ls_tau, ls_eta, ls_eps, centred, xp=None):
-    """Log-sds per style (S, 9) and per (actor, style) (A, S, 9) from the sampled ``ls_eta``, ``ls_eps``.
+    """Log-sds per style (S, n_sd) and per (actor, style) (A, S, n_sd) from the sampled ``ls_eta``, ``ls_eps``.
 
     ``log σ_s = μ + τ_s η_s`` and ``log σ_as = log σ_s + τ_a ε_as`` for the non-centred sds; where
-    ``centred`` (9,) is true, ``η`` and ``ε`` *are* those log-sds (their priors in :func:`take_model`
+    ``centred`` (n_sd,) is true, ``η`` and ``ε`` *are* those log-sds (their priors in :func:`take_model`
     are then ``N(μ, τ_s)`` and ``N(log σ_s, τ_a)``): the same model, another parametrisation.
     """
     if xp is None:
@@ -232,7 +292,7 @@ def sd_levels(ls_mu, ls_tau, ls_eta, ls_eps, centred, xp=None):
 
 
 def sd_table(ls_mu, ls_tau, ls_eta, ls_eps, centred=CENTRED_SDS, xp=None):
-    """(A, S, 9) take-level sds from the log-scale hierarchy."""
+    """(A, S, n_sd) take-level sds from the log-scale hierarchy."""
     if xp is None:
         # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
@@ -240,7 +300,7 @@ def sd_table(ls_mu, ls_tau, ls_eta, ls_eps, centred=CENTRED_SDS, xp=None):
 
 
 def new_actor_sd(draw: dict, config: "TakeConfig", z, xp=None):
-    """(S, 9) sds of a new actor: ``exp(log σ_s + τ_a z)`` with ``z`` (S, 9) standard normal."""
+    """(S, n_sd) sds of a new actor: ``exp(log σ_s + τ_a z)`` with ``z`` (S, n_sd) standard normal."""
     if xp is None:
         # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
@@ -298,7 +358,8 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
         import jax.numpy as xp
     jnp = xp
 
-    name, d0, Dg = GROUPS[g]
+    lay = layout_of(config)
+    name, d0, Dg = lay.groups[g]
     U, N, _ = bk["Y"].shape
     H = config.hidden
     row = bk["row"][..., None]
@@ -342,15 +403,16 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
                             params["V0"][d0:d0 + Dg], jnp.zeros((Dg, 2 * A + J))], axis=1)
     t2 = (params["tau"][:, d0:d0 + Dg] ** 2).T                                 # (Dg, 6)
     var = jnp.repeat(t2, np.array([1, 1, H, A, A, J]), axis=1)
-    sd = bk["sd"] if "sd" in bk else params["sd"][bk["actor"], bk["style"]]    # (U, 9)
+    sd = bk["sd"] if "sd" in bk else params["sd"][bk["actor"], bk["style"]]    # (U, n_sd)
     s_e = sd[:, d0:d0 + Dg]
     if Dg == 3:
         C3 = params["L3"] @ params["L3"].T
         Ce = s_e[:, :, None] * C3 * s_e[:, None, :]
     else:
         Ce = (s_e ** 2)[..., None]
-    cov = TakeCov(Ce=Ce, phi=params["phi"][g], off_sd=sd[:, 5 + g], rng_sd=sd[:, 8] if Dg == 3 else 0.0 * sd[:, 8],
-                  xc=xc, m=m, sw=_residual_scale(g, params, bk, xc.shape, xp))
+    rng = sd[:, -1] if name == lay.range_group else 0.0 * sd[:, -1]       # the range sd is the last one
+    cov = TakeCov(Ce=Ce, phi=params["phi"][g], off_sd=sd[:, lay.n_out + g], rng_sd=rng,
+                  xc=xc, m=m, sw=_residual_scale(g, params, bk, xc.shape, xp, lay.groups))
     if dense:
         return Xd, zf, mf, dense_cov(cov, xp=xp), mean.reshape(-1), var.reshape(-1)
     return Xd, zf, mf, cov, mean.reshape(-1), var.reshape(-1), E
@@ -433,7 +495,7 @@ def prior_theta(params: dict, config: TakeConfig, A: int, J: int, key) -> list:
     S = int(params["sd"].shape[1])
     H = config.hidden
     out = []
-    for g, (name, d0, Dg) in enumerate(GROUPS):
+    for g, (name, d0, Dg) in enumerate(layout_of(config).groups):
         mean = jnp.concatenate([params["c0"][d0:d0 + Dg, None], params["g0"][d0:d0 + Dg, None],
                                 params["V0"][d0:d0 + Dg], jnp.zeros((Dg, 2 * A + J))], axis=1).reshape(-1)
         t2 = (params["tau"][:, d0:d0 + Dg] ** 2).T
@@ -443,7 +505,7 @@ def prior_theta(params: dict, config: TakeConfig, A: int, J: int, key) -> list:
 
 
 def simulate_bucket(params: dict, bk: dict, config: TakeConfig, A: int, J: int, thetas: list, key):
-    """Simulate the expressive values (U, N, 5), model scale, of one bucket's takes given θ (e.g. from
+    """Simulate the expressive values (U, N, D), model scale, of one bucket's takes given θ (e.g. from
     :func:`prior_theta`): the contour mean plus take effects and residual path drawn from each take's covariance."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
@@ -455,7 +517,7 @@ def simulate_bucket(params: dict, bk: dict, config: TakeConfig, A: int, J: int, 
         full["tail_sw"] = tail_scales(config, (U, N), lambda g, sh: jax.random.gamma(
             jax.random.fold_in(key, 100 + g), 0.5 * config.student_df, sh), jnp)
     ys = []
-    for g, (name, d0, Dg) in enumerate(GROUPS):
+    for g, (name, d0, Dg) in enumerate(layout_of(config).groups):
         Xd, _, _, B, _, _ = _group_parts(g, params, full, config, A, J)
         z = jnp.einsum("unp,up->un", Xd, jnp.asarray(thetas[g])[bk["style"]])
         z = z + jnp.einsum("unm,um->un", jnp.linalg.cholesky(B),
@@ -468,43 +530,46 @@ def simulate_bucket(params: dict, bk: dict, config: TakeConfig, A: int, J: int, 
     return jnp.concatenate(ys, axis=-1)
 
 
-def _pad_group(cov: TakeCov, cols, C: int):
-    """A group's covariance and columns padded to three outputs and ``C`` columns (padding unobserved)."""
+def _pad_group(cov: TakeCov, cols, C: int, D: int = 3):
+    """A group's covariance and columns padded to ``D`` outputs and ``C`` columns (padding unobserved)."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     U, N, Dg = cov.xc.shape
-    e = 3 - Dg
+    e = D - Dg
     Ce = jnp.pad(cov.Ce, ((0, 0), (0, e), (0, e))) + jnp.diag(jnp.array([0.0] * Dg + [1.0] * e))
     cov = TakeCov(Ce=Ce, phi=jnp.broadcast_to(cov.phi, (U,)), off_sd=cov.off_sd,
                   rng_sd=jnp.broadcast_to(cov.rng_sd, (U,)),
                   xc=jnp.pad(cov.xc, ((0, 0), (0, 0), (0, e))), m=jnp.pad(cov.m, ((0, 0), (0, 0), (0, e))),
                   sw=jnp.pad(cov.sw, ((0, 0), (0, 0), (0, e)), constant_values=1.0))
     cols = jnp.pad(cols.reshape(U, N, Dg, -1), ((0, 0), (0, 0), (0, e), (0, C - cols.shape[-1])))
-    return cov, cols.reshape(U, N * 3, C)
+    return cov, cols.reshape(U, N * D, C)
 
 
 def _whitened_groups(params: dict, bk: dict, config: TakeConfig, A: int, J: int):
-    """Whitened design and target of every group for one bucket, by one Kalman scan over all three groups.
+    """Whitened design and target of every group for one bucket, by one Kalman scan over all the groups.
 
     Returns a list over groups of (compressed W (U, n·Dg, Dg·(2 + H)), whitened z (U, n·Dg), log det B
-    (U,), mask, prior mean, prior variance, expansion E (U, 2 + H, q)).  The groups are independent; stacking them (padded to three outputs) makes one
-    compiled scan instead of three, which is most of the compile time.
+    (U,), mask, prior mean, prior variance, expansion E (U, 2 + H, q)).  The groups are independent; stacking them
+    (padded to the largest group's outputs) makes one compiled scan instead of one per group, which is most of
+    the compile time.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
-    parts = [_group_parts(g, params, bk, config, A, J, dense=False) for g in range(len(GROUPS))]
+    lay = layout_of(config)
+    D = lay.max_outputs
+    parts = [_group_parts(g, params, bk, config, A, J, dense=False) for g in range(len(lay.groups))]
     cols = [jnp.concatenate([pt[0], pt[1][..., None]], axis=-1) for pt in parts]
     C = max(c.shape[-1] for c in cols)
-    padded = [_pad_group(pt[3], c, C) for pt, c in zip(parts, cols)]
+    padded = [_pad_group(pt[3], c, C, D) for pt, c in zip(parts, cols)]
     U = cols[0].shape[0]
     cov = TakeCov(*[jnp.concatenate([pc[0][i] for pc in padded], axis=0) for i in range(len(TakeCov._fields))])
     W, ld = whiten(cov, jnp.concatenate([pc[1] for pc in padded], axis=0))
     out = []
-    for g, ((name, d0, Dg), (Xc, z, m, _, mean, var, E)) in enumerate(zip(GROUPS, parts)):
+    for g, ((name, d0, Dg), (Xc, z, m, _, mean, var, E)) in enumerate(zip(lay.groups, parts)):
         N = Xc.shape[1] // Dg
-        Wg = W[g * U:(g + 1) * U].reshape(U, N, 3, C)[:, :, :Dg].reshape(U, N * Dg, C)
+        Wg = W[g * U:(g + 1) * U].reshape(U, N, D, C)[:, :, :Dg].reshape(U, N * Dg, C)
         p = Xc.shape[-1]
         out.append((Wg[..., :p], Wg[..., p], ld[g * U:(g + 1) * U], m, mean, var, E))
     return out
@@ -563,7 +628,8 @@ def style_stats_all(params: dict, data: dict, config: TakeConfig, *, need_factor
     import jax.numpy as jnp
 
     S, A, J = data["n_styles"], data["n_actors"], data["n_sentences"]
-    G = len(GROUPS)
+    groups = layout_of(config).groups
+    G = len(groups)
     acc = [dict(WtW=0.0, u=0.0, rr=0.0, ld=0.0, n=0.0) for _ in range(G)]
     means = [None] * G
     vars_ = [None] * G
@@ -571,7 +637,7 @@ def style_stats_all(params: dict, data: dict, config: TakeConfig, *, need_factor
         seg = lambda v, bk=bk: jax.ops.segment_sum(v, bk["style"], num_segments=S)   # noqa: E731
         for g, (Wc, wz, ld, m, mean, var, E) in enumerate(_whitened_groups(params, bk, config, A, J)):
             U, _, Dqc = Wc.shape
-            Dg = GROUPS[g][2]
+            Dg = groups[g][2]
             qc, q = E.shape[1], E.shape[2]
             # full W = Wc (I_Dg ⊗ E): r = wz − W mean, WᵀW and Wᵀr expanded from the compressed products
             Em = jnp.einsum("ukq,dq->udk", E, mean.reshape(Dg, q)).reshape(U, Dqc)
@@ -611,7 +677,7 @@ def dense_marginal_ll(params: dict, data: dict, config: TakeConfig):
 
     S, A, J = data["n_styles"], data["n_actors"], data["n_sentences"]
     total = 0.0
-    for g in range(len(GROUPS)):
+    for g in range(len(layout_of(config).groups)):
         acc = [0.0] * 5
         for bk in data["buckets"]:
             Xd, z, m, B, mean, var = _group_parts(g, params, bk, config, A, J)
@@ -652,27 +718,29 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig(), likelihood: boo
     A = data["n_actors"]
     R = data["buckets"][0]["P"].shape[-1]
     H = config.hidden
-    G = len(GROUPS)
+    lay = layout_of(config)
+    G, D, K = len(lay.groups), lay.n_out, lay.n_sd
     W1 = config.w1_scale * numpyro.sample("W1", dist.Normal(0.0, 1.0).expand([G, R, H]).to_event(3))
     b1 = config.w1_scale * numpyro.sample("b1", dist.Normal(0.0, 1.0).expand([G, H]).to_event(2))
-    c0 = numpyro.sample("c0", dist.Normal(0.0, 1.0).expand([5]).to_event(1))
-    g0 = numpyro.sample("g0", dist.Normal(0.0, 0.5).expand([5]).to_event(1))
-    V0 = numpyro.sample("V0", dist.Normal(0.0, 1.0 / np.sqrt(H)).expand([5, H]).to_event(2))
+    c0 = numpyro.sample("c0", dist.Normal(0.0, 1.0).expand([D]).to_event(1))
+    g0 = numpyro.sample("g0", dist.Normal(0.0, 0.5).expand([D]).to_event(1))
+    V0 = numpyro.sample("V0", dist.Normal(0.0, 1.0 / np.sqrt(H)).expand([D, H]).to_event(2))
     tau_scale = jnp.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5])[:, None]
-    tau = tau_scale * numpyro.sample("tau_raw", scale_prior(config, (6, 5)))
-    ls_mu = numpyro.sample("ls_mu", dist.Normal(jnp.log(jnp.asarray(_SD_PRIOR)), 1.0).to_event(1))
-    ls_tau = 0.5 * numpyro.sample("ls_tau_raw", scale_prior(config, (2, 9)))
+    tau = tau_scale * numpyro.sample("tau_raw", scale_prior(config, (6, D)))
+    ls_mu = numpyro.sample("ls_mu", dist.Normal(jnp.log(jnp.asarray(np.array(lay.sd_prior))), 1.0).to_event(1))
+    ls_tau = 0.5 * numpyro.sample("ls_tau_raw", scale_prior(config, (2, K)))
     c = _centred(config, jnp)
     ls_eta = numpyro.sample("ls_eta", dist.Normal(jnp.where(c, ls_mu, 0.0),
-                                                  jnp.where(c, ls_tau[0], 1.0)).expand([S, 9]).to_event(2))
+                                                  jnp.where(c, ls_tau[0], 1.0)).expand([S, K]).to_event(2))
     style_ls = jnp.where(c, ls_eta, ls_mu + ls_tau[0] * ls_eta)
     ls_eps = numpyro.sample("ls_eps", dist.Normal(jnp.where(c, style_ls, 0.0)[None],
-                                                  jnp.where(c, ls_tau[1], 1.0)).expand([A, S, 9]).to_event(3))
+                                                  jnp.where(c, ls_tau[1], 1.0)).expand([A, S, K]).to_event(3))
     u_phi = numpyro.sample("phi_raw", dist.Beta(2.0, 2.0).expand([G]).to_event(1))
     phi = -0.5 + 1.45 * u_phi
-    L3 = numpyro.sample("L3", dist.LKJCholesky(3, concentration=2.0))
-    params = {"W1": W1, "b1": b1, "c0": c0, "g0": g0, "V0": V0, "tau": tau, "phi": phi, "L3": L3,
+    params = {"W1": W1, "b1": b1, "c0": c0, "g0": g0, "V0": V0, "tau": tau, "phi": phi,
               "sd": sd_table(ls_mu, ls_tau, ls_eta, ls_eps, c)}
+    if lay.correlated:      # the residual correlation across a group's three outputs (melody's f0 points)
+        params["L3"] = numpyro.sample("L3", dist.LKJCholesky(3, concentration=2.0))
     half = 0.5 * config.student_df
     for site in tail_sites(config):
         # one precision weight per observed syllable of the group (take_model_data's tail_index_<group>)
@@ -690,7 +758,7 @@ def derived(draw: dict, config: TakeConfig, xp=None) -> dict:
     tau_scale = xp.asarray(np.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5])[:, None])
     return {"W1": config.w1_scale * draw["W1"], "b1": config.w1_scale * draw["b1"], "c0": draw["c0"],
             "g0": draw["g0"], "V0": draw["V0"], "tau": tau_scale * draw["tau_raw"],
-            "phi": -0.5 + 1.45 * draw["phi_raw"], "L3": draw["L3"],
+            "phi": -0.5 + 1.45 * draw["phi_raw"], **({"L3": draw["L3"]} if "L3" in draw else {}),
             "sd": sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], draw["ls_eps"],
                            _centred(config, xp), xp=xp),
             # the training syllables' Student-t weights, where the draw has them (fit time; not stored)

@@ -38,9 +38,12 @@ from ..features.align import align_syllables
 from ..features.featureset import FeatureSet
 from ..features.positions import PAUSE_MIN_S, PAUSE_SCALE, model_positions
 from ..features.ramps import ramps
+from ..features.voice_quality import VQ_NAMES
+from .take import ACOUSTIC, VOICE, TakeLayout
 
 __all__ = ["OUTPUTS", "GROUP_SLICES", "TakeData", "TakeInput", "build_take_data", "align_syllables",
-           "take_input", "neutral_reference", "to_model_scale", "from_model_scale", "buckets"]
+           "take_input", "neutral_reference", "to_model_scale", "from_model_scale", "buckets", "voice_values",
+           "has_voice_quality"]
 
 #: the take model's outputs, in order
 OUTPUTS = ("f0_20", "f0_50", "f0_80", "log1p_C", "energy")
@@ -51,17 +54,18 @@ GROUP_SLICES = {"melody": slice(0, 3), "rhythm": slice(3, 4), "energy": slice(4,
 class TakeInput(NamedTuple):
     """What the model reads of one take to predict (one neutral take, mapped to the output syllables)."""
 
-    x: np.ndarray       # (n, 5) neutral values on the model's (raw) scale: f0 st, log(1+C), energy; NaN masked
+    x: np.ndarray       # (n, D) neutral values on the model's (raw) scale (acoustic: f0 st, log(1+C), energy); NaN masked
     P: np.ndarray       # (n, R_IN) hidden-layer inputs: ramps, position features, neutral values
 
 
 class TakeData(NamedTuple):
-    """Arrays the take model consumes (numpy; see the module docstring).  U takes, N syllables (padded)."""
+    """Arrays the take model consumes (numpy; see the module docstring).  U takes, N syllables (padded),
+    D outputs (those of ``layout``: 5 acoustic, 3 voice-quality)."""
 
-    Y: np.ndarray          # (U, N, 5) expressive values / scale, 0 where unobserved
-    M: np.ndarray          # (U, N, 5) bool observed
-    X: np.ndarray          # (U, N, 5) neutral values / scale, 0 where unobserved
-    XM: np.ndarray         # (U, N, 5) bool neutral observed
+    Y: np.ndarray          # (U, N, D) expressive values / scale, 0 where unobserved
+    M: np.ndarray          # (U, N, D) bool observed
+    X: np.ndarray          # (U, N, D) neutral values / scale, 0 where unobserved
+    XM: np.ndarray         # (U, N, D) bool neutral observed
     P: np.ndarray          # (U, N, R_IN) hidden-layer inputs
     length: np.ndarray     # (U,) syllables of each take
     style: np.ndarray      # (U,) style index
@@ -69,11 +73,12 @@ class TakeData(NamedTuple):
     sentence: np.ndarray   # (U,) sentence index
     utt: np.ndarray        # (U,) feature-set utterance index
     neutral_utt: np.ndarray  # (U,) utterance index of the neutral reference
-    scale: np.ndarray      # (5,) output scales
+    scale: np.ndarray      # (D,) output scales
     actors: tuple
     styles: tuple          # expressive styles
     sentences: tuple
     dropped: tuple         # ids of takes left out (no neutral reference)
+    layout: TakeLayout = ACOUSTIC   # what the outputs are (:data:`bayes_sfc.models.take.LAYOUTS`)
 
 
 def to_model_scale(v: np.ndarray) -> np.ndarray:
@@ -90,10 +95,37 @@ def from_model_scale(v: np.ndarray) -> np.ndarray:
     return v
 
 
-def _raw_values(fs: FeatureSet, k: int) -> np.ndarray:
+def _raw_values(fs: FeatureSet, k: int, layout: TakeLayout = ACOUSTIC) -> np.ndarray:
     sl = fs.utterance_slice(k)
+    if layout == VOICE:
+        return voice_values(fs.arrays["vq"][sl], fs.arrays["vq_mask"][sl])
     f0 = np.where(fs.arrays["f0_mask"][sl], fs.arrays["f0"][sl], np.nan)
     return to_model_scale(np.column_stack([f0, fs.arrays["C"][sl], fs.arrays["energy"][sl]]))
+
+
+def has_voice_quality(fs: FeatureSet) -> bool:
+    """Whether the feature set carries the voice-quality group (``bayes-sfc extract --voice-quality``)."""
+    return "vq" in fs.arrays and "vq_mask" in fs.arrays
+
+
+#: reference of the formant output: semitones re 1 kHz
+FORMANT_REF_HZ = 1000.0
+
+
+def voice_values(vq: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(n, 3) outputs of the voice-quality take model from per-nucleus voice quality (n, 9) and its mask.
+
+    The alpha ratio (dB) for spectral tilt, the harmonics-to-noise ratio (dB) for breathiness, and
+    ``12 log2(√(F1 F2) / 1 kHz)``, the geometric mean of the first two formants in semitones (a formant
+    warp by α moves it by ``12 log2 α``): the three quantities the WORLD backend can change (tilt,
+    aperiodicity, formant warp; :mod:`bayes_sfc.synthesis.world`).  NaN where unmeasured.
+    """
+    vq = np.asarray(vq, float)
+    ok = np.asarray(mask, bool)
+    col = {n: np.where(ok[:, i], vq[:, i], np.nan) for i, n in enumerate(VQ_NAMES)}
+    f12 = col["f1_hz"] * col["f2_hz"]
+    formant = np.where(f12 > 0, 6.0 * np.log2(np.where(f12 > 0, f12, 1.0) / FORMANT_REF_HZ ** 2), np.nan)
+    return np.column_stack([col["alpha_ratio_db"], col["hnr_db"], formant])
 
 
 def _positions(fs: FeatureSet, k: int) -> np.ndarray:
@@ -156,8 +188,11 @@ def neutral_reference(fs: FeatureSet, among=None) -> dict:
     return ref
 
 
-def paired_input(fs: FeatureSet, k: int, ref: dict) -> tuple[TakeInput, int] | None:
-    """The input of expressive take ``k`` (mapped onto its syllables) and its neutral take, or None."""
+def paired_input(fs: FeatureSet, k: int, ref: dict, layout: TakeLayout = ACOUSTIC) -> tuple[TakeInput, int] | None:
+    """The input of expressive take ``k`` (mapped onto its syllables) and its neutral take, or None.
+
+    The hidden layer reads the neutral take's acoustic values whatever the layout; ``x`` holds the
+    layout's own outputs of the neutral take."""
     u = fs.utterances[k]
     j = ref.get((u["actor"], u["sentence"]))
     if j is None:
@@ -167,31 +202,39 @@ def paired_input(fs: FeatureSet, k: int, ref: dict) -> tuple[TakeInput, int] | N
     if len(idx) != u["n_syllables"]:      # no labels and different counts: relative position
         n, m = u["n_syllables"], fs.utterances[j]["n_syllables"]
         idx = np.minimum(((np.arange(n) + 0.5) / n * m).astype(int), m - 1)
-    return take_input(_raw_values(fs, j)[idx], _positions(fs, j)[idx]), j
+    inp = take_input(_raw_values(fs, j)[idx], _positions(fs, j)[idx])
+    if layout != ACOUSTIC:
+        inp = TakeInput(x=_raw_values(fs, j, layout)[idx], P=inp.P)
+    return inp, j
 
 
 def build_take_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None, actors=None, styles=None,
-                    sentences=None, scale: np.ndarray | None = None) -> TakeData:
+                    sentences=None, scale: np.ndarray | None = None, layout: TakeLayout = ACOUSTIC) -> TakeData:
     """Lay out the expressive takes among ``utterances`` (default all) with their neutral inputs.
 
     ``actors`` / ``styles`` / ``sentences`` fix the index order (default: those
     of the training takes), ``scale`` the output scales (default: the training
-    values' sd), so that a fold's training and test layouts agree.
+    values' sd), so that a fold's training and test layouts agree.  ``layout``:
+    which outputs (:data:`~bayes_sfc.models.take.ACOUSTIC`, or
+    :data:`~bayes_sfc.models.take.VOICE`, which needs a feature set extracted
+    with ``--voice-quality``: :class:`~bayes_sfc.errors.InputError` otherwise).
     """
+    if layout == VOICE and not has_voice_quality(fs):
+        raise InputError(None, "the feature set has no voice-quality features: extract it with --voice-quality")
     use = set(range(len(fs.utterances))) if utterances is None else {int(k) for k in utterances}
-    takes, dropped = _paired_takes(fs, use)
+    takes, dropped = _paired_takes(fs, use, layout)
     actors = tuple(actors or sorted({fs.utterances[k]["actor"] for k, _, _ in takes}))
     styles = tuple(styles or sorted({fs.utterances[k]["style"] for k, _, _ in takes}))
     sentences = tuple(sentences or sorted({fs.utterances[k]["sentence"] for k, _, _ in takes}))
     takes = [t for t in takes if fs.utterances[t[0]]["style"] in styles]
-    ys = {k: _raw_values(fs, k) for k, _, _ in takes}
+    ys = {k: _raw_values(fs, k, layout) for k, _, _ in takes}
     if scale is None:
-        scale = _output_scale(np.concatenate([ys[k] for k, _, _ in takes]))
-    U, N = len(takes), max(fs.utterances[k]["n_syllables"] for k, _, _ in takes)
-    Y = np.zeros((U, N, 5))
-    M = np.zeros((U, N, 5), bool)
-    X = np.zeros((U, N, 5))
-    XM = np.zeros((U, N, 5), bool)
+        scale = _output_scale(np.concatenate([ys[k] for k, _, _ in takes]), layout)
+    U, N, D = len(takes), max(fs.utterances[k]["n_syllables"] for k, _, _ in takes), layout.n_out
+    Y = np.zeros((U, N, D))
+    M = np.zeros((U, N, D), bool)
+    X = np.zeros((U, N, D))
+    XM = np.zeros((U, N, D), bool)
     P = np.zeros((U, N, R_IN))
     length = np.zeros(U, np.int32)
     style, actor, sent = (np.zeros(U, np.int32) for _ in range(3))
@@ -215,10 +258,10 @@ def build_take_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None, 
         nutt[i] = j
     return TakeData(Y=Y, M=M, X=X, XM=XM, P=P, length=length, style=style, actor=actor, sentence=sent, utt=utt,
                     neutral_utt=nutt, scale=np.asarray(scale, float), actors=actors, styles=styles,
-                    sentences=sentences, dropped=tuple(dropped))
+                    sentences=sentences, dropped=tuple(dropped), layout=layout)
 
 
-def _paired_takes(fs: FeatureSet, use: set) -> tuple[list, list]:
+def _paired_takes(fs: FeatureSet, use: set, layout: TakeLayout = ACOUSTIC) -> tuple[list, list]:
     """(utterance, neutral input, neutral utterance) of every expressive take in ``use`` with a neutral
     take of the same actor and sentence, and the ids of those without (InputError if none has one)."""
     ref = neutral_reference(fs, among=use)
@@ -228,7 +271,7 @@ def _paired_takes(fs: FeatureSet, use: set) -> tuple[list, list]:
         u = fs.utterances[k]
         if u["style"] == neutral:
             continue
-        pi = paired_input(fs, k, ref)
+        pi = paired_input(fs, k, ref, layout)
         if pi is None:
             dropped.append(u["id"])
             continue
@@ -239,10 +282,13 @@ def _paired_takes(fs: FeatureSet, use: set) -> tuple[list, list]:
     return takes, dropped
 
 
-def _output_scale(values: np.ndarray) -> np.ndarray:
-    """Output scales (5,): each output's sd over ``values`` (n, 5), one sd shared by the three f0 points."""
+def _output_scale(values: np.ndarray, layout: TakeLayout = ACOUSTIC) -> np.ndarray:
+    """Output scales (D,): each output's sd over ``values`` (n, D), one sd shared by the outputs of a group
+    (the three f0 points)."""
     sd = np.nanstd(values, axis=0)
-    sd[:3] = np.nanstd(values[:, :3])
+    for _, d0, Dg in layout.groups:
+        if Dg > 1:
+            sd[d0:d0 + Dg] = np.nanstd(values[:, d0:d0 + Dg])
     return np.where(np.isfinite(sd) & (sd > 1e-6), sd, 1.0)
 
 

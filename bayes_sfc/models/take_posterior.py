@@ -36,19 +36,26 @@ import numpy as np
 from ..errors import UnknownStyleError
 from ..jaxconfig import configure
 from ..seeds import numpy_rng, subkeys
-from .take import GROUPS, TakeConfig, _group_parts, derived, new_actor_sd, tail_scales, tail_sites
+from .take import TakeConfig, _group_parts, derived, layout_of, new_actor_sd, tail_scales, tail_sites
 from .take_data import TakeInput
 
-__all__ = ["TakePosterior", "predict_take", "style_weights", "take_shares", "INTENSITY_MAX", "SITES", "model_sites"]
+__all__ = ["TakePosterior", "predict_take", "style_weights", "take_shares", "INTENSITY_MAX", "SITES", "model_sites",
+           "stored_sites"]
 
 #: the sampled sites of :func:`bayes_sfc.models.take.take_model`
 SITES = ("W1", "b1", "c0", "g0", "V0", "tau_raw", "ls_mu", "ls_tau_raw", "ls_eta", "ls_eps", "phi_raw", "L3")
 
 
+def stored_sites(config: TakeConfig) -> tuple:
+    """The sample sites a posterior stores: :data:`SITES`, less ``L3`` for a layout with no group of three
+    outputs (:attr:`~bayes_sfc.models.take.TakeLayout.correlated`)."""
+    return SITES if layout_of(config).correlated else tuple(k for k in SITES if k != "L3")
+
+
 def model_sites(config: TakeConfig) -> tuple:
-    """Every sample site of the take model: :data:`SITES` (what a posterior stores) and the training
+    """Every sample site of the take model: :func:`stored_sites` (what a posterior stores) and the training
     syllables' Student-t weights (:func:`~bayes_sfc.models.take.tail_sites`; used at fit time only)."""
-    return SITES + tail_sites(config)
+    return stored_sites(config) + tail_sites(config)
 
 
 @dataclass
@@ -56,17 +63,22 @@ class TakePosterior:
     """Posterior draws of the take model (see :mod:`bayes_sfc.models.take`)."""
 
     config: TakeConfig
-    draws: dict                 # site -> (S, ...), theta_<group> -> (S, n_styles, p_g), take_share -> (S, 3)
+    draws: dict                 # site -> (S, ...), theta_<group> -> (S, n_styles, p_g), take_share -> (S, G)
     actors: tuple
     styles: tuple               # expressive styles
     sentences: tuple
-    scale: np.ndarray           # (5,)
+    scale: np.ndarray           # (D,) output scales (D outputs of the config's layout)
     neutral_style: str = "neutral"
     inference: dict = field(default_factory=dict)
 
     @property
     def num_draws(self) -> int:
         return int(self.draws["c0"].shape[0])
+
+    @property
+    def layout(self):
+        """The :class:`~bayes_sfc.models.take.TakeLayout` of the model (what it predicts)."""
+        return layout_of(self.config)
 
     def check_style(self, style: str) -> int:
         if style not in self.styles:
@@ -87,6 +99,8 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
     import jax
     import jax.numpy as jnp
 
+    layout = layout_of(config)
+
     def one(draw, thetas, share, bk, actor_on, key, w, k, line_key, shared):
         p = derived(draw, config)
         # the draw's key: a new actor's sds, the fresh effects (per group g) and the residual path (per g);
@@ -97,7 +111,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
         if shared:
             keys = dict(keys, new_actor=line["new_actor"], effects=line["effects"])
         # a new actor: its deviations and sds drawn around the style level; a blend mixes the styles' sds
-        sd_new = w @ new_actor_sd(draw, config, jax.random.normal(keys["new_actor"], (A, S, 9))[0])
+        sd_new = w @ new_actor_sd(draw, config, jax.random.normal(keys["new_actor"], (A, S, layout.n_sd))[0])
         sd_known = w @ p["sd"][bk["actor"][0]]
         sd = actor_on * sd_known + (1.0 - actor_on) * sd_new
         base = dict(bk, sd=sd[None])
@@ -105,7 +119,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
             base["tail_sw"] = tail_scales(config, (1, n_pad), lambda g, sh: jax.random.gamma(
                 jax.random.fold_in(keys["tail"], g), 0.5 * config.student_df, sh), jnp)
         outs = []
-        for g, (name, d0, Dg) in enumerate(GROUPS):
+        for g, (name, d0, Dg) in enumerate(layout.groups):
             b = base
             Xd, _, _, B, mean, var = _group_parts(g, p, b, config, A, J, actor_on=actor_on, sentence_on=0.0)
             th = k * (w @ thetas[g])                                          # style level: blend, intensity
@@ -127,7 +141,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
                                                                       (n_pad * Dg,)) + jnp.sqrt(share[g]) * e)
                 mu = mu + L @ e
             outs.append(mu.reshape(n_pad, Dg))
-        return jnp.concatenate(outs, axis=-1)                                 # (n, 5) deviation from x̄ + xc
+        return jnp.concatenate(outs, axis=-1)                                 # (n, D) deviation from x̄ + xc
 
     def f(draws, thetas, shares, bk, actor_on, keys, w, k, line_key):
         return jax.vmap(one, in_axes=(0, 0, 0, None, None, 0, None, None, None, None))(
@@ -204,9 +218,9 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
         # the line-level numbers (a new speaker's sds and deviations, the sentence × style effect): from the
         # line's generator, restarted for every draw so that all draws share them; the residual from the draw's
         line = rng if line_seed is None else numpy_rng(line_seed)
-        draw = {k: np.asarray(post.draws[k][i], float) for k in SITES}
+        draw = {k: np.asarray(post.draws[k][i], float) for k in stored_sites(post.config)}
         p = derived(draw, post.config, xp=np)
-        sd_new = w @ new_actor_sd(draw, post.config, line.standard_normal((A, S, 9))[0], xp=np)
+        sd_new = w @ new_actor_sd(draw, post.config, line.standard_normal((A, S, post.layout.n_sd))[0], xp=np)
         on = float(known)
         sd = on * (w @ p["sd"][int(bk["actor"][0])]) + (1.0 - on) * sd_new
         base = dict(bk, sd=sd[None])
@@ -215,7 +229,7 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
             base["tail_sw"] = tail_scales(post.config, (1, bk["P"].shape[1]),
                                           lambda g, sh: rng.standard_gamma(half, sh), np)
         parts = []
-        for g, (name, d0, Dg) in enumerate(GROUPS):
+        for g, (name, d0, Dg) in enumerate(post.layout.groups):
             Xd, _, _, B, _, var = _group_parts(g, p, base, post.config, A, J, actor_on=on,
                                                sentence_on=0.0, xp=np)
             mu = Xd[0] @ (k * (w @ np.asarray(post.draws[f"theta_{name}"][i], float)))
@@ -285,7 +299,7 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
                  kind: str = "mean", draw_indices=None, num_draws: int | None = None, intensity: float = 1.0,
                  blend=None, line_key=None) -> np.ndarray:
     # over 60 lines: a 51-line docstring (every keyword and the units); the body (~33 lines) is checks, the draw plan, and the prediction (_predict_deviations)
-    """Draws (S', n, 5) of an expressive take of ``style`` from the neutral input ``inp``.
+    """Draws (S', n, D) of an expressive take of ``style`` from the neutral input ``inp``.
 
     Parameters
     ----------
@@ -363,14 +377,14 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
     xs = inp.x / post.scale
     bk = _input_bucket(xs, inp.P, n_pad, style=s, actor=a)
     dev = _predict_deviations(post, idx, bk, known=known, kind=kind, keys=keys, w=w, intensity=intensity,
-                              line_key=line_key, n_pad=n_pad)[:, :n]               # (S', n, 5), model units
+                              line_key=line_key, n_pad=n_pad)[:, :n]               # (S', n, D), model units
     # back to raw units: y = x̄ + xc + deviation, where x̄ is the neutral mean of each group
-    return (_neutral_base(xs)[None] + dev) * post.scale
+    return (_neutral_base(xs, post.layout.groups)[None] + dev) * post.scale
 
 
 def _predict_deviations(post: TakePosterior, idx, bk: dict, *, known: bool, kind: str, keys, w, intensity: float,
                         line_key, n_pad: int) -> np.ndarray:
-    """The deviations from the neutral base (S', n_pad, 5) of draws ``idx``: numpy for a few draws (no
+    """The deviations from the neutral base (S', n_pad, D) of draws ``idx``: numpy for a few draws (no
     compilation), one jitted, draw-vectorised program for more (:data:`NUMPY_MAX_DRAWS`)."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
@@ -380,8 +394,8 @@ def _predict_deviations(post: TakePosterior, idx, bk: dict, *, known: bool, kind
         return _predict_numpy(post, idx, bk, known, kind, np.asarray(keys), w, intensity, line_seed,
                               take_shares(post)[idx])
     bk = {k: jnp.asarray(v) for k, v in bk.items()}
-    draws = {k: jnp.asarray(post.draws[k][idx]) for k in SITES}
-    thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in GROUPS]
+    draws = {k: jnp.asarray(post.draws[k][idx]) for k in stored_sites(post.config)}
+    thetas = [jnp.asarray(post.draws[f"theta_{name}"][idx]) for name, _, _ in post.layout.groups]
     fn = _predict_fn(post.config, len(post.actors), len(post.sentences), len(post.styles), n_pad, kind,
                      line_key is not None)
     shares = jnp.asarray(take_shares(post)[idx], jnp.float32)
@@ -390,37 +404,37 @@ def _predict_deviations(post: TakePosterior, idx, bk: dict, *, known: bool, kind
 
 
 def take_shares(post: TakePosterior) -> np.ndarray:
-    """(S, 3) take shares of the draws (:mod:`bayes_sfc.models.take_repeats`); 1 (no line part) for a model
+    """(S, G) take shares of the draws (:mod:`bayes_sfc.models.take_repeats`); 1 (no line part) for a model
     fitted without repeated takes, or saved before the field existed."""
     if "take_share" in post.draws:
         return np.asarray(post.draws["take_share"], float)
-    return np.ones((post.num_draws, len(GROUPS)))
+    return np.ones((post.num_draws, len(post.layout.groups)))
 
 
 def _input_bucket(xs: np.ndarray, P_in: np.ndarray, n_pad: int, *, style: int, actor: int) -> dict:
     """The one-take bucket (padded to ``n_pad`` syllables) the prediction reads: the neutral values ``xs``
     (model scale, NaN where unmeasured), the hidden inputs ``P_in``, and the style and actor indices."""
-    n = xs.shape[0]
-    X = np.zeros((1, n_pad, 5))
-    XM = np.zeros((1, n_pad, 5), bool)
+    n, D = xs.shape
+    X = np.zeros((1, n_pad, D))
+    XM = np.zeros((1, n_pad, D), bool)
     P = np.zeros((1, n_pad, P_in.shape[1]))
     X[0, :n] = np.nan_to_num(xs)
     XM[0, :n] = np.isfinite(xs)
     P[0, :n] = P_in
     row = np.zeros((1, n_pad), bool)
     row[0, :n] = True
-    M = np.broadcast_to(row[..., None], (1, n_pad, 5))
+    M = np.broadcast_to(row[..., None], (1, n_pad, D))
     # numpy arrays with the dtypes the jitted program takes (no eager JAX op: each would be a compile request)
-    bk = {"Y": np.zeros((1, n_pad, 5), np.float32), "M": np.array(M), "X": X.astype(np.float32),
+    bk = {"Y": np.zeros((1, n_pad, D), np.float32), "M": np.array(M), "X": X.astype(np.float32),
           "XM": XM, "P": P.astype(np.float32), "row": row, "style": np.array([style], np.int32),
           "actor": np.array([actor], np.int32), "sentence": np.zeros(1, np.int32)}
     return bk
 
 
-def _neutral_base(xs: np.ndarray) -> np.ndarray:
-    """(n, 5) the neutral values, each group's mean where a value is missing (what deviations add to)."""
+def _neutral_base(xs: np.ndarray, groups) -> np.ndarray:
+    """(n, D) the neutral values, each group's mean where a value is missing (what deviations add to)."""
     base = np.zeros(xs.shape)
-    for name, d0, Dg in GROUPS:
+    for name, d0, Dg in groups:
         x = xs[:, d0:d0 + Dg]
         ok = np.isfinite(x)
         xbar = float(x[ok].mean()) if ok.any() else 0.0

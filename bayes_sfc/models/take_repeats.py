@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .take import GROUPS, TakeConfig, _group_parts
+from .take import TakeConfig, _group_parts, layout_of
 from .take_data import TakeData
 
 __all__ = ["repeat_contrasts", "share_statistics"]
@@ -73,8 +73,9 @@ def share_statistics(params: dict, cb: dict, config: TakeConfig, A: int, J: int)
     covariance ``B`` (numpy parameters, :func:`~bayes_sfc.models.take.derived` with ``xp=numpy``), ``n`` the
     number of contrast values.  Each contrast is ``N(0, r B)``: the log likelihood of ``r`` is
     ``−Q / (2 r) − (n / 2) log r`` plus a constant."""
-    Q, n = np.zeros(len(GROUPS)), np.zeros(len(GROUPS))
-    for g, (name, d0, Dg) in enumerate(GROUPS):
+    groups = layout_of(config).groups
+    Q, n = np.zeros(len(groups)), np.zeros(len(groups))
+    for g, (name, d0, Dg) in enumerate(groups):
         _, _, mf, B, _, _ = _group_parts(g, params, cb, config, A, J, xp=np)
         c = np.where(mf, cb["Y"][..., d0:d0 + Dg].reshape(mf.shape), 0.0)
         L = np.linalg.cholesky(B)

@@ -57,7 +57,7 @@ from ..io import atomic_dir, check_output, jsonable, save_figure, sha256_file
 from ..models.blinks import NEW_SPEAKER, sample_blink_onsets
 from ..models.data import VISUAL_GROUPS
 from ..models.store import load_model
-from ..models.take_data import take_input, to_model_scale
+from ..models.take_data import TakeInput, take_input, to_model_scale
 from ..numeric import rmse
 from ..progress import bar
 from ..seeds import check_seed, praat_key_seed
@@ -67,6 +67,7 @@ from .figure import variants_figure
 from .motion import reconstruct_motion
 from .psola import match_energy, resynthesise, sound
 from .variants import baseline_variant, sample_variants, variant_subkeys
+from .voice import neutral_voice, voice_controls
 from .world import world_analyse, world_resynthesise
 
 __all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTGRID_SLACK", "ConvertConfig",
@@ -94,6 +95,7 @@ class NeutralInput:
     energy_db: np.ndarray     # (n,) nucleus energies
     pitch_range: tuple
     duration: float
+    voice: np.ndarray | None = None   # (n, 3) voice quality of the nuclei (measured for a voice-quality model)
 
 
 def load_neutral(wav, textgrid, *, inventory: str = "auto", phone_tier=None, word_tier=None,
@@ -185,8 +187,16 @@ def _render(inp: NeutralInput, variant, model, *, praat_seed: int, vocoder: str 
                             total=inp.duration, r=st.r, D=st.D)
     pt, hz = _pitch_points(inp, variant.contours["melody"])
     if vocoder == "world":
+        controls = {}
+        if "voice" in variant.contours and inp.voice is not None:
+            # the variant's voice quality, as changes of WORLD's envelope and aperiodicity (synthesis/voice.py)
+            if world_analysis is None:
+                world_analysis = world_analyse(inp.samples, inp.sr, f0_floor=inp.pitch_range[0],
+                                               f0_ceil=inp.pitch_range[1], path=inp.utt.audio)
+            nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in inp.utt.syllables])
+            controls = voice_controls(world_analysis, nuc, variant.contours["voice"], inp.voice)
         y = world_resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp,
-                               analysis=world_analysis, path=inp.utt.audio)
+                               analysis=world_analysis, path=inp.utt.audio, **controls)
     else:
         y = resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp, floor=inp.pitch_range[0],
                          ceiling=inp.pitch_range[1], praat_seed=praat_seed)
@@ -389,6 +399,12 @@ def prepare_input(wav, textgrid, motion, cfg: ConvertConfig) -> PreparedInput:
     return PreparedInput(inp, mot, world_analysis)
 
 
+def _measure_voice(inp: NeutralInput) -> np.ndarray:
+    """(n, 3) voice quality of the input's nuclei (alpha ratio, HNR, formant mean; NaN where masked)."""
+    nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in inp.utt.syllables])
+    return neutral_voice(inp.samples, inp.sr, nuc, inp.pitch_range, path=inp.utt.audio)
+
+
 def draw_variants(model, inp: NeutralInput, cfg: ConvertConfig, given=None) -> list:
     """The variants' contours: posterior draws, the baseline's one contour, or ``given``."""
     n = inp.utt.n_syllables
@@ -399,12 +415,19 @@ def draw_variants(model, inp: NeutralInput, cfg: ConvertConfig, given=None) -> l
         return [baseline_variant(model, n, style=cfg.style, actor=cfg.actor, gv=cfg.gv)]
     if cfg.method == "bayes":
         neutral = neutral_take_input(inp, model) if _has_take(model) else None
+        voice_in = None
+        if neutral is not None and getattr(model, "take_voice", None) is not None:
+            if inp.voice is None:
+                inp.voice = _measure_voice(inp)
+            voice_in = TakeInput(x=inp.voice, P=neutral.P)
         return sample_variants(model, n, style=cfg.style, actor=cfg.actor, n_variants=cfg.samples, seed=cfg.seed,
                                gv=cfg.gv, process=cfg.process, neutral=neutral, intensity=cfg.intensity,
-                               blend=cfg.blend, one_line=cfg.one_line)
+                               blend=cfg.blend, one_line=cfg.one_line, neutral_voice=voice_in)
     if cfg.method == "given":
         if given is None or given.contours["melody"].shape[0] != n:
             raise InputError(None, f"method 'given' needs a variant of the input's {n} syllables")
+        if "voice" in given.contours and inp.voice is None:     # the neutral's own, for WORLD's changes
+            inp.voice = _measure_voice(inp)
         return [given]
     raise InputError(None, f"unknown conversion method {cfg.method!r} (bayes, baseline or given)")
 
@@ -478,13 +501,18 @@ def _variant_entry(name: str, v, files: list, timing, meas: dict, levels: dict, 
         "gv_target": {k: x.tolist() for k, x in v.gv_target.items()},
         "predicted": {"f0_st": f0_t.tolist(), "C": v.contours["rhythm"][:, 0].tolist(),
                       "energy_db_re_register": v.contours["energy"][:, 0].tolist(),
-                      "f0_st_before_gv": v.before_gv["melody"].tolist()},
+                      "f0_st_before_gv": v.before_gv["melody"].tolist(),
+                      # alpha ratio dB, HNR dB, formant mean st re 1 kHz (models.take.VOICE)
+                      **({"voice": v.contours["voice"].tolist()} if "voice" in v.contours else {})},
         "durations": {"syllable_targets_s": timing.targets.tolist(), "phone_factors": timing.factors.tolist(),
                       "pauses_s": timing.pauses.tolist(), "inserted_silences": timing.insertions.tolist(),
                       "phones": [[p.label, p.start, p.end] for p in timing.phones], "total_s": total_s},
         "measured": {"f0_st": np.where(ok, meas["f0_st"], np.nan).tolist(), "f0_rms_diff_st": rmse(meas["f0_st"], f0_t),
                      "energy_db": meas["energy_db"].tolist(), "energy_target_db": levels["energy_target_db"].tolist(),
-                     "energy_gain_db": levels["energy_gain_db"].tolist()},
+                     "energy_gain_db": levels["energy_gain_db"].tolist(),
+                     **({"voice": meas["voice"].tolist()} if "voice" in meas else {}),
+                     # the neutral input's own voice quality (what the asked change is from)
+                     **({"voice_input": meas["voice_input"].tolist()} if "voice_input" in meas else {})},
         "peak_before_limiting": levels["peak"], "output_gain_db": levels["output_gain_db"],
         "clipped_samples": levels["clipped"],
     }
@@ -529,6 +557,10 @@ def render_variant(model, prepared: PreparedInput, v, cfg: ConvertConfig, *, n_v
                              actor=cfg.actor, seed=cfg.seed, fallbacks=fallbacks)
         files.append(f"{name}.csv")
     meas = _measure(y, inp.sr, timing, inp.register_hz, _measure_range(inp, v.contours["melody"]))
+    if "voice" in v.contours:       # what the written audio's nuclei measure, beside what was asked
+        meas["voice"] = neutral_voice(y, inp.sr, timing.nuclei, inp.pitch_range)
+        if inp.voice is not None:
+            meas["voice_input"] = inp.voice
     levels = {"energy_target_db": e_target, "energy_gain_db": gains, "peak": peak, "output_gain_db": out_gain_db,
               "clipped": clipped}
     entry = _variant_entry(name, v, files, timing, meas, levels, key=_variant_key(cfg, model, v.index),

@@ -176,7 +176,7 @@ def process_draw(sd: np.ndarray, n_syllables: int, *, key, offset_share: float =
 def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | None = None, n_variants: int = 5,
                     seed: int = 0, gv: bool = True, first: int = 1, process: bool = True,
                     offset_share: float = OFFSET_SHARE, neutral=None, intensity: float = 1.0,
-                    blend=None, one_line: bool = True) -> list[Variant]:
+                    blend=None, one_line: bool = True, neutral_voice=None) -> list[Variant]:
     # over 60 lines: a 37-line docstring; the body (~35 lines) is the per-variant loop over named steps
     """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
 
@@ -210,6 +210,12 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
         ``variant_key(seed, 0, style)``, and differ by their posterior draw, take
         effects and residual path.  ``False``: each variant draws its own, as if
         each were a different line like this one (module docstring).
+    neutral_voice : TakeInput, optional
+        The neutral take's voice quality (:func:`bayes_sfc.models.take_data.voice_values`
+        and the hidden inputs of ``neutral``).  With a voice-quality take model
+        (``model.take_voice``) each variant also gets a ``"voice"`` contour (n, 3):
+        alpha ratio (dB), HNR (dB), formant mean (st re 1 kHz), drawn in the same way
+        from that model with the variant's keys (:data:`VOICE_STREAM` folded in).
 
     Returns
     -------
@@ -229,6 +235,7 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
     real = slice(1, n_syllables + 1) if visual else slice(0, n_syllables)
     # with a take model the ramps-only generators are still asked for the visual groups, if any
     need_gen = take is None or any(g.name not in TAKE_GROUPS for g in post.groups)
+    voice = getattr(model, "take_voice", None) if (take is not None and neutral_voice is not None) else None
     out = []
     # every variant's keys and draw indices in one compiled program (the same bits as variant_key & co.)
     plan = _variant_plan(seed, label if take is not None else None, np.arange(first, first + n_variants),
@@ -243,9 +250,12 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
         contours, before, tv = {}, {}, {}
         if take is not None:
             d = int(plan["d_take"][j])
+            line_key = plan["k_line"] if one_line else None
             contours, before, tv = _take_contours(take, neutral, actor=actor, style=style, key=k_take, draw=d,
-                                                  intensity=intensity, blend=blend,
-                                                  line_key=plan["k_line"] if one_line else None)
+                                                  intensity=intensity, blend=blend, line_key=line_key)
+            if voice is not None:
+                _voice_contours(voice, neutral_voice, contours, before, tv, actor=actor, style=style,
+                                key=k_take, draw=d, intensity=intensity, blend=blend, line_key=line_key)
         for g, spec in enumerate(post.groups):
             if take is not None and spec.name in TAKE_GROUPS:
                 continue
@@ -409,6 +419,25 @@ def _take_contours(take, neutral, *, actor, style, key, draw: int, intensity: fl
     before = {g: v.copy() for g, v in contours.items()}
     tv = {g: np.full(v.shape[1], np.nan) for g, v in contours.items()}
     return contours, before, tv
+
+
+#: folded into a variant's take-model keys for its voice-quality contours (the acoustic ones keep their keys)
+VOICE_STREAM = 0x70C3
+
+
+def _voice_contours(voice, neutral_voice, contours: dict, before: dict, tv: dict, *, actor, style, key, draw: int,
+                    intensity: float, blend, line_key) -> None:
+    """Add the ``"voice"`` contour (n, 3) of one variant from the voice-quality take model (in place)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    fold = (lambda k: None if k is None else jax.random.fold_in(k, VOICE_STREAM))   # noqa: E731
+    y = predict_take(voice, neutral_voice, actor=actor, style=None if blend else style, key=fold(key),
+                     kind="take", draw_indices=[draw % voice.num_draws], intensity=intensity, blend=blend,
+                     line_key=fold(line_key))[0]
+    contours["voice"] = y
+    before["voice"] = y.copy()
+    tv["voice"] = np.full(y.shape[1], np.nan)
 
 
 def baseline_variant(model, n_syllables: int, *, style: str, actor: str, gv: bool = True) -> Variant:

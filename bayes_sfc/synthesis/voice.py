@@ -1,0 +1,100 @@
+"""Voice-quality targets of a variant → WORLD's envelope and aperiodicity changes.
+
+The voice-quality take model (:data:`bayes_sfc.models.take.VOICE`) predicts, per
+syllable nucleus, the alpha ratio (dB), the harmonics-to-noise ratio (dB) and the
+formants' geometric mean (semitones re 1 kHz).  The WORLD backend
+(:func:`bayes_sfc.synthesis.world.world_resynthesise`) changes a take by a
+spectral tilt, a formant warp and an aperiodicity offset per nucleus.  The
+change asked of each is the variant's value minus the neutral take's own
+(measured on the input, :func:`neutral_voice`):
+
+- **tilt** (dB/octave, pivot 1 kHz): the tilt whose gain changes the alpha ratio
+  of WORLD's own envelope at the nucleus's voiced frames by the asked amount,
+  solved per nucleus (:func:`tilt_for_alpha`; the change is monotone in the tilt).
+  On EmoDB a tilt so solved is measured back by Praat within 0.74 dB RMSE
+  (``reports/voice_quality.md`` §4);
+- **formant warp** α = 2^(Δ/12): the formant mean is in semitones, and a warp by
+  α moves every formant by that factor;
+- **aperiodicity** (dB): −ΔHNR, a first-order reading of HNR as the harmonic
+  over the aperiodic energy (what the written audio measures back is reported,
+  not assumed).
+
+Changes are clipped to :data:`LIMITS`; a nucleus with no measured neutral value
+or no prediction gets no change.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..features.voice_quality import voice_quality_features
+from ..models.take_data import voice_values
+from .world import WorldAnalysis, tilt_gain_db
+
+__all__ = ["LIMITS", "neutral_voice", "alpha_change", "tilt_for_alpha", "voice_controls"]
+
+#: bounds of the changes: tilt (dB/octave), formant warp factor, aperiodicity (dB)
+LIMITS = {"tilt_db_per_oct": 12.0, "formant_warp": (0.8, 1.25), "aperiodicity_db": 20.0}
+
+
+def neutral_voice(y: np.ndarray, sr: int, nuclei: np.ndarray, pitch_range, *, path=None) -> np.ndarray:
+    """(n, 3) voice-quality outputs of the neutral take (alpha ratio, HNR, formant mean), NaN where masked."""
+    X, _ = voice_quality_features(y, sr, [tuple(n) for n in np.asarray(nuclei, float)], tuple(pitch_range), path=path)
+    return voice_values(X, np.isfinite(X))
+
+
+def _bands(f: np.ndarray):
+    return (f >= 50) & (f < 1000), (f >= 1000) & (f < 5000)
+
+
+def alpha_change(analysis: WorldAnalysis, start: float, end: float, tilt: float) -> float:
+    """Mean change (dB) of the alpha ratio of WORLD's envelope over the voiced frames in [start, end]
+    under a tilt of ``tilt`` dB/octave (NaN: no voiced frame)."""
+    fr = (analysis.times >= start) & (analysis.times <= end) & (analysis.f0 > 0)
+    if not fr.any():
+        return float("nan")
+    f = analysis.freqs
+    lo, hi = _bands(f)
+    P = analysis.sp[fr]
+    G = 10.0 ** (tilt_gain_db(f, tilt) / 10.0)
+    a0 = 10 * np.log10(P[:, lo].sum(1) / P[:, hi].sum(1))
+    a1 = 10 * np.log10((P * G)[:, lo].sum(1) / (P * G)[:, hi].sum(1))
+    return float(np.mean(a1 - a0))
+
+
+def tilt_for_alpha(analysis: WorldAnalysis, nuclei: np.ndarray, delta_alpha: np.ndarray) -> np.ndarray:
+    """(n,) tilts (dB/octave) that change each nucleus's envelope alpha ratio by ``delta_alpha`` (dB).
+
+    Solved by Brent's method within ±``LIMITS["tilt_db_per_oct"]`` (the bound where the asked change lies
+    beyond it); 0 where the change is NaN or the nucleus has no voiced frame.
+    """
+    lim = LIMITS["tilt_db_per_oct"]
+    out = np.zeros(len(nuclei))
+    for i, ((a, b), d) in enumerate(zip(np.asarray(nuclei, float), np.asarray(delta_alpha, float))):
+        if not np.isfinite(d) or not np.isfinite(alpha_change(analysis, a, b, 0.0)):
+            continue
+        f = lambda t, a=a, b=b, d=d: alpha_change(analysis, a, b, t) - d   # noqa: E731
+        lo, hi = f(-lim), f(lim)          # decreasing in t: a positive tilt brightens (lower alpha ratio)
+        if lo <= 0:
+            out[i] = -lim
+        elif hi >= 0:
+            out[i] = lim
+        else:
+            out[i] = brentq(f, -lim, lim, xtol=1e-3)
+    return out
+
+
+def voice_controls(analysis: WorldAnalysis, nuclei: np.ndarray, target: np.ndarray, neutral: np.ndarray) -> dict:
+    """WORLD's changes per nucleus from the variant's voice-quality ``target`` and the ``neutral`` values
+    (both (n, 3): alpha ratio, HNR, formant mean): keywords of
+    :func:`~bayes_sfc.synthesis.world.world_resynthesise` (``tilt_db_per_oct``, ``formant_warp``,
+    ``aperiodicity_db``, ``times``)."""
+    delta = np.asarray(target, float) - np.asarray(neutral, float)
+    delta = np.where(np.isfinite(delta), delta, np.nan)
+    w_lo, w_hi = LIMITS["formant_warp"]
+    ap = LIMITS["aperiodicity_db"]
+    return {"tilt_db_per_oct": tilt_for_alpha(analysis, nuclei, delta[:, 0]),
+            "aperiodicity_db": np.clip(np.nan_to_num(-delta[:, 1]), -ap, ap),
+            "formant_warp": np.clip(2.0 ** (np.nan_to_num(delta[:, 2]) / 12.0), w_lo, w_hi),
+            "times": np.asarray(nuclei, float).mean(axis=1)}
