@@ -56,7 +56,7 @@ def test_every_report_has_one_interface_and_keeps_its_file_names():
     expected = {n: (f"{n.replace('-', '_')}.json", f"{n.replace('-', '_')}.md") for n in REPORTS}
     expected["evaluation"] = ("metrics.json", "evaluation.md")      # the names reports/ has always had
     assert set(REPORTS) == {"features", "generators", "sbc", "conversion", "visual", "evaluation", "audition",
-                            "voice-quality"}
+                            "voice-quality", "voice-model"}
     for name in REPORTS:
         assert files(name) == expected[name]
         assert list(inspect.signature(builder(name)).parameters) == ["ctx"]

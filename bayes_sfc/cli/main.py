@@ -40,7 +40,7 @@ COMMANDS = {
     "convert-batch": ("bayes_sfc.cli.convert_batch", "convert every line of a CSV script on Dask (resumable)"),
     "evaluate": ("bayes_sfc.cli.evaluate", "score a fitted model on the held-out sentences of a corpus"),
     "demo": ("bayes_sfc.cli.demo", "run the whole pipeline on the embedded corpus"),
-    "report": ("bayes_sfc.cli.report", "regenerate a report (features, generators, conversion, visual, evaluation, audition) in reports/"),
+    "report": ("bayes_sfc.cli.report", "regenerate a report (features, generators, conversion, visual, evaluation, audition, voice-quality, voice-model) in reports/"),
     "render": ("bayes_sfc.cli.render", "draw motion files as cartoon faces side by side (MP4 with audio, or GIF)"),
     "audition": ("bayes_sfc.cli.audition", "write a static HTML page to listen to conversions (with a blind A/B/X test)"),
     "export": ("bayes_sfc.cli.export", "write a variant's motion as a Live Link Face ARKit CSV or an animated glTF head"),

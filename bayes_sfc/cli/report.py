@@ -1,7 +1,7 @@
 """``bayes-sfc report NAME --out DIR``: regenerate a report in ``reports/``.
 
 ``NAME`` is a key of :data:`bayes_sfc.reports.REPORTS` (features, generators, sbc,
-conversion, visual, evaluation, audition, voice-quality); the report's module
+conversion, visual, evaluation, audition, voice-quality, voice-model); the report's module
 builds it (:mod:`bayes_sfc.reports`), this command writes its metrics and
 markdown files, both or neither.
 """

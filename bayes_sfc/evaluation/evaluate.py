@@ -45,6 +45,8 @@ from ..features.extract import extract_features
 from ..features.featureset import load_features
 from ..io import atomic_dir, atomic_write_json, atomic_write_text
 from ..models.store import load_model
+from ..models.take import VOICE
+from ..models.take_data import has_voice_quality
 from ..progress import bar
 from ..seeds import check_seed, numpy_seed, subkeys
 from ..sources import open_corpus
@@ -54,9 +56,10 @@ from .heldout import _cat, predict_heldout, score
 from .listener import (
     likelihood_ratio_test, listen, lr_test_bootstrap, scores, take_statistics, train_listener,
 )
-from .metrics import interval_coverage, pit_values
+from .metrics import interval_coverage, pit_values, rmse
 from .oracle import oracle_variant
 from .tables import markdown_section
+from .egemaps_listener import egemaps_functionals, listen_egemaps, train_egemaps_listener
 from .variants_eval import real_spread, summarise_variants, variant_rows
 
 __all__ = ["EvaluationError", "HeldoutRun", "heldout_split", "run_heldout", "summarise", "evaluate"]
@@ -74,6 +77,10 @@ class HeldoutRun:
     listener: dict = field(default_factory=dict)         # set -> {"truth": [...], "answers": [...]}
     variants: dict = field(default_factory=dict)         # set -> per (input, style) rows (variants_eval)
     info: dict = field(default_factory=dict)
+    # eGeMAPS listeners ("all", "prosody") -> set -> answers, as ``listener`` (empty unless asked for)
+    listener_egemaps: dict = field(default_factory=dict)
+    # per converted variant with a voice contour: set, style, predicted / measured / input voice quality (n, 3)
+    voice: list = field(default_factory=list)
 
 
 def heldout_split(model, fs) -> tuple[list[int], list[int], list[str]]:
@@ -125,7 +132,7 @@ def _bar(it, progress, desc, total):
 
 def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws: int = 300, workdir=None,
                 max_inputs: int | None = None, compare_no_process: bool = False, oracle: bool = True,
-                progress: bool = False) -> HeldoutRun:
+                progress: bool = False, egemaps: bool = False, vocoders=("psola",)) -> HeldoutRun:
     # over 60 lines: a 29-line docstring; the body (~40 lines) is named steps and the run's info record
     """Evaluate ``model`` on the held-out sentences of ``fs`` (features of ``corpus``).
 
@@ -156,6 +163,16 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
         Also render every held-out expressive take's own prosody onto its neutral
         take (set ``oracle``, :mod:`bayes_sfc.evaluation.oracle`): the ceiling of
         conversion through the same synthesis path.
+    egemaps : bool
+        Also run the field's standard listener (:mod:`bayes_sfc.evaluation.egemaps_listener`: openSMILE
+        eGeMAPS v02 functionals, per-speaker z-scores over the training takes, C by leave-one-sentence-out
+        on the training sentences), with all 88 functionals and the prosody-only subset, on every set
+        (``run.listener_egemaps``).  Needs the training takes' audio in ``corpus``.
+    vocoders : sequence of {"psola", "world"}
+        The synthesis back-ends of the conversion sets: ``"psola"`` gives ``converted``, ``baseline``
+        and ``oracle``; ``"world"`` adds ``converted_world`` (with a voice-quality take model its
+        variants' voice quality is rendered) and ``oracle_world``, and, when ``fs`` has voice quality,
+        ``oracle_world_vq`` (the real take's own voice quality as well, :func:`~.oracle.oracle_variant`).
     """
     # one root, one split: predictions -> predict_heldout's key; listener -> its scikit-learn seed;
     # conversions -> the seed of every convert call (variant i of a line keyed by (that seed, i))
@@ -180,13 +197,20 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     inputs = [k for k in test if fs.utterances[k]["style"] == neutral]
     if max_inputs is not None:
         inputs = inputs[:max_inputs]
-    sets = _conversion_sets(compare_no_process, oracle)
-    fs_conv, conv_meta, counts = _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets,
-                                                  has_baseline=bool(baselines), samples=samples,
-                                                  seed=numpy_seed(keys["conversions"]),
-                                                  workdir=workdir, progress=progress)
+    sets = _conversion_sets(compare_no_process, oracle, vocoders=vocoders, voice=has_voice_quality(fs))
+    fs_conv, conv_meta, counts, X_conv = _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets,
+                                                          has_baseline=bool(baselines), samples=samples,
+                                                          seed=numpy_seed(keys["conversions"]),
+                                                          workdir=workdir, progress=progress, egemaps=egemaps)
     if fs_conv is not None:
         listener.update(_listen_conversions(lis, fs, fs_conv, conv_meta, sets))
+    lis_eg = {}
+    if egemaps:
+        if not train:
+            raise EvaluationError(None, "the eGeMAPS listener needs the training takes' audio: evaluate on a "
+                                        "corpus that holds the training sentences")
+        lis_eg = _egemaps_listeners(fs, corpus, train, test_expr, styles, conv_meta, X_conv, sets,
+                                    seed=numpy_seed(keys["listener"]))
     variants = _variant_sets(fs, fs_conv, conv_meta, sets)
     spreads = real_spread(fs_train, train_src)     # the real spread of the training sentences only
     info = {"held_out_sentences": held,
@@ -198,7 +222,34 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
             "generator": "take model" if getattr(model, "take", None) is not None else "ramps-only generators",
             "heldout_takes_without_neutral_input": list(preds.skipped),
             "heldout_takes_without_baseline": [list(x) for x in preds.no_baseline], **counts}
-    return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info)
+    voice = [{"set": m["method"], "style": m["style"], **m["voice"]} for m in conv_meta if "voice" in m]
+    return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info, listener_egemaps=lis_eg,
+                      voice=voice)
+
+
+def _egemaps_listeners(fs, corpus, train, test_expr, styles, conv_meta, X_conv, sets, *, seed: int) -> dict:
+    """The eGeMAPS listeners (all functionals, prosody only) trained on the real expressive training takes,
+    and their answers on the real held-out takes and every conversion set (the structure of ``listener``)."""
+    by_id = {u.id: u for u in corpus}
+    neutral = fs.neutral_style
+    tr = [k for k in train if fs.utterances[k]["style"] in styles and fs.utterances[k]["style"] != neutral]
+    real = [k for k in test_expr if fs.utterances[k]["style"] in styles]
+    X = egemaps_functionals([by_id[fs.utterances[k]["id"]].audio for k in tr + real])
+    Xtr, Xre = X[:len(tr)], X[len(tr):]
+    spk = lambda ks: [fs.utterances[k]["actor"] for k in ks]                    # noqa: E731
+    out = {}
+    for name, cols in (("all", None), ("prosody", "prosody")):
+        el = train_egemaps_listener(Xtr, [fs.utterances[k]["style"] for k in tr], speakers=spk(tr),
+                                    sentences=[fs.utterances[k]["sentence"] for k in tr], columns=cols, seed=seed)
+        res = {"real": {"truth": [fs.utterances[k]["style"] for k in real],
+                        "answers": listen_egemaps(el, Xre, speakers=spk(real)).tolist() if real else [],
+                        "ids": [fs.utterances[k]["id"] for k in real],
+                        "lines": [_line(fs.utterances[k]) for k in real]}, "C": el.C}
+        if X_conv is not None and len(conv_meta):
+            ans = listen_egemaps(el, X_conv, speakers=[fs.utterances[m["input"]]["actor"] for m in conv_meta])
+            res.update(_answers_by_set(fs, [str(a) for a in ans], conv_meta, sets))
+        out[name] = res
+    return out
 
 
 def _train_heldout_listener(fs_train, train_src, neutral: str, seed: int):
@@ -228,24 +279,40 @@ def _listen_real(lis, fs, test_expr: list[int], styles: list[str]) -> dict:
             "lines": [_line(fs.utterances[k]) for k in real]}
 
 
-def _conversion_sets(compare_no_process: bool, oracle: bool) -> list[tuple[str, dict]]:
-    """The sets of conversions to make: (set name, keyword arguments of ``convert``), in order."""
-    sets = [("converted", {"method": "bayes"}), ("baseline", {"method": "baseline"})]
-    if compare_no_process:
-        sets.append(("converted_no_process", {"method": "bayes", "process": False}))
-    if oracle:
-        sets.append(("oracle", {"method": "given"}))
+def _conversion_sets(compare_no_process: bool, oracle: bool, *, vocoders=("psola",),
+                     voice: bool = False) -> list[tuple[str, dict]]:
+    """The sets of conversions to make: (set name, keyword arguments of ``convert``), in order.
+
+    A ``"voice"`` keyword (oracle sets only) is :func:`_jobs`'s: the oracle carries the real take's voice
+    quality."""
+    bad = [v for v in vocoders if v not in ("psola", "world")]
+    if bad or not vocoders:
+        raise ValueError(f"vocoders must be some of 'psola', 'world', got {tuple(vocoders)!r}")
+    sets = []
+    if "psola" in vocoders:
+        sets += [("converted", {"method": "bayes"}), ("baseline", {"method": "baseline"})]
+        if compare_no_process:
+            sets.append(("converted_no_process", {"method": "bayes", "process": False}))
+        if oracle:
+            sets.append(("oracle", {"method": "given"}))
+    if "world" in vocoders:
+        sets.append(("converted_world", {"method": "bayes", "vocoder": "world"}))
+        if oracle:
+            sets.append(("oracle_world", {"method": "given", "vocoder": "world"}))
+            if voice:
+                sets.append(("oracle_world_vq", {"method": "given", "vocoder": "world", "voice": True}))
     return sets
 
 
 def _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets, *, has_baseline: bool, samples: int,
-                     seed: int, workdir, progress: bool):
+                     seed: int, workdir, progress: bool, egemaps: bool = False):
     """Convert every held-out neutral take ``inputs`` into every style in ``styles``, by every set in ``sets``.
 
-    Returns ``(fs_conv, conv_meta, counts)``: the features of the converted takes (measured
+    Returns ``(fs_conv, conv_meta, counts, X_conv)``: the features of the converted takes (measured
     with ``fs``'s rulers; ``None`` when nothing was converted), one metadata row per
-    converted variant (:func:`_collect`) and the fall-back counts (conversions skipped on
-    :class:`UnknownStyleError`, in total and by set).  The conversions are written under
+    converted variant (:func:`_collect`), the fall-back counts (conversions skipped on
+    :class:`UnknownStyleError`, in total and by set) and, with ``egemaps``, the eGeMAPS functionals of
+    every converted take (else ``None``).  The conversions are written under
     ``workdir`` (default: a temporary folder, removed).
     """
     post = model.generators
@@ -279,11 +346,13 @@ def _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets, *, has_
                             by[name] = by.get(name, 0) + 1
                             continue
                         _collect(res, utt, u, k, s, name, jn, jname, conv_utts, conv_meta)
-        fs_conv = None
+        fs_conv = X_conv = None
         if conv_utts:
             fs_conv = extract_features(Corpus(conv_utts, name="conversions", neutral_style=fs.neutral_style),
                                        reference=fs, hash_files=False, progress=progress)
-    return fs_conv, conv_meta, counts
+            if egemaps:     # while the converted audio exists
+                X_conv = egemaps_functionals([u.audio for u in conv_utts])
+    return fs_conv, conv_meta, counts, X_conv
 
 
 def _expressive_takes_by_line(fs, test_expr: list[int]) -> dict:
@@ -305,7 +374,9 @@ def _jobs(fs, name: str, kw: dict, utt, tg, expressive: list[int]) -> list[tuple
         return [(name, kw)]
 
     inp = load_neutral(utt.audio, tg, inventory=utt.inventory)
-    return [(f"{name}_{e}", {**kw, "given": oracle_variant(fs, e, inp)}) for e in expressive]
+    kw = dict(kw)
+    voice = kw.pop("voice", False)
+    return [(f"{name}_{e}", {**kw, "given": oracle_variant(fs, e, inp, voice=voice)}) for e in expressive]
 
 
 def _convert_job(model, utt, tg, style: str, out: Path, kw: dict, *, samples: int, seed: int, actor):
@@ -319,7 +390,12 @@ def _convert_job(model, utt, tg, style: str, out: Path, kw: dict, *, samples: in
 
 def _listen_conversions(lis, fs, fs_conv, conv_meta: list[dict], sets) -> dict:
     """The listener's answers on the converted takes, per set (every variant, and the first of each line)."""
-    answers = listen(lis, take_statistics(fs_conv))
+    return _answers_by_set(fs, [str(a) for a in listen(lis, take_statistics(fs_conv))], conv_meta, sets)
+
+
+def _answers_by_set(fs, answers: list, conv_meta: list[dict], sets) -> dict:
+    """A listener's ``answers`` (one per converted take, in ``conv_meta``'s order) split by set: every
+    variant, and the first variant of each line (with its line, the LR bootstrap's cluster)."""
     listener = {}
     for name, _ in sets:
         rows = [i for i, m in enumerate(conv_meta) if m["method"] == name]
@@ -355,10 +431,14 @@ def _collect(res, utt, u, k, style, name, job, jname, conv_utts, conv_meta) -> N
             audio=out / f"{v['name']}.wav", textgrid=out / f"{v['name']}.TextGrid", inventory=utt.inventory))
         conv_meta.append({"input": k, "style": style, "method": name, "index": v["index"],
                           "first": j == 0 and job == 0, "line": f"{utt.id}__{style}"})
+        pv, mv = v["predicted"].get("voice"), v["measured"].get("voice")
+        if pv is not None and mv is not None and "voice_input" in v["measured"]:
+            conv_meta[-1]["voice"] = {"predicted": pv, "measured": mv, "input": v["measured"]["voice_input"]}
 
 
 def _set_order(name: str) -> tuple:
-    order = ["real", "oracle", "converted", "baseline", "converted_no_process"]
+    order = ["real", "oracle", "converted", "baseline", "converted_no_process", "oracle_world", "oracle_world_vq",
+             "converted_world"]
     return (order.index(name) if name in order else len(order), name)
 
 
@@ -379,17 +459,40 @@ def summarise(runs: list[HeldoutRun], *, seed: int = 0,
     contours = score(preds)
     calib = calibration_curves(preds, levels=coverage_levels)
     styles = sorted({s for r in runs for s in r.info["listener_styles"]})
+    lis = listener_summary([r.listener for r in runs], styles, seed=seed)
+    egemaps = {}
+    for name in ("all", "prosody"):
+        if runs and all(name in r.listener_egemaps for r in runs):
+            egemaps[name] = {**listener_summary([r.listener_egemaps[name] for r in runs], styles, seed=seed),
+                             "C_per_run": [r.listener_egemaps[name]["C"] for r in runs]}
+    info = {k: [r.info.get(k) for r in runs] for k in dict.fromkeys(k for r in runs for k in r.info)}
+    voice_rows = [row for r in runs for row in r.voice]
+    return {"contours": contours, "calibration": calib, "listener": lis,
+            **({"listener_egemaps": egemaps} if egemaps else {}),
+            **({"voice_following": voice_following(voice_rows)} if voice_rows else {}),
+            "variants": summarise_variants([row for r in runs for row in r.variants.get("converted", [])], spreads),
+            **({"variants_no_process": summarise_variants(
+                [row for r in runs for row in r.variants["converted_no_process"]], spreads)}
+               if all("converted_no_process" in r.variants for r in runs) and runs else {}),
+            "runs": {k: v for k, v in info.items() if k != "real_spread"}}
+
+
+def listener_summary(sets: list[dict], styles: list, *, seed: int) -> dict:
+    """Scores of one listener pooled over runs: ``sets`` holds each run's answers by set (``real``, the
+    conversion sets; :class:`HeldoutRun`'s ``listener``), with F1, confusions, the LR test of every
+    synthetic set against the real takes (first variant of each line, bootstrap clustered by line) and
+    the ratios to the real takes and to the oracle."""
     lis = {}
-    names = ["real"] + sorted({n for r in runs for n in r.listener} - {"real"}, key=_set_order)
+    names = ["real"] + sorted({n for r in sets for n in r if isinstance(r[n], dict)} - {"real"}, key=_set_order)
     for name in names:
-        truth = [t for r in runs for t in r.listener.get(name, {}).get("truth", [])]
-        ans = [a for r in runs for a in r.listener.get(name, {}).get("answers", [])]
+        truth = [t for r in sets for t in r.get(name, {}).get("truth", [])]
+        ans = [a for r in sets for a in r.get(name, {}).get("answers", [])]
         if truth:
             lis[name] = {"n": len(truth), **scores(truth, ans, styles)}
     for name in names[1:]:
         if name in lis and "real" in lis:
-            ft = [t for r in runs for t in r.listener[name]["first_truth"]]
-            fa = [a for r in runs for a in r.listener[name]["first_answers"]]
+            ft = [t for r in sets for t in r[name]["first_truth"]]
+            fa = [a for r in sets for a in r[name]["first_answers"]]
             first = scores(ft, fa, styles)
             lis[name]["lr_test_vs_real"] = {**likelihood_ratio_test(np.array(first["confusion"]),
                                                                     np.array(lis["real"]["confusion"])),
@@ -397,11 +500,11 @@ def summarise(runs: list[HeldoutRun], *, seed: int = 0,
                                             "n_synthetic": len(ft), "n_real": lis["real"]["n"]}
             lis[name]["macro_f1_ratio_to_real"] = (lis[name]["macro_f1"] / lis["real"]["macro_f1"]
                                                    if lis["real"]["macro_f1"] > 0 else float("nan"))
-            if all("lines" in r.listener.get("real", {}) for r in runs):
-                fl = [x for r in runs for x in r.listener[name]["first_lines"]]
-                rl = [x for r in runs for x in r.listener["real"]["lines"]]
-                rt = [t for r in runs for t in r.listener["real"]["truth"]]
-                ra = [a for r in runs for a in r.listener["real"]["answers"]]
+            if all("lines" in r.get("real", {}) for r in sets):
+                fl = [x for r in sets for x in r[name]["first_lines"]]
+                rl = [x for r in sets for x in r["real"]["lines"]]
+                rt = [t for r in sets for t in r["real"]["truth"]]
+                ra = [a for r in sets for a in r["real"]["answers"]]
                 lis[name]["lr_test_vs_real"]["bootstrap_by_line"] = lr_test_bootstrap(
                     ft, fa, fl, rt, ra, rl, styles, seed=seed, n_boot=500)
     for name in names:
@@ -410,13 +513,30 @@ def summarise(runs: list[HeldoutRun], *, seed: int = 0,
                                                      if lis["oracle"]["accuracy"] > 0 else float("nan"))
             lis[name]["macro_f1_ratio_to_oracle"] = (lis[name]["macro_f1"] / lis["oracle"]["macro_f1"]
                                                      if lis["oracle"]["macro_f1"] > 0 else float("nan"))
-    info = {k: [r.info.get(k) for r in runs] for k in dict.fromkeys(k for r in runs for k in r.info)}
-    return {"contours": contours, "calibration": calib, "listener": lis,
-            "variants": summarise_variants([row for r in runs for row in r.variants.get("converted", [])], spreads),
-            **({"variants_no_process": summarise_variants(
-                [row for r in runs for row in r.variants["converted_no_process"]], spreads)}
-               if all("converted_no_process" in r.variants for r in runs) and runs else {}),
-            "runs": {k: v for k, v in info.items() if k != "real_spread"}}
+    return lis
+
+
+def voice_following(rows: list[dict]) -> dict:
+    """Per set and voice-quality output: how the written audio's voice quality follows what was asked.
+
+    ``rmse`` of measured − predicted (the output's unit), the correlation of the asked change
+    (predicted − input) with the measured change (measured − input) over nuclei, and the mean of each."""
+    out = {}
+    for name in sorted({r["set"] for r in rows}):
+        sel = [r for r in rows if r["set"] == name]
+        P, M, X = (np.concatenate([np.asarray(r[k], float) for r in sel]) for k in ("predicted", "measured", "input"))
+        res = {"n_variants": len(sel)}
+        for d, o in enumerate(VOICE.outputs):
+            ok = np.isfinite(P[:, d]) & np.isfinite(M[:, d]) & np.isfinite(X[:, d])
+            asked, got = P[ok, d] - X[ok, d], M[ok, d] - X[ok, d]
+            res[o] = {"n_nuclei": int(ok.sum()), "rmse": rmse(M[ok, d], P[ok, d]) if ok.any() else float("nan"),
+                      "corr_asked_vs_measured_change": (float(np.corrcoef(asked, got)[0, 1])
+                                                        if ok.sum() > 2 and np.std(asked) > 0 and np.std(got) > 0
+                                                        else float("nan")),
+                      "mean_asked_change": float(np.mean(asked)) if ok.any() else float("nan"),
+                      "mean_measured_change": float(np.mean(got)) if ok.any() else float("nan")}
+        out[name] = res
+    return out
 
 
 def calibration_curves(preds, *, levels) -> dict:

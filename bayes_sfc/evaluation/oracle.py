@@ -23,6 +23,7 @@ import numpy as np
 
 from ..features.featureset import FeatureSet
 from ..features.align import align_syllables
+from ..models.take_data import has_voice_quality, voice_values
 from ..synthesis.variants import Variant
 
 __all__ = ["oracle_variant"]
@@ -37,7 +38,7 @@ def _fill(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return np.interp(x, x[ok], flat[ok]).reshape(v.shape)
 
 
-def oracle_variant(fs: FeatureSet, k: int, inp, *, register_hz: float | None = None):
+def oracle_variant(fs: FeatureSet, k: int, inp, *, register_hz: float | None = None, voice: bool = False):
     """The :class:`~bayes_sfc.synthesis.variants.Variant` rendering take ``k``'s prosody onto ``inp``.
 
     Parameters
@@ -50,6 +51,10 @@ def oracle_variant(fs: FeatureSet, k: int, inp, *, register_hz: float | None = N
         The neutral take it is rendered onto (:func:`bayes_sfc.synthesis.convert.load_neutral`).
     register_hz : float, optional
         The actor's register (default: ``fs``'s record of it).
+    voice : bool
+        Also carry the take's own voice quality (``"voice"``: alpha ratio, HNR, formant mean;
+        :func:`~bayes_sfc.models.take_data.voice_values`), which ``--vocoder world`` renders; needs a
+        feature set with voice quality (ValueError otherwise).  NaN where unmeasured: no change there.
     """
     u = fs.utterances[k]
     sl = fs.utterance_slice(k)
@@ -62,5 +67,9 @@ def oracle_variant(fs: FeatureSet, k: int, inp, *, register_hz: float | None = N
     e = np.asarray(fs.arrays["energy_db"][sl], float)[idx] - inp.energy_ref_db
     e = np.where(np.isfinite(e), e, inp.energy_db - inp.energy_ref_db)
     contours = {"melody": f0, "rhythm": C[:, None], "energy": e[:, None]}
+    if voice:
+        if not has_voice_quality(fs):
+            raise ValueError("an oracle with voice quality needs features extracted with voice quality")
+        contours["voice"] = voice_values(fs.arrays["vq"][sl], fs.arrays["vq_mask"][sl])[idx]
     return Variant(index=1, draw=-1, contours=contours, before_gv=contours,
                    gv_target={g: np.full(v.shape[1], np.nan) for g, v in contours.items()})

@@ -81,6 +81,7 @@ def markdown_section(m: dict, *, figures: dict | None = None, level: int = 2) ->
     L += _runs_md(m.get("runs", {}))
     L += _contours_md(m, h, figures)
     L += _listener_md(m.get("listener", {}), h, figures)
+    L += _egemaps_md(m.get("listener_egemaps", {}), h)
     L += _variants_md(m, h, figures)
     return L
 
@@ -155,6 +156,28 @@ def _listener_md(lis: dict, h: str, figures: dict) -> list[str]:
         if "confusion" in figures:
             L += [f"![confusion matrices]({figures['confusion']})", ""]
     return L
+
+
+def _egemaps_md(eg: dict, h: str) -> list[str]:
+    """The eGeMAPS listeners (all functionals, prosody only): accuracy, macro-F1 and the LR test per set."""
+    if not eg:
+        return []
+    L = [f"{h} eGeMAPS listener", "",
+         "openSMILE eGeMAPS v02 functionals, z-scored per speaker over the training takes, logistic regression "
+         "with C chosen by leave-one-sentence-out on the training sentences "
+         "(`bayes_sfc.evaluation.egemaps_listener`); *prosody* keeps the F0, loudness and temporal functionals. "
+         "`*_world` sets are rendered by WORLD; `oracle_world_vq` also carries the real take's own voice quality.",
+         "", "| listener | stimuli | n | accuracy | macro-F1 | accuracy / oracle | LR G vs real (p) |",
+         "|---|---|---|---|---|---|---|"]
+    for lname, lis in eg.items():
+        for name, r in lis.items():
+            if not isinstance(r, dict) or "accuracy" not in r:
+                continue
+            t = r.get("lr_test_vs_real", {})
+            lr = f"{fmt(t['G'], 1)} ({fmt(t['p_value'], 3)})" if t else "–"
+            L.append(f"| {lname} | {name} | {r['n']} | {fmt(r['accuracy'], 2)} | {fmt(r['macro_f1'], 2)} | "
+                     f"{fmt(r.get('accuracy_ratio_to_oracle'), 2)} | {lr} |")
+    return L + [""]
 
 
 def _variants_md(m: dict, h: str, figures: dict) -> list[str]:

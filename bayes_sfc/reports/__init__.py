@@ -16,6 +16,7 @@ name                module                                files
 ``evaluation``      :mod:`bayes_sfc.reports.evaluation`     ``metrics.json``, ``evaluation.md``, ``eval_*.png``
 ``audition``        :mod:`bayes_sfc.reports.audition`       ``audition.json``, ``audition.md``, screenshots
 ``voice-quality``   :mod:`bayes_sfc.reports.voice_quality`  ``voice_quality.json``, ``voice_quality.md``
+``voice-model``     :mod:`bayes_sfc.reports.voice_model`    ``voice_model.json``, ``voice_model.md``
 ==================  ====================================  ===========================================
 """
 
@@ -30,7 +31,8 @@ __all__ = ["REPORTS", "Report", "ReportContext", "builder", "files", "sections"]
 
 #: report name (the CLI's word) -> its module under bayes_sfc.reports
 REPORTS = {"features": "features", "generators": "generators", "sbc": "sbc", "conversion": "conversion",
-           "visual": "visual", "evaluation": "evaluation", "audition": "audition", "voice-quality": "voice_quality"}
+           "visual": "visual", "evaluation": "evaluation", "audition": "audition", "voice-quality": "voice_quality",
+           "voice-model": "voice_model"}
 
 
 def _module(name: str):

@@ -1,0 +1,132 @@
+"""The voice-quality take model on held-out sentences, against the simple anchors.
+
+For each leave-sentences-out fold the voice-quality take model
+(:data:`bayes_sfc.models.take.VOICE`) is fitted on the training sentences and
+predicts every held-out expressive take from its neutral take.  Per output
+(alpha ratio, HNR, formant mean), on the same held-out nuclei:
+
+- RMSE of the posterior mean, of a **constant per (actor, style)** (the
+  training takes' mean) and of **neutral + the group's mean shift** (the held-out
+  take's neutral value plus the training takes' mean expressive − neutral
+  difference of its (actor, style));
+- 50 % and 90 % coverage of the predictive intervals of whole new takes
+  (``kind="take"``), per nucleus and for utterance means;
+- CRPS of the predictive draws (lower is better).
+
+Examples
+--------
+>>> res = voice_heldout(fs, n_folds=4, seed=0)          # doctest: +SKIP
+>>> res["rmse"]["alpha_ratio_db"]                        # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..features.featureset import FeatureSet
+from ..inference.fit import voice_config
+from ..inference.take_fit import TAKE_STEPS, fit_take
+from ..models.take import VOICE
+from ..models.take_data import build_take_data, neutral_reference, paired_input, voice_values
+from ..models.take_posterior import predict_take
+from ..numeric import rmse
+from ..progress import bar
+from .heldout import sentence_folds
+from .take_eval import sentence_splits
+
+__all__ = ["voice_heldout", "crps_draws"]
+
+
+def crps_draws(draws: np.ndarray, y: np.ndarray) -> float:
+    """Mean CRPS of draws (S, n) for values ``y`` (n,): ``E|X − y| − ½ E|X − X'|`` (sorted-draw form)."""
+    d = np.sort(np.asarray(draws, float), axis=0)
+    S = d.shape[0]
+    term1 = np.mean(np.abs(d - y[None]), axis=0)
+    w = (2 * np.arange(1, S + 1) - S - 1) / (S * S)
+    term2 = np.sum(w[:, None] * d, axis=0)
+    return float(np.mean(term1 - term2))
+
+
+def _anchors(fs: FeatureSet, train: list, ref: dict) -> tuple[dict, dict]:
+    """Per (actor, style): the training takes' mean voice quality, and their mean expressive − neutral shift."""
+    vals, shifts = {}, {}
+    for k in train:
+        u = fs.utterances[k]
+        if u["style"] == fs.neutral_style:
+            continue
+        pi = paired_input(fs, k, ref, VOICE)
+        sl = fs.utterance_slice(k)
+        y = voice_values(fs.arrays["vq"][sl], fs.arrays["vq_mask"][sl])
+        g = (u["actor"], u["style"])
+        vals.setdefault(g, []).append(y)
+        if pi is not None:
+            shifts.setdefault(g, []).append(y - pi[0].x)
+    mean = {g: np.nanmean(np.concatenate(v), axis=0) for g, v in vals.items()}
+    shift = {g: np.nanmean(np.concatenate(v), axis=0) for g, v in shifts.items()}
+    return mean, shift
+
+
+def voice_heldout(fs: FeatureSet, *, n_folds: int = 4, seed: int = 0, steps: int | None = None,
+                  num_draws: int = 200, progress: bool = False) -> dict:
+    """Fit and score the voice-quality take model on leave-sentences-out folds (module docstring)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    folds = sentence_folds(fs, n_folds=n_folds, seed=seed)
+    acc = {"rows": {name: {"truth": [], "mean": [], "constant": [], "shift": []} for name in VOICE.outputs},
+           "cov": {p: [] for p in ("cov50", "cov90", "utt_cov50", "utt_cov90")},
+           "crps": {name: [] for name in VOICE.outputs}, "n_test": 0}
+    ref_all = neutral_reference(fs)
+    for f, (train, test) in enumerate(bar(sentence_splits(fs, folds), desc="voice folds", enabled=progress)):
+        td = build_take_data(fs, utterances=train, layout=VOICE)
+        post, _ = fit_take(td, key=jax.random.fold_in(jax.random.PRNGKey(seed), f), config=voice_config(None),
+                           steps=TAKE_STEPS if steps is None else steps, num_draws=num_draws)
+        anchors = _anchors(fs, train, neutral_reference(fs, among=set(train)))
+        for k in test:
+            u = fs.utterances[k]
+            pi = paired_input(fs, k, ref_all, VOICE)
+            if u["style"] == fs.neutral_style or u["style"] not in post.styles or pi is None:
+                continue
+            _score_take(post, fs, k, pi[0], anchors, acc, key=jax.random.fold_in(jax.random.PRNGKey(seed + 1), k))
+    out = {"n_folds": n_folds, "seed": seed, "held_out_takes": acc["n_test"], "rmse": {}, "n_values": {}, "crps": {}}
+    for name, r in acc["rows"].items():
+        tr = np.concatenate(r["truth"])
+        out["n_values"][name] = int(tr.size)
+        e = {k: rmse(np.concatenate(r[k]), tr) for k in ("mean", "constant", "shift")}
+        out["rmse"][name] = {**e, "ratio_to_best_anchor": e["mean"] / min(e["constant"], e["shift"])}
+        out["crps"][name] = float(np.sum(acc["crps"][name]) / tr.size)
+    out["coverage"] = {p: float(np.mean(np.concatenate(v))) for p, v in acc["cov"].items()}
+    return out
+
+
+def _score_take(post, fs: FeatureSet, k: int, inp, anchors: tuple, acc: dict, *, key) -> None:
+    """Add held-out take ``k``'s posterior mean, anchors, interval hits and CRPS to ``acc`` (in place)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    const, shift = anchors
+    u = fs.utterances[k]
+    sl = fs.utterance_slice(k)
+    y = voice_values(fs.arrays["vq"][sl], fs.arrays["vq_mask"][sl])
+    actor = u["actor"] if u["actor"] in post.actors else None
+    m = predict_take(post, inp, actor=actor, style=u["style"], key=key, kind="mean").mean(0)
+    takes = predict_take(post, inp, actor=actor, style=u["style"], key=jax.random.fold_in(key, 1), kind="take")
+    g = (u["actor"], u["style"])
+    acc["n_test"] += 1
+    for d, name in enumerate(VOICE.outputs):
+        ok = np.isfinite(y[:, d])
+        if not ok.any():
+            continue
+        base = np.where(np.isfinite(inp.x[:, d]), inp.x[:, d], np.nanmean(inp.x[:, d]))
+        r = acc["rows"][name]
+        r["truth"].append(y[ok, d])
+        r["mean"].append(m[ok, d])
+        r["constant"].append(np.full(ok.sum(), const.get(g, np.full(3, np.nan))[d]))
+        r["shift"].append(base[ok] + shift.get(g, np.full(3, np.nan))[d])
+        t = takes[:, ok, d]
+        for p, lo, hi in (("cov50", 25, 75), ("cov90", 5, 95)):
+            a, b = np.percentile(t, [lo, hi], axis=0)
+            acc["cov"][p].append(((y[ok, d] >= a) & (y[ok, d] <= b)).astype(float))
+            ua, ub = np.percentile(t.mean(1), [lo, hi])
+            acc["cov"]["utt_" + p].append(np.array([float(ua <= y[ok, d].mean() <= ub)]))
+        acc["crps"][name].append(crps_draws(t, y[ok, d]) * ok.sum())
