@@ -149,6 +149,9 @@ def test_convert_with_world_records_the_vocoder(tmp_path):
                   model_path=t["model_dir"], vocoder="world", plot=False)
     man = json.loads((tmp_path / "o" / "manifest.json").read_text())
     assert man["vocoder"] == "world" and res.manifest["vocoder"] == "world"
+    # the tiny model has no voice-quality take model: nothing drawn, and the manifest says why
+    assert man["voice_quality"]["drawn"] is False and "--voice-quality" in man["voice_quality"]["why_not"]
+    assert "voice" not in man["variants"][0]["predicted"]
     y, sr = sf.read(str(tmp_path / "o" / f"{man['variants'][0]['name']}.wav"))
     assert len(y) / sr == pytest.approx(man["variants"][0]["durations"]["total_s"], abs=1e-3)
     assert man["variants"][0]["measured"]["f0_rms_diff_st"] < 1.5

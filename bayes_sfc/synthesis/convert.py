@@ -451,6 +451,7 @@ def manifest_head(model, model_path, cfg: ConvertConfig, inp: NeutralInput, *, w
         "kind": "bayes_sfc.conversion", "package_version": __version__, "style": cfg.label, "method": cfg.method,
         "intensity": cfg.intensity, "blend": cfg.blend,
         "vocoder": cfg.vocoder,
+        "voice_quality": _voice_record(model, cfg),
         "actor": cfg.actor or "(new speaker: style-level posterior)", "seed": cfg.seed,
         "generator": ("take model (reads the neutral take)" if take and cfg.method == "bayes"
                       else "ramps-only generators"),
@@ -467,6 +468,16 @@ def manifest_head(model, model_path, cfg: ConvertConfig, inp: NeutralInput, *, w
         "variants": [],
         "fallbacks": fallbacks,         # every fall-back taken (also warned as FallbackWarning)
     }
+
+
+def _voice_record(model, cfg: ConvertConfig) -> dict:
+    """Whether the variants carry voice quality and whether the vocoder renders it (the manifest's record)."""
+    drawn = _has_take(model) and getattr(model, "take_voice", None) is not None and cfg.method == "bayes"
+    rendered = drawn and cfg.vocoder == "world"
+    why = ("the model has no voice-quality take model (fit it on features extracted with --voice-quality)"
+           if not drawn and cfg.method == "bayes" else
+           "PSOLA keeps the input's spectrum: use --vocoder world to render it" if drawn and not rendered else None)
+    return {"drawn": bool(drawn), "rendered": bool(rendered), **({"why_not": why} if why else {})}
 
 
 def _limit_peak(y: np.ndarray) -> tuple[np.ndarray, float, float, int]:
