@@ -4,14 +4,15 @@ It sits above :mod:`bayes_sfc.corpus` and :mod:`bayes_sfc.synthetic` (it may
 generate the embedded corpus), so that the corpus readers never import the
 generator.
 
-=====================  ==================================================
-spec                   corpus
-=====================  ==================================================
-``emodb:DIR``          EmoDB layout (:mod:`bayes_sfc.corpus.emodb`)
-``mfa-svg:DIR``        wavs + MFA alignment plots (:mod:`bayes_sfc.corpus.mfa_svg`)
-``synthetic[:SEED]``   the embedded corpus, generated (and cached) on demand
-``DIR`` or manifest    a plain directory corpus (:mod:`bayes_sfc.corpus.directory`)
-=====================  ==================================================
+========================  ==================================================
+spec                      corpus
+========================  ==================================================
+``emodb:DIR``             EmoDB layout (:mod:`bayes_sfc.corpus.emodb`)
+``mfa-svg:DIR``           wavs + MFA alignment plots (:mod:`bayes_sfc.corpus.mfa_svg`)
+``synthetic[:SEED]``      the embedded corpus, generated (and cached) on demand
+``synthetic-vq[:SEED]``   the same with voice-quality prototypes (a spectral tilt per style)
+``DIR`` or manifest       a plain directory corpus (:mod:`bayes_sfc.corpus.directory`)
+========================  ==================================================
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
     if inventory != "auto":
         get_inventory(inventory)            # unknown name: InventoryError listing the known ones
     kind, _, rest = spec.partition(":")
-    fixed = {"emodb": "de-sampa", "synthetic": "fr-ipa"}.get(kind) if (rest or kind == "synthetic") else None
+    fixed = ({"emodb": "de-sampa", "synthetic": "fr-ipa", "synthetic-vq": "fr-ipa"}.get(kind)
+             if (rest or kind in ("synthetic", "synthetic-vq")) else None)
     if kind == "mfa-svg" and rest and inventory != "auto":
         raise InputError(rest, f"--inventory {inventory} does not apply: the inventory of an mfa-svg corpus "
                                "is fixed per take (leave --inventory out)")
@@ -51,7 +53,7 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
         return read_emodb(rest, progress=progress)
     if kind == "mfa-svg" and rest:
         return svg_corpus(rest)
-    if kind == "synthetic":
+    if kind in ("synthetic", "synthetic-vq"):
         try:
             seed = int(rest) if rest else 0
         except ValueError:
@@ -60,9 +62,10 @@ def open_corpus(spec: str, *, progress: bool = False, inventory: str = "auto") -
         if not 0 <= seed <= SEED_MAX:
             raise InputError(spec, f"synthetic corpus seed must be an integer from 0 to {SEED_MAX}, got {seed}")
 
-        return read_directory_corpus(ensure_corpus(seed=seed, progress=progress), progress=progress)
+        return read_directory_corpus(ensure_corpus(seed=seed, progress=progress, voice_quality=kind == "synthetic-vq"),
+                                     progress=progress)
 
     if not Path(spec).exists():
         raise InputError(spec, "corpus not found (expected a folder with a manifest, emodb:DIR, "
-                               "mfa-svg:DIR or synthetic[:SEED])")
+                               "mfa-svg:DIR, synthetic[:SEED] or synthetic-vq[:SEED])")
     return read_directory_corpus(spec, inventory=inventory, progress=progress)

@@ -263,3 +263,23 @@ def test_the_voice_model_report_without_emodb(tmp_path):
 
     rep = builder("voice-model")(ReportContext(out=tmp_path, seed=0, fast=True, progress=False, shared_data=None))
     assert rep.metrics["emodb"] is None and "nothing was measured" in rep.markdown
+
+
+def test_a_corpus_with_voice_quality_prototypes_records_them_and_its_tilt_moves_the_alpha_ratio(tmp_path):
+    """``generate_corpus(voice_quality=True)``: every style's known tilt, per take the tilts and the alpha
+    ratios with and without them; a positive tilt lowers the alpha ratio, a negative one raises it."""
+    from bayes_sfc.synthetic.generate import generate_corpus, load_prototypes
+    from bayes_sfc.synthetic.prototypes import VOICE_TILTS
+
+    out = generate_corpus(tmp_path / "c", seed=0, n_sentences=1, voice_quality=True)
+    doc = load_prototypes(out)
+    assert doc["voice_quality"]["tilts_db_per_oct"] == VOICE_TILTS
+    shifts = {}
+    for tid, t in doc["takes"].items():
+        v = t["voice"]
+        part = np.nanmean(np.asarray(v["alpha_ratio_db"], float) - np.asarray(v["alpha_ratio_db_untilted"], float))
+        shifts[t["style"], t["actor"]] = (v["tilt_db_per_oct"], part)
+    assert shifts["neutral", "male1"] == (0.0, 0.0)
+    for (style, actor), (tilt, part) in shifts.items():
+        if abs(tilt) > 1.0:
+            assert np.sign(part) == -np.sign(tilt) and 1.5 < abs(part) / abs(tilt) < 4.0, (style, actor, tilt, part)

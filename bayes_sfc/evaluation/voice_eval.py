@@ -34,7 +34,7 @@ from ..progress import bar
 from .heldout import sentence_folds
 from .take_eval import sentence_splits
 
-__all__ = ["voice_heldout", "crps_draws"]
+__all__ = ["voice_heldout", "crps_draws", "prototype_coverage_voice"]
 
 
 def crps_draws(draws: np.ndarray, y: np.ndarray) -> float:
@@ -130,3 +130,63 @@ def _score_take(post, fs: FeatureSet, k: int, inp, anchors: tuple, acc: dict, *,
             ua, ub = np.percentile(t.mean(1), [lo, hi])
             acc["cov"]["utt_" + p].append(np.array([float(ua <= y[ok, d].mean() <= ub)]))
         acc["crps"][name].append(crps_draws(t, y[ok, d]) * ok.sum())
+
+
+def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, seed: int = 0, steps: int | None = None,
+                             num_draws: int = 200) -> dict:
+    """Known voice-quality prototypes of the embedded corpus (``synthetic-vq``) against the voice-quality take model.
+
+    The model is fitted on the takes of the sentences not in ``test_sentences``; for every held-out
+    expressive take, the draws of its contour mean's alpha ratio minus the neutral take's (``kind="mean"``:
+    no take effects) against the known prototype delta: the take's alpha ratio with its style's noise-free
+    tilt (``prototypes.json``, ``takes[id]["voice"]["alpha_ratio_db_prototype"]``) minus the neutral take's.
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    test_sentences = set(test_sentences)
+    train = [k for k, u in enumerate(fs.utterances) if u["sentence"] not in test_sentences]
+    td = build_take_data(fs, utterances=train, layout=VOICE)
+    post, _ = fit_take(td, key=jax.random.PRNGKey(seed), config=voice_config(None),
+                       steps=TAKE_STEPS if steps is None else steps, num_draws=num_draws)
+    ref = neutral_reference(fs)
+    hits = {0.5: [], 0.9: []}
+    per_style: dict = {}
+    n_takes = 0
+    for k, u in enumerate(fs.utterances):
+        t = truth["takes"].get(u["id"], {}).get("voice")
+        pi = paired_input(fs, k, ref, VOICE)
+        if (u["sentence"] not in test_sentences or u["style"] == fs.neutral_style or t is None or pi is None
+                or u["style"] not in post.styles):
+            continue
+        n_takes += 1
+        x = pi[0].x[:, 0]
+        proto = np.asarray(t["alpha_ratio_db_prototype"], float) - x
+        tilt_part = np.asarray(t["alpha_ratio_db_prototype"], float) - np.asarray(t["alpha_ratio_db_untilted"], float)
+        m = predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=jax.random.fold_in(
+            jax.random.PRNGKey(seed + 1), k), kind="mean", num_draws=num_draws)[:, :, 0] - x[None]
+        ok = np.isfinite(proto) & np.isfinite(m).all(0)
+        for p, lo, hi in ((0.5, 0.25, 0.75), (0.9, 0.05, 0.95)):
+            a, b = np.quantile(m[:, ok], [lo, hi], axis=0)
+            hits[p].append((proto[ok] >= a) & (proto[ok] <= b))
+        r = per_style.setdefault(u["style"], {"proto": [], "tilt": [], "model": [], "tilts": []})
+        r["proto"].append(proto[ok])
+        r["tilt"].append(tilt_part[ok])
+        r["model"].append(m[:, ok])
+        r["tilts"].append(float(t["tilt_db_per_oct_prototype"]))
+    styles = {}
+    for s, r in sorted(per_style.items()):
+        md = np.concatenate(r["model"], axis=1).mean(1)          # per draw: the style's mean shift over nuclei
+        styles[s] = {"tilt_db_per_oct": float(np.mean(r["tilts"])),
+                     "prototype_delta": float(np.mean(np.concatenate(r["proto"]))),
+                     "tilt_part": float(np.mean(np.concatenate(r["tilt"]))),
+                     "model_delta": float(md.mean()), "model_delta_90": [float(v) for v in np.quantile(md, [0.05, 0.95])],
+                     "prototype_inside_90": bool(np.quantile(md, 0.05) <= np.mean(np.concatenate(r["proto"]))
+                                                 <= np.quantile(md, 0.95))}
+    cat = {p: np.concatenate(v) if v else np.zeros(0, bool) for p, v in hits.items()}
+    return {"n_takes": n_takes, "n_nuclei": int(cat[0.9].size), "n_train_sentences": len({fs.utterances[k]["sentence"]
+                                                                                          for k in train}),
+            "coverage50": float(cat[0.5].mean()) if cat[0.5].size else float("nan"),
+            "coverage90": float(cat[0.9].mean()) if cat[0.9].size else float("nan"),
+            "tilt_take_sd": float(truth.get("voice_quality", {}).get("tilt_take_sd", float("nan"))),
+            "styles": styles}

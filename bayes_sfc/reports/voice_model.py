@@ -17,6 +17,12 @@ in ``../shared/data/emodb`` extracted with voice quality:
    through WORLD (the variants' voice quality rendered).
 3. **Voice quality follows its targets** on the written audio of those
    conversions (:func:`bayes_sfc.evaluation.evaluate.voice_following`).
+4. **Known voice-quality prototypes** (the embedded corpus generated with a
+   spectral tilt per style, ``synthetic-vq``): the voice-quality take model
+   fitted on three quarters of its sentences; the share of the known prototype
+   deltas (the alpha ratio of each held-out take with its style's noise-free
+   tilt, minus the neutral take's) inside the 90 % intervals of the model's
+   contour mean, and the per-style mean shifts beside the truth.
 """
 
 from __future__ import annotations
@@ -28,12 +34,14 @@ from pathlib import Path
 from ..evaluation.evaluate import run_heldout, summarise
 from ..evaluation.heldout import sentence_folds
 from ..evaluation.tables import fmt
-from ..evaluation.voice_eval import voice_heldout
+from ..evaluation.voice_eval import prototype_coverage_voice, voice_heldout
 from ..features.extract import extract_features
 from ..inference.take_fit import TAKE_STEPS
 from ..jaxconfig import configure
 from ..models.take import VOICE
 from ..sources import open_corpus
+from ..synthetic.cache import ensure_corpus
+from ..synthetic.generate import load_prototypes
 from .base import Report, ReportContext, fit_for_report, report_seed
 
 __all__ = ["FILES", "build", "markdown"]
@@ -94,7 +102,21 @@ def build(ctx: ReportContext) -> Report:
     t0 = time.perf_counter()
     m["conversions"] = conversion_folds(corpus, fs, st=st, seed=ctx.seed, progress=ctx.progress)
     m["timings"]["conversions_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    m["embedded"] = embedded_prototypes(ctx.seed, st=st, progress=ctx.progress)
+    m["timings"]["embedded_s"] = time.perf_counter() - t0
     return Report(m, markdown(m), {})
+
+
+def embedded_prototypes(seed: int, *, st: dict, progress: bool = False) -> dict:
+    """Section 4: the voice-quality take model on the embedded corpus with voice-quality prototypes."""
+    cdir = ensure_corpus(seed=seed, voice_quality=True, progress=progress)
+    corpus = open_corpus(f"synthetic-vq:{seed}")
+    fs = extract_features(corpus, voice_quality=True, hash_files=False, progress=progress)
+    test = sentence_folds(fs, n_folds=4, seed=report_seed(seed, "split"))[0]
+    return {"held_out_sentences": test,
+            **prototype_coverage_voice(fs, load_prototypes(cdir), test, seed=report_seed(seed, "fits"),
+                                       steps=st["take_steps"], num_draws=st["num_draws"])}
 
 
 def markdown(m: dict) -> str:
@@ -108,7 +130,30 @@ def markdown(m: dict) -> str:
           f"{st['samples']} variants per line and style)", ""]
     L += _listener_table(c)
     L += _following_md(c.get("voice_following", {}))
+    if m.get("embedded"):
+        L += _embedded_md(m["embedded"])
     return "\n".join(L) + "\n"
+
+
+def _embedded_md(e: dict) -> list[str]:
+    L = ["## 4. Known voice-quality prototypes (embedded corpus, `synthetic-vq`)", "",
+         f"Each style has a known spectral tilt (dB/octave about 1 kHz, × an actor factor, plus a take offset of "
+         f"sd {fmt(e['tilt_take_sd'], 2)}) filtered into its takes.  The voice-quality take model is fitted on the "
+         f"takes of {e['n_train_sentences']} sentences; on the {e['n_takes']} held-out expressive takes (sentences "
+         f"{', '.join(e['held_out_sentences'])}), the known prototype delta of each nucleus (its alpha ratio with the "
+         "style's noise-free tilt, minus the neutral take's) lies inside the 90 % interval of the model's contour "
+         f"mean (minus the neutral value) for **{fmt(e['coverage90'], 2)}** of {e['n_nuclei']} nuclei "
+         f"(50 % interval: {fmt(e['coverage50'], 2)}).", "",
+         "| style | tilt (dB/oct) | prototype Δ alpha (dB) | of which the tilt | model Δ alpha, posterior mean [90 %] |",
+         "|---|---|---|---|---|"]
+    for s, r in e["styles"].items():
+        L.append(f"| {s} | {fmt(r['tilt_db_per_oct'], 2)} | {fmt(r['prototype_delta'], 2)} | "
+                 f"{fmt(r['tilt_part'], 2)} | {fmt(r['model_delta'], 2)} [{fmt(r['model_delta_90'][0], 2)}, "
+                 f"{fmt(r['model_delta_90'][1], 2)}] |")
+    L += ["", "*prototype Δ alpha*: alpha ratio of the take with its noise-free tilt minus the neutral take's (it "
+              "includes what PSOLA's new f0 and timing do to the spectrum); *of which the tilt*: with minus without "
+              "the tilt; means over the held-out nuclei of the style.", ""]
+    return L
 
 
 def _heldout_md(h: dict) -> list[str]:

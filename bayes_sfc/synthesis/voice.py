@@ -27,12 +27,13 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import brentq
+from scipy.signal import filtfilt, firwin2
 
 from ..features.voice_quality import voice_quality_features
 from ..models.take_data import voice_values
 from .world import WorldAnalysis, tilt_gain_db
 
-__all__ = ["LIMITS", "neutral_voice", "alpha_change", "tilt_for_alpha", "voice_controls"]
+__all__ = ["LIMITS", "neutral_voice", "alpha_change", "tilt_for_alpha", "voice_controls", "tilt_filter"]
 
 #: bounds of the changes: tilt (dB/octave), formant warp factor, aperiodicity (dB)
 LIMITS = {"tilt_db_per_oct": 12.0, "formant_warp": (0.8, 1.25), "aperiodicity_db": 20.0}
@@ -98,3 +99,33 @@ def voice_controls(analysis: WorldAnalysis, nuclei: np.ndarray, target: np.ndarr
             "aperiodicity_db": np.clip(np.nan_to_num(-delta[:, 1]), -ap, ap),
             "formant_warp": np.clip(2.0 ** (np.nan_to_num(delta[:, 2]) / 12.0), w_lo, w_hi),
             "times": np.asarray(nuclei, float).mean(axis=1)}
+
+
+#: taps of :func:`tilt_filter`'s FIR (odd: a linear-phase type I filter)
+TILT_TAPS = 513
+
+
+def tilt_filter(y: np.ndarray, sr: int, tilt_db_per_oct: float) -> np.ndarray:
+    """``y`` through a zero-phase filter whose gain is :func:`~bayes_sfc.synthesis.world.tilt_gain_db`
+    (``tilt · log2(max(f, 50 Hz) / 1 kHz)`` dB): a spectral tilt on a waveform, without WORLD.
+
+    A linear-phase FIR (:func:`scipy.signal.firwin2`, :data:`TILT_TAPS` taps) with half the gain in dB,
+    run forwards and backwards (:func:`scipy.signal.filtfilt`): the gains add and the phase cancels, so
+    nothing moves in time.  ``tilt_db_per_oct = 0`` returns ``y`` itself.
+
+    Examples
+    --------
+    >>> sr = 16000; t = np.arange(sr) / sr
+    >>> y = np.sin(2 * np.pi * 500 * t) + np.sin(2 * np.pi * 2000 * t)
+    >>> z = tilt_filter(y, sr, 3.0)
+    >>> spec = np.abs(np.fft.rfft(z)) / np.abs(np.fft.rfft(y)).max()
+    >>> [round(float(20 * np.log10(spec[f])), 1) for f in (500, 2000)]
+    [-3.0, 3.0]
+    """
+    y = np.asarray(y, float)
+    if tilt_db_per_oct == 0:
+        return y
+    f = np.linspace(0.0, sr / 2.0, 257)
+    gain = 10.0 ** (0.5 * tilt_gain_db(f, tilt_db_per_oct) / 20.0)
+    h = firwin2(TILT_TAPS, f, gain, fs=sr)
+    return filtfilt(h, [1.0], y, padlen=min(3 * TILT_TAPS, y.size - 1))

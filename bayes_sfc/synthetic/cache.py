@@ -18,9 +18,10 @@ def cache_root() -> Path:
     return Path(env).expanduser() if env else Path.home() / ".cache" / "bayes_sfc"
 
 
-def default_corpus_dir(seed: int = 0) -> Path:
-    """Cache folder of the default synthetic corpus for ``seed`` (need not exist yet)."""
-    return cache_root() / f"synthetic-corpus-v{__version__}-seed{int(seed)}"
+def default_corpus_dir(seed: int = 0, *, voice_quality: bool = False) -> Path:
+    """Cache folder of the default synthetic corpus for ``seed`` (need not exist yet); ``voice_quality``: of
+    the corpus with voice-quality prototypes (:func:`~bayes_sfc.synthetic.generate.generate_corpus`)."""
+    return cache_root() / f"synthetic-corpus-v{__version__}-seed{int(seed)}{'-vq' if voice_quality else ''}"
 
 
 def _complete(path: Path) -> bool:
@@ -45,16 +46,17 @@ def _lock(path: Path):
             fcntl.flock(f.fileno(), fcntl.LOCK_UN)
 
 
-def ensure_corpus(seed: int = 0, *, progress: bool = False) -> Path:
-    """The default corpus for ``seed``, generated into the cache if absent.
+def ensure_corpus(seed: int = 0, *, progress: bool = False, voice_quality: bool = False) -> Path:
+    """The default corpus for ``seed`` (with voice-quality prototypes if ``voice_quality``), generated into the
+    cache if absent.
 
     Safe when several processes call it at once: they take turns on a lock
     file beside the folder, and the folder is written atomically.
     """
-    out = default_corpus_dir(seed)
+    out = default_corpus_dir(seed, voice_quality=voice_quality)
     if _complete(out):
         return out
     with _lock(out.with_name(f".{out.name}.lock")):
         if not _complete(out):
-            generate_corpus(out, seed=seed, force=out.exists(), progress=progress)
+            generate_corpus(out, seed=seed, force=out.exists(), progress=progress, voice_quality=voice_quality)
     return out

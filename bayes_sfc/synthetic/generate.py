@@ -120,14 +120,17 @@ from ..corpus.syllabify import syllabify
 from ..corpus.textgrid import write_textgrid
 from ..errors import InputError
 from ..features.acoustic import AcousticSettings
+from ..features.voice_quality import voice_quality_features
 from ..io import atomic_dir, atomic_write_text, jsonable
 from ..progress import bar as _bar
 from ..seeds import praat_seed
+from ..synthesis.voice import tilt_filter
 from . import motion as mo
 from . import speech as sp
 from .prototypes import (ACTORS, BLINK_CLOSING, BLINK_DURATION, BLINK_MIN_INTERVAL, FINAL_WEIGHTS,
                          HEAD_CHANNELS, LOWER_CHANNELS, NEUTRAL, NOISE, NUCLEUS_POINTS, STYLES,
-                         UPPER_CHANNELS, acoustic_prototype, motion_prototype)
+                         UPPER_CHANNELS, VOICE_FACTORS, VOICE_TILT_TAKE_SD, VOICE_TILTS, acoustic_prototype,
+                         motion_prototype, voice_tilt_prototype)
 from .readme import corpus_readme
 from .sentences import SENTENCES, Sentence
 
@@ -143,7 +146,7 @@ RHYTHM_D = AcousticSettings.D
 STRETCH_MIN, STRETCH_MAX = 0.5, 3.0
 
 _FR = get_inventory("fr-ipa")
-_STREAMS = {"acoustic": 0, "motion": 1, "blinks": 2, "base": 3, "praat": 4}
+_STREAMS = {"acoustic": 0, "motion": 1, "blinks": 2, "base": 3, "praat": 4, "voice": 5}
 
 
 # ----------------------------------------------------------------------------- randomness
@@ -200,6 +203,8 @@ class _Take:
     motion_noise: dict = field(default_factory=dict)
     k: np.ndarray | None = None
     warp: sp.Warp | None = None
+    tilt: float = 0.0          # spectral tilt, dB/octave (a corpus with voice quality only)
+    tilt_proto: float = 0.0
 
     @property
     def expressive(self) -> bool:
@@ -242,8 +247,12 @@ def _make_base(actor: str, sentence: Sentence, speech: sp.NeutralSpeech) -> _Bas
                  nuc_end=np.array([s.nucleus_phone.end for s in syls]), pitch_t=pt, pitch_hz=ph)
 
 
-def _draw_noise(take: _Take, seed: int) -> None:
+def _draw_noise(take: _Take, seed: int, voice_quality: bool = False) -> None:
     b = take.base
+    if voice_quality:      # its own stream: the other draws are those of the default corpus
+        take.tilt_proto = voice_tilt_prototype(take.style, take.actor)
+        rngv = take_rng(seed, take.actor, b.sentence.id, take.style, "voice")
+        take.tilt = take.tilt_proto + float(rngv.normal(0.0, VOICE_TILT_TAKE_SD))
     n = b.n
     f0p, dCp, dEp = acoustic_prototype(take.style, take.actor, n)
     rng = take_rng(seed, take.actor, b.sentence.id, take.style, "acoustic")
@@ -324,7 +333,7 @@ def _realised_rhythm(takes: list[_Take]) -> tuple[dict, dict]:
 
 
 # ----------------------------------------------------------------------------- rendering
-def _render(take: _Take, seed: int, out: Path) -> dict:
+def _render(take: _Take, seed: int, out: Path, voice_quality: bool = False) -> dict:
     """Write the wav, TextGrid and motion CSV of one take; return its metadata."""
     b = take.base
     sname = b.sentence.id
@@ -340,7 +349,8 @@ def _render(take: _Take, seed: int, out: Path) -> dict:
         y, gain = sp.transform(b.speech.samples, b.pitch_t, b.pitch_hz, w, pts.ravel(), take.f0.ravel(),
                                fwd(b.bounds), take.dE, (b.nuc_start, b.nuc_end), (ns, ne),
                                praat_seed=praat_seed("bayes_sfc.synthetic",
-                                                     rng=take_rng(seed, take.actor, sname, take.style, "praat")))
+                                                     rng=take_rng(seed, take.actor, sname, take.style, "praat")),
+                               tilt_db_per_oct=take.tilt)
     clipped = int(np.count_nonzero(np.abs(y) > 1.0))
     y = np.clip(y, -1.0, 1.0)
     duration = len(y) / sp.SAMPLE_RATE
@@ -365,7 +375,27 @@ def _render(take: _Take, seed: int, out: Path) -> dict:
         delta_pts = ss[:, None] + np.asarray(NUCLEUS_POINTS)[None, :] * (se - ss)[:, None]
     frames = mo.take_motion(times, base.at(u), delta_points=delta_pts, deltas=take.motion, blink_onsets=onsets)
     atomic_write_text(out / f"{take.id}.csv", mo.motion_csv(times, frames))
-    return {"duration": duration, "blink_onsets": onsets, "clipped_samples": clipped, "gain_db": gain}
+    meta = {"duration": duration, "blink_onsets": onsets, "clipped_samples": clipped, "gain_db": gain}
+    if voice_quality:
+        meta["voice"] = _voice_truth(take, y, (fwd(b.nuc_start), fwd(b.nuc_end)))
+    return meta
+
+
+def _voice_truth(take: _Take, y: np.ndarray, nuclei: tuple) -> dict:
+    """Per nucleus, the alpha ratio (dB) of the written take, of the take without its tilt and of the take
+    with its prototype tilt instead (the noise-free truth), all measured with the feature extraction's own
+    measure (:func:`bayes_sfc.features.voice_quality.voice_quality_features`); the filter is linear, so
+    un-tilting the written take is tilting the PSOLA output by the other tilt."""
+    nuc = list(zip(*nuclei))
+    rng = (sp.PITCH_FLOOR, sp.PITCH_CEILING)
+
+    def alpha(z):
+        return voice_quality_features(z, sp.SAMPLE_RATE, nuc, rng)[0][:, 0]
+
+    untilted = tilt_filter(y, sp.SAMPLE_RATE, -take.tilt)
+    return {"tilt_db_per_oct": take.tilt, "tilt_db_per_oct_prototype": take.tilt_proto,
+            "alpha_ratio_db": alpha(y), "alpha_ratio_db_untilted": alpha(untilted),
+            "alpha_ratio_db_prototype": alpha(tilt_filter(untilted, sp.SAMPLE_RATE, take.tilt_proto))}
 
 
 def _syl_ends(b: _Base) -> np.ndarray:
@@ -403,7 +433,8 @@ def _scaled_prototypes() -> dict:
     return out
 
 
-def _truth(seed: int, bases: dict, takes: list[_Take], meta: dict, dbar: dict, C: dict) -> dict:
+def _truth(seed: int, bases: dict, takes: list[_Take], meta: dict, dbar: dict, C: dict,
+           voice_quality: bool = False) -> dict:
     register = {}
     for a in ACTORS:
         f = np.concatenate([b.pitch_hz for (aa, _), b in bases.items() if aa == a])
@@ -428,6 +459,8 @@ def _truth(seed: int, bases: dict, takes: list[_Take], meta: dict, dbar: dict, C
                 "motion_delta": t.motion, "motion_delta_prototype": t.motion_proto,
                 "motion_offset_noise": t.motion_noise,
             })
+        if "voice" in m:
+            d["voice"] = m["voice"]
         tk[t.id] = d
     return {
         "schema": PROTOTYPES_SCHEMA,
@@ -454,6 +487,10 @@ def _truth(seed: int, bases: dict, takes: list[_Take], meta: dict, dbar: dict, C
                             "lower": list(LOWER_CHANNELS)},
         "phone_mean_durations": dbar,
         "takes": tk,
+        **({"voice_quality": {"tilts_db_per_oct": dict(VOICE_TILTS), "actor_factors": dict(VOICE_FACTORS),
+                              "tilt_take_sd": VOICE_TILT_TAKE_SD, "pivot_hz": 1000.0,
+                              "filter": "bayes_sfc.synthesis.voice.tilt_filter on the PSOLA output, before the "
+                                        "energy gain"}} if voice_quality else {}),
     }
 
 
@@ -472,7 +509,7 @@ def _select_sentences(n_sentences) -> tuple[Sentence, ...]:
 
 
 def generate_corpus(out_dir, *, seed: int = 0, n_sentences: int | None = None, force: bool = False,
-                    progress: bool = False) -> Path:
+                    progress: bool = False, voice_quality: bool = False) -> Path:
     """Generate the embedded "exercises in style" corpus into ``out_dir``.
 
     Parameters
@@ -488,6 +525,13 @@ def generate_corpus(out_dir, *, seed: int = 0, n_sentences: int | None = None, f
         Replace ``out_dir`` if it exists (else ``FileExistsError``).
     progress : bool
         Show a tqdm progress bar (nothing is printed otherwise).
+    voice_quality : bool
+        Also give every style a known voice-quality prototype: a spectral tilt
+        (:data:`~bayes_sfc.synthetic.prototypes.VOICE_TILTS`, times the actor's
+        factor, plus a take offset) filtered into each expressive take, recorded
+        in ``prototypes.json`` (``"voice_quality"``; per take ``"voice"``: the
+        tilts and, per nucleus, the alpha ratio as written, without the tilt and
+        with the prototype tilt).  Every other draw is the default corpus's.
 
     Returns
     -------
@@ -502,12 +546,12 @@ def generate_corpus(out_dir, *, seed: int = 0, n_sentences: int | None = None, f
         raise FileExistsError(f"{out_dir} exists (pass force=True to replace it)")
     sentences = _select_sentences(n_sentences)
     try:
-        return _generate(out_dir, seed, sentences, force, progress)
+        return _generate(out_dir, seed, sentences, force, progress, voice_quality)
     finally:
         sp.seed_praat(None)  # leave Praat's random generator unpredictable again
 
 
-def _generate(out_dir: Path, seed: int, sentences, force: bool, progress: bool) -> Path:
+def _generate(out_dir: Path, seed: int, sentences, force: bool, progress: bool, voice_quality: bool = False) -> Path:
     speech = sp.synthesize_neutral({act.voice: [s.text for s in sentences] for act in ACTORS.values()})
     bases = {(a, s.id): _make_base(a, s, speech[act.voice][j])
              for a, act in ACTORS.items() for j, s in enumerate(sentences)}
@@ -517,7 +561,7 @@ def _generate(out_dir: Path, seed: int, sentences, force: bool, progress: bool) 
             for style in STYLES:
                 t = _Take(id=f"{a}_{s.id}_{style}", actor=a, style=style, base=bases[(a, s.id)])
                 if t.expressive:
-                    _draw_noise(t, seed)
+                    _draw_noise(t, seed, voice_quality)
                 takes.append(t)
     _solve_stretches(takes)
     dbar, C = _realised_rhythm(takes)
@@ -528,10 +572,10 @@ def _generate(out_dir: Path, seed: int, sentences, force: bool, progress: bool) 
         with atomic_dir(out_dir, force=force) as tmp:
             meta = {}
             for t in takes:
-                meta[t.id] = _render(t, seed, tmp)
+                meta[t.id] = _render(t, seed, tmp, voice_quality)
                 if bar is not None:
                     bar.update(1)
-            truth = _truth(seed, bases, takes, meta, dbar, C)
+            truth = _truth(seed, bases, takes, meta, dbar, C, voice_quality)
             atomic_write_text(tmp / "prototypes.json", _dumps(truth))
             _write_manifest(tmp / "manifest.csv", takes)
             atomic_write_text(tmp / "README.md", _readme(truth))

@@ -50,7 +50,8 @@ __all__ = [
     "Contour", "Actor", "StylePrototype", "ACTORS", "STYLES", "STYLE_NAMES", "NEUTRAL", "NOISE",
     "FINAL_WEIGHTS", "NUCLEUS_POINTS", "HEAD_CHANNELS", "UPPER_CHANNELS", "LOWER_CHANNELS",
     "MOTION_CHANNELS", "BLINK_DURATION", "BLINK_CLOSING", "BLINK_MIN_INTERVAL", "blink_shape",
-    "positions", "acoustic_prototype", "motion_prototype",
+    "positions", "acoustic_prototype", "motion_prototype", "VOICE_TILTS", "VOICE_FACTORS", "VOICE_TILT_TAKE_SD",
+    "voice_tilt_prototype",
 ]
 
 #: Where the melody is stylised inside each vocalic nucleus (fractions of its duration).
@@ -212,6 +213,24 @@ STYLES: dict[str, StylePrototype] = {s.name: s for s in (
 )}
 
 STYLE_NAMES: tuple[str, ...] = tuple(STYLES)
+
+#: Voice-quality prototypes (issue 11), used only by a corpus generated with ``voice_quality=True``
+#: (:func:`bayes_sfc.synthetic.generate.generate_corpus`; the default corpus keeps eSpeak's spectrum): a
+#: spectral tilt in dB/octave about 1 kHz per style, applied to the whole expressive take
+#: (:func:`bayes_sfc.synthesis.voice.tilt_filter`; > 0 brighter and tenser, < 0 darker and softer), times the
+#: actor's :data:`VOICE_FACTORS`, plus a take offset of sd :data:`VOICE_TILT_TAKE_SD`.
+VOICE_TILTS = {NEUTRAL: 0.0, "comforting": -1.5, "doubtful": -0.5, "ironic": 0.5, "scandalized": 2.5,
+               "confronted": 2.0, "seductive": -2.5}
+#: actor factor of the tilt prototypes
+VOICE_FACTORS = {"male1": 1.0, "female1": 0.8}
+#: dB/octave, one tilt offset per expressive take
+VOICE_TILT_TAKE_SD = 0.3
+
+
+def voice_tilt_prototype(style: str, actor: str) -> float:
+    """The noise-free spectral tilt (dB/octave) of a take of ``style`` by ``actor`` (:data:`VOICE_TILTS`)."""
+    return VOICE_TILTS[style] * VOICE_FACTORS[actor]
+
 
 #: Documented noise scales of expressive takes (see the module docstring).
 NOISE = {

@@ -24,6 +24,7 @@ from scipy.signal import resample_poly
 
 from ..synthesis import psola as _psola
 from ..synthesis.psola import RAMP, Warp, seed_praat  # noqa: F401  (re-exported)
+from ..synthesis.voice import tilt_filter
 
 __all__ = ["SAMPLE_RATE", "ESPEAK_RATE", "LEAD_SILENCE", "AUDIO_SCALE", "RAMP", "CROSSFADE",
            "NeutralSpeech", "synthesize_neutral", "neutral_pitch", "Warp",
@@ -142,7 +143,8 @@ def nucleus_energy_db(samples: np.ndarray, starts, ends) -> np.ndarray:
 def transform(samples: np.ndarray, pitch_t: np.ndarray, pitch_hz: np.ndarray, warp: Warp,
               f0_points_t: np.ndarray, f0_delta_st: np.ndarray, seg_bounds_t: np.ndarray,
               energy_db: np.ndarray, nuclei_neutral: tuple, nuclei_expressive: tuple,
-              iterations: int = 3, praat_seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+              iterations: int = 3, praat_seed: int | None = None,
+              tilt_db_per_oct: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """PSOLA resynthesis of a neutral take with new pitch and durations, then the energy gain.
 
     PSOLA changes the energy by itself (lowering f0 by 3 st costs about 1 dB, and
@@ -166,6 +168,9 @@ def transform(samples: np.ndarray, pitch_t: np.ndarray, pitch_hz: np.ndarray, wa
         Seed of Praat's random generator for this resynthesis: Praat's
         overlap-add draws random numbers, so without it the output changes
         from run to run.
+    tilt_db_per_oct : float
+        A spectral tilt applied to the PSOLA output before the energy gain
+        (:func:`bayes_sfc.synthesis.voice.tilt_filter`; 0: none, the default corpus).
 
     Returns
     -------
@@ -179,6 +184,7 @@ def transform(samples: np.ndarray, pitch_t: np.ndarray, pitch_hz: np.ndarray, wa
     hz = pitch_hz * 2.0 ** (delta / 12.0)
     y = _psola.resynthesise(samples, SAMPLE_RATE, pitch_t=pitch_t, pitch_hz=hz, warp=warp, time_step=PITCH_STEP,
                             floor=PITCH_FLOOR, ceiling=PITCH_CEILING, praat_seed=praat_seed)
+    y = tilt_filter(y, SAMPLE_RATE, tilt_db_per_oct)
     target = nucleus_energy_db(samples, *nuclei_neutral) + np.asarray(energy_db, dtype=float)
     return _psola.match_energy(y, SAMPLE_RATE, seg_bounds_t=seg_bounds_t, target_db=target, nuclei=nuclei_expressive,
                                gain0_db=energy_db, iterations=iterations, crossfade=CROSSFADE)
