@@ -29,3 +29,15 @@ def test_no_command_prints_help(capsys):
 def test_unknown_corpus_spec(tmp_path, capsys):
     assert main(["extract", "synthetic:abc", "--out", str(tmp_path / "f"), "--quiet"]) == 2
     assert "seed must be an integer" in capsys.readouterr().err
+
+
+def test_evaluate_rejects_an_unknown_vocoder_in_one_line(tmp_path, capsys):
+    assert main(["evaluate", "--model", str(tmp_path / "m"), "--corpus", "synthetic", "--out", str(tmp_path / "e"),
+                 "--vocoders", "psola,vocaloid", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--vocoders must be" in err and "Traceback" not in err and not (tmp_path / "e").exists()
+
+
+def test_synthetic_vq_spec_checks_its_seed(tmp_path, capsys):
+    assert main(["extract", "synthetic-vq:abc", "--out", str(tmp_path / "f"), "--quiet"]) == 2
+    assert "seed must be an integer" in capsys.readouterr().err

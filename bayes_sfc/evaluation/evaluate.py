@@ -560,17 +560,21 @@ def load_for_evaluation(model_path, corpus_spec: str, *, inventory: str = "auto"
     acs = model.meta.get("acoustic_settings") or {}
     fields = AcousticSettings.__dataclass_fields__
     settings = AcousticSettings(**{k: v for k, v in acs.items() if k in fields})
-    fs = extract_features(corpus, settings=settings, progress=progress, hash_files=False)
+    # a voice-quality take model is scored (and its oracle built) on the corpus's own voice quality
+    fs = extract_features(corpus, settings=settings, progress=progress, hash_files=False,
+                          voice_quality=getattr(model, "take_voice", None) is not None)
     return model, corpus, fs
 
 
 def evaluate(model, corpus_spec: str, *, out, samples: int = 5, seed: int = 0, num_draws: int = 300,
              max_inputs: int | None = None, inventory: str = "auto", force: bool = False,
-             progress: bool = False) -> dict:
+             progress: bool = False, egemaps: bool = False, vocoders=("psola",)) -> dict:
     """Evaluate a fitted model on the held-out sentences of a corpus; write ``out/`` atomically.
 
     Writes ``metrics.json``, ``evaluation.md`` and figures (``calibration.png``,
-    ``confusion.png``, ``variants.png``).  Returns the metrics.
+    ``confusion.png``, ``variants.png``).  Returns the metrics.  ``egemaps`` and ``vocoders``
+    are :func:`run_heldout`'s (the eGeMAPS listener; WORLD conversion sets); with a
+    voice-quality take model the corpus is measured with voice quality too.
 
     Examples
     --------
@@ -582,13 +586,14 @@ def evaluate(model, corpus_spec: str, *, out, samples: int = 5, seed: int = 0, n
     out = Path(out)
     if out.exists() and not force:
         raise OutputError(out, "output folder exists; pass --force to replace it")
+    _conversion_sets(False, True, vocoders=vocoders)     # a bad back-end name fails here, before any work
     model, corpus, fs = load_for_evaluation(model, corpus_spec, inventory=inventory, progress=progress)
     run = run_heldout(model, fs, corpus, samples=samples, seed=seed, num_draws=num_draws, max_inputs=max_inputs,
-                      progress=progress)
+                      progress=progress, egemaps=egemaps, vocoders=vocoders)
     # the bootstrap's own stream of the root (run_heldout splits the same root into its three)
     metrics = summarise([run], seed=numpy_seed(subkeys(seed, ("bootstrap",))["bootstrap"]))
     metrics["settings"] = {"corpus": corpus_spec, "samples": samples, "seed": seed, "num_draws": num_draws,
-                           "max_inputs": max_inputs}
+                           "max_inputs": max_inputs, "egemaps": bool(egemaps), "vocoders": list(vocoders)}
     try:
         with atomic_dir(out, force=force) as tmp:
             files = figures(metrics, tmp)
