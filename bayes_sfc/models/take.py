@@ -48,6 +48,14 @@ is unvoiced)::
 
 Everything is vectorised over styles and takes (padded and masked): one compiled
 program, no Python loop over groups.
+
+**Layouts.**  What the model predicts is a :class:`TakeLayout` (``TakeConfig.layout``):
+:data:`ACOUSTIC` (the above: melody, rhythm, energy; nine take-level sds) or
+:data:`VOICE` (alpha ratio, HNR, formant mean, one group each, each with its own
+take offset and AR(1) residual; six sds; no range gain, no LKJ site).  The
+hierarchy, inputs and variance components are the same code; the groups are
+independent given their own parameters, so the two layouts fitted apart are the
+model with all six groups.
 """
 
 from __future__ import annotations
