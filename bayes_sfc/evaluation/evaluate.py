@@ -197,7 +197,8 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     inputs = [k for k in test if fs.utterances[k]["style"] == neutral]
     if max_inputs is not None:
         inputs = inputs[:max_inputs]
-    sets = _conversion_sets(compare_no_process, oracle, vocoders=vocoders, voice=has_voice_quality(fs))
+    sets = _conversion_sets(compare_no_process, oracle, vocoders=vocoders,
+                            voice="world" in vocoders and has_voice_quality(fs))
     fs_conv, conv_meta, counts, X_conv = _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets,
                                                           has_baseline=bool(baselines), samples=samples,
                                                           seed=numpy_seed(keys["conversions"]),
