@@ -283,3 +283,17 @@ def test_a_corpus_with_voice_quality_prototypes_records_them_and_its_tilt_moves_
     for (style, actor), (tilt, part) in shifts.items():
         if abs(tilt) > 1.0:
             assert np.sign(part) == -np.sign(tilt) and 1.5 < abs(part) / abs(tilt) < 4.0, (style, actor, tilt, part)
+
+
+def test_the_default_vocoder_is_world_for_a_voice_quality_model_only():
+    from types import SimpleNamespace
+
+    from bayes_sfc.synthesis.convert import ConvertConfig
+
+    cfg = ConvertConfig(style="happy").check_options()
+    assert cfg.vocoder == "auto"
+    plain = SimpleNamespace(take=object(), take_voice=None)
+    voiced = SimpleNamespace(take=object(), take_voice=object())
+    assert cfg.with_vocoder(plain).vocoder == "psola" and cfg.with_vocoder(voiced).vocoder == "world"
+    assert ConvertConfig(style="happy", method="baseline").with_vocoder(voiced).vocoder == "psola"
+    assert ConvertConfig(style="happy", vocoder="psola").with_vocoder(voiced).vocoder == "psola"

@@ -31,8 +31,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "of a different line; default: the variants are repeated takes of this one line")
     p.add_argument("--method", choices=("bayes", "baseline"), default="bayes",
                    help="posterior variants (default) or the deterministic baseline's single contour (needs --actor)")
-    p.add_argument("--vocoder", choices=("psola", "world"), default="psola",
-                   help="resynthesis: Praat overlap-add (default) or the WORLD vocoder")
+    p.add_argument("--vocoder", choices=("auto", "psola", "world"), default="auto",
+                   help="resynthesis: Praat overlap-add, or the WORLD vocoder (which also renders the variants' "
+                        "voice quality); auto (default): world for a model with a voice-quality take model, "
+                        "psola otherwise")
     add_inventory(p)
     add_seed(p)
     add_force(p)

@@ -291,11 +291,12 @@ def _conversion_sets(compare_no_process: bool, oracle: bool, *, vocoders=("psola
         raise ValueError(f"vocoders must be some of 'psola', 'world', got {tuple(vocoders)!r}")
     sets = []
     if "psola" in vocoders:
-        sets += [("converted", {"method": "bayes"}), ("baseline", {"method": "baseline"})]
+        sets += [("converted", {"method": "bayes", "vocoder": "psola"}),
+                 ("baseline", {"method": "baseline", "vocoder": "psola"})]
         if compare_no_process:
-            sets.append(("converted_no_process", {"method": "bayes", "process": False}))
+            sets.append(("converted_no_process", {"method": "bayes", "process": False, "vocoder": "psola"}))
         if oracle:
-            sets.append(("oracle", {"method": "given"}))
+            sets.append(("oracle", {"method": "given", "vocoder": "psola"}))
     if "world" in vocoders:
         sets.append(("converted_world", {"method": "bayes", "vocoder": "world"}))
         if oracle:

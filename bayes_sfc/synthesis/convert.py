@@ -176,7 +176,14 @@ def _measure_range(inp: NeutralInput, f0_st: np.ndarray) -> tuple[float, float]:
     return (max(30.0, min(inp.pitch_range[0], bottom)), min(1500.0, max(inp.pitch_range[1], top)))
 
 
-#: Resynthesis back-ends of :func:`convert` (``--vocoder``).
+#: Why ``vocoder="auto"`` (the default) is WORLD for a model with a voice-quality take model and PSOLA otherwise
+#: (``reports/voice_model.md``, EmoDB leave-sentences-out, 4 folds): with the variants' voice quality rendered,
+#: WORLD raised the eGeMAPS listener's accuracy on conversions from 0.26 (PSOLA) to 0.34 and the project's
+#: listener's from 0.40 to 0.44; without voice quality WORLD gains nothing (the oracle through WORLD: eGeMAPS 0.19
+#: vs 0.23 through PSOLA, project listener 0.63 vs 0.63), moves the emotions of a copy on its own more than PSOLA
+#: (``reports/voice_quality.md`` §3) and is 4.8× slower.
+AUTO_VOCODER_NOTE = "world with a voice-quality take model (its variants' voice quality rendered), psola otherwise"
+#: Resynthesis back-ends of :func:`convert` (``--vocoder``; ``"auto"`` picks one, :data:`AUTO_VOCODER_NOTE`).
 VOCODERS = ("psola", "world")
 
 
@@ -309,7 +316,7 @@ class ConvertConfig:
     progress: bool = False
     method: str = "bayes"
     process: bool = True
-    vocoder: str = "psola"
+    vocoder: str = "auto"
     intensity: float = 1.0
     blend: dict | None = None
     one_line: bool = True
@@ -317,8 +324,8 @@ class ConvertConfig:
     def check_options(self) -> "ConvertConfig":
         """Seed, vocoder, count, intensity and blend checked; a blend of one style made that style."""
         seed = check_seed(self.seed)
-        if self.vocoder not in VOCODERS:
-            raise InputError(None, f"unknown vocoder {self.vocoder!r} ({' or '.join(VOCODERS)})")
+        if self.vocoder not in VOCODERS + ("auto",):
+            raise InputError(None, f"unknown vocoder {self.vocoder!r} ({', '.join(VOCODERS)} or auto)")
         if self.samples < 1:
             raise InputError(None, f"--samples must be at least 1, got {self.samples}")
         intensity = check_intensity(self.intensity)
@@ -330,6 +337,13 @@ class ConvertConfig:
         elif style is None:
             raise InputError(None, "give an attitude (--attitude) or a blend (--blend)")
         return replace(self, seed=seed, intensity=intensity, style=style, blend=blend)
+
+    def with_vocoder(self, model) -> "ConvertConfig":
+        """``vocoder="auto"`` resolved for ``model``: :data:`AUTO_VOCODER_NOTE`."""
+        if self.vocoder != "auto":
+            return self
+        voice = self.method == "bayes" and _has_take(model) and getattr(model, "take_voice", None) is not None
+        return replace(self, vocoder="world" if voice else "psola")
 
     def check_model(self, model) -> None:
         """The styles, actor, intensity and blend against what ``model`` has."""
@@ -613,7 +627,7 @@ def write_manifest(folder: Path, manifest: dict) -> None:
 def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, seed: int = 0, actor: str | None = None,
             motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
             model_path=None, progress: bool = False, method: str = "bayes", process: bool = True,
-            given=None, vocoder: str = "psola", intensity: float = 1.0, blend=None,
+            given=None, vocoder: str = "auto", intensity: float = 1.0, blend=None,
             one_line: bool = True) -> ConversionResult:
     # over 60 lines only for its docstring (every public keyword documented); the body is ~30 lines of named steps
     """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
@@ -644,9 +658,11 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
     process : bool
         Add the process draws (take-level residual variation) to each variant
         (:mod:`bayes_sfc.synthesis.variants`); False gives noise-free posterior contours.
-    vocoder : {"psola", "world"}
-        Praat overlap-add (default) or the WORLD vocoder
-        (:mod:`bayes_sfc.synthesis.world`); recorded in the manifest.
+    vocoder : {"auto", "psola", "world"}
+        Praat overlap-add or the WORLD vocoder (:mod:`bayes_sfc.synthesis.world`), which
+        also renders the variants' voice quality; ``"auto"`` (default): WORLD for a model
+        with a voice-quality take model, PSOLA otherwise (:data:`AUTO_VOCODER_NOTE`).  The
+        manifest records the one used.
     intensity : float
         0 … 1.5, the style's departure from neutral (0 = the neutral contour
         plus take-to-take noise, 1 = the style; take model only,
@@ -675,6 +691,7 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
         model_path = Path(model)
         model = load_model(model_path)
     cfg.check_model(model)
+    cfg = cfg.with_vocoder(model)
     t0 = time.perf_counter()
     prepared = prepare_input(wav, textgrid, motion, cfg)
     variants = draw_variants(model, prepared.inp, cfg, given)
