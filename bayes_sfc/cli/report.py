@@ -23,7 +23,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="real data folder (default ../shared/data beside the current folder, if present)")
     p.add_argument("--fast", action="store_true", help="fewer steps and draws (for tests)")
     p.add_argument("--only", default=None, metavar="A,B",
-                   help="build only these sections (generators: lso, new_speaker, nuts, embedded); the report "
+                   help="build only these sections (generators: lso, new_speaker, nuts, embedded; voice-model: heldout, "
+                        "conversions, embedded); the report "
                         "says which it holds")
     add_seed(p)
     add_quiet(p)

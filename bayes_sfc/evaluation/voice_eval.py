@@ -138,7 +138,8 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
 
     The model is fitted on the takes of the sentences not in ``test_sentences``; for every held-out
     expressive take, the draws of its contour mean's alpha ratio minus the neutral take's (``kind="mean"``:
-    no take effects) against the known prototype delta: the take's alpha ratio with its style's noise-free
+    no take effects; ``coverage*``), and of whole new takes (``kind="take"``; ``coverage*_take``), against
+    the known prototype delta: the take's alpha ratio with its style's noise-free
     tilt (``prototypes.json``, ``takes[id]["voice"]["alpha_ratio_db_prototype"]``) minus the neutral take's.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
@@ -151,6 +152,7 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
                        steps=TAKE_STEPS if steps is None else steps, num_draws=num_draws)
     ref = neutral_reference(fs)
     hits = {0.5: [], 0.9: []}
+    hits_take = {0.5: [], 0.9: []}          # the same truth against the predictive interval of a whole new take
     per_style: dict = {}
     n_takes = 0
     for k, u in enumerate(fs.utterances):
@@ -165,10 +167,14 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
         tilt_part = np.asarray(t["alpha_ratio_db_prototype"], float) - np.asarray(t["alpha_ratio_db_untilted"], float)
         m = predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=jax.random.fold_in(
             jax.random.PRNGKey(seed + 1), k), kind="mean", num_draws=num_draws)[:, :, 0] - x[None]
-        ok = np.isfinite(proto) & np.isfinite(m).all(0)
+        tk = predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=jax.random.fold_in(
+            jax.random.PRNGKey(seed + 2), k), kind="take", num_draws=num_draws)[:, :, 0] - x[None]
+        ok = np.isfinite(proto) & np.isfinite(m).all(0) & np.isfinite(tk).all(0)
         for p, lo, hi in ((0.5, 0.25, 0.75), (0.9, 0.05, 0.95)):
             a, b = np.quantile(m[:, ok], [lo, hi], axis=0)
             hits[p].append((proto[ok] >= a) & (proto[ok] <= b))
+            a, b = np.quantile(tk[:, ok], [lo, hi], axis=0)
+            hits_take[p].append((proto[ok] >= a) & (proto[ok] <= b))
         r = per_style.setdefault(u["style"], {"proto": [], "tilt": [], "model": [], "tilts": []})
         r["proto"].append(proto[ok])
         r["tilt"].append(tilt_part[ok])
@@ -184,9 +190,12 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
                      "prototype_inside_90": bool(np.quantile(md, 0.05) <= np.mean(np.concatenate(r["proto"]))
                                                  <= np.quantile(md, 0.95))}
     cat = {p: np.concatenate(v) if v else np.zeros(0, bool) for p, v in hits.items()}
+    cat_take = {p: np.concatenate(v) if v else np.zeros(0, bool) for p, v in hits_take.items()}
     return {"n_takes": n_takes, "n_nuclei": int(cat[0.9].size), "n_train_sentences": len({fs.utterances[k]["sentence"]
                                                                                           for k in train}),
             "coverage50": float(cat[0.5].mean()) if cat[0.5].size else float("nan"),
             "coverage90": float(cat[0.9].mean()) if cat[0.9].size else float("nan"),
+            "coverage50_take": float(cat_take[0.5].mean()) if cat_take[0.5].size else float("nan"),
+            "coverage90_take": float(cat_take[0.9].mean()) if cat_take[0.9].size else float("nan"),
             "tilt_take_sd": float(truth.get("voice_quality", {}).get("tilt_take_sd", float("nan"))),
             "styles": styles}
