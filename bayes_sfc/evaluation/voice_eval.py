@@ -180,15 +180,7 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
         r["tilt"].append(tilt_part[ok])
         r["model"].append(m[:, ok])
         r["tilts"].append(float(t["tilt_db_per_oct_prototype"]))
-    styles = {}
-    for s, r in sorted(per_style.items()):
-        md = np.concatenate(r["model"], axis=1).mean(1)          # per draw: the style's mean shift over nuclei
-        styles[s] = {"tilt_db_per_oct": float(np.mean(r["tilts"])),
-                     "prototype_delta": float(np.mean(np.concatenate(r["proto"]))),
-                     "tilt_part": float(np.mean(np.concatenate(r["tilt"]))),
-                     "model_delta": float(md.mean()), "model_delta_90": [float(v) for v in np.quantile(md, [0.05, 0.95])],
-                     "prototype_inside_90": bool(np.quantile(md, 0.05) <= np.mean(np.concatenate(r["proto"]))
-                                                 <= np.quantile(md, 0.95))}
+    styles = _style_summary(per_style)
     cat = {p: np.concatenate(v) if v else np.zeros(0, bool) for p, v in hits.items()}
     cat_take = {p: np.concatenate(v) if v else np.zeros(0, bool) for p, v in hits_take.items()}
     return {"n_takes": n_takes, "n_nuclei": int(cat[0.9].size), "n_train_sentences": len({fs.utterances[k]["sentence"]
@@ -199,3 +191,17 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
             "coverage90_take": float(cat_take[0.9].mean()) if cat_take[0.9].size else float("nan"),
             "tilt_take_sd": float(truth.get("voice_quality", {}).get("tilt_take_sd", float("nan"))),
             "styles": styles}
+
+
+def _style_summary(per_style: dict) -> dict:
+    """Per style: its tilt, the mean prototype delta and its tilt part, and the model's mean shift (posterior
+    mean, 90 % interval over draws, whether the prototype's mean lies inside)."""
+    styles = {}
+    for s, r in sorted(per_style.items()):
+        md = np.concatenate(r["model"], axis=1).mean(1)          # per draw: the style's mean shift over nuclei
+        proto = float(np.mean(np.concatenate(r["proto"])))
+        lo, hi = (float(v) for v in np.quantile(md, [0.05, 0.95]))
+        styles[s] = {"tilt_db_per_oct": float(np.mean(r["tilts"])), "prototype_delta": proto,
+                     "tilt_part": float(np.mean(np.concatenate(r["tilt"]))), "model_delta": float(md.mean()),
+                     "model_delta_90": [lo, hi], "prototype_inside_90": bool(lo <= proto <= hi)}
+    return styles
