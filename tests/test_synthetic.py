@@ -326,7 +326,7 @@ def test_ensure_corpus_generates_once(monkeypatch, tmp_path):
     monkeypatch.setenv("BAYES_SFC_CACHE", str(tmp_path))
     calls = []
 
-    def fake(out, *, seed, force, progress):
+    def fake(out, *, seed, force, progress, voice_quality=False):
         calls.append((Path(out), seed))
         Path(out).mkdir(parents=True)
         (Path(out) / "manifest.csv").write_text("x")
@@ -337,4 +337,7 @@ def test_ensure_corpus_generates_once(monkeypatch, tmp_path):
     p = ensure_corpus(7)
     assert p == default_corpus_dir(7) and calls == [(p, 7)]
     assert ensure_corpus(7) == p and len(calls) == 1
+    # the corpus with voice-quality prototypes is a folder of its own
+    q = ensure_corpus(7, voice_quality=True)
+    assert q == default_corpus_dir(7, voice_quality=True) != p and len(calls) == 2
     assert cache_mod._complete(p)
