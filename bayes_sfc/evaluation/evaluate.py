@@ -133,7 +133,7 @@ def _bar(it, progress, desc, total):
 def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws: int = 300, workdir=None,
                 max_inputs: int | None = None, compare_no_process: bool = False, oracle: bool = True,
                 progress: bool = False, egemaps: bool = False, vocoders=("psola",)) -> HeldoutRun:
-    # over 60 lines: a 29-line docstring; the body (~40 lines) is named steps and the run's info record
+    # over 60 lines: a 41-line docstring (every option); the body (~50 lines) is named steps and the run's info record
     """Evaluate ``model`` on the held-out sentences of ``fs`` (features of ``corpus``).
 
     Parameters
@@ -180,6 +180,9 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     post = model.generators
     neutral = fs.neutral_style
     train, test, held = heldout_split(model, fs)
+    if egemaps and not train:       # before any work
+        raise EvaluationError(None, "the eGeMAPS listener needs the training takes' audio: evaluate on a "
+                                    "corpus that holds the training sentences")
     known = set(post.styles)
     unknown = sorted({fs.utterances[k]["style"] for k in test} - known)
     test_expr = [k for k in test if fs.utterances[k]["style"] != neutral and fs.utterances[k]["style"] in known]
@@ -205,13 +208,8 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
                                                           workdir=workdir, progress=progress, egemaps=egemaps)
     if fs_conv is not None:
         listener.update(_listen_conversions(lis, fs, fs_conv, conv_meta, sets))
-    lis_eg = {}
-    if egemaps:
-        if not train:
-            raise EvaluationError(None, "the eGeMAPS listener needs the training takes' audio: evaluate on a "
-                                        "corpus that holds the training sentences")
-        lis_eg = _egemaps_listeners(fs, corpus, train, test_expr, styles, conv_meta, X_conv, sets,
-                                    seed=numpy_seed(keys["listener"]))
+    lis_eg = (_egemaps_listeners(fs, corpus, train, test_expr, styles, conv_meta, X_conv, sets,
+                                 seed=numpy_seed(keys["listener"])) if egemaps else {})
     variants = _variant_sets(fs, fs_conv, conv_meta, sets)
     spreads = real_spread(fs_train, train_src)     # the real spread of the training sentences only
     info = {"held_out_sentences": held,
