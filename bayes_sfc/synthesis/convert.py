@@ -465,7 +465,7 @@ def manifest_head(model, model_path, cfg: ConvertConfig, inp: NeutralInput, *, w
         "kind": "bayes_sfc.conversion", "package_version": __version__, "style": cfg.label, "method": cfg.method,
         "intensity": cfg.intensity, "blend": cfg.blend,
         "vocoder": cfg.vocoder,
-        "voice_quality": _voice_record(model, cfg),
+        "voice_quality": _voice_record(model, cfg, inp),
         "actor": cfg.actor or "(new speaker: style-level posterior)", "seed": cfg.seed,
         "generator": ("take model (reads the neutral take)" if take and cfg.method == "bayes"
                       else "ramps-only generators"),
@@ -484,9 +484,11 @@ def manifest_head(model, model_path, cfg: ConvertConfig, inp: NeutralInput, *, w
     }
 
 
-def _voice_record(model, cfg: ConvertConfig) -> dict:
-    """Whether the variants carry voice quality and whether the vocoder renders it (the manifest's record)."""
-    drawn = _has_take(model) and getattr(model, "take_voice", None) is not None and cfg.method == "bayes"
+def _voice_record(model, cfg: ConvertConfig, inp: NeutralInput) -> dict:
+    """Whether the variants carry voice quality and whether the vocoder renders it (the manifest's record); a
+    given variant carries it when it has a voice contour (the input's own voice quality was then measured)."""
+    drawn = ((_has_take(model) and getattr(model, "take_voice", None) is not None and cfg.method == "bayes")
+             or (cfg.method == "given" and inp.voice is not None))
     rendered = drawn and cfg.vocoder == "world"
     why = ("the model has no voice-quality take model (fit it on features extracted with --voice-quality)"
            if not drawn and cfg.method == "bayes" else
