@@ -190,7 +190,13 @@ def test_voice_contours_of_variants_drive_world(vfs, vfitted):
     assert got == pytest.approx(asked.tolist(), abs=0.05)
     c = voice_controls(an, nuclei, np.array([[8.0, 12.0, 1.0], [np.nan, 9.0, 0.0]]),
                        np.array([[10.0, 10.0, 0.0], [10.0, 10.0, 0.0]]))
-    assert c["aperiodicity_db"].tolist() == pytest.approx([-2.0, 1.0])
+    # HNR: a higher target lowers the aperiodicity by the difference, a lower one adds noise
+    assert c["aperiodicity_db"].tolist() == pytest.approx([-2.0, 0.0])
+    assert c["noise_fraction"][0] == 0.0 and 0 < c["noise_fraction"][1] < 0.6
+    # from WORLD's copy: a copy 3 dB above the target needs noise even where the neutral take is below it
+    c2 = voice_controls(an, nuclei, np.array([[8.0, 12.0, 1.0], [np.nan, 9.0, 0.0]]),
+                        np.array([[10.0, 10.0, 0.0], [10.0, 10.0, 0.0]]), copy_hnr=np.array([15.0, np.nan]))
+    assert c2["noise_fraction"][0] > 0 and c2["noise_fraction"][1] == 0.0 and c2["aperiodicity_db"][0] == 0.0
     assert c["formant_warp"][0] == pytest.approx(2 ** (1 / 12)) and c["formant_warp"][1] == 1.0
     assert c["tilt_db_per_oct"][1] == 0.0         # no target: no change
 

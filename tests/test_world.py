@@ -86,6 +86,30 @@ def test_tilt_formant_and_aperiodicity_changes():
     assert len(z) == len(y)
 
 
+def test_noise_fraction_lowers_the_hnr_as_noise_for_hnr_asks():
+    """A share of the periodic power made aperiodic lowers Praat's HNR, monotonically, and
+    :func:`noise_for_hnr`'s fraction lands near the asked HNR (within the response it assumes)."""
+    from bayes_sfc.synthesis.voice import noise_for_hnr, world_copy_hnr
+
+    y = vowel(dur=0.6)
+    tr = _track(y)
+    nuc = np.array([(0.2, 0.4)])
+    an = world_analyse(y, SR)
+    kw = dict(pitch_t=[], pitch_hz=[], warp=identity_warp(0.6), analysis=an)
+    hnr = [voice_quality_features(world_resynthesise(y, SR, noise_fraction=c, **kw), SR, nuc, tr)[0][0][I["hnr_db"]]
+           for c in (0.0, 0.05, 0.2, 0.5)]
+    assert all(a > b + 1.0 for a, b in zip(hnr, hnr[1:]))
+    base = world_copy_hnr(y, SR, an, nuc, (75.0, 500.0))
+    assert base[0] == pytest.approx(hnr[0], abs=1e-6)          # the copy is what the change starts from
+    for drop in (3.0, 8.0):
+        c, ap = noise_for_hnr(base, base - drop)
+        assert 0 < c[0] < 0.6 and ap[0] == 0.0
+        got = voice_quality_features(world_resynthesise(y, SR, noise_fraction=c, **kw), SR, nuc, tr)[0][0]
+        assert got[I["hnr_db"]] == pytest.approx(base[0] - drop, abs=0.5 * drop)
+    with pytest.raises(ValueError, match="noise fractions"):
+        world_resynthesise(y, SR, noise_fraction=1.0, **kw)
+
+
 def test_bad_input_is_one_line_naming_the_file():
     with pytest.raises(AudioError, match=r"take\.wav: too short for WORLD analysis: 50 ms") as e:
         world_analyse(glide(dur=0.05), SR, path="take.wav")

@@ -15,9 +15,13 @@ change asked of each is the variant's value minus the neutral take's own
   (``reports/voice_quality.md`` §4);
 - **formant warp** α = 2^(Δ/12): the formant mean is in semitones, and a warp by
   α moves every formant by that factor;
-- **aperiodicity** (dB): −ΔHNR, a first-order reading of HNR as the harmonic
-  over the aperiodic energy (what the written audio measures back is reported,
-  not assumed).
+- **HNR**: measured against WORLD's unchanged copy of the take (its HNR per
+  nucleus, :func:`world_copy_hnr`, which sits about 1–2 dB above the input's), the
+  target ``neutral + ΔHNR`` asks either for more noise, rendered by turning a share
+  of the periodic power aperiodic (:func:`noise_for_hnr`), or for less, rendered as
+  a lower aperiodicity (``aperiodicity_db``; D4C's aperiodicity is already far down
+  where the HNR is decided, so a measured HNR hardly rises: what the written audio
+  measures back is reported, not assumed).
 
 Changes are clipped to :data:`LIMITS`; a nucleus with no measured neutral value
 or no prediction gets no change.
@@ -31,18 +35,59 @@ from scipy.signal import filtfilt, firwin2
 
 from ..features.voice_quality import voice_quality_features
 from ..models.take_data import voice_values
-from .world import WorldAnalysis, tilt_gain_db
+from .world import WorldAnalysis, identity_warp, tilt_gain_db, world_resynthesise
 
-__all__ = ["LIMITS", "neutral_voice", "alpha_change", "tilt_for_alpha", "voice_controls", "tilt_filter"]
+__all__ = ["LIMITS", "HNR_RESPONSE", "neutral_voice", "world_copy_hnr", "alpha_change", "tilt_for_alpha",
+           "noise_for_hnr", "voice_controls", "tilt_filter"]
 
-#: bounds of the changes: tilt (dB/octave), formant warp factor, aperiodicity (dB)
-LIMITS = {"tilt_db_per_oct": 12.0, "formant_warp": (0.8, 1.25), "aperiodicity_db": 20.0}
+#: bounds of the changes: tilt (dB/octave), formant warp factor, aperiodicity (dB), noise fraction
+LIMITS = {"tilt_db_per_oct": 12.0, "formant_warp": (0.8, 1.25), "aperiodicity_db": 20.0, "noise_fraction": 0.6}
+#: Praat's HNR of WORLD's output falls by about this share of the first-order change that a noise fraction
+#: predicts (:func:`noise_for_hnr`).  Measured on 8 EmoDB neutral takes (95 nuclei), noise fractions 0.03, 0.1,
+#: 0.3, 0.6: measured / predicted mean change 0.80, 0.77, 0.75, 0.67 (the cross-correlation HNR saturates as
+#: the noise grows); ``tests/test_world.py`` checks the response on a synthetic vowel.
+HNR_RESPONSE = 0.75
 
 
 def neutral_voice(y: np.ndarray, sr: int, nuclei: np.ndarray, pitch_range, *, path=None) -> np.ndarray:
     """(n, 3) voice-quality outputs of the neutral take (alpha ratio, HNR, formant mean), NaN where masked."""
     X, _ = voice_quality_features(y, sr, [tuple(n) for n in np.asarray(nuclei, float)], tuple(pitch_range), path=path)
     return voice_values(X, np.isfinite(X))
+
+
+def world_copy_hnr(y: np.ndarray, sr: int, analysis: WorldAnalysis, nuclei: np.ndarray, pitch_range, *,
+                   path=None) -> np.ndarray:
+    """(n,) HNR (dB) of each nucleus in WORLD's unchanged copy of ``y`` (NaN where masked): what the HNR
+    changes of :func:`voice_controls` start from."""
+    y_copy = world_resynthesise(y, sr, pitch_t=[], pitch_hz=[], warp=identity_warp(len(y) / sr), analysis=analysis)
+    return neutral_voice(y_copy, sr, nuclei, pitch_range, path=path)[:, 1]
+
+
+def noise_for_hnr(base_hnr, target_hnr) -> tuple[np.ndarray, np.ndarray]:
+    """WORLD's changes that take a nucleus's HNR from ``base_hnr`` (WORLD's copy, dB) to ``target_hnr``.
+
+    Returns ``(noise_fraction, aperiodicity_db)``, both (n,).  A lower target is more noise: with the
+    HNR read as harmonic over noise power, ``r = 10^(−HNR/10)``, turning a share ``c`` of the periodic
+    power aperiodic gives ``r' = (r + c) / (1 − c)``, so the first-order ``c = (r' − r) / (1 + r')``;
+    the drop asked is divided by :data:`HNR_RESPONSE` (what the measured HNR follows) and ``c`` is
+    capped at ``LIMITS["noise_fraction"]``.  A higher target lowers the aperiodicity by the difference
+    (dB, capped at ``LIMITS["aperiodicity_db"]``), which WORLD's output barely follows.  NaN in either:
+    no change.
+
+    Examples
+    --------
+    >>> c, ap = noise_for_hnr([12.0, 12.0, 12.0], [12.0, 9.0, 14.0])
+    >>> [round(float(v), 3) for v in c], [float(v) for v in ap]
+    ([0.0, 0.082, 0.0], [0.0, 0.0, -2.0])
+    """
+    b, t = np.asarray(base_hnr, float), np.asarray(target_hnr, float)
+    ok = np.isfinite(b) & np.isfinite(t)
+    drop = np.where(ok, b - t, 0.0)
+    r0 = 10.0 ** (-np.where(ok, b, 0.0) / 10.0)
+    r1 = 10.0 ** (-(np.where(ok, b, 0.0) - np.maximum(drop, 0.0) / HNR_RESPONSE) / 10.0)
+    c = np.clip((r1 - r0) / (1.0 + r1), 0.0, LIMITS["noise_fraction"])
+    lim = LIMITS["aperiodicity_db"]
+    return c, np.clip(np.minimum(drop, 0.0), -lim, 0.0) + 0.0
 
 
 def _bands(f: np.ndarray):
@@ -86,17 +131,22 @@ def tilt_for_alpha(analysis: WorldAnalysis, nuclei: np.ndarray, delta_alpha: np.
     return out
 
 
-def voice_controls(analysis: WorldAnalysis, nuclei: np.ndarray, target: np.ndarray, neutral: np.ndarray) -> dict:
+def voice_controls(analysis: WorldAnalysis, nuclei: np.ndarray, target: np.ndarray, neutral: np.ndarray, *,
+                   copy_hnr=None) -> dict:
     """WORLD's changes per nucleus from the variant's voice-quality ``target`` and the ``neutral`` values
     (both (n, 3): alpha ratio, HNR, formant mean): keywords of
     :func:`~bayes_sfc.synthesis.world.world_resynthesise` (``tilt_db_per_oct``, ``formant_warp``,
-    ``aperiodicity_db``, ``times``)."""
-    delta = np.asarray(target, float) - np.asarray(neutral, float)
-    delta = np.where(np.isfinite(delta), delta, np.nan)
+    ``aperiodicity_db``, ``noise_fraction``, ``times``).
+
+    ``copy_hnr`` (n,): the HNR of WORLD's unchanged copy (:func:`world_copy_hnr`), from which the HNR is
+    taken to the target's (:func:`noise_for_hnr`); default the neutral take's own."""
+    target, neutral = np.asarray(target, float), np.asarray(neutral, float)
+    delta = target - neutral
     w_lo, w_hi = LIMITS["formant_warp"]
-    ap = LIMITS["aperiodicity_db"]
+    base = neutral[:, 1] if copy_hnr is None else np.asarray(copy_hnr, float)
+    noise, ap = noise_for_hnr(base, np.where(np.isfinite(neutral[:, 1]), target[:, 1], np.nan))
     return {"tilt_db_per_oct": tilt_for_alpha(analysis, nuclei, delta[:, 0]),
-            "aperiodicity_db": np.clip(np.nan_to_num(-delta[:, 1]), -ap, ap),
+            "aperiodicity_db": ap, "noise_fraction": noise,
             "formant_warp": np.clip(2.0 ** (np.nan_to_num(delta[:, 2]) / 12.0), w_lo, w_hi),
             "times": np.asarray(nuclei, float).mean(axis=1)}
 

@@ -24,7 +24,12 @@ through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
    * ``formant_warp``: the envelope is read at ``f / α`` (α > 1 raises every
      formant by the factor α, a shorter vocal tract);
    * ``aperiodicity_db``: added to the aperiodicity in dB (capped at 0 dB):
-     positive is breathier;
+     positive is breathier.  On real speech this barely moves a measured HNR
+     (EmoDB: Praat's HNR changes by about 0.03 dB per dB), because D4C's
+     aperiodicity is tens of dB down in the low bands that dominate the HNR;
+   * ``noise_fraction`` c in [0, 1): that share of the periodic power at every
+     frequency is made aperiodic (aperiodic power ``a² + c (1 − a²)``): a
+     breathier voice whose HNR falls (:func:`bayes_sfc.synthesis.voice.noise_for_hnr`);
 5. **synthesis** by WORLD.
 
 Bad input is an :class:`~bayes_sfc.errors.AudioError` naming the file, never a
@@ -154,7 +159,8 @@ def _per_frame(values, times, at: np.ndarray, default: float) -> np.ndarray:
 
 
 def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp, tilt_db_per_oct=None,
-                       formant_warp=None, aperiodicity_db=None, times=None, f0_floor: float = 60.0,
+                       formant_warp=None, aperiodicity_db=None, noise_fraction=None, times=None,
+                       f0_floor: float = 60.0,
                        f0_ceil: float = 600.0, f0_method: str = "dio", path=None,
                        analysis: WorldAnalysis | None = None) -> np.ndarray:
     # over 60 lines: a 38-line docstring (every keyword); the body (~50 lines) is one WORLD analysis-modification-synthesis pass
@@ -166,7 +172,7 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
     pitch_t, pitch_hz : target pitch points (original times, Hz); empty keeps WORLD's own f0
     warp : Warp
         Original → new time (:func:`identity_warp` for none).
-    tilt_db_per_oct, formant_warp, aperiodicity_db : (n,) or scalar, optional
+    tilt_db_per_oct, formant_warp, aperiodicity_db, noise_fraction : (n,) or scalar, optional
         Changes per syllable nucleus (see the module docstring), at ``times``.
     times : (n,) nucleus times (original axis), needed when a change has several values
     f0_floor, f0_ceil : analysis pitch range (Hz)
@@ -235,6 +241,12 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
     if aperiodicity_db is not None:
         d = _per_frame(aperiodicity_db, times, u, 0.0)
         ap = np.minimum(ap * 10.0 ** (d[:, None] / 20.0), 1.0)
+    if noise_fraction is not None:
+        c = _per_frame(noise_fraction, times, u, 0.0)
+        if np.any((c < 0) | (c >= 1)):
+            raise ValueError("noise fractions must lie in [0, 1)")
+        p = np.clip(ap, 0.0, 1.0) ** 2
+        ap = np.sqrt(p + c[:, None] * (1.0 - p))
     ap = np.clip(ap, 1e-6, 1.0)
     out = pw.synthesize(np.ascontiguousarray(f0), np.ascontiguousarray(sp), np.ascontiguousarray(ap), sr,
                         FRAME_PERIOD_MS)
