@@ -271,6 +271,21 @@ def test_the_voice_model_report_without_emodb(tmp_path):
     assert rep.metrics["emodb"] is None and "nothing was measured" in rep.markdown
 
 
+def test_report_only_keeps_the_other_sections_with_their_timings(tmp_path):
+    """``report voice-model --only X`` keeps the sections it does not build, and their timings, from the report
+    already there, but only one made with the same seed and settings."""
+    import json
+
+    from bayes_sfc.reports.voice_model import FILES, _earlier
+
+    old = {"seed": 0, "settings": {"a": 1}, "heldout": {"h": 1}, "embedded": {"e": 2},
+           "timings": {"heldout_s": 10.0, "embedded_s": 20.0}}
+    (tmp_path / FILES[0]).write_text(json.dumps(old), encoding="utf-8")
+    kept = _earlier(tmp_path, seed=0, st={"a": 1}, want={"heldout", "conversions"})
+    assert kept == {"embedded": {"e": 2}, "timings": {"embedded_s": 20.0}}
+    assert _earlier(tmp_path, seed=1, st={"a": 1}, want={"heldout"}) == {}
+
+
 def test_a_corpus_with_voice_quality_prototypes_records_them_and_its_tilt_moves_the_alpha_ratio(tmp_path):
     """``generate_corpus(voice_quality=True)``: every style's known tilt, per take the tilts and the alpha
     ratios with and without them; a positive tilt lowers the alpha ratio, a negative one raises it."""

@@ -98,7 +98,9 @@ def _earlier(out, *, seed: int, st: dict, want: set) -> dict:
         return {}
     if old.get("seed") != seed or old.get("settings") != st:
         return {}
-    return {k: old[k] for k in SECTIONS if k not in want and k in old}
+    kept = {k: old[k] for k in SECTIONS if k not in want and k in old}
+    t = old.get("timings") or {}
+    return {**kept, "timings": {f"{k}_s": t[f"{k}_s"] for k in kept if f"{k}_s" in t}}
 
 
 def build(ctx: ReportContext) -> Report:
@@ -108,7 +110,7 @@ def build(ctx: ReportContext) -> Report:
     st = _settings(ctx.fast)
     want = set(ctx.only or SECTIONS)
     m: dict = {"settings": st, "seed": ctx.seed, "fast": bool(ctx.fast), "timings": {},
-               **_earlier(ctx.out, seed=ctx.seed, st=st, want=want)}
+               **_earlier(ctx.out, seed=ctx.seed, st=st, want=want)}      # the kept sections' timings too
     emodb = None if ctx.shared_data is None else Path(ctx.shared_data) / "emodb"
     if emodb is None or not emodb.is_dir():
         m["emodb"] = None

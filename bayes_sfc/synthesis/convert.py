@@ -179,8 +179,8 @@ def _measure_range(inp: NeutralInput, f0_st: np.ndarray) -> tuple[float, float]:
 
 #: Why ``vocoder="auto"`` (the default) is WORLD for a model with a voice-quality take model and PSOLA otherwise
 #: (``reports/voice_model.md``, EmoDB leave-sentences-out, 4 folds): with the variants' voice quality rendered,
-#: WORLD raised the eGeMAPS listener's accuracy on conversions from 0.26 (PSOLA) to 0.34 and the project's
-#: listener's from 0.40 to 0.44; without voice quality WORLD gains nothing (the oracle through WORLD: eGeMAPS 0.19
+#: WORLD raised the eGeMAPS listener's accuracy on conversions from 0.23 (PSOLA) to 0.36 and the project's
+#: listener's from 0.42 to 0.44; without voice quality WORLD gains nothing (the oracle through WORLD: eGeMAPS 0.19
 #: vs 0.23 through PSOLA, project listener 0.63 vs 0.63), moves the emotions of a copy on its own more than PSOLA
 #: (``reports/voice_quality.md`` §3) and is 4.8× slower.
 AUTO_VOCODER_NOTE = "world with a voice-quality take model (its variants' voice quality rendered), psola otherwise"
