@@ -202,6 +202,33 @@ def test_take_draws_spread_like_the_truth(tfs, fitted):
     assert np.all(np.isfinite(new))
 
 
+@pytest.mark.parametrize("n_draws", [40, 300])           # the numpy path and the jitted one
+def test_line_kind_adds_the_sentence_effect_and_nothing_else(tfs, fitted, n_draws):
+    """``kind="line"`` (the expected take of a new line): for a known actor, the contour mean plus one
+    sentence × style offset per feature group and draw (constant along the syllables), so its utterance
+    means spread more than the mean's and less than whole takes'."""
+    import jax
+
+    from bayes_sfc.models.take_posterior import predict_take
+
+    post, _, _ = fitted
+    k = next(k for k, u in enumerate(tfs.utterances) if u["sentence"] == "s9" and u["style"] == "happy")
+    inp = paired_input(tfs, k, neutral_reference(tfs))[0]
+    idx = np.arange(n_draws) % post.num_draws
+    kw = dict(actor="a", style="happy", key=jax.random.PRNGKey(3), draw_indices=idx)
+    mean, line, take = (predict_take(post, inp, kind=kind, **kw) for kind in ("mean", "line", "take"))
+    d = line - mean
+    for _, d0, Dg in post.layout.groups:            # one offset per group and draw, the same at every syllable
+        np.testing.assert_allclose(d[:, :, d0:d0 + Dg], d[:, :1, d0:d0 + Dg].repeat(d.shape[1], 1), atol=1e-3)
+    # its sd over draws is the model's sentence × style sd (tau row 5 = 0.5 · tau_raw, model units × scale)
+    sd_beta = np.sqrt(np.mean((0.5 * np.asarray(post.draws["tau_raw"])[idx, 5, 0] * post.scale[0]) ** 2))
+    assert np.std(d[:, 0, 0]) == pytest.approx(sd_beta, rel=0.45 if n_draws < 100 else 0.25)
+    sd = [np.std(v[:, :, :3].mean((1, 2))) for v in (line, take)]
+    assert sd[0] < sd[1]
+    with pytest.raises(ValueError, match="kind must be one of mean, line, take"):
+        predict_take(post, inp, kind="sentence", **kw)
+
+
 def test_unknown_style_is_typed(fitted):
     from bayes_sfc.errors import UnknownStyleError
 

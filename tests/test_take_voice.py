@@ -306,6 +306,31 @@ def test_a_corpus_with_voice_quality_prototypes_records_them_and_its_tilt_moves_
             assert np.sign(part) == -np.sign(tilt) and 1.5 < abs(part) / abs(tilt) < 4.0, (style, actor, tilt, part)
 
 
+def test_prototype_coverage_reports_the_mean_line_and_take_intervals(vfs):
+    """``prototype_coverage_voice`` against known deltas (the simulation's style shifts on the measured neutral
+    values): the three intervals are nested in width, so their coverages rise; every style has both intervals."""
+    from bayes_sfc.evaluation.voice_eval import prototype_coverage_voice
+
+    ref = neutral_reference(vfs)
+    takes = {}
+    for k, u in enumerate(vfs.utterances):
+        pi = paired_input(vfs, k, ref, VOICE)
+        if u["sentence"] not in ("s8", "s9") or u["style"] == vfs.neutral_style or pi is None:
+            continue
+        x = pi[0].x[:, 0]
+        takes[u["id"]] = {"voice": {"alpha_ratio_db_prototype": (x + VQ_TRUTH[u["style"]][0]).tolist(),
+                                    "alpha_ratio_db_untilted": x.tolist(), "tilt_db_per_oct_prototype": 0.0}}
+    c = prototype_coverage_voice(vfs, {"takes": takes}, ("s8", "s9"), seed=0, steps=300, num_draws=60)
+    assert c["n_takes"] == len(takes) > 0 and c["n_nuclei"] > 0
+    for p in (50, 90):
+        assert c[f"coverage{p}"] <= c[f"coverage{p}_line"] + 0.05 <= c[f"coverage{p}_take"] + 0.1
+    assert c["coverage90_take"] > 0.8
+    for r in c["styles"].values():
+        lo, hi = r["model_delta_90"]
+        llo, lhi = r["line_delta_90"]
+        assert llo <= lo + 0.05 and lhi >= hi - 0.05
+
+
 def test_the_default_vocoder_is_world_for_a_voice_quality_model_only():
     from types import SimpleNamespace
 

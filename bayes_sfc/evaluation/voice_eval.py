@@ -138,9 +138,11 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
 
     The model is fitted on the takes of the sentences not in ``test_sentences``; for every held-out
     expressive take, the draws of its contour mean's alpha ratio minus the neutral take's (``kind="mean"``:
-    no take effects; ``coverage*``), and of whole new takes (``kind="take"``; ``coverage*_take``), against
-    the known prototype delta: the take's alpha ratio with its style's noise-free
-    tilt (``prototypes.json``, ``takes[id]["voice"]["alpha_ratio_db_prototype"]``) minus the neutral take's.
+    no sentence or take effects; ``coverage*``), of the expected take of its line (``kind="line"``: a fresh
+    sentence × style effect; ``coverage*_line``, the interval a noise-free prototype of a new sentence
+    belongs in) and of whole new takes (``kind="take"``; ``coverage*_take``), against the known prototype
+    delta: the take's alpha ratio with its style's noise-free tilt (``prototypes.json``,
+    ``takes[id]["voice"]["alpha_ratio_db_prototype"]``) minus the neutral take's.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
@@ -151,8 +153,7 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
     post, _ = fit_take(td, key=jax.random.PRNGKey(seed), config=voice_config(None),
                        steps=TAKE_STEPS if steps is None else steps, num_draws=num_draws)
     ref = neutral_reference(fs)
-    hits = {0.5: [], 0.9: []}
-    hits_take = {0.5: [], 0.9: []}          # the same truth against the predictive interval of a whole new take
+    hits = {kind: {0.5: [], 0.9: []} for kind in ("mean", "line", "take")}
     per_style: dict = {}
     n_takes = 0
     for k, u in enumerate(fs.utterances):
@@ -165,43 +166,48 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
         x = pi[0].x[:, 0]
         proto = np.asarray(t["alpha_ratio_db_prototype"], float) - x
         tilt_part = np.asarray(t["alpha_ratio_db_prototype"], float) - np.asarray(t["alpha_ratio_db_untilted"], float)
-        m = predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=jax.random.fold_in(
-            jax.random.PRNGKey(seed + 1), k), kind="mean", num_draws=num_draws)[:, :, 0] - x[None]
-        tk = predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=jax.random.fold_in(
-            jax.random.PRNGKey(seed + 2), k), kind="take", num_draws=num_draws)[:, :, 0] - x[None]
-        ok = np.isfinite(proto) & np.isfinite(m).all(0) & np.isfinite(tk).all(0)
-        for p, lo, hi in ((0.5, 0.25, 0.75), (0.9, 0.05, 0.95)):
-            a, b = np.quantile(m[:, ok], [lo, hi], axis=0)
-            hits[p].append((proto[ok] >= a) & (proto[ok] <= b))
-            a, b = np.quantile(tk[:, ok], [lo, hi], axis=0)
-            hits_take[p].append((proto[ok] >= a) & (proto[ok] <= b))
-        r = per_style.setdefault(u["style"], {"proto": [], "tilt": [], "model": [], "tilts": []})
+        d = {kind: predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=jax.random.fold_in(
+            jax.random.PRNGKey(seed + j), k), kind=kind, num_draws=num_draws)[:, :, 0] - x[None]
+            for j, kind in ((1, "mean"), (3, "line"), (2, "take"))}
+        ok = np.isfinite(proto) & np.all([np.isfinite(v).all(0) for v in d.values()], axis=0)
+        for kind, v in d.items():
+            for p, lo, hi in ((0.5, 0.25, 0.75), (0.9, 0.05, 0.95)):
+                a, b = np.quantile(v[:, ok], [lo, hi], axis=0)
+                hits[kind][p].append((proto[ok] >= a) & (proto[ok] <= b))
+        r = per_style.setdefault(u["style"], {"proto": [], "tilt": [], "model": [], "line": [], "tilts": []})
         r["proto"].append(proto[ok])
         r["tilt"].append(tilt_part[ok])
-        r["model"].append(m[:, ok])
+        r["model"].append(d["mean"][:, ok])
+        r["line"].append(d["line"][:, ok])
         r["tilts"].append(float(t["tilt_db_per_oct_prototype"]))
     styles = _style_summary(per_style)
-    cat = {p: np.concatenate(v) if v else np.zeros(0, bool) for p, v in hits.items()}
-    cat_take = {p: np.concatenate(v) if v else np.zeros(0, bool) for p, v in hits_take.items()}
-    return {"n_takes": n_takes, "n_nuclei": int(cat[0.9].size), "n_train_sentences": len({fs.utterances[k]["sentence"]
-                                                                                          for k in train}),
-            "coverage50": float(cat[0.5].mean()) if cat[0.5].size else float("nan"),
-            "coverage90": float(cat[0.9].mean()) if cat[0.9].size else float("nan"),
-            "coverage50_take": float(cat_take[0.5].mean()) if cat_take[0.5].size else float("nan"),
-            "coverage90_take": float(cat_take[0.9].mean()) if cat_take[0.9].size else float("nan"),
+    cov = {f"coverage{int(100 * p)}{'' if kind == 'mean' else '_' + kind}": _share(v)
+           for kind, h in hits.items() for p, v in h.items()}
+    return {"n_takes": n_takes, "n_nuclei": int(sum(len(v) for v in hits["mean"][0.9])),
+            "n_train_sentences": len({fs.utterances[k]["sentence"] for k in train}), **cov,
             "tilt_take_sd": float(truth.get("voice_quality", {}).get("tilt_take_sd", float("nan"))),
             "styles": styles}
 
 
+def _share(hits: list) -> float:
+    """The share of True among the arrays ``hits`` (NaN for none)."""
+    v = np.concatenate(hits) if hits else np.zeros(0, bool)
+    return float(v.mean()) if v.size else float("nan")
+
+
 def _style_summary(per_style: dict) -> dict:
     """Per style: its tilt, the mean prototype delta and its tilt part, and the model's mean shift (posterior
-    mean, 90 % interval over draws, whether the prototype's mean lies inside)."""
+    mean, 90 % interval over draws of the contour mean and of the line's expected take, whether the
+    prototype's mean lies inside)."""
     styles = {}
     for s, r in sorted(per_style.items()):
         md = np.concatenate(r["model"], axis=1).mean(1)          # per draw: the style's mean shift over nuclei
+        ml = np.concatenate(r["line"], axis=1).mean(1)
         proto = float(np.mean(np.concatenate(r["proto"])))
         lo, hi = (float(v) for v in np.quantile(md, [0.05, 0.95]))
+        llo, lhi = (float(v) for v in np.quantile(ml, [0.05, 0.95]))
         styles[s] = {"tilt_db_per_oct": float(np.mean(r["tilts"])), "prototype_delta": proto,
                      "tilt_part": float(np.mean(np.concatenate(r["tilt"]))), "model_delta": float(md.mean()),
-                     "model_delta_90": [lo, hi], "prototype_inside_90": bool(lo <= proto <= hi)}
+                     "model_delta_90": [lo, hi], "prototype_inside_90": bool(lo <= proto <= hi),
+                     "line_delta_90": [llo, lhi], "prototype_inside_90_line": bool(llo <= proto <= lhi)}
     return styles

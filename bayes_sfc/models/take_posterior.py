@@ -10,6 +10,11 @@ expressive take's values:
 - ``kind="mean"``: the contour mean of each draw (a known actor's deviations;
   for a new actor or a new sentence, their prior mean 0) — the posterior mean is
   its average over draws;
+- ``kind="line"``: the expected take of *this line* — the contour mean plus a
+  fresh sentence × style effect and, for a new actor, fresh actor deviations
+  (offset, gain), but no take-level effects or residual: what the takes of a
+  new sentence by this speaker would average to.  Its interval is the one a
+  known noise-free prototype of a held-out sentence should fall in;
 - ``kind="take"``: a whole new take per draw — a fresh sentence × style effect,
   for a new actor fresh actor deviations and sds from the style level, and a
   take-level offset, tempo, f0 range gain and residual path drawn from the
@@ -39,8 +44,11 @@ from ..seeds import numpy_rng, subkeys
 from .take import TakeConfig, _group_parts, derived, layout_of, new_actor_sd, tail_scales, tail_sites
 from .take_data import TakeInput
 
-__all__ = ["TakePosterior", "predict_take", "style_weights", "take_shares", "INTENSITY_MAX", "SITES", "model_sites",
-           "stored_sites"]
+__all__ = ["TakePosterior", "predict_take", "style_weights", "take_shares", "INTENSITY_MAX", "KINDS", "SITES",
+           "model_sites", "stored_sites"]
+
+#: what :func:`predict_take` draws (module docstring)
+KINDS = ("mean", "line", "take")
 
 #: the sampled sites of :func:`bayes_sfc.models.take.take_model`
 SITES = ("W1", "b1", "c0", "g0", "V0", "tau_raw", "ls_mu", "ls_tau_raw", "ls_eta", "ls_eps", "phi_raw", "L3")
@@ -124,7 +132,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
             Xd, _, _, B, mean, var = _group_parts(g, p, b, config, A, J, actor_on=actor_on, sentence_on=0.0)
             th = k * (w @ thetas[g])                                          # style level: blend, intensity
             mu = Xd[0] @ th                                                   # (n·Dg,)
-            if kind == "take":
+            if kind in ("line", "take"):
                 q = var.shape[0] // Dg
                 t = p["tau"][:, d0:d0 + Dg]                                   # (6, Dg)
                 kg = jax.random.split(jax.random.fold_in(keys["effects"], g), 3)
@@ -134,6 +142,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
                 dg = k * (1.0 - actor_on) * t[4] * jax.random.normal(kg[2], (Dg,))
                 xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, jnp.arange(Dg), jnp.arange(Dg) * q + 1]  # (n, Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
+            if kind == "take":
                 L = _factor_jax(B[0])
                 e = jax.random.normal(jax.random.fold_in(keys["residual"], g), (n_pad * Dg,))
                 if shared:       # the line's share of the take covariance, and this take's own (take_repeats)
@@ -233,7 +242,7 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
             Xd, _, _, B, _, var = _group_parts(g, p, base, post.config, A, J, actor_on=on,
                                                sentence_on=0.0, xp=np)
             mu = Xd[0] @ (k * (w @ np.asarray(post.draws[f"theta_{name}"][i], float)))
-            if kind == "take":
+            if kind in ("line", "take"):
                 q = var.shape[0] // Dg
                 t = p["tau"][:, d0:d0 + Dg]
                 n_pad = Xd.shape[1] // Dg
@@ -242,6 +251,7 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
                 dc = k * (1.0 - on) * t[3] * line.standard_normal(Dg)
                 dg = k * (1.0 - on) * t[4] * line.standard_normal(Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
+            if kind == "take":
                 e = rng.standard_normal(B.shape[-1])
                 if line_seed is not None:     # the line's share of the take covariance, and this take's own
                     r = float(share[j, g])
@@ -312,8 +322,8 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
     style : str or None
         Target style (None when ``blend`` is given).
     key : jax PRNG key
-    kind : {"mean", "take"}
-        Contour means or whole new takes (module docstring).
+    kind : {"mean", "line", "take"}
+        Contour means, the expected take of this line (:data:`KINDS`), or whole new takes (module docstring).
     draw_indices : sequence of int, optional
         Posterior draws to use (default all, or ``num_draws`` resampled with ``key``).
     num_draws : int, optional
@@ -331,7 +341,7 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
         take-level sds the weighted mean of the styles' sds: a blend at the
         style level of the posterior, not a mix of finished contours.
     line_key : jax PRNG key, optional
-        For ``kind="take"``: the key of the *line*.  Every draw then takes the
+        For ``kind="line"`` or ``"take"``: the key of the *line*.  Every draw then takes the
         line-level random effects from it — the sentence × style effect of the
         (new) sentence, for a new speaker that speaker's deviations and sds, and
         the line's part ``1 − r`` of the take covariance (take effects and
@@ -351,8 +361,8 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
         weighted means of their styles' means.
     """
     configure()
-    if kind not in ("mean", "take"):
-        raise ValueError(f"kind must be 'mean' or 'take', got {kind!r}")
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
     w = style_weights(post, style=style, blend=blend)
     intensity = float(intensity)
     if not (0.0 <= intensity <= INTENSITY_MAX):

@@ -265,8 +265,11 @@ def _embedded(m: dict, *, seed: int, st: dict, cmp: dict, key) -> None:
     parts = [prototype_coverage_take(fs, truth, p, test, key=jax.random.fold_in(key, i),
                                      num_draws=st["num_draws"]) for i, (p, test) in enumerate(posts)]
     n = sum(p["n_takes"] for p in parts)
+    groups = ("melody", "rhythm", "energy")
     m["synthetic_prototypes_take"] = {"n_takes": n, **{g: float(sum(p[g] * p["n_takes"] for p in parts) / n)
-                                                       for g in ("melody", "rhythm", "energy")}}
+                                                       for g in groups},
+                                      **{kind: {g: float(sum(p[kind][g] * p["n_takes"] for p in parts) / n)
+                                                for g in groups} for kind in ("line", "take")}}
     m["synthetic_noise"] = noise_recovery(posts[0][0], NOISE)
 
 

@@ -121,9 +121,10 @@ def svi_nuts_agreement(p_svi, d_svi: dict, p_nuts, d_nuts: dict, td, *, key) -> 
 def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], *, key, num_draws: int = 200) -> dict:
     """Share of the embedded corpus's known prototype deltas inside the take model's 90 % intervals.
 
-    For every test expressive take, the draws of the contour mean minus the
-    neutral input (mean kind: no take effects) against the noise-free prototype
-    (style − neutral) of that take.
+    For every test expressive take, the draws minus the neutral input against the noise-free prototype
+    (style − neutral) of that take: of the contour mean (``kind="mean"``: no sentence or take effects; the
+    groups' keys), of the expected take of the line (``"line"``: a fresh sentence × style effect, the
+    interval a prototype of a new sentence belongs in; ``line``) and of a whole new take (``take``).
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
@@ -131,7 +132,8 @@ def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], 
     keys = {"melody": ("f0_delta_st_prototype", slice(0, 3)), "rhythm": ("deltaC_prototype", slice(3, 4)),
             "energy": ("energy_delta_db_prototype", slice(4, 5))}
     ref = neutral_reference(fs)
-    inside = {g: [] for g in keys}
+    kinds = ("mean", "line", "take")
+    inside = {kind: {g: [] for g in keys} for kind in kinds}
     n_takes = 0
     for i, k in enumerate(test):
         u = fs.utterances[k]
@@ -142,19 +144,23 @@ def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], 
         if pi is None:
             continue
         n_takes += 1
-        m = from_model_scale(predict_take(post, pi[0], actor=u["actor"], style=u["style"],
-                                          key=jax.random.fold_in(key, i), kind="mean", num_draws=num_draws))
         x = from_model_scale(pi[0].x[None])[0]
-        for g, (name, sl) in keys.items():
-            proto = np.asarray(t[name], float).reshape(u["n_syllables"], -1)
-            base = x[:, sl]
-            if g == "melody":          # unvoiced neutral points: the model reads their utterance mean
-                base = np.where(np.isfinite(base), base, np.nanmean(base))
-            d = m[:, :, sl] - base[None]
-            lo, hi = np.quantile(d, [0.05, 0.95], axis=0)
-            ok = np.isfinite(proto) & np.isfinite(lo)
-            inside[g].append(((proto >= lo) & (proto <= hi))[ok])
-    return {"n_takes": n_takes, **{g: float(np.concatenate(v).mean()) if v else None for g, v in inside.items()}}
+        for j, kind in enumerate(kinds):
+            kk = jax.random.fold_in(key, i) if kind == "mean" else jax.random.fold_in(jax.random.fold_in(key, i), j)
+            m = from_model_scale(predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=kk, kind=kind,
+                                              num_draws=num_draws))
+            for g, (name, sl) in keys.items():
+                proto = np.asarray(t[name], float).reshape(u["n_syllables"], -1)
+                base = x[:, sl]
+                if g == "melody":          # unvoiced neutral points: the model reads their utterance mean
+                    base = np.where(np.isfinite(base), base, np.nanmean(base))
+                d = m[:, :, sl] - base[None]
+                lo, hi = np.quantile(d, [0.05, 0.95], axis=0)
+                ok = np.isfinite(proto) & np.isfinite(lo)
+                inside[kind][g].append(((proto >= lo) & (proto <= hi))[ok])
+    share = {kind: {g: float(np.concatenate(v).mean()) if v else None for g, v in inside[kind].items()}
+             for kind in kinds}
+    return {"n_takes": n_takes, **share["mean"], "line": share["line"], "take": share["take"]}
 
 
 def noise_recovery(post, noise: dict) -> dict:
@@ -263,10 +269,17 @@ def _predictive_lines(n: dict) -> list[str]:
 
 def prototype_markdown(p: dict, noise: dict) -> list[str]:
     L = ["### Embedded corpus: known truth", "",
-         f"Known prototypes (style − neutral, noise-free) inside the take model's 90 % intervals of the contour "
-         f"mean minus the neutral input, on {p['n_takes']} held-out takes: melody {_fmt(p['melody'], 2)}, rhythm "
-         f"{_fmt(p['rhythm'], 2)}, energy {_fmt(p['energy'], 2)}.", "",
-         "Take-noise scales (posterior median over actors and styles; 5 / 50 / 95 % over draws) beside the noise "
+         f"Known prototypes (style − neutral, noise-free) inside the take model's 90 % intervals (minus the neutral "
+         f"input), on {p['n_takes']} held-out takes:", "",
+         "| interval | melody | rhythm | energy |", "|---|---|---|---|"]
+    for what, q in (("contour mean (no sentence or take effects)", p),
+                    ("expected take of the line (a fresh sentence × style effect): the target's", p.get("line")),
+                    ("whole new take", p.get("take"))):
+        if q:
+            L.append(f"| {what} | {_fmt(q['melody'], 2)} | {_fmt(q['rhythm'], 2)} | {_fmt(q['energy'], 2)} |")
+    L += ["", "A prototype of a held-out sentence is what that sentence's takes average to; a new sentence's "
+              "own part of it is the sentence × style effect, so the line's interval is the one it belongs in.", "",
+          "Take-noise scales (posterior median over actors and styles; 5 / 50 / 95 % over draws) beside the noise "
          "the generator added:", "", "| sd | posterior 5 % | 50 % | 95 % | added by the generator |", "|---|---|---|---|---|"]
     for name, q in noise["posterior_5_50_95"].items():
         t = noise["truth"].get(name)

@@ -168,20 +168,28 @@ def _embedded_md(e: dict) -> list[str]:
     L = ["## 4. Known voice-quality prototypes (embedded corpus, `synthetic-vq`)", "",
          f"Each style has a known spectral tilt (dB/octave about 1 kHz, × an actor factor, plus a take offset of "
          f"sd {fmt(e['tilt_take_sd'], 2)}) filtered into its takes.  The voice-quality take model is fitted on the "
-         f"takes of {e['n_train_sentences']} sentences; on the {e['n_takes']} held-out expressive takes (sentences "
-         f"{', '.join(e['held_out_sentences'])}), the known prototype delta of each nucleus (its alpha ratio with the "
-         "style's noise-free tilt, minus the neutral take's) lies inside the 90 % interval of the model's contour "
-         f"mean (minus the neutral value) for **{fmt(e['coverage90'], 2)}** of {e['n_nuclei']} nuclei "
-         f"(50 % interval: {fmt(e['coverage50'], 2)})"
-         + (f"; inside the 90 % predictive interval of a whole new take (take offset and residual drawn) for "
-            f"**{fmt(e['coverage90_take'], 2)}** (50 %: {fmt(e['coverage50_take'], 2)})" if "coverage90_take" in e
-            else "") + ".", "",
-         "| style | tilt (dB/oct) | prototype Δ alpha (dB) | of which the tilt | model Δ alpha, posterior mean [90 %] |",
-         "|---|---|---|---|---|"]
+         f"takes of {e['n_train_sentences']} sentences.  On the {e['n_takes']} held-out expressive takes (sentences "
+         f"{', '.join(e['held_out_sentences'])}, {e['n_nuclei']} nuclei), the share of the known prototype deltas "
+         "(each nucleus's alpha ratio with the style's noise-free tilt, minus the neutral take's) inside the model's "
+         "intervals (minus the neutral value):", "",
+         "| interval | 50 % | 90 % |", "|---|---|---|"]
+    for kind, what in (("", "contour mean (no sentence or take effects)"),
+                       ("_line", "expected take of the line (a fresh sentence × style effect): **the target's**"),
+                       ("_take", "whole new take (also take offset and residual)")):
+        if f"coverage90{kind}" in e:
+            L.append(f"| {what} | {fmt(e[f'coverage50{kind}'], 2)} | {fmt(e[f'coverage90{kind}'], 2)} |")
+    L += ["", "A noise-free prototype of a *new* sentence is what that sentence's takes average to: the same tilt "
+              "moves the alpha ratio of different sentences' vowels by different amounts (the mean prototype delta of "
+              "a style differs between the training and the held-out sentences), which the sentence × style effect "
+              "models, so the line's interval is the one it should fall in.", "",
+          "| style | tilt (dB/oct) | prototype Δ alpha (dB) | of which the tilt | model Δ alpha, posterior mean "
+          "[90 %, contour mean] | [90 %, line] |", "|---|---|---|---|---|---|"]
     for s, r in e["styles"].items():
+        line = r.get("line_delta_90")
         L.append(f"| {s} | {fmt(r['tilt_db_per_oct'], 2)} | {fmt(r['prototype_delta'], 2)} | "
                  f"{fmt(r['tilt_part'], 2)} | {fmt(r['model_delta'], 2)} [{fmt(r['model_delta_90'][0], 2)}, "
-                 f"{fmt(r['model_delta_90'][1], 2)}] |")
+                 f"{fmt(r['model_delta_90'][1], 2)}] | "
+                 + (f"[{fmt(line[0], 2)}, {fmt(line[1], 2)}]" if line else "–") + " |")
     L += ["", "*prototype Δ alpha*: alpha ratio of the take with its noise-free tilt minus the neutral take's (it "
               "includes what PSOLA's new f0 and timing do to the spectrum); *of which the tilt*: with minus without "
               "the tilt; means over the held-out nuclei of the style.", ""]
