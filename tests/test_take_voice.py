@@ -325,7 +325,8 @@ def test_prototype_coverage_reports_the_mean_line_and_take_intervals(vfs):
     for p in (50, 90):
         assert c[f"coverage{p}"] <= c[f"coverage{p}_line"] + 0.05 <= c[f"coverage{p}_take"] + 0.1
     assert c["coverage90_take"] > 0.8
-    for r in c["styles"].values():
+    for s, r in c["styles"].items():
+        assert np.isnan(r["prototype_delta_train"])         # the truth here holds held-out takes only
         lo, hi = r["model_delta_90"]
         llo, lhi = r["line_delta_90"]
         assert llo <= lo + 0.05 and lhi >= hi - 0.05

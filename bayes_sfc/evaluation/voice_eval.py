@@ -155,16 +155,19 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
     ref = neutral_reference(fs)
     hits = {kind: {0.5: [], 0.9: []} for kind in ("mean", "line", "take")}
     per_style: dict = {}
+    train_proto: dict = {}
     n_takes = 0
     for k, u in enumerate(fs.utterances):
         t = truth["takes"].get(u["id"], {}).get("voice")
         pi = paired_input(fs, k, ref, VOICE)
-        if (u["sentence"] not in test_sentences or u["style"] == fs.neutral_style or t is None or pi is None
-                or u["style"] not in post.styles):
+        if u["style"] == fs.neutral_style or t is None or pi is None or u["style"] not in post.styles:
             continue
-        n_takes += 1
         x = pi[0].x[:, 0]
         proto = np.asarray(t["alpha_ratio_db_prototype"], float) - x
+        if u["sentence"] not in test_sentences:       # the training sentences' prototype deltas, for comparison
+            train_proto.setdefault(u["style"], []).append(proto[np.isfinite(proto)])
+            continue
+        n_takes += 1
         tilt_part = np.asarray(t["alpha_ratio_db_prototype"], float) - np.asarray(t["alpha_ratio_db_untilted"], float)
         d = {kind: predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=jax.random.fold_in(
             jax.random.PRNGKey(seed + j), k), kind=kind, num_draws=num_draws)[:, :, 0] - x[None]
@@ -181,6 +184,9 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
         r["line"].append(d["line"][:, ok])
         r["tilts"].append(float(t["tilt_db_per_oct_prototype"]))
     styles = _style_summary(per_style)
+    for st, r in styles.items():
+        r["prototype_delta_train"] = (float(np.mean(np.concatenate(train_proto[st]))) if st in train_proto
+                                      else float("nan"))
     cov = {f"coverage{int(100 * p)}{'' if kind == 'mean' else '_' + kind}": _share(v)
            for kind, h in hits.items() for p, v in h.items()}
     return {"n_takes": n_takes, "n_nuclei": int(sum(len(v) for v in hits["mean"][0.9])),

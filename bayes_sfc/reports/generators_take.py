@@ -184,6 +184,17 @@ def noise_recovery(post, noise: dict) -> dict:
                     "the noise the generator added, before PSOLA and re-measurement add their own"}
 
 
+#: the order of the markdown's rows: a section kept from the report's JSON (``--only``) comes back with its keys
+#: sorted (io.json_text), a section just built in the order it was made
+ROW_ORDER = ("melody", "rhythm", "energy", "take", "previous", "f0_mean", "f0_sd", "energy_mean", "energy_sd",
+             "f0_jump_rms", "duration_s", "rate_syl_per_s")
+
+
+def in_order(d: dict) -> list:
+    """``d``'s items in :data:`ROW_ORDER` (keys it lacks last, in their own order)."""
+    return sorted(d.items(), key=lambda kv: ROW_ORDER.index(kv[0]) if kv[0] in ROW_ORDER else len(ROW_ORDER))
+
+
 def comparison_markdown(r: dict, title: str) -> list[str]:
     sc = r["scores"]
     names = [(k, lbl) for k, lbl in PREDICTORS if any(f"rmse_{k}" in v for v in sc.values())]
@@ -192,7 +203,7 @@ def comparison_markdown(r: dict, title: str) -> list[str]:
          "the last column is the take model's ratio to the best of the simple anchors and the regularised baseline:", "",
          "| group | n | " + " | ".join(lbl for _, lbl in names) + " | take / best anchor |",
          "|---|---|" + "---|" * len(names) + "---|"]
-    for g, v in sc.items():
+    for g, v in in_order(sc):
         # a report read back from its JSON has null where NaN was written (io.json_text)
         anchors = [_num(v.get(f"rmse_{k}")) for k in ("constant", "neutral_shift", "baseline_wd1e-2")]
         best = min((x for x in anchors if np.isfinite(x)), default=float("nan"))
@@ -202,7 +213,7 @@ def comparison_markdown(r: dict, title: str) -> list[str]:
           "coverage of syllable values and of utterance means:", "",
           "| group | model | CRPS | energy score | cov50 | cov90 | utterance cov50 | utterance cov90 |",
           "|---|---|---|---|---|---|---|---|"]
-    for g, v in sc.items():
+    for g, v in in_order(sc):
         for m in ("previous", "take"):
             if f"crps_{m}" in v:
                 L.append(f"| {g} | {m} | {_fmt(v[f'crps_{m}'])} | {_fmt(v[f'energy_score_{m}'])} | "
@@ -220,8 +231,8 @@ def ppc_markdown(r: dict) -> list[str]:
     L = ["Posterior predictive checks on the held-out takes (mean of the real statistic, mean of the model's "
          "predictive takes, ratio, share of takes whose real value is inside the model's 90 % predictive interval):", "",
          "| statistic | model | real | model | ratio | inside 90 % |", "|---|---|---|---|---|---|"]
-    for m, p in r["ppc"].items():
-        for s, v in p.items():
+    for m, p in in_order(r["ppc"]):
+        for s, v in in_order(p):
             if s == "diversity":
                 continue
             L.append(f"| {s} | {m} | {_fmt(v['real'])} | {_fmt(v['model'])} | {_fmt(v['ratio'], 2)} | "
@@ -229,7 +240,7 @@ def ppc_markdown(r: dict) -> list[str]:
     L += ["", "Diversity of 5 variants (mean pairwise RMS) against the spread of real repeated takes of the training "
           "sentences (the take model's variants are repeated takes of one line: they share its line-level part, "
           "`models/take_repeats.py`; the previous model's are independent draws):", "", "| group | model | variants | real repeated takes | ratio |", "|---|---|---|---|---|"]
-    for m, p in r["ppc"].items():
+    for m, p in in_order(r["ppc"]):
         for g in ("melody", "rhythm", "energy"):
             d = p["diversity"][g]
             L.append(f"| {g} | {m} | {_fmt(d['model'])} | {_fmt(d['real_repeated_takes'])} | {_fmt(d['ratio'], 2)} |")

@@ -179,14 +179,15 @@ def _embedded_md(e: dict) -> list[str]:
         if f"coverage90{kind}" in e:
             L.append(f"| {what} | {fmt(e[f'coverage50{kind}'], 2)} | {fmt(e[f'coverage90{kind}'], 2)} |")
     L += ["", "A noise-free prototype of a *new* sentence is what that sentence's takes average to: the same tilt "
-              "moves the alpha ratio of different sentences' vowels by different amounts (the mean prototype delta of "
-              "a style differs between the training and the held-out sentences), which the sentence × style effect "
-              "models, so the line's interval is the one it should fall in.", "",
-          "| style | tilt (dB/oct) | prototype Δ alpha (dB) | of which the tilt | model Δ alpha, posterior mean "
-          "[90 %, contour mean] | [90 %, line] |", "|---|---|---|---|---|---|"]
+              "moves the alpha ratio of different sentences' vowels by different amounts (compare a style's mean "
+              "prototype delta on the training and on the held-out sentences below), which the sentence × style "
+              "effect models, so the line's interval is the one it should fall in.", "",
+          "| style | tilt (dB/oct) | prototype Δ alpha, training sentences (dB) | held-out sentences | of which the tilt "
+          "| model Δ alpha, posterior mean [90 %, contour mean] | [90 %, line] |", "|---|---|---|---|---|---|---|"]
     for s, r in e["styles"].items():
         line = r.get("line_delta_90")
-        L.append(f"| {s} | {fmt(r['tilt_db_per_oct'], 2)} | {fmt(r['prototype_delta'], 2)} | "
+        L.append(f"| {s} | {fmt(r['tilt_db_per_oct'], 2)} | {fmt(r.get('prototype_delta_train'), 2)} | "
+                 f"{fmt(r['prototype_delta'], 2)} | "
                  f"{fmt(r['tilt_part'], 2)} | {fmt(r['model_delta'], 2)} [{fmt(r['model_delta_90'][0], 2)}, "
                  f"{fmt(r['model_delta_90'][1], 2)}] | "
                  + (f"[{fmt(line[0], 2)}, {fmt(line[1], 2)}]" if line else "–") + " |")
