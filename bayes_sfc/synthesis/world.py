@@ -158,12 +158,39 @@ def _per_frame(values, times, at: np.ndarray, default: float) -> np.ndarray:
     return np.interp(at, tt[o], v[o])
 
 
+def _voice_changes(sp: np.ndarray, ap: np.ndarray, f: np.ndarray, u: np.ndarray, times, *, tilt_db_per_oct=None,
+                   formant_warp=None, aperiodicity_db=None, noise_fraction=None) -> tuple[np.ndarray, np.ndarray]:
+    """The envelope ``sp`` and aperiodicity ``ap`` (frames at original times ``u``, bins at ``f`` Hz) with the
+    voice-quality changes of :func:`world_resynthesise` (module docstring, item 4) applied."""
+    if tilt_db_per_oct is not None:
+        tilt = _per_frame(tilt_db_per_oct, times, u, 0.0)
+        sp = sp * 10.0 ** (tilt[:, None] * np.log2(np.maximum(f, 50.0) / TILT_REF_HZ)[None] / 10.0)
+    if formant_warp is not None:
+        alpha = _per_frame(formant_warp, times, u, 1.0)
+        if np.any(alpha <= 0):
+            raise ValueError("formant warp factors must be positive")
+        logs = np.log(sp)
+        for j in np.flatnonzero(np.abs(alpha - 1.0) > 1e-6):
+            logs[j] = np.interp(f / alpha[j], f, logs[j])
+        sp = np.exp(logs)
+    if aperiodicity_db is not None:
+        d = _per_frame(aperiodicity_db, times, u, 0.0)
+        ap = np.minimum(ap * 10.0 ** (d[:, None] / 20.0), 1.0)
+    if noise_fraction is not None:
+        c = _per_frame(noise_fraction, times, u, 0.0)
+        if np.any((c < 0) | (c >= 1)):
+            raise ValueError("noise fractions must lie in [0, 1)")
+        p = np.clip(ap, 0.0, 1.0) ** 2
+        ap = np.sqrt(p + c[:, None] * (1.0 - p))
+    return sp, ap
+
+
 def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp, tilt_db_per_oct=None,
                        formant_warp=None, aperiodicity_db=None, noise_fraction=None, times=None,
                        f0_floor: float = 60.0,
                        f0_ceil: float = 600.0, f0_method: str = "dio", path=None,
                        analysis: WorldAnalysis | None = None) -> np.ndarray:
-    # over 60 lines: a 38-line docstring (every keyword); the body (~50 lines) is one WORLD analysis-modification-synthesis pass
+    # over 60 lines: a 39-line docstring (every keyword); the body (~35 lines) is one WORLD analysis-modification-synthesis pass
     """WORLD resynthesis of ``y`` with a new f0 contour, the Warp and optional envelope changes.
 
     Parameters
@@ -226,27 +253,8 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
         f0 = np.exp(np.interp(pos, vt, lf[vt]))
     f0 = np.where(voiced, f0, 0.0)
     # per-frame voice-quality changes
-    f = a.freqs
-    if tilt_db_per_oct is not None:
-        tilt = _per_frame(tilt_db_per_oct, times, u, 0.0)
-        sp = sp * 10.0 ** (tilt[:, None] * np.log2(np.maximum(f, 50.0) / TILT_REF_HZ)[None] / 10.0)
-    if formant_warp is not None:
-        alpha = _per_frame(formant_warp, times, u, 1.0)
-        if np.any(alpha <= 0):
-            raise ValueError("formant warp factors must be positive")
-        logs = np.log(sp)
-        for j in np.flatnonzero(np.abs(alpha - 1.0) > 1e-6):
-            logs[j] = np.interp(f / alpha[j], f, logs[j])
-        sp = np.exp(logs)
-    if aperiodicity_db is not None:
-        d = _per_frame(aperiodicity_db, times, u, 0.0)
-        ap = np.minimum(ap * 10.0 ** (d[:, None] / 20.0), 1.0)
-    if noise_fraction is not None:
-        c = _per_frame(noise_fraction, times, u, 0.0)
-        if np.any((c < 0) | (c >= 1)):
-            raise ValueError("noise fractions must lie in [0, 1)")
-        p = np.clip(ap, 0.0, 1.0) ** 2
-        ap = np.sqrt(p + c[:, None] * (1.0 - p))
+    sp, ap = _voice_changes(sp, ap, a.freqs, u, times, tilt_db_per_oct=tilt_db_per_oct, formant_warp=formant_warp,
+                            aperiodicity_db=aperiodicity_db, noise_fraction=noise_fraction)
     ap = np.clip(ap, 1e-6, 1.0)
     out = pw.synthesize(np.ascontiguousarray(f0), np.ascontiguousarray(sp), np.ascontiguousarray(ap), sr,
                         FRAME_PERIOD_MS)
