@@ -229,6 +229,36 @@ def test_line_kind_adds_the_sentence_effect_and_nothing_else(tfs, fitted, n_draw
         predict_take(post, inp, kind="sentence", **kw)
 
 
+def test_prototype_ranks_of_the_take_model_on_known_truth(tfs, fitted):
+    """``prototype_ranks_take``: the simulation's noise-free style deltas (TRUTH on the measured neutral values)
+    of the held-out sentences ranked among the line draws: every value of every group ranked, in 0 … S, and
+    not piled up at the extremes (the truth is what the model was fitted to recover)."""
+    import jax
+
+    from bayes_sfc.evaluation.sbc import prototype_ranks_take
+
+    post, _, _ = fitted
+    ref = neutral_reference(tfs)
+    test = [k for k, u in enumerate(tfs.utterances) if u["sentence"] in ("s8", "s9") and u["style"] != "neutral"]
+    takes = {}
+    for k in test:
+        u = tfs.utterances[k]
+        j = ref[(u["actor"], u["sentence"])]
+        sl = tfs.utterance_slice(j)
+        x, Cn = np.where(tfs.arrays["f0_mask"][sl], tfs.arrays["f0"][sl], np.nan), tfs.arrays["C"][sl]
+        off, gain, c_off, e_off = TRUTH[u["style"]]
+        dev = np.where(np.isfinite(x), x - np.nanmean(x), 0.0)
+        takes[u["id"]] = {"f0_delta_st_prototype": (dev * gain + off).tolist(),
+                          "deltaC_prototype": (np.expm1(np.log1p(Cn) + c_off) - Cn).tolist(),
+                          "energy_delta_db_prototype": np.full(len(Cn), e_off).tolist()}
+    r = prototype_ranks_take(tfs, {"takes": takes}, post, test, key=jax.random.PRNGKey(5), num_draws=49)
+    assert r["n_takes"] == len(test) and r["kind"] == "line"
+    for g, n_out in (("melody", 3), ("rhythm", 1), ("energy", 1)):
+        assert r[g]["n_values"] > 0.8 * n_out * sum(tfs.utterances[k]["n_syllables"] for k in test)
+        assert sum(r[g]["all"]["counts"]) == r[g]["n_values"]
+        assert r[g]["all"]["fraction_extreme"] < 0.5, (g, r[g]["all"])
+
+
 def test_unknown_style_is_typed(fitted):
     from bayes_sfc.errors import UnknownStyleError
 

@@ -20,7 +20,7 @@ from ..models.posterior import predict_mean_std
 from ..seeds import subkeys
 from .calibration import ranks_of_truth, uniformity_test
 
-__all__ = ["PROTOTYPE_KEYS", "prototype_ranks"]
+__all__ = ["PROTOTYPE_KEYS", "prototype_ranks", "prototype_draws_take", "prototype_ranks_take"]
 
 #: feature group -> key of the prototype in prototypes.json
 PROTOTYPE_KEYS = {"melody": "f0_delta_st_prototype", "rhythm": "deltaC_prototype",
@@ -75,6 +75,77 @@ def prototype_ranks(post, truth: dict, *, key, num_draws: int = 199, seen_length
             d = delta[:, :, g, :proto.shape[1]]
             ranks[spec.name][where].append(ranks_of_truth(d, proto, key=jax.random.fold_in(kk["ties"], seed)))
     out = {"num_draws": num_draws, "n_contours": len(done)}
+    for g, r in ranks.items():
+        allr = np.concatenate(r["seen"] + r["unseen"]) if r["seen"] or r["unseen"] else np.zeros(0, int)
+        out[g] = {"all": uniformity_test(allr, num_draws) if allr.size else None,
+                  **{w: (uniformity_test(np.concatenate(x), num_draws) if x else None) for w, x in r.items()},
+                  "n_values": int(allr.size)}
+    return out
+
+
+def prototype_draws_take(fs, truth: dict, post, test, *, key, kinds=("line",), num_draws: int = 200):
+    """For every held-out expressive take ``k`` of ``test`` with a known prototype (embedded corpus), the take
+    model's draws minus the neutral input, beside the prototype (style − neutral, noise-free).
+
+    Yields ``(i, k, kind, group, d, proto)``: ``d`` (S, n, Dg) draws of ``kind``
+    (:func:`~bayes_sfc.models.take_posterior.predict_take`: ``"mean"``, ``"line"`` or ``"take"``) minus the
+    neutral values (f0 st, C, energy dB; an unvoiced neutral f0 point is read as its utterance mean, as the
+    model does), ``proto`` (n, Dg).  Take ``i`` (its place in ``test``) uses ``fold_in(key, i)`` for the mean
+    and ``fold_in(fold_in(key, i), j)`` for the ``j``-th kind of ``("mean", "line", "take")`` otherwise.
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    from ..models.take_data import from_model_scale, neutral_reference, paired_input
+    from ..models.take_posterior import KINDS, predict_take
+
+    ref = neutral_reference(fs)
+    for i, k in enumerate(test):
+        u = fs.utterances[k]
+        t = truth["takes"].get(u["id"])
+        if t is None or PROTOTYPE_KEYS["rhythm"] not in t or u["style"] not in post.styles:
+            continue
+        pi = paired_input(fs, k, ref)
+        if pi is None:
+            continue
+        x = from_model_scale(pi[0].x[None])[0]
+        for kind in kinds:
+            kk = jax.random.fold_in(key, i)
+            if kind != "mean":
+                kk = jax.random.fold_in(kk, KINDS.index(kind))
+            m = from_model_scale(predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=kk, kind=kind,
+                                              num_draws=num_draws))
+            for name, d0, Dg in post.layout.groups:
+                proto = np.asarray(t[PROTOTYPE_KEYS[name]], float).reshape(u["n_syllables"], -1)
+                base = x[:, d0:d0 + Dg]
+                if name == "melody":          # unvoiced neutral points: the model reads their utterance mean
+                    base = np.where(np.isfinite(base), base, np.nanmean(base))
+                yield i, k, kind, name, m[:, :, d0:d0 + Dg] - base[None], proto
+
+
+def prototype_ranks_take(fs, truth: dict, post, test, *, key, num_draws: int = 199, seen_lengths=None) -> dict:
+    """Rank statistics of the embedded corpus's known prototypes among the take model's draws of the expected
+    take of each held-out line (``kind="line"``, :func:`prototype_draws_take`), per feature group.
+
+    The take-model counterpart of :func:`prototype_ranks`: a prototype of a held-out sentence is what that
+    sentence's takes average to, so with a calibrated posterior its rank among the line's draws is uniform.
+    ``key`` is split into ``draws`` and ``ties``; ranks are split by whether the sentence length was seen in
+    training (``seen_lengths``), as there.
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    kk = subkeys(key, ("draws", "ties"))
+    ranks = {name: {"seen": [], "unseen": []} for name, _, _ in post.layout.groups}
+    takes = set()
+    for i, k, _, name, d, proto in prototype_draws_take(fs, truth, post, test, key=kk["draws"], num_draws=num_draws):
+        ok = np.isfinite(proto) & np.all(np.isfinite(d), axis=0)
+        n = fs.utterances[k]["n_syllables"]
+        where = "seen" if seen_lengths is None or n in seen_lengths else "unseen"
+        ranks[name][where].append(ranks_of_truth(d[:, ok], proto[ok], key=jax.random.fold_in(
+            jax.random.fold_in(kk["ties"], i), len(ranks[name][where]))))
+        takes.add(k)
+    out = {"num_draws": num_draws, "n_takes": len(takes), "kind": "line"}
     for g, r in ranks.items():
         allr = np.concatenate(r["seen"] + r["unseen"]) if r["seen"] or r["unseen"] else np.zeros(0, int)
         out[g] = {"all": uniformity_test(allr, num_draws) if allr.size else None,

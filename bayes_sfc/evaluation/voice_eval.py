@@ -173,10 +173,7 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
             jax.random.PRNGKey(seed + j), k), kind=kind, num_draws=num_draws)[:, :, 0] - x[None]
             for j, kind in ((1, "mean"), (3, "line"), (2, "take"))}
         ok = np.isfinite(proto) & np.all([np.isfinite(v).all(0) for v in d.values()], axis=0)
-        for kind, v in d.items():
-            for p, lo, hi in ((0.5, 0.25, 0.75), (0.9, 0.05, 0.95)):
-                a, b = np.quantile(v[:, ok], [lo, hi], axis=0)
-                hits[kind][p].append((proto[ok] >= a) & (proto[ok] <= b))
+        _add_hits(hits, d, proto, ok)
         r = per_style.setdefault(u["style"], {"proto": [], "tilt": [], "model": [], "line": [], "tilts": []})
         r["proto"].append(proto[ok])
         r["tilt"].append(tilt_part[ok])
@@ -193,6 +190,14 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
             "n_train_sentences": len({fs.utterances[k]["sentence"] for k in train}), **cov,
             "tilt_take_sd": float(truth.get("voice_quality", {}).get("tilt_take_sd", float("nan"))),
             "styles": styles}
+
+
+def _add_hits(hits: dict, draws: dict, proto: np.ndarray, ok: np.ndarray) -> None:
+    """Append, per kind of draws and interval (50 %, 90 %), whether each prototype value ``proto[ok]`` lies inside."""
+    for kind, v in draws.items():
+        for p, lo, hi in ((0.5, 0.25, 0.75), (0.9, 0.05, 0.95)):
+            a, b = np.quantile(v[:, ok], [lo, hi], axis=0)
+            hits[kind][p].append((proto[ok] >= a) & (proto[ok] <= b))
 
 
 def _share(hits: list) -> float:

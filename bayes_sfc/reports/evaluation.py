@@ -17,7 +17,7 @@ import numpy as np
 from ..evaluation.evaluate import run_heldout, summarise
 from ..evaluation.figures import figures
 from ..evaluation.heldout import sentence_folds
-from ..evaluation.sbc import prototype_ranks
+from ..evaluation.sbc import prototype_ranks, prototype_ranks_take
 from ..evaluation.tables import fmt, markdown_section
 from ..features.extract import extract_features
 from ..inference.take_fit import TAKE_STEPS
@@ -108,8 +108,14 @@ def embedded_evaluation(corpus, fs, truth: dict, *, st: dict, seed: int, progres
     m = summarise([run], seed=report_seed(seed, "bootstrap"))
     m["fit"] = info
     seen = {fs.utterances[k]["n_syllables"] for k in train}
-    m["sbc"] = prototype_ranks(model.generators, truth, key=subkeys(seed, REPORT_STREAMS)["sbc"],
-                               num_draws=st["sbc_draws"], seen_lengths=seen)
+    key = subkeys(seed, REPORT_STREAMS)["sbc"]
+    if model.take is not None:     # the model that converts: ranks among its line draws of the held-out takes
+        held = [k for k, u in enumerate(fs.utterances) if u["sentence"] in set(test) | set(EXTRAPOLATION_SENTENCES)
+                and u["style"] != fs.neutral_style]
+        m["sbc"] = prototype_ranks_take(fs, truth, model.take, held, key=key, num_draws=st["sbc_draws"],
+                                        seen_lengths=seen)
+    else:
+        m["sbc"] = prototype_ranks(model.generators, truth, key=key, num_draws=st["sbc_draws"], seen_lengths=seen)
     m["sbc"]["lengths_seen"] = sorted(seen)
     return m
 
@@ -170,8 +176,13 @@ def markdown(m: dict, figs: dict) -> str:
           f"{', '.join(s['fit']['test_sentences'])} (held out) and the extrapolation sentences "
           f"{', '.join(s['fit']['extrapolation_sentences'])} (held out, longer than any training sentence).", ""]
     L += markdown_section(s, figures=figs.get("embedded"), level=3)
+    b = s["sbc"]
+    what = (f"the take model's {b['num_draws']} draws of the expected take of each held-out line (a fresh "
+            f"sentence × style effect, no take noise; minus the neutral input), {b['n_takes']} held-out takes"
+            if "n_takes" in b else
+            f"{b['num_draws']} paired posterior draws of the ramps-only generators, {b['n_contours']} (actor, style, "
+            "length) contours")
     L += ["### Simulation-based calibration (prototype ranks)", "",
-          f"Rank of each known prototype value (style − neutral) among {s['sbc']['num_draws']} paired posterior "
-          f"draws, {s['sbc']['n_contours']} (actor, style, length) contours; lengths seen in training: "
-          f"{s['sbc']['lengths_seen']}.", ""] + _sbc_md(s["sbc"]) + [""]
+          f"Rank of each known prototype value (style − neutral) among {what}; lengths seen in training: "
+          f"{b['lengths_seen']}.", ""] + _sbc_md(b) + [""]
     return "\n".join(L) + "\n"

@@ -18,11 +18,11 @@ import time
 
 import numpy as np
 
+from ..evaluation.sbc import prototype_draws_take
 from ..features.featureset import FeatureSet
 from ..inference.take_fit import fit_take, predictive_draws
 from ..models.take import SD_NAMES, TakeConfig, derived, residual_sd_factor
-from ..models.take_data import build_take_data, from_model_scale, neutral_reference, paired_input
-from ..models.take_posterior import predict_take
+from ..models.take_data import build_take_data
 
 __all__ = ["nuts_vs_svi", "svi_nuts_agreement", "interval_agreement", "NUTS_CONFIG", "NUTS_OPTIONS", "prototype_coverage_take", "noise_recovery", "comparison_markdown", "ppc_markdown",
            "nuts_markdown", "prototype_markdown"]
@@ -122,45 +122,23 @@ def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], 
     """Share of the embedded corpus's known prototype deltas inside the take model's 90 % intervals.
 
     For every test expressive take, the draws minus the neutral input against the noise-free prototype
-    (style − neutral) of that take: of the contour mean (``kind="mean"``: no sentence or take effects; the
-    groups' keys), of the expected take of the line (``"line"``: a fresh sentence × style effect, the
-    interval a prototype of a new sentence belongs in; ``line``) and of a whole new take (``take``).
+    (style − neutral) of that take (:func:`~bayes_sfc.evaluation.sbc.prototype_draws_take`): of the contour
+    mean (``kind="mean"``: no sentence or take effects; the groups' keys), of the expected take of the line
+    (``"line"``: a fresh sentence × style effect, the interval a prototype of a new sentence belongs in;
+    ``line``) and of a whole new take (``take``).
     """
-    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
-    import jax
-
-    keys = {"melody": ("f0_delta_st_prototype", slice(0, 3)), "rhythm": ("deltaC_prototype", slice(3, 4)),
-            "energy": ("energy_delta_db_prototype", slice(4, 5))}
-    ref = neutral_reference(fs)
     kinds = ("mean", "line", "take")
-    inside = {kind: {g: [] for g in keys} for kind in kinds}
-    n_takes = 0
-    for i, k in enumerate(test):
-        u = fs.utterances[k]
-        t = truth["takes"].get(u["id"])
-        if t is None or "deltaC_prototype" not in t or u["style"] not in post.styles:
-            continue
-        pi = paired_input(fs, k, ref)
-        if pi is None:
-            continue
-        n_takes += 1
-        x = from_model_scale(pi[0].x[None])[0]
-        for j, kind in enumerate(kinds):
-            kk = jax.random.fold_in(key, i) if kind == "mean" else jax.random.fold_in(jax.random.fold_in(key, i), j)
-            m = from_model_scale(predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=kk, kind=kind,
-                                              num_draws=num_draws))
-            for g, (name, sl) in keys.items():
-                proto = np.asarray(t[name], float).reshape(u["n_syllables"], -1)
-                base = x[:, sl]
-                if g == "melody":          # unvoiced neutral points: the model reads their utterance mean
-                    base = np.where(np.isfinite(base), base, np.nanmean(base))
-                d = m[:, :, sl] - base[None]
-                lo, hi = np.quantile(d, [0.05, 0.95], axis=0)
-                ok = np.isfinite(proto) & np.isfinite(lo)
-                inside[kind][g].append(((proto >= lo) & (proto <= hi))[ok])
+    inside = {kind: {name: [] for name, _, _ in post.layout.groups} for kind in kinds}
+    takes = set()
+    for _, k, kind, name, d, proto in prototype_draws_take(fs, truth, post, test, key=key, kinds=kinds,
+                                                           num_draws=num_draws):
+        lo, hi = np.quantile(d, [0.05, 0.95], axis=0)
+        ok = np.isfinite(proto) & np.isfinite(lo)
+        inside[kind][name].append(((proto >= lo) & (proto <= hi))[ok])
+        takes.add(k)
     share = {kind: {g: float(np.concatenate(v).mean()) if v else None for g, v in inside[kind].items()}
              for kind in kinds}
-    return {"n_takes": n_takes, **share["mean"], "line": share["line"], "take": share["take"]}
+    return {"n_takes": len(takes), **share["mean"], "line": share["line"], "take": share["take"]}
 
 
 def noise_recovery(post, noise: dict) -> dict:
