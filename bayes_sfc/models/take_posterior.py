@@ -308,7 +308,7 @@ INTENSITY_MAX = 1.5
 def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, style: str | None, key,
                  kind: str = "mean", draw_indices=None, num_draws: int | None = None, intensity: float = 1.0,
                  blend=None, line_key=None) -> np.ndarray:
-    # over 60 lines: a 51-line docstring (every keyword and the units); the body (~33 lines) is checks, the draw plan, and the prediction (_predict_deviations)
+    # over 60 lines: a 51-line docstring (every keyword and the units); the body (~20 lines) is checks, the draw plan (_draw_plan), and the prediction (_predict_deviations)
     """Draws (S', n, D) of an expressive take of ``style`` from the neutral input ``inp``.
 
     Parameters
@@ -370,18 +370,7 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
     s = int(np.argmax(w))          # the style of the bucket (unused by the prediction: `w` picks θ and sds)
     known = actor is not None and actor in post.actors
     a = post.actors.index(actor) if known else 0
-    S_all = post.num_draws
-    if draw_indices is not None:
-        n_keys, pick = len(draw_indices), None
-    else:
-        n_keys, pick = (S_all, None) if num_draws is None else (int(num_draws), int(num_draws))
-    picked, keys = _plan_fn(S_all, pick, n_keys)(key)
-    if draw_indices is not None:
-        idx = np.asarray(draw_indices, int)
-    elif num_draws is None:
-        idx = np.arange(S_all)
-    else:
-        idx = np.asarray(picked)
+    idx, keys = _draw_plan(post.num_draws, key, draw_indices, num_draws)
     n = inp.x.shape[0]
     n_pad = _pad(n)
     xs = inp.x / post.scale
@@ -390,6 +379,19 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
                               line_key=line_key, n_pad=n_pad)[:, :n]               # (S', n, D), model units
     # back to raw units: y = x̄ + xc + deviation, where x̄ is the neutral mean of each group
     return (_neutral_base(xs, post.layout.groups)[None] + dev) * post.scale
+
+
+def _draw_plan(S_all: int, key, draw_indices, num_draws) -> tuple[np.ndarray, object]:
+    """The posterior draws :func:`predict_take` uses (the given ones, all, or ``num_draws`` picked with ``key``)
+    and one key per draw (:func:`_plan_fn`)."""
+    if draw_indices is not None:
+        n_keys, pick = len(draw_indices), None
+    else:
+        n_keys, pick = (S_all, None) if num_draws is None else (int(num_draws), int(num_draws))
+    picked, keys = _plan_fn(S_all, pick, n_keys)(key)
+    if draw_indices is not None:
+        return np.asarray(draw_indices, int), keys
+    return (np.arange(S_all) if num_draws is None else np.asarray(picked)), keys
 
 
 def _predict_deviations(post: TakePosterior, idx, bk: dict, *, known: bool, kind: str, keys, w, intensity: float,
