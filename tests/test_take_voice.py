@@ -15,14 +15,14 @@ from test_take_model import take_featureset  # noqa: E402
 
 from bayes_sfc.errors import InputError  # noqa: E402
 from bayes_sfc.features.featureset import FeatureSet  # noqa: E402
-from bayes_sfc.features.voice_quality import VQ_NAMES  # noqa: E402
+from bayes_sfc.features.voice_quality import ENVELOPE_NAMES, VQ_NAMES  # noqa: E402
 from bayes_sfc.models.take import ACOUSTIC, VOICE, TakeConfig, layout_of  # noqa: E402
 from bayes_sfc.models.take_data import (build_take_data, has_voice_quality, neutral_reference,  # noqa: E402
                                         paired_input, voice_values)
 
 #: known style shifts of the simulation: style -> (alpha ratio dB, HNR dB, formant mean st)
-VQ_TRUTH = {"happy": (-6.0, 2.0, 1.5), "sad": (3.0, -1.5, -0.5)}
-VQ_NOISE = (1.0, 1.0, 0.3)
+VQ_TRUTH = {"happy": (-6.0, 2.0, 1.5, -1.0, 0.5, 0.3), "sad": (3.0, -1.5, -0.5, 1.0, -0.5, 0.0)}
+VQ_NOISE = (1.0, 1.0, 0.3, 0.5, 0.5, 0.5)
 
 
 def _with_voice_quality(fs: FeatureSet, *, seed: int = 1) -> FeatureSet:
@@ -39,9 +39,9 @@ def _with_voice_quality(fs: FeatureSet, *, seed: int = 1) -> FeatureSet:
         key = (u["actor"], u["sentence"])
         if key not in base:
             base[key] = (12.0 + 3.0 * rng.standard_normal(n), 10.0 + 2.0 * rng.standard_normal(n),
-                         -3.0 + 1.0 * rng.standard_normal(n))
-        a0, h0, f0 = base[key]
-        da, dh, dfm = VQ_TRUTH.get(u["style"], (0.0, 0.0, 0.0))
+                         -3.0 + 1.0 * rng.standard_normal(n), 2.0 * rng.standard_normal((n, 3)))
+        a0, h0, f0, e0 = base[key]
+        da, dh, dfm, *de = VQ_TRUTH.get(u["style"], (0.0,) * 6)
         rows = np.full((n, len(VQ_NAMES)), np.nan)
         rows[:, ix["alpha_ratio_db"]] = a0 + da + VQ_NOISE[0] * rng.standard_normal(n)
         rows[:, ix["hnr_db"]] = h0 + dh + VQ_NOISE[1] * rng.standard_normal(n)
@@ -49,6 +49,7 @@ def _with_voice_quality(fs: FeatureSet, *, seed: int = 1) -> FeatureSet:
         f = 1000.0 * 2.0 ** ((f0 + dfm + VQ_NOISE[2] * rng.standard_normal(n)) / 12.0)
         rows[:, ix["f1_hz"]] = f
         rows[:, ix["f2_hz"]] = f
+        rows[:, 9:] = e0 + np.asarray(de) + np.asarray(VQ_NOISE[3:]) * rng.standard_normal((n, 3))
         rows[rng.random(n) < 0.05] = np.nan
         vq[sl] = rows
     arrays = dict(fs.arrays, vq=vq, vq_mask=np.isfinite(vq))
@@ -77,9 +78,10 @@ def test_voice_values_are_alpha_hnr_and_the_formants_geometric_mean_in_semitones
     vq = np.full((2, len(VQ_NAMES)), np.nan)
     vq[0, [0, 5, 6, 7]] = [10.0, 12.0, 500.0, 2000.0]        # √(500 · 2000) = 1 kHz: 0 st
     vq[1, [0, 5, 6, 7]] = [-3.0, 4.0, 1000.0, 4000.0]        # 2 kHz: 12 st
+    vq[0, 9:] = [1.0, -2.0, 0.5]                              # the envelope coefficients pass through
     v = voice_values(vq, np.isfinite(vq))
-    assert v[0].tolist() == pytest.approx([10.0, 12.0, 0.0])
-    assert v[1].tolist() == pytest.approx([-3.0, 4.0, 12.0])
+    assert v[0].tolist() == pytest.approx([10.0, 12.0, 0.0, 1.0, -2.0, 0.5])
+    assert v[1, :3].tolist() == pytest.approx([-3.0, 4.0, 12.0]) and np.isnan(v[1, 3:]).all()
     vq[1, 6] = np.nan                                         # a missing formant masks the formant output only
     v = voice_values(vq, np.isfinite(vq))
     assert np.isnan(v[1, 2]) and v[1, 0] == -3.0
@@ -87,7 +89,8 @@ def test_voice_values_are_alpha_hnr_and_the_formants_geometric_mean_in_semitones
 
 def test_the_voice_layout_and_a_feature_set_without_voice_quality():
     assert layout_of(TakeConfig()) == ACOUSTIC and layout_of(TakeConfig(layout="voice")) == VOICE
-    assert VOICE.n_sd == 6 and not VOICE.correlated and ACOUSTIC.n_sd == 9 and ACOUSTIC.correlated
+    assert VOICE.n_sd == 10 and VOICE.correlated and ACOUSTIC.n_sd == 9 and ACOUSTIC.correlated
+    assert VOICE.outputs[3:] == ENVELOPE_NAMES and VOICE.groups[-1] == ("envelope", 3, 3)
     with pytest.raises(ValueError, match="layout"):
         layout_of(TakeConfig(layout="spectrum"))
     fs = take_featureset(n_sentences=3)
@@ -99,10 +102,10 @@ def test_the_voice_layout_and_a_feature_set_without_voice_quality():
 def test_voice_data_read_voice_quality_and_the_acoustic_hidden_inputs(vfs):
     td = build_take_data(vfs, layout=VOICE)
     ta = build_take_data(vfs)
-    assert td.Y.shape[-1] == 3 and td.layout == VOICE and ta.layout == ACOUSTIC
+    assert td.Y.shape[-1] == 6 and td.layout == VOICE and ta.layout == ACOUSTIC
     # the hidden layer reads the same inputs in both layouts (ramps, positions, the neutral's acoustic values)
     assert np.array_equal(td.P, ta.P)
-    assert td.scale.shape == (3,) and np.all(td.scale > 0)
+    assert td.scale.shape == (6,) and np.all(td.scale > 0)
 
 
 def test_the_layout_must_match_the_data(vfs):
@@ -123,7 +126,7 @@ def test_voice_model_recovers_the_style_shifts_on_held_out_sentences(vfs, vfitte
     from bayes_sfc.models.take_posterior import predict_take
 
     post, diag, _ = vfitted
-    assert np.all(np.isfinite(diag["losses"])) and "L3" not in post.draws
+    assert np.all(np.isfinite(diag["losses"])) and "L3" in post.draws      # the envelope group's correlation
     ref = neutral_reference(vfs)
     err = {s: [] for s in VQ_TRUTH}
     for k, u in enumerate(vfs.utterances):
@@ -135,7 +138,7 @@ def test_voice_model_recovers_the_style_shifts_on_held_out_sentences(vfs, vfitte
         err[u["style"]].append(shift - np.array(VQ_TRUTH[u["style"]]))
     for s, e in err.items():
         e = np.abs(np.mean(e, axis=0))
-        assert e[0] < 1.0 and e[1] < 1.0 and e[2] < 0.4, (s, e)
+        assert e[0] < 1.0 and e[1] < 1.0 and e[2] < 0.4 and np.all(e[3:] < 0.5), (s, e)
 
 
 def test_voice_takes_spread_and_a_new_speaker(vfs, vfitted):
@@ -216,12 +219,12 @@ def test_voice_following_scores_measured_against_asked_changes():
     from bayes_sfc.evaluation.evaluate import voice_following
 
     rng = np.random.default_rng(0)
-    x = rng.normal(10.0, 2.0, (40, 3))
-    asked = rng.normal(0.0, 3.0, (40, 3))
+    x = rng.normal(10.0, 2.0, (40, 6))
+    asked = rng.normal(0.0, 3.0, (40, 6))
     follows = {"set": "converted_world", "style": "s", "input": x.tolist(), "predicted": (x + asked).tolist(),
-               "measured": (x + asked + 0.1 * rng.standard_normal((40, 3))).tolist()}
+               "measured": (x + asked + 0.1 * rng.standard_normal((40, 6))).tolist()}
     ignores = {"set": "converted", "style": "s", "input": x.tolist(), "predicted": (x + asked).tolist(),
-               "measured": (x + 0.1 * rng.standard_normal((40, 3))).tolist()}
+               "measured": (x + 0.1 * rng.standard_normal((40, 6))).tolist()}
     vf = voice_following([follows, ignores])
     w, p = vf["converted_world"]["alpha_ratio_db"], vf["converted"]["alpha_ratio_db"]
     assert w["corr_asked_vs_measured_change"] > 0.99 and w["rmse"] < 0.2

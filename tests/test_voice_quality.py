@@ -105,6 +105,11 @@ def test_featureset_roundtrip_with_and_without_vq(tmp_path):
     fs.arrays["vq"] = fs.arrays["vq"][:, :4]
     with pytest.raises(FeatureSetError, match="vq"):
         save_features(fs, tmp_path / "bad")
+    from bayes_sfc.features.featureset import N_VQ
+    assert N_VQ == len(VQ_NAMES)
+    fs.arrays["vq"], fs.arrays["vq_mask"] = fs.arrays["vq_mask"][:, :9].astype(float), fs.arrays["vq_mask"][:, :9]
+    with pytest.raises(FeatureSetError, match="older version.*extract again with --voice-quality"):
+        save_features(fs, tmp_path / "old")
 
 
 def test_paired_differential_aligns_with_the_neutral_take():

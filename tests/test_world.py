@@ -110,6 +110,43 @@ def test_noise_fraction_lowers_the_hnr_as_noise_for_hnr_asks():
         world_resynthesise(y, SR, noise_fraction=1.0, **kw)
 
 
+def test_envelope_change_is_measured_back_from_the_input_and_replaces_the_tilt():
+    """An asked change of the envelope's mel-cepstral coefficients is what the written audio measures back
+    (the same CheapTrick ruler); ``voice_controls`` starts it from WORLD's copy, so the input's values plus
+    the change are what comes back, and renders no tilt on top of it (a nucleus with no envelope target
+    gets the tilt for its alpha ratio)."""
+    from bayes_sfc.synthesis.voice import neutral_voice, voice_controls
+
+    y = vowel(dur=0.6)
+    tr = _track(y)
+    nuc = np.array([(0.15, 0.3), (0.35, 0.5)])
+    an = world_analyse(y, SR)
+    kw = dict(pitch_t=[], pitch_hz=[], warp=identity_warp(0.6), analysis=an)
+    env = [I[n] for n in ("env_c1_db", "env_c2_db", "env_c3_db")]
+    before = voice_quality_features(world_resynthesise(y, SR, **kw), SR, nuc, tr)[0]
+    ask = np.array([[2.0, -1.0, 0.5], [2.0, -1.0, 0.5]])
+    after = voice_quality_features(world_resynthesise(y, SR, envelope_db=ask, times=nuc.mean(1), **kw), SR, nuc, tr)[0]
+    assert np.allclose(after[:, env] - before[:, env], ask, atol=0.35)
+    from bayes_sfc.synthesis.voice import world_copy_voice
+
+    neutral = neutral_voice(y, SR, nuc, (75.0, 500.0))
+    copy = world_copy_voice(y, SR, an, nuc, (75.0, 500.0))
+    target = neutral.copy()
+    target[:, 0] += 3.0
+    target[:, 3:] += ask
+    ctl = voice_controls(an, nuc, target, neutral, copy=copy)
+    assert np.all(ctl["tilt_db_per_oct"] == 0.0)            # the envelope renders the tilt: no tilt on top
+    assert np.allclose(ctl["envelope_db"], target[:, 3:] - copy[:, 3:])
+    got = neutral_voice(world_resynthesise(y, SR, **kw, **ctl), SR, nuc, (75.0, 500.0))
+    # measured from the input, the copy's bias (here up to 1.6 dB) is gone; a change this large comes back at
+    # 80–90 % of its size
+    assert np.allclose(got[:, 3:] - neutral[:, 3:], ask, atol=0.6)
+    target[:, 3:] = np.nan                                   # no envelope target: the tilt meets the alpha ratio
+    ctl = voice_controls(an, nuc, target, neutral, copy=copy)
+    got = neutral_voice(world_resynthesise(y, SR, **kw, **ctl), SR, nuc, (75.0, 500.0))
+    assert np.allclose(got[:, 0] - neutral[:, 0], 3.0, atol=1.0) and np.all(ctl["envelope_db"] == 0.0)
+
+
 def test_bad_input_is_one_line_naming_the_file():
     with pytest.raises(AudioError, match=r"take\.wav: too short for WORLD analysis: 50 ms") as e:
         world_analyse(glide(dur=0.05), SR, path="take.wav")

@@ -526,7 +526,7 @@ def voice_following(rows: list[dict]) -> dict:
         sel = [r for r in rows if r["set"] == name]
         P, M, X = (np.concatenate([np.asarray(r[k], float) for r in sel]) for k in ("predicted", "measured", "input"))
         res = {"n_variants": len(sel)}
-        for d, o in enumerate(VOICE.outputs):
+        for d, o in enumerate(VOICE.outputs[:P.shape[1]]):        # rows of an older 3-output layout too
             ok = np.isfinite(P[:, d]) & np.isfinite(M[:, d]) & np.isfinite(X[:, d])
             asked, got = P[ok, d] - X[ok, d], M[ok, d] - X[ok, d]
             res[o] = {"n_nuclei": int(ok.sum()), "rmse": rmse(M[ok, d], P[ok, d]) if ok.any() else float("nan"),

@@ -31,10 +31,10 @@ name            shape     meaning
 ``positions``   (S, 3)    word-initial, word-final, syllables to the next pause
                           (:mod:`bayes_sfc.features.positions`; optional: sets
                           saved before it was added lack it)
-``vq``          (S, 9)    voice quality per nucleus (optional, ``extract
+``vq``          (S, 12)   voice quality per nucleus (optional, ``extract
                           --voice-quality``; columns
                           :data:`bayes_sfc.features.voice_quality.VQ_NAMES`)
-``vq_mask``     (S, 9)    True where ``vq`` was measured (NaN elsewhere)
+``vq_mask``     (S, 12)   True where ``vq`` was measured (NaN elsewhere)
 ==============  ========  ===============================================
 
 Visual arrays (``extract --visual``; read them as :class:`VisualFeatures` and
@@ -82,7 +82,10 @@ ARRAY_SPECS = {  # name -> (trailing shape, dtype kind)
     "duration": ((), "f"), "pause_after": ((), "f"), "nucleus": ((2,), "f"), "bounds": ((2,), "f"),
 }
 #: arrays a feature set may lack (written by later versions; readers derive a fall-back)
-OPTIONAL_ARRAYS = {"positions": ((3,), "f"), "vq": ((9,), "f"), "vq_mask": ((9,), "b")}
+#: voice-quality columns (:data:`bayes_sfc.features.voice_quality.VQ_NAMES`); sets saved before the envelope
+#: coefficients were added have 9 and are refused with a message to extract them again
+N_VQ = 12
+OPTIONAL_ARRAYS = {"positions": ((3,), "f"), "vq": ((N_VQ,), "f"), "vq_mask": ((N_VQ,), "b")}
 UTT_COLUMNS = ("id", "actor", "style", "sentence", "take", "n_syllables", "audio", "alignment", "motion")
 
 #: feature groups the generators model: name -> (array, columns)
@@ -275,6 +278,9 @@ def _check_arrays(arrays: dict[str, np.ndarray], where) -> None:
         elif arr.shape[0] != n:
             raise FeatureSetError(where, f"array {name!r} has {arr.shape[0]} rows, expected {n}")
     for name, (shape, kind) in OPTIONAL_ARRAYS.items():
+        if name in ("vq", "vq_mask") and name in arrays and arrays[name].shape[1:] == (9,):
+            raise FeatureSetError(where, f"array {name!r} has the 9 voice-quality columns of an older version, "
+                                         f"without the envelope coefficients: extract again with --voice-quality")
         if name in arrays and (arrays[name].shape[1:] != shape or arrays[name].shape[0] != n
                                or arrays[name].dtype.kind != kind):
             raise FeatureSetError(where, f"array {name!r} has shape {arrays[name].shape} and dtype "

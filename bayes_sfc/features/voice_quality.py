@@ -13,6 +13,12 @@ name                      definition
                           for formants), peaks searched within ±10 % of f0 and 2·f0
 ``hnr_db``                harmonics-to-noise ratio, Praat ``To Harmonicity (cc)``
 ``f1_hz`` … ``f3_hz``     Burg formants (Praat ``To Formant (burg)``)
+``env_c1_db`` … ``_c3_db``  the envelope's low-order mel cepstrum (dB): WORLD's
+                          CheapTrick envelope at the voiced frames (the Praat
+                          track's times and f0), coded by
+                          :func:`pyworld.code_spectral_envelope` on
+                          :data:`ENVELOPE_DIMS` mel-spaced points, coefficients
+                          1 … :data:`ENVELOPE_ORDER` (0, the level, is energy's)
 ========================  ======================================================
 
 Every value is the mean over the nucleus's **voiced frames** (Praat's pitch
@@ -33,6 +39,14 @@ with, so what WORLD renders is read back with the same ruler.  openSMILE stays
 the field's standard for the take-level listener
 (:mod:`bayes_sfc.evaluation.egemaps_listener`).
 
+Why the envelope cepstrum is WORLD's and not Praat's MFCC: it is what the WORLD
+backend renders (:func:`envelope_gain` decodes a change of these coefficients
+into a smooth gain on the envelope, the exact inverse of the coding, which is
+linear in log power), so a target and its rendering share one definition.  The
+coefficients describe the envelope's broad shape (tilt, the balance of the
+formant regions) that the alpha ratio and the formant mean summarise only in
+part; eGeMAPS's MFCC 1–4 read the same shape.
+
 Examples
 --------
 >>> import numpy as np
@@ -40,7 +54,7 @@ Examples
 >>> y = sum(0.6 ** k * np.sin(2 * np.pi * 150 * (k + 1) * t) for k in range(20)) * 0.1
 >>> X, names = voice_quality_features(y, sr, [(0.1, 0.3)], (75.0, 500.0))
 >>> X.shape, names[4]
-((1, 9), 'h1_h2_db')
+((1, 12), 'h1_h2_db')
 >>> bool(abs(X[0, 4] - 20 * np.log10(1 / 0.6)) < 0.5)
 True
 """
@@ -52,6 +66,7 @@ from typing import Sequence
 
 import numpy as np
 import parselmouth
+import pyworld as pw
 from parselmouth.praat import call
 
 from ..corpus.audio import load_audio
@@ -59,13 +74,23 @@ from ..errors import InputError
 from .acoustic import PitchTrack, measure_pitch
 from .align import align_syllables
 
-__all__ = ["VQ_NAMES", "MIN_NUCLEUS", "MIN_VOICED_FRAMES", "voice_quality_features", "spectral_measures",
+__all__ = ["VQ_NAMES", "ENVELOPE_NAMES", "ENVELOPE_DIMS", "ENVELOPE_ORDER", "envelope_coefficients", "envelope_gain",
+           "MIN_NUCLEUS", "MIN_VOICED_FRAMES", "voice_quality_features", "spectral_measures",
            "utterance_voice_quality", "paired_differential"]
 
 log = logging.getLogger(__name__)
 
+#: the envelope's mel-cepstral coefficients kept (1 … ENVELOPE_ORDER)
+ENVELOPE_ORDER = 3
+ENVELOPE_NAMES = tuple(f"env_c{k}_db" for k in range(1, ENVELOPE_ORDER + 1))
 VQ_NAMES = ("alpha_ratio_db", "hammarberg_db", "slope_0_500", "slope_500_1500", "h1_h2_db", "hnr_db",
-            "f1_hz", "f2_hz", "f3_hz")
+            "f1_hz", "f2_hz", "f3_hz") + ENVELOPE_NAMES
+#: mel-spaced points of WORLD's envelope coding (:func:`pyworld.code_spectral_envelope`)
+ENVELOPE_DIMS = 24
+#: CheapTrick's f0 floor for the envelope, the WORLD backend's (:func:`bayes_sfc.synthesis.world.world_analyse`)
+ENVELOPE_F0_FLOOR = 60.0
+#: dB per neper of power: WORLD codes the natural log of the power envelope
+DB_PER_NEPER = 10.0 / np.log(10.0)
 #: Nuclei shorter than this (s) are masked.
 MIN_NUCLEUS = 0.03
 #: Nuclei with fewer voiced pitch frames than this are masked.
@@ -108,6 +133,50 @@ def spectral_measures(frame: np.ndarray, sr: float, f0: float) -> np.ndarray:
         m = band(0.9 * k * f0, 1.1 * k * f0)
         h.append(L[m].max() if m.any() else np.nan)
     return np.array([alpha, hamm, slopes[0], slopes[1], h[0] - h[1]])
+
+
+def envelope_coefficients(sp: np.ndarray, sr: int) -> np.ndarray:
+    """(frames, :data:`ENVELOPE_ORDER`) mel-cepstral coefficients 1 … ENVELOPE_ORDER (dB) of WORLD power
+    envelopes ``sp`` (frames × bins).
+
+    Examples
+    --------
+    >>> sp = np.ones((2, 513))
+    >>> envelope_coefficients(sp, 16000).round(6).tolist()
+    [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    """
+    sp = np.ascontiguousarray(np.atleast_2d(np.asarray(sp, np.float64)))
+    return pw.code_spectral_envelope(np.maximum(sp, 1e-30), int(sr), ENVELOPE_DIMS)[:, 1:1 + ENVELOPE_ORDER] * DB_PER_NEPER
+
+
+def envelope_gain(delta_db: np.ndarray, sr: int, fft_size: int) -> np.ndarray:
+    """(frames, fft_size // 2 + 1) power gains that change :func:`envelope_coefficients` by ``delta_db``
+    (frames, ENVELOPE_ORDER): the decoding of that change alone (WORLD's coding is linear in log power, so
+    gain × envelope codes to the envelope's coefficients plus ``delta_db``, to about 1e-4 dB).
+
+    Examples
+    --------
+    >>> g = envelope_gain(np.array([[1.0, 0.0, 0.0]]), 16000, 1024)
+    >>> bool(g[0, 0] > 1.0 > g[0, -1])             # c1 > 0: more low-frequency power (darker)
+    True
+    >>> sp = np.exp(np.random.default_rng(0).normal(0, 0.3, (1, 513)))
+    >>> d = envelope_coefficients(sp * g, 16000) - envelope_coefficients(sp, 16000)
+    >>> np.allclose(d, [[1.0, 0.0, 0.0]], atol=1e-3)   # up to the coding's interpolation
+    True
+    """
+    d = np.atleast_2d(np.asarray(delta_db, float))
+    coded = np.zeros((d.shape[0], ENVELOPE_DIMS))
+    coded[:, 1:1 + d.shape[1]] = d / DB_PER_NEPER
+    return pw.decode_spectral_envelope(np.ascontiguousarray(coded), int(sr), int(fft_size))
+
+
+def _envelope_rows(y: np.ndarray, sr: float, times: np.ndarray, f0: np.ndarray) -> np.ndarray:
+    """:func:`envelope_coefficients` of CheapTrick envelopes at ``times`` with Praat's ``f0`` there."""
+    fft_size = pw.get_cheaptrick_fft_size(int(sr), ENVELOPE_F0_FLOOR)
+    sp = pw.cheaptrick(np.ascontiguousarray(y, dtype=np.float64), np.ascontiguousarray(f0, dtype=np.float64),
+                       np.ascontiguousarray(times, dtype=np.float64), int(sr), f0_floor=ENVELOPE_F0_FLOOR,
+                       fft_size=fft_size)
+    return envelope_coefficients(sp, int(sr))
 
 
 def _pitch(snd, pitch_track_or_params):
@@ -192,6 +261,7 @@ def voice_quality_features(y: np.ndarray, sr: float, nuclei: Sequence[tuple[floa
             vals = np.array([v for v in vals if v is not None and np.isfinite(v)], float)
             if vals.size:
                 out[i, 6 + k] = float(vals.mean())
+        out[i, 9:] = _envelope_rows(y, sr, tr.times[sel], tr.f0[sel]).mean(axis=0)
     return out, VQ_NAMES
 
 

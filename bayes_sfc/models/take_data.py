@@ -38,7 +38,7 @@ from ..features.align import align_syllables
 from ..features.featureset import FeatureSet
 from ..features.positions import PAUSE_MIN_S, PAUSE_SCALE, model_positions
 from ..features.ramps import ramps
-from ..features.voice_quality import VQ_NAMES
+from ..features.voice_quality import ENVELOPE_NAMES, VQ_NAMES
 from .take import ACOUSTIC, VOICE, TakeLayout
 
 __all__ = ["OUTPUTS", "GROUP_SLICES", "TakeData", "TakeInput", "build_take_data", "align_syllables",
@@ -104,8 +104,11 @@ def _raw_values(fs: FeatureSet, k: int, layout: TakeLayout = ACOUSTIC) -> np.nda
 
 
 def has_voice_quality(fs: FeatureSet) -> bool:
-    """Whether the feature set carries the voice-quality group (``bayes-sfc extract --voice-quality``)."""
-    return "vq" in fs.arrays and "vq_mask" in fs.arrays
+    """Whether the feature set carries the voice-quality group (``bayes-sfc extract --voice-quality``) with
+    today's columns (:data:`~bayes_sfc.features.voice_quality.VQ_NAMES`; a set extracted before the envelope
+    coefficients were added has fewer and must be extracted again)."""
+    return ("vq" in fs.arrays and "vq_mask" in fs.arrays
+            and np.shape(fs.arrays["vq"])[-1] == len(VQ_NAMES))
 
 
 #: reference of the formant output: semitones re 1 kHz
@@ -113,19 +116,21 @@ FORMANT_REF_HZ = 1000.0
 
 
 def voice_values(vq: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(n, 3) outputs of the voice-quality take model from per-nucleus voice quality (n, 9) and its mask.
+    """(n, 6) outputs of the voice-quality take model from per-nucleus voice quality (n, 12) and its mask.
 
-    The alpha ratio (dB) for spectral tilt, the harmonics-to-noise ratio (dB) for breathiness, and
+    The alpha ratio (dB) for spectral tilt, the harmonics-to-noise ratio (dB) for breathiness,
     ``12 log2(√(F1 F2) / 1 kHz)``, the geometric mean of the first two formants in semitones (a formant
-    warp by α moves it by ``12 log2 α``): the three quantities the WORLD backend can change (tilt,
-    aperiodicity, formant warp; :mod:`bayes_sfc.synthesis.world`).  NaN where unmeasured.
+    warp by α moves it by ``12 log2 α``), and the envelope's mel-cepstral coefficients 1–3 (dB,
+    :data:`~bayes_sfc.features.voice_quality.ENVELOPE_NAMES`): the quantities the WORLD backend can change
+    (tilt, aperiodicity, formant warp, envelope gain; :mod:`bayes_sfc.synthesis.world`).  NaN where
+    unmeasured.
     """
     vq = np.asarray(vq, float)
     ok = np.asarray(mask, bool)
     col = {n: np.where(ok[:, i], vq[:, i], np.nan) for i, n in enumerate(VQ_NAMES)}
     f12 = col["f1_hz"] * col["f2_hz"]
     formant = np.where(f12 > 0, 6.0 * np.log2(np.where(f12 > 0, f12, 1.0) / FORMANT_REF_HZ ** 2), np.nan)
-    return np.column_stack([col["alpha_ratio_db"], col["hnr_db"], formant])
+    return np.column_stack([col["alpha_ratio_db"], col["hnr_db"], formant] + [col[n] for n in ENVELOPE_NAMES])
 
 
 def _positions(fs: FeatureSet, k: int) -> np.ndarray:
@@ -220,7 +225,8 @@ def build_take_data(fs: FeatureSet, *, utterances: Sequence[int] | None = None, 
     with ``--voice-quality``: :class:`~bayes_sfc.errors.InputError` otherwise).
     """
     if layout == VOICE and not has_voice_quality(fs):
-        raise InputError(None, "the feature set has no voice-quality features: extract it with --voice-quality")
+        raise InputError(None, "the feature set has no voice-quality features, or an older set of them: extract it "
+                               "(again) with --voice-quality")
     use = set(range(len(fs.utterances))) if utterances is None else {int(k) for k in utterances}
     takes, dropped = _paired_takes(fs, use, layout)
     actors = tuple(actors or sorted({fs.utterances[k]["actor"] for k, _, _ in takes}))

@@ -67,7 +67,7 @@ from .figure import variants_figure
 from .motion import reconstruct_motion
 from .psola import match_energy, resynthesise, sound
 from .variants import baseline_variant, sample_variants, variant_subkeys
-from .voice import neutral_voice, voice_controls, world_copy_hnr
+from .voice import neutral_voice, voice_controls, world_copy_voice
 from .world import world_analyse, world_resynthesise
 
 __all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTGRID_SLACK", "ConvertConfig",
@@ -96,7 +96,7 @@ class NeutralInput:
     pitch_range: tuple
     duration: float
     voice: np.ndarray | None = None   # (n, 3) voice quality of the nuclei (measured for a voice-quality model)
-    world_hnr: np.ndarray | None = None   # (n,) HNR of the nuclei in WORLD's unchanged copy (where HNR changes start)
+    world_copy: np.ndarray | None = None  # (n, 6) voice quality of WORLD's unchanged copy (where HNR and envelope changes start)
 
 
 def load_neutral(wav, textgrid, *, inventory: str = "auto", phone_tier=None, word_tier=None,
@@ -202,11 +202,11 @@ def _render(inp: NeutralInput, variant, model, *, praat_seed: int, vocoder: str 
                 world_analysis = world_analyse(inp.samples, inp.sr, f0_floor=inp.pitch_range[0],
                                                f0_ceil=inp.pitch_range[1], path=inp.utt.audio)
             nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in inp.utt.syllables])
-            if inp.world_hnr is None:
-                inp.world_hnr = world_copy_hnr(inp.samples, inp.sr, world_analysis, nuc, inp.pitch_range,
-                                               path=inp.utt.audio)
+            if inp.world_copy is None:
+                inp.world_copy = world_copy_voice(inp.samples, inp.sr, world_analysis, nuc, inp.pitch_range,
+                                                  path=inp.utt.audio)
             controls = voice_controls(world_analysis, nuc, variant.contours["voice"], inp.voice,
-                                      copy_hnr=inp.world_hnr)
+                                      copy=inp.world_copy)
         y = world_resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp,
                                analysis=world_analysis, path=inp.utt.audio, **controls)
     else:

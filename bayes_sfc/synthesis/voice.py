@@ -1,22 +1,30 @@
 """Voice-quality targets of a variant → WORLD's envelope and aperiodicity changes.
 
 The voice-quality take model (:data:`bayes_sfc.models.take.VOICE`) predicts, per
-syllable nucleus, the alpha ratio (dB), the harmonics-to-noise ratio (dB) and the
-formants' geometric mean (semitones re 1 kHz).  The WORLD backend
-(:func:`bayes_sfc.synthesis.world.world_resynthesise`) changes a take by a
-spectral tilt, a formant warp and an aperiodicity offset per nucleus.  The
-change asked of each is the variant's value minus the neutral take's own
-(measured on the input, :func:`neutral_voice`):
+syllable nucleus, the alpha ratio (dB), the harmonics-to-noise ratio (dB), the
+formants' geometric mean (semitones re 1 kHz) and the envelope's mel-cepstral
+coefficients 1–3 (dB).  The WORLD backend
+(:func:`bayes_sfc.synthesis.world.world_resynthesise`) changes a take by an
+envelope gain, a spectral tilt, a formant warp and an aperiodicity change per
+nucleus.  The change asked of each is the variant's value minus the neutral
+take's own (measured on the input, :func:`neutral_voice`):
 
-- **tilt** (dB/octave, pivot 1 kHz): the tilt whose gain changes the alpha ratio
-  of WORLD's own envelope at the nucleus's voiced frames by the asked amount,
+- **envelope** (dB per coefficient, from WORLD's unchanged copy of the take,
+  :func:`world_copy_voice`, which moves them a little): decoded into a smooth gain
+  (:func:`~bayes_sfc.features.voice_quality.envelope_gain`).  Where the target has
+  them, the alpha ratio is not rendered apart: it and the first coefficient both
+  read the envelope's tilt, and a tilt solved on top of the gain fights it (tilt
+  and coefficients 2–3 move each other's measures by several dB on a vowel);
+- **tilt** (dB/octave, pivot 1 kHz), for a nucleus with no envelope target: the
+  tilt whose gain changes the alpha ratio of WORLD's own envelope at the
+  nucleus's voiced frames by the asked amount,
   solved per nucleus (:func:`tilt_for_alpha`; the change is monotone in the tilt).
   On EmoDB a tilt so solved is measured back by Praat within 0.74 dB RMSE
   (``reports/voice_quality.md`` §4);
 - **formant warp** α = 2^(Δ/12): the formant mean is in semitones, and a warp by
   α moves every formant by that factor;
 - **HNR**: measured against WORLD's unchanged copy of the take (its HNR per
-  nucleus, :func:`world_copy_hnr`, which sits about 1–2 dB above the input's), the
+  nucleus, :func:`world_copy_voice`, which sits about 1–2 dB above the input's), the
   target ``neutral + ΔHNR`` asks either for more noise, rendered by turning a share
   of the periodic power aperiodic (:func:`noise_for_hnr`), or for less, rendered as
   a lower aperiodicity (``aperiodicity_db``; D4C's aperiodicity is already far down
@@ -38,10 +46,12 @@ from ..models.take_data import voice_values
 from .world import WorldAnalysis, identity_warp, tilt_gain_db, world_resynthesise
 
 __all__ = ["LIMITS", "HNR_RESPONSE", "neutral_voice", "world_copy_hnr", "alpha_change", "tilt_for_alpha",
+           "world_copy_voice",
            "noise_for_hnr", "voice_controls", "tilt_filter"]
 
 #: bounds of the changes: tilt (dB/octave), formant warp factor, aperiodicity (dB), noise fraction
-LIMITS = {"tilt_db_per_oct": 12.0, "formant_warp": (0.8, 1.25), "aperiodicity_db": 20.0, "noise_fraction": 0.6}
+LIMITS = {"tilt_db_per_oct": 12.0, "formant_warp": (0.8, 1.25), "aperiodicity_db": 20.0, "noise_fraction": 0.6,
+          "envelope_db": 6.0}
 #: Praat's HNR of WORLD's output falls by about this share of the first-order change that a noise fraction
 #: predicts (:func:`noise_for_hnr`).  Measured on 8 EmoDB neutral takes (95 nuclei), noise fractions 0.03, 0.1,
 #: 0.3, 0.6: measured / predicted mean change 0.80, 0.77, 0.75, 0.67 (the cross-correlation HNR saturates as
@@ -50,17 +60,24 @@ HNR_RESPONSE = 0.75
 
 
 def neutral_voice(y: np.ndarray, sr: int, nuclei: np.ndarray, pitch_range, *, path=None) -> np.ndarray:
-    """(n, 3) voice-quality outputs of the neutral take (alpha ratio, HNR, formant mean), NaN where masked."""
+    """(n, 6) voice-quality outputs of the neutral take (alpha ratio, HNR, formant mean, envelope coefficients
+    1–3; :func:`~bayes_sfc.models.take_data.voice_values`), NaN where masked."""
     X, _ = voice_quality_features(y, sr, [tuple(n) for n in np.asarray(nuclei, float)], tuple(pitch_range), path=path)
     return voice_values(X, np.isfinite(X))
 
 
+def world_copy_voice(y: np.ndarray, sr: int, analysis: WorldAnalysis, nuclei: np.ndarray, pitch_range, *,
+                     path=None) -> np.ndarray:
+    """(n, 6) voice-quality outputs (:func:`neutral_voice`) of WORLD's unchanged copy of ``y``: what the HNR
+    and envelope changes of :func:`voice_controls` start from (the copy moves both a little)."""
+    y_copy = world_resynthesise(y, sr, pitch_t=[], pitch_hz=[], warp=identity_warp(len(y) / sr), analysis=analysis)
+    return neutral_voice(y_copy, sr, nuclei, pitch_range, path=path)
+
+
 def world_copy_hnr(y: np.ndarray, sr: int, analysis: WorldAnalysis, nuclei: np.ndarray, pitch_range, *,
                    path=None) -> np.ndarray:
-    """(n,) HNR (dB) of each nucleus in WORLD's unchanged copy of ``y`` (NaN where masked): what the HNR
-    changes of :func:`voice_controls` start from."""
-    y_copy = world_resynthesise(y, sr, pitch_t=[], pitch_hz=[], warp=identity_warp(len(y) / sr), analysis=analysis)
-    return neutral_voice(y_copy, sr, nuclei, pitch_range, path=path)[:, 1]
+    """(n,) HNR (dB) of each nucleus in WORLD's unchanged copy of ``y`` (NaN where masked)."""
+    return world_copy_voice(y, sr, analysis, nuclei, pitch_range, path=path)[:, 1]
 
 
 def noise_for_hnr(base_hnr, target_hnr) -> tuple[np.ndarray, np.ndarray]:
@@ -132,21 +149,29 @@ def tilt_for_alpha(analysis: WorldAnalysis, nuclei: np.ndarray, delta_alpha: np.
 
 
 def voice_controls(analysis: WorldAnalysis, nuclei: np.ndarray, target: np.ndarray, neutral: np.ndarray, *,
-                   copy_hnr=None) -> dict:
+                   copy=None, copy_hnr=None) -> dict:
     """WORLD's changes per nucleus from the variant's voice-quality ``target`` and the ``neutral`` values
-    (both (n, 3): alpha ratio, HNR, formant mean): keywords of
-    :func:`~bayes_sfc.synthesis.world.world_resynthesise` (``tilt_db_per_oct``, ``formant_warp``,
-    ``aperiodicity_db``, ``noise_fraction``, ``times``).
+    (both (n, 6): alpha ratio, HNR, formant mean, envelope coefficients 1–3): keywords of
+    :func:`~bayes_sfc.synthesis.world.world_resynthesise` (``envelope_db``, ``tilt_db_per_oct``,
+    ``formant_warp``, ``aperiodicity_db``, ``noise_fraction``, ``times``).
 
-    ``copy_hnr`` (n,): the HNR of WORLD's unchanged copy (:func:`world_copy_hnr`), from which the HNR is
-    taken to the target's (:func:`noise_for_hnr`); default the neutral take's own."""
+    A nucleus whose target has envelope coefficients gets them as an envelope gain and no tilt (its alpha
+    ratio follows from the gain); one without gets the tilt that meets its alpha ratio.  ``copy`` (n, 6):
+    :func:`world_copy_voice`, from which the HNR and the envelope are taken to the target's (default: the
+    neutral take's own values; ``copy_hnr`` (n,) gives the HNR's alone)."""
     target, neutral = np.asarray(target, float), np.asarray(neutral, float)
     delta = target - neutral
+    base = neutral.copy() if copy is None else np.where(np.isfinite(copy), copy, neutral)
+    if copy_hnr is not None:
+        base[:, 1] = np.asarray(copy_hnr, float)
     w_lo, w_hi = LIMITS["formant_warp"]
-    base = neutral[:, 1] if copy_hnr is None else np.asarray(copy_hnr, float)
-    noise, ap = noise_for_hnr(base, np.where(np.isfinite(neutral[:, 1]), target[:, 1], np.nan))
-    return {"tilt_db_per_oct": tilt_for_alpha(analysis, nuclei, delta[:, 0]),
-            "aperiodicity_db": ap, "noise_fraction": noise,
+    noise, ap = noise_for_hnr(base[:, 1], np.where(np.isfinite(neutral[:, 1]), target[:, 1], np.nan))
+    d_env = target[:, 3:] - base[:, 3:]
+    has_env = np.all(np.isfinite(d_env), axis=1) if d_env.shape[1] else np.zeros(len(target), bool)
+    lim = LIMITS["envelope_db"]
+    env = np.where(has_env[:, None], np.clip(np.nan_to_num(d_env), -lim, lim), 0.0)
+    tilt = tilt_for_alpha(analysis, nuclei, np.where(has_env, np.nan, delta[:, 0]))
+    return {"envelope_db": env, "tilt_db_per_oct": tilt, "aperiodicity_db": ap, "noise_fraction": noise,
             "formant_warp": np.clip(2.0 ** (np.nan_to_num(delta[:, 2]) / 12.0), w_lo, w_hi),
             "times": np.asarray(nuclei, float).mean(axis=1)}
 

@@ -19,6 +19,10 @@ through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
 4. **voice quality** (optional, each given per syllable nucleus at ``times``,
    original axis, and interpolated linearly between nuclei, held outside):
 
+   * ``envelope_db`` (n, 3): a change of the envelope's mel-cepstral coefficients
+     1–3 (dB, :data:`~bayes_sfc.features.voice_quality.ENVELOPE_NAMES`), decoded
+     into a smooth gain (:func:`~bayes_sfc.features.voice_quality.envelope_gain`),
+     applied first;
    * ``tilt_db_per_oct``: a gain of ``tilt · log2(f / 1 kHz)`` dB on the envelope
      (frequencies below 50 Hz get the 50 Hz gain): positive tilts brighten;
    * ``formant_warp``: the envelope is read at ``f / α`` (α > 1 raises every
@@ -58,10 +62,11 @@ import numpy as np
 import pyworld as pw
 
 from ..errors import AudioError
+from ..features.voice_quality import envelope_gain
 from .psola import RAMP, Warp
 
 __all__ = ["MIN_DURATION", "MIN_VOICED_FRAMES", "MIN_VOICED_FRACTION", "FRAME_PERIOD_MS", "TILT_REF_HZ", "WorldAnalysis", "identity_warp",
-           "world_analyse", "world_resynthesise", "tilt_gain_db"]
+           "world_analyse", "envelope_change", "world_resynthesise", "tilt_gain_db"]
 
 log = logging.getLogger(__name__)
 
@@ -158,10 +163,23 @@ def _per_frame(values, times, at: np.ndarray, default: float) -> np.ndarray:
     return np.interp(at, tt[o], v[o])
 
 
+def envelope_change(sp: np.ndarray, sr: int, u: np.ndarray, times, envelope_db) -> np.ndarray:
+    """``sp`` (frames at original times ``u``) times the gain of a per-nucleus envelope-coefficient change
+    ``envelope_db`` ((n, K) at ``times``, or (K,) for every frame), interpolated between nuclei."""
+    d = np.asarray(envelope_db, float)
+    if d.ndim == 1:
+        d = d[None]
+    per = np.column_stack([_per_frame(d[:, k] if len(d) > 1 else d[0, k], times, u, 0.0) for k in range(d.shape[1])])
+    return sp * envelope_gain(per, sr, 2 * (sp.shape[1] - 1))
+
+
 def _voice_changes(sp: np.ndarray, ap: np.ndarray, f: np.ndarray, u: np.ndarray, times, *, tilt_db_per_oct=None,
-                   formant_warp=None, aperiodicity_db=None, noise_fraction=None) -> tuple[np.ndarray, np.ndarray]:
+                   formant_warp=None, aperiodicity_db=None, noise_fraction=None, envelope_db=None
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """The envelope ``sp`` and aperiodicity ``ap`` (frames at original times ``u``, bins at ``f`` Hz) with the
     voice-quality changes of :func:`world_resynthesise` (module docstring, item 4) applied."""
+    if envelope_db is not None:
+        sp = envelope_change(sp, int(round(f[1] * 2 * (len(f) - 1))), u, times, envelope_db)
     if tilt_db_per_oct is not None:
         tilt = _per_frame(tilt_db_per_oct, times, u, 0.0)
         sp = sp * 10.0 ** (tilt[:, None] * np.log2(np.maximum(f, 50.0) / TILT_REF_HZ)[None] / 10.0)
@@ -186,7 +204,7 @@ def _voice_changes(sp: np.ndarray, ap: np.ndarray, f: np.ndarray, u: np.ndarray,
 
 
 def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp, tilt_db_per_oct=None,
-                       formant_warp=None, aperiodicity_db=None, noise_fraction=None, times=None,
+                       formant_warp=None, aperiodicity_db=None, noise_fraction=None, envelope_db=None, times=None,
                        f0_floor: float = 60.0,
                        f0_ceil: float = 600.0, f0_method: str = "dio", path=None,
                        analysis: WorldAnalysis | None = None) -> np.ndarray:
@@ -201,6 +219,8 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
         Original → new time (:func:`identity_warp` for none).
     tilt_db_per_oct, formant_warp, aperiodicity_db, noise_fraction : (n,) or scalar, optional
         Changes per syllable nucleus (see the module docstring), at ``times``.
+    envelope_db : (n, 3) or (3,), optional
+        The change of the envelope's mel-cepstral coefficients per nucleus (dB), at ``times``.
     times : (n,) nucleus times (original axis), needed when a change has several values
     f0_floor, f0_ceil : analysis pitch range (Hz)
     f0_method : {"dio", "harvest"}
@@ -254,7 +274,7 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
     f0 = np.where(voiced, f0, 0.0)
     # per-frame voice-quality changes
     sp, ap = _voice_changes(sp, ap, a.freqs, u, times, tilt_db_per_oct=tilt_db_per_oct, formant_warp=formant_warp,
-                            aperiodicity_db=aperiodicity_db, noise_fraction=noise_fraction)
+                            aperiodicity_db=aperiodicity_db, noise_fraction=noise_fraction, envelope_db=envelope_db)
     ap = np.clip(ap, 1e-6, 1.0)
     out = pw.synthesize(np.ascontiguousarray(f0), np.ascontiguousarray(sp), np.ascontiguousarray(ap), sr,
                         FRAME_PERIOD_MS)
