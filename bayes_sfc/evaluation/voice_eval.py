@@ -121,8 +121,8 @@ def _score_take(post, fs: FeatureSet, k: int, inp, anchors: tuple, acc: dict, *,
         r = acc["rows"][name]
         r["truth"].append(y[ok, d])
         r["mean"].append(m[ok, d])
-        r["constant"].append(np.full(ok.sum(), const.get(g, np.full(3, np.nan))[d]))
-        r["shift"].append(base[ok] + shift.get(g, np.full(3, np.nan))[d])
+        r["constant"].append(np.full(ok.sum(), const.get(g, np.full(VOICE.n_out, np.nan))[d]))
+        r["shift"].append(base[ok] + shift.get(g, np.full(VOICE.n_out, np.nan))[d])
         t = takes[:, ok, d]
         for p, lo, hi in (("cov50", 25, 75), ("cov90", 5, 95)):
             a, b = np.percentile(t, [lo, hi], axis=0)
