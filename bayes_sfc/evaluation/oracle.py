@@ -52,7 +52,7 @@ def oracle_variant(fs: FeatureSet, k: int, inp, *, register_hz: float | None = N
     register_hz : float, optional
         The actor's register (default: ``fs``'s record of it).
     voice : bool
-        Also carry the take's own voice quality (``"voice"``: alpha ratio, HNR, formant mean;
+        Also carry the take's own voice quality (``"voice"``: alpha ratio, HNR, formant mean, envelope coefficients;
         :func:`~bayes_sfc.models.take_data.voice_values`), which ``--vocoder world`` renders; needs a
         feature set with voice quality (ValueError otherwise).  NaN where unmeasured: no change there.
     """

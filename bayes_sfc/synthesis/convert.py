@@ -419,7 +419,7 @@ def prepare_input(wav, textgrid, motion, cfg: ConvertConfig) -> PreparedInput:
 
 
 def _measure_voice(inp: NeutralInput) -> np.ndarray:
-    """(n, 3) voice quality of the input's nuclei (alpha ratio, HNR, formant mean; NaN where masked)."""
+    """(n, 6) voice quality of the input's nuclei (alpha ratio, HNR, formant mean, envelope coefficients 1–3; NaN where masked)."""
     nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in inp.utt.syllables])
     return neutral_voice(inp.samples, inp.sr, nuc, inp.pitch_range, path=inp.utt.audio)
 
