@@ -208,7 +208,9 @@ def _render(inp: NeutralInput, variant, model, *, praat_seed: int, vocoder: str 
             controls = voice_controls(world_analysis, nuc, variant.contours["voice"], inp.voice,
                                       copy=inp.world_copy)
         y = world_resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp,
-                               analysis=world_analysis, path=inp.utt.audio, **controls)
+                               analysis=world_analysis, path=inp.utt.audio, f0_floor=inp.pitch_range[0],
+                               f0_ceil=inp.pitch_range[1], praat_seed=0 if praat_seed is None else praat_seed,
+                               **controls)
     else:
         y = resynthesise(inp.samples, inp.sr, pitch_t=pt, pitch_hz=hz, warp=timing.warp, floor=inp.pitch_range[0],
                          ceiling=inp.pitch_range[1], praat_seed=praat_seed)

@@ -34,7 +34,19 @@ through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
    * ``noise_fraction`` c in [0, 1): that share of the periodic power at every
      frequency is made aperiodic (aperiodic power ``a² + c (1 − a²)``): a
      breathier voice whose HNR falls (:func:`bayes_sfc.synthesis.voice.noise_for_hnr`);
-5. **synthesis** by WORLD.
+5. **synthesis** by WORLD;
+6. **unvoiced stretches** (``unvoiced="psola"``, the default) are taken from Praat's
+   overlap-add of the same take with the same f0 points and Warp
+   (:func:`bayes_sfc.synthesis.psola.resynthesise`, which copies their waveform),
+   cross-faded over :data:`UNVOICED_CROSSFADE` with WORLD's voiced output.  WORLD
+   re-excites fricatives, bursts and pauses with filtered noise, and that moved the
+   eGeMAPS listener most (its unvoiced-segment spectral functionals and loudness
+   slopes).  On EmoDB copies (own f0, no time change; the expressive takes of two
+   halves of the sentences, a listener trained on the other half each) the
+   listener's answers stayed unchanged on 0.68 / 0.72 of WORLD-only copies and
+   0.79 / 0.69 of these; with the level matched to the original's, as conversions
+   match it, 0.64 / 0.79 and 0.86 / 0.76 (``reports/voice_quality.md`` §3 has the
+   report's own figure).  ``unvoiced="world"`` keeps WORLD's own.
 
 Bad input is an :class:`~bayes_sfc.errors.AudioError` naming the file, never a
 silent fall-back: a take shorter than :data:`MIN_DURATION`, or one where WORLD
@@ -63,9 +75,9 @@ import pyworld as pw
 
 from ..errors import AudioError
 from ..features.voice_quality import envelope_gain
-from .psola import RAMP, Warp
+from .psola import RAMP, Warp, resynthesise
 
-__all__ = ["MIN_DURATION", "MIN_VOICED_FRAMES", "MIN_VOICED_FRACTION", "FRAME_PERIOD_MS", "TILT_REF_HZ", "WorldAnalysis", "identity_warp",
+__all__ = ["MIN_DURATION", "MIN_VOICED_FRAMES", "MIN_VOICED_FRACTION", "FRAME_PERIOD_MS", "TILT_REF_HZ", "UNVOICED_CROSSFADE", "WorldAnalysis", "identity_warp",
            "world_analyse", "envelope_change", "world_resynthesise", "tilt_gain_db"]
 
 log = logging.getLogger(__name__)
@@ -79,6 +91,8 @@ MIN_VOICED_FRACTION = 0.2
 FRAME_PERIOD_MS = 5.0
 #: The tilt change pivots here (Hz): its gain is 0 dB at 1 kHz.
 TILT_REF_HZ = 1000.0
+#: width (s) of the cross-fade between WORLD's voiced output and the overlap-add's unvoiced stretches
+UNVOICED_CROSSFADE = 0.01
 
 
 class WorldAnalysis:
@@ -207,7 +221,8 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
                        formant_warp=None, aperiodicity_db=None, noise_fraction=None, envelope_db=None, times=None,
                        f0_floor: float = 60.0,
                        f0_ceil: float = 600.0, f0_method: str = "dio", path=None,
-                       analysis: WorldAnalysis | None = None) -> np.ndarray:
+                       analysis: WorldAnalysis | None = None, unvoiced: str = "psola",
+                       praat_seed: int = 0) -> np.ndarray:
     # over 60 lines: a 39-line docstring (every keyword); the body (~35 lines) is one WORLD analysis-modification-synthesis pass
     """WORLD resynthesis of ``y`` with a new f0 contour, the Warp and optional envelope changes.
 
@@ -227,6 +242,11 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
     path : file named in errors
     analysis : WorldAnalysis, optional
         Reuse an analysis of ``y`` (the same take rendered several times).
+    unvoiced : {"psola", "world"}
+        Where the unvoiced stretches come from (module docstring, item 6).
+    praat_seed : int
+        Seed of Praat's overlap-add (``unvoiced="psola"``; seeded so that the same call gives the same
+        samples, as WORLD's own synthesis does).
 
     Returns
     -------
@@ -245,6 +265,8 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
     >>> len(world_resynthesise(y, sr, pitch_t=[], pitch_hz=[], warp=w)) == round(w.new_total * sr)
     True
     """
+    if unvoiced not in ("psola", "world"):
+        raise ValueError(f"unvoiced must be 'psola' or 'world', got {unvoiced!r}")
     a = analysis if analysis is not None else world_analyse(y, sr, f0_floor=f0_floor, f0_ceil=f0_ceil,
                                                               f0_method=f0_method, path=path)
     fp = FRAME_PERIOD_MS / 1000.0
@@ -280,4 +302,23 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
                         FRAME_PERIOD_MS)
     if len(out) < n_out:
         out = np.concatenate([out, np.zeros(n_out - len(out))])
-    return np.asarray(out[:n_out], float)
+    out = np.asarray(out[:n_out], float)
+    if unvoiced == "psola":
+        good = np.isfinite(ph) & (ph > 0)
+        qt, qh = (pt[good], ph[good]) if good.any() else (a.times[a.f0 > 0], a.f0[a.f0 > 0])   # else WORLD's own f0
+        ola = resynthesise(y, sr, pitch_t=qt, pitch_hz=qh, warp=warp, floor=max(f0_floor, 40.0),
+                           ceiling=f0_ceil, praat_seed=praat_seed)
+        ola = np.concatenate([ola, np.zeros(max(0, n_out - len(ola)))])[:n_out]
+        out = _keep_unvoiced(out, ola, t_new, voiced, sr)
+    return out
+
+
+def _keep_unvoiced(voiced_out: np.ndarray, unvoiced_out: np.ndarray, frame_t: np.ndarray, voiced: np.ndarray,
+                   sr: int) -> np.ndarray:
+    """``voiced_out`` where the output frames (times ``frame_t``) are voiced, ``unvoiced_out`` elsewhere,
+    cross-faded over :data:`UNVOICED_CROSSFADE`."""
+    t = np.arange(len(voiced_out)) / sr
+    m = np.interp(t, frame_t, voiced.astype(float))
+    k = max(1, int(round(UNVOICED_CROSSFADE * sr)))
+    m = np.clip(np.convolve(m, np.ones(k) / k, mode="same"), 0.0, 1.0)
+    return m * voiced_out + (1.0 - m) * unvoiced_out
