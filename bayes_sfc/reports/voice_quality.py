@@ -423,12 +423,14 @@ def _copy_md(C: dict) -> list[str]:
                "the same multinomial per true emotion: " + "; ".join(
                    f"{v.upper()} G = {C[v]['lrt_vs_original']['G']:.1f}, dof {C[v]['lrt_vs_original']['dof']}, "
                    f"p = {_f(C[v]['lrt_vs_original']['p_value'], 3)}" for v in ("world", "psola")) + ".",
-           "The WORLD copy moves the eGeMAPS functionals about twice as far as PSOLA's, mostly through the "
-           "unvoiced-segment spectral functionals (`*UV*`) and the loudness-slope spreads: WORLD re-excites "
-           "unvoiced stretches and bursts with filtered noise, where PSOLA keeps the waveform. "
-           "In a probe on 15 takes, Harvest instead of DIO f0, a 1 ms frame period, or keeping the original "
-           "waveform in unvoiced stretches each reduced the WORLD distance by 5–10 % only (0.43 to 0.39–0.41; "
-           "PSOLA 0.18 on the same takes): not adopted.", ""]
+           "WORLD alone (before it kept them) moved the eGeMAPS functionals about twice as far as PSOLA (mean |dz| 0.641 vs "
+           "0.308, answers unchanged 0.65 vs 0.88, LR p = 0.042), mostly through the unvoiced-segment spectral "
+           "functionals (`*UV*`: on 48 takes WORLD copies moved slopeUV0-500 by +1.9 sd, hammarbergIndexUV by "
+           "−1.8, alphaRatioUV by +1.3) and the loudness-slope spreads: WORLD re-excites unvoiced stretches and "
+           "bursts with filtered noise, where PSOLA keeps the waveform.  The WORLD backend therefore takes the "
+           "unvoiced stretches from Praat's overlap-add of the same take (`world_resynthesise(unvoiced=\"psola\")`, "
+           "the default; the WORLD row above).  Harvest instead of DIO f0 or a 1 ms frame period each reduced the "
+           "distance by 5–10 % only in a probe on 15 takes: not adopted.", ""]
     return md
 
 
