@@ -147,6 +147,32 @@ def test_envelope_change_is_measured_back_from_the_input_and_replaces_the_tilt()
     assert np.allclose(got[:, 0] - neutral[:, 0], 3.0, atol=1.0) and np.all(ctl["envelope_db"] == 0.0)
 
 
+def test_unvoiced_stretches_come_from_the_overlap_add_with_the_same_envelope_change():
+    """A noise stretch between two vowels: by default WORLD's output there is Praat's overlap-add of the
+    input (close to the input's own waveform), not WORLD's re-excited noise; an envelope change reaches it
+    as a gain (a brightening tilt raises its high band against its low band)."""
+    rng = np.random.default_rng(0)
+    v = glide(dur=0.4)
+    y = np.concatenate([v, 0.05 * rng.standard_normal(int(0.2 * SR)), v])
+    kw = dict(pitch_t=[], pitch_hz=[], warp=identity_warp(len(y) / SR))
+    an = world_analyse(y, SR)
+    fric = slice(int(0.45 * SR), int(0.55 * SR))
+    ola = world_resynthesise(y, SR, analysis=an, **kw)
+    own = world_resynthesise(y, SR, analysis=an, unvoiced="world", **kw)
+    err = lambda z: float(np.sqrt(np.mean((z[fric] - y[fric]) ** 2) / np.mean(y[fric] ** 2)))   # noqa: E731
+    assert err(ola) < 0.5 < err(own)
+
+    def hi_lo(z):
+        p = np.abs(np.fft.rfft(z[fric])) ** 2
+        f = np.fft.rfftfreq(fric.stop - fric.start, 1.0 / SR)
+        return 10 * np.log10(p[(f > 3000) & (f < 7000)].mean() / p[(f > 300) & (f < 1000)].mean())
+
+    bright = world_resynthesise(y, SR, analysis=an, tilt_db_per_oct=4.0, **kw)
+    assert hi_lo(bright) - hi_lo(ola) > 8.0          # 4 dB/oct over ~2.6 octaves between the band centres
+    with pytest.raises(ValueError, match="unvoiced"):
+        world_resynthesise(y, SR, analysis=an, unvoiced="noise", **kw)
+
+
 def test_bad_input_is_one_line_naming_the_file():
     with pytest.raises(AudioError, match=r"take\.wav: too short for WORLD analysis: 50 ms") as e:
         world_analyse(glide(dur=0.05), SR, path="take.wav")

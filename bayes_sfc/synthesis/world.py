@@ -35,10 +35,12 @@ through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
      frequency is made aperiodic (aperiodic power ``a² + c (1 − a²)``): a
      breathier voice whose HNR falls (:func:`bayes_sfc.synthesis.voice.noise_for_hnr`);
 5. **synthesis** by WORLD;
-6. **unvoiced stretches** (``unvoiced="psola"``, the default) are taken from Praat's
+6. **unvoiced stretches** (``unvoiced="psola"``, the default: frames that DIO finds
+   unvoiced or D4C wholly aperiodic) are taken from Praat's
    overlap-add of the same take with the same f0 points and Warp
    (:func:`bayes_sfc.synthesis.psola.resynthesise`, which copies their waveform),
-   cross-faded over :data:`UNVOICED_CROSSFADE` with WORLD's voiced output.  WORLD
+   cross-faded over :data:`UNVOICED_CROSSFADE` with WORLD's voiced output; the
+   envelope change of item 4 is given to them as a time-varying gain.  WORLD
    re-excites fricatives, bursts and pauses with filtered noise, and that moved the
    eGeMAPS listener most (its unvoiced-segment spectral functionals and loudness
    slopes).  On EmoDB copies (own f0, no time change; the expressive takes of two
@@ -294,7 +296,11 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
         vt = np.flatnonzero(a.f0 > 0)
         f0 = np.exp(np.interp(pos, vt, lf[vt]))
     f0 = np.where(voiced, f0, 0.0)
+    # frames WORLD renders as a periodic voice: voiced for DIO and not wholly aperiodic for D4C (which marks
+    # the frames it finds unvoiced so; DIO alone calls most of a quiet noise stretch voiced)
+    periodic = voiced & (ap.min(axis=1) < 0.999)
     # per-frame voice-quality changes
+    sp_in = sp
     sp, ap = _voice_changes(sp, ap, a.freqs, u, times, tilt_db_per_oct=tilt_db_per_oct, formant_warp=formant_warp,
                             aperiodicity_db=aperiodicity_db, noise_fraction=noise_fraction, envelope_db=envelope_db)
     ap = np.clip(ap, 1e-6, 1.0)
@@ -309,8 +315,30 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
         ola = resynthesise(y, sr, pitch_t=qt, pitch_hz=qh, warp=warp, floor=max(f0_floor, 40.0),
                            ceiling=f0_ceil, praat_seed=praat_seed)
         ola = np.concatenate([ola, np.zeros(max(0, n_out - len(ola)))])[:n_out]
-        out = _keep_unvoiced(out, ola, t_new, voiced, sr)
+        if sp is not sp_in:         # the same envelope change on the unvoiced stretches
+            ola = _frame_gain(ola, sr, t_new, sp / np.maximum(sp_in, 1e-30))
+        out = _keep_unvoiced(out, ola, t_new, periodic, sr)
     return out
+
+
+#: STFT length (s) of :func:`_frame_gain`
+GAIN_WINDOW = 0.032
+
+
+def _frame_gain(y: np.ndarray, sr: int, frame_t: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """``y`` with a time-varying power ``gain`` (frames at ``frame_t`` × WORLD's bins) applied in the STFT
+    domain (:func:`scipy.signal.stft`, Hann window of :data:`GAIN_WINDOW`, hop of one WORLD frame): the
+    voice-quality change of the envelope, given to the overlap-add's unvoiced stretches too."""
+    from scipy.signal import istft, stft
+
+    hop = int(round(FRAME_PERIOD_MS / 1000.0 * sr))
+    n = int(2 ** np.ceil(np.log2(GAIN_WINDOW * sr)))
+    f, t, Z = stft(y, fs=sr, nperseg=n, noverlap=n - hop, boundary="even", padded=True)
+    fw = np.linspace(0.0, sr / 2.0, gain.shape[1])
+    j = np.clip(np.searchsorted(frame_t, t), 0, len(frame_t) - 1)
+    g = np.sqrt(np.stack([np.interp(f, fw, gain[i]) for i in j], axis=1))
+    _, z = istft(Z * g, fs=sr, nperseg=n, noverlap=n - hop, boundary=True)
+    return np.concatenate([z, np.zeros(max(0, len(y) - len(z)))])[:len(y)]
 
 
 def _keep_unvoiced(voiced_out: np.ndarray, unvoiced_out: np.ndarray, frame_t: np.ndarray, voiced: np.ndarray,
