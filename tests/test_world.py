@@ -153,10 +153,13 @@ def test_unvoiced_stretches_come_from_the_overlap_add_with_the_same_envelope_cha
     as a gain (a brightening tilt raises its high band against its low band)."""
     rng = np.random.default_rng(0)
     v = glide(dur=0.4)
-    y = np.concatenate([v, 0.05 * rng.standard_normal(int(0.2 * SR)), v])
-    kw = dict(pitch_t=[], pitch_hz=[], warp=identity_warp(len(y) / SR))
-    an = world_analyse(y, SR)
-    fric = slice(int(0.45 * SR), int(0.55 * SR))
+    gap = np.zeros(int(0.05 * SR))
+    hiss = np.diff(rng.standard_normal(int(0.2 * SR) + 1))         # a fricative's high-passed noise
+    y = np.concatenate([v, gap, 0.05 * hiss, gap, v])
+    an = world_analyse(y, SR, f0_floor=100.0)              # (with a floor of 60 Hz, DIO finds "voicing" in the noise)
+    assert not np.any(an.f0[int(0.5 / 0.005):int(0.6 / 0.005)] > 0)   # DIO: unvoiced
+    kw = dict(pitch_t=[], pitch_hz=[], warp=identity_warp(len(y) / SR), f0_floor=100.0)
+    fric = slice(int(0.5 * SR), int(0.6 * SR))
     ola = world_resynthesise(y, SR, analysis=an, **kw)
     own = world_resynthesise(y, SR, analysis=an, unvoiced="world", **kw)
     err = lambda z: float(np.sqrt(np.mean((z[fric] - y[fric]) ** 2) / np.mean(y[fric] ** 2)))   # noqa: E731

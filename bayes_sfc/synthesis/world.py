@@ -35,8 +35,8 @@ through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
      frequency is made aperiodic (aperiodic power ``a² + c (1 − a²)``): a
      breathier voice whose HNR falls (:func:`bayes_sfc.synthesis.voice.noise_for_hnr`);
 5. **synthesis** by WORLD;
-6. **unvoiced stretches** (``unvoiced="psola"``, the default: frames that DIO finds
-   unvoiced or D4C wholly aperiodic) are taken from Praat's
+6. **unvoiced stretches** (``unvoiced="psola"``, the default: the frames DIO finds
+   unvoiced) are taken from Praat's
    overlap-add of the same take with the same f0 points and Warp
    (:func:`bayes_sfc.synthesis.psola.resynthesise`, which copies their waveform),
    cross-faded over :data:`UNVOICED_CROSSFADE` with WORLD's voiced output; the
@@ -48,7 +48,11 @@ through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
    listener's answers stayed unchanged on 0.68 / 0.72 of WORLD-only copies and
    0.79 / 0.69 of these; with the level matched to the original's, as conversions
    match it, 0.64 / 0.79 and 0.86 / 0.76 (``reports/voice_quality.md`` §3 has the
-   report's own figure).  ``unvoiced="world"`` keeps WORLD's own.
+   report's own figure).  Also taking the voiced frames that D4C finds wholly
+   aperiodic from the overlap-add made the copies worse (mean |dz| 0.53 → 0.60,
+   accuracy on copies 0.67 → 0.60: cross-fades inside voiced stretches), so DIO's
+   voicing decides (noise that DIO calls voiced, near its f0 floor, stays WORLD's).
+   ``unvoiced="world"`` keeps WORLD's own.
 
 Bad input is an :class:`~bayes_sfc.errors.AudioError` naming the file, never a
 silent fall-back: a take shorter than :data:`MIN_DURATION`, or one where WORLD
@@ -296,9 +300,6 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
         vt = np.flatnonzero(a.f0 > 0)
         f0 = np.exp(np.interp(pos, vt, lf[vt]))
     f0 = np.where(voiced, f0, 0.0)
-    # frames WORLD renders as a periodic voice: voiced for DIO and not wholly aperiodic for D4C (which marks
-    # the frames it finds unvoiced so; DIO alone calls most of a quiet noise stretch voiced)
-    periodic = voiced & (ap.min(axis=1) < 0.999)
     # per-frame voice-quality changes
     sp_in = sp
     sp, ap = _voice_changes(sp, ap, a.freqs, u, times, tilt_db_per_oct=tilt_db_per_oct, formant_warp=formant_warp,
@@ -317,7 +318,7 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
         ola = np.concatenate([ola, np.zeros(max(0, n_out - len(ola)))])[:n_out]
         if sp is not sp_in:         # the same envelope change on the unvoiced stretches
             ola = _frame_gain(ola, sr, t_new, sp / np.maximum(sp_in, 1e-30))
-        out = _keep_unvoiced(out, ola, t_new, periodic, sr)
+        out = _keep_unvoiced(out, ola, t_new, voiced, sr)
     return out
 
 
