@@ -78,6 +78,7 @@ import logging
 
 import numpy as np
 import pyworld as pw
+from scipy.signal import istft, stft
 
 from ..errors import AudioError
 from ..features.voice_quality import envelope_gain
@@ -330,8 +331,6 @@ def _frame_gain(y: np.ndarray, sr: int, frame_t: np.ndarray, gain: np.ndarray) -
     """``y`` with a time-varying power ``gain`` (frames at ``frame_t`` × WORLD's bins) applied in the STFT
     domain (:func:`scipy.signal.stft`, Hann window of :data:`GAIN_WINDOW`, hop of one WORLD frame): the
     voice-quality change of the envelope, given to the overlap-add's unvoiced stretches too."""
-    from scipy.signal import istft, stft
-
     hop = int(round(FRAME_PERIOD_MS / 1000.0 * sr))
     n = int(2 ** np.ceil(np.log2(GAIN_WINDOW * sr)))
     f, t, Z = stft(y, fs=sr, nperseg=n, noverlap=n - hop, boundary="even", padded=True)
