@@ -280,7 +280,30 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
     n_out = int(round(warp.new_total * sr))
     t_new = np.arange(int(np.ceil(n_out / (sr * fp))) + 1) * fp
     u = np.clip(warp.inverse(t_new), 0.0, a.times[-1])
-    # frame interpolation on the original axis
+    sp, ap, voiced, f0 = _frames_at(a, u, pitch_t, pitch_hz)
+    # per-frame voice-quality changes
+    sp_in = sp
+    sp, ap = _voice_changes(sp, ap, a.freqs, u, times, tilt_db_per_oct=tilt_db_per_oct, formant_warp=formant_warp,
+                            aperiodicity_db=aperiodicity_db, noise_fraction=noise_fraction, envelope_db=envelope_db)
+    ap = np.clip(ap, 1e-6, 1.0)
+    out = pw.synthesize(np.ascontiguousarray(f0), np.ascontiguousarray(sp), np.ascontiguousarray(ap), sr,
+                        FRAME_PERIOD_MS)
+    if len(out) < n_out:
+        out = np.concatenate([out, np.zeros(n_out - len(out))])
+    out = np.asarray(out[:n_out], float)
+    if unvoiced == "psola":
+        ola = _overlap_add(y, sr, a, pitch_t, pitch_hz, warp, n_out, floor=max(f0_floor, 40.0), ceiling=f0_ceil,
+                           praat_seed=praat_seed)
+        if sp is not sp_in:         # the same envelope change on the unvoiced stretches
+            ola = _frame_gain(ola, sr, t_new, sp / np.maximum(sp_in, 1e-30))
+        out = _keep_unvoiced(out, ola, t_new, voiced, sr)
+    return out
+
+
+def _frames_at(a: WorldAnalysis, u: np.ndarray, pitch_t, pitch_hz):
+    """The analysis read at original times ``u`` (item 3 of the module docstring): envelope (log-power
+    interpolation), aperiodicity (linear), voicing (nearer frame) and the target f0 (log-Hz, 0 unvoiced)."""
+    fp = FRAME_PERIOD_MS / 1000.0
     pos = u / fp
     i0 = np.clip(np.floor(pos).astype(int), 0, len(a.times) - 1)
     i1 = np.clip(i0 + 1, 0, len(a.times) - 1)
@@ -300,27 +323,20 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
         lf = np.where(a.f0 > 0, np.log(np.maximum(a.f0, 1e-6)), np.nan)
         vt = np.flatnonzero(a.f0 > 0)
         f0 = np.exp(np.interp(pos, vt, lf[vt]))
-    f0 = np.where(voiced, f0, 0.0)
-    # per-frame voice-quality changes
-    sp_in = sp
-    sp, ap = _voice_changes(sp, ap, a.freqs, u, times, tilt_db_per_oct=tilt_db_per_oct, formant_warp=formant_warp,
-                            aperiodicity_db=aperiodicity_db, noise_fraction=noise_fraction, envelope_db=envelope_db)
-    ap = np.clip(ap, 1e-6, 1.0)
-    out = pw.synthesize(np.ascontiguousarray(f0), np.ascontiguousarray(sp), np.ascontiguousarray(ap), sr,
-                        FRAME_PERIOD_MS)
-    if len(out) < n_out:
-        out = np.concatenate([out, np.zeros(n_out - len(out))])
-    out = np.asarray(out[:n_out], float)
-    if unvoiced == "psola":
-        good = np.isfinite(ph) & (ph > 0)
-        qt, qh = (pt[good], ph[good]) if good.any() else (a.times[a.f0 > 0], a.f0[a.f0 > 0])   # else WORLD's own f0
-        ola = resynthesise(y, sr, pitch_t=qt, pitch_hz=qh, warp=warp, floor=max(f0_floor, 40.0),
-                           ceiling=f0_ceil, praat_seed=praat_seed)
-        ola = np.concatenate([ola, np.zeros(max(0, n_out - len(ola)))])[:n_out]
-        if sp is not sp_in:         # the same envelope change on the unvoiced stretches
-            ola = _frame_gain(ola, sr, t_new, sp / np.maximum(sp_in, 1e-30))
-        out = _keep_unvoiced(out, ola, t_new, voiced, sr)
-    return out
+    return sp, ap, voiced, np.where(voiced, f0, 0.0)
+
+
+def _overlap_add(y: np.ndarray, sr: int, a: WorldAnalysis, pitch_t, pitch_hz, warp: Warp, n_out: int, *,
+                 floor: float, ceiling: float, praat_seed: int) -> np.ndarray:
+    """Praat's overlap-add of ``y`` with the target f0 points (WORLD's own f0 where none is given) and the Warp,
+    ``n_out`` samples long: where the unvoiced stretches come from (module docstring, item 6)."""
+    pt = np.asarray(pitch_t, float).ravel()
+    ph = np.asarray(pitch_hz, float).ravel()
+    good = np.isfinite(ph) & (ph > 0)
+    qt, qh = (pt[good], ph[good]) if good.any() else (a.times[a.f0 > 0], a.f0[a.f0 > 0])
+    ola = resynthesise(y, sr, pitch_t=qt, pitch_hz=qh, warp=warp, floor=floor, ceiling=ceiling,
+                       praat_seed=praat_seed)
+    return np.concatenate([ola, np.zeros(max(0, n_out - len(ola)))])[:n_out]
 
 
 #: STFT length (s) of :func:`_frame_gain`
