@@ -95,7 +95,7 @@ class NeutralInput:
     energy_db: np.ndarray     # (n,) nucleus energies
     pitch_range: tuple
     duration: float
-    voice: np.ndarray | None = None   # (n, 3) voice quality of the nuclei (measured for a voice-quality model)
+    voice: np.ndarray | None = None   # (n, 6) voice quality of the nuclei (measured for a voice-quality model)
     world_copy: np.ndarray | None = None  # (n, 6) voice quality of WORLD's unchanged copy (where HNR and envelope changes start)
 
 
