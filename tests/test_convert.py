@@ -422,6 +422,27 @@ def test_other_sample_rates(tiny, tmp_path, rate, channels):
         np.testing.assert_allclose(v["measured"]["energy_db"], v["measured"]["energy_target_db"], atol=1.0)
 
 
+def test_loud_input_is_limited_locally(tiny, tmp_path):
+    """A take peaking over full scale: the look-ahead limiter keeps every written sample under the limit, turns
+    down only the loud stretches (the cut varies per nucleus) and records the cut the energies then show."""
+    from bayes_sfc.synthesis.convert import PEAK_LIMIT
+
+    wav, tg, _ = _take(tiny)
+    y, sr = sf.read(str(wav))
+    loud = tmp_path / "loud.wav"
+    sf.write(str(loud), 1.3 * y / np.abs(y).max(), sr, subtype="FLOAT")
+    res = _convert(tiny, tmp_path / "out", wav=loud, samples=2, plot=False, motion=None)
+    for v in res.manifest["variants"]:
+        z, _ = sf.read(str(tmp_path / "out" / f"{v['name']}.wav"))
+        assert np.abs(z).max() <= PEAK_LIMIT + 1e-6
+        assert v["peak_before_limiting"] > PEAK_LIMIT and v["output_gain_db"] < -0.5
+        cut = np.asarray(v["measured"]["limiter_gain_db"])
+        assert cut.shape == (len(v["predicted"]["C"]),) and np.all(cut <= 1e-9)
+        assert cut.max() > cut.min() + 0.5          # local, not one gain for the whole take
+        meas, target = np.asarray(v["measured"]["energy_db"]), np.asarray(v["measured"]["energy_target_db"])
+        np.testing.assert_allclose(meas, target + cut, atol=1.0)
+
+
 # ----------------------------------------------------------------------------- a longer sentence than in training
 
 def test_sentence_longer_than_training(tiny, tmp_path):
@@ -579,3 +600,36 @@ def test_independent_variants_draw_their_own_line_effects(tiny, cli_runs, tmp_pa
     assert shared["variants_share_line"] is True and indep["variants_share_line"] is False
     assert [v["posterior_draw"] for v in shared["variants"]] == [v["posterior_draw"] for v in indep["variants"]]
     assert shared["variants"][0]["predicted"]["f0_st"] != indep["variants"][0]["predicted"]["f0_st"]
+
+
+def test_self_copies_give_a_take_back_and_the_scores_read_them(tiny):
+    """An expressive take converted onto itself (its own contours, PSOLA and WORLD) comes back close to the
+    original in eGeMAPS terms; a copy that is the original itself scores zero distance and unchanged answers."""
+    from bayes_sfc.evaluation.copies import copy_scores, self_copy_functionals
+    from bayes_sfc.evaluation.egemaps_listener import egemaps_functionals, train_egemaps_listener
+    from bayes_sfc.features.extract import extract_features
+
+    fs = extract_features(tiny["corpus"], hash_files=False)
+    takes = [k for k, u in enumerate(fs.utterances) if u["style"] != fs.neutral_style][:2]
+    sets = (("psola", "psola", False), ("world", "world", False))
+    X = self_copy_functionals(tiny["model"], fs, tiny["corpus"], takes, sets=sets)
+    assert set(X) == {"psola", "world"} and all(v.shape == (2, 88) and np.isfinite(v).all() for v in X.values())
+    by_id = {u.id: u for u in tiny["corpus"]}
+    expr = [k for k, u in enumerate(fs.utterances) if u["style"] != fs.neutral_style]
+    Xr = egemaps_functionals([by_id[fs.utterances[k]["id"]].audio for k in expr])
+    u = [fs.utterances[k] for k in expr]
+    lis = train_egemaps_listener(Xr, [x["style"] for x in u], speakers=[x["actor"] for x in u],
+                                 sentences=[x["sentence"] for x in u])
+    X0 = Xr[:2]
+    res = copy_scores(X0, {**X, "same": X0.copy()}, truth=[x["style"] for x in u[:2]],
+                      speakers=[x["actor"] for x in u[:2]], listeners=[lis, lis])
+    assert res["same"]["egemaps_mean_abs_dz"] == 0.0 and res["same"]["unchanged_answer_fraction"] == 1.0
+    assert res["same"]["egemaps_median_abs_dz"] == 0.0
+    far = X0.copy()
+    far[:, 0] += 1e6                    # one functional far out: the mean moves, the median hardly
+    r2 = copy_scores(X0, {"far": far}, truth=[x["style"] for x in u[:2]], speakers=[x["actor"] for x in u[:2]],
+                     listeners=[lis, lis])["far"]
+    assert r2["egemaps_mean_abs_dz"] > 100.0 and r2["egemaps_median_abs_dz"] == 0.0
+    for name in ("psola", "world"):
+        assert 0.0 < res[name]["egemaps_mean_abs_dz"] < 1.5, (name, res[name])
+        assert 0.0 <= res[name]["unchanged_answer_fraction"] <= 1.0

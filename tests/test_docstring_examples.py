@@ -1,4 +1,4 @@
-"""The Examples sections of the issue-12 modules run as written (doctest)."""
+"""The Examples sections of the issue-12 modules (and of later small modules) run as written (doctest)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import pytest
 
 MODULES = ["bayes_sfc.export", "bayes_sfc.export.arkit", "bayes_sfc.export.head", "bayes_sfc.export.gltf",
            "bayes_sfc.export.validate", "bayes_sfc.audition.page", "bayes_sfc.audition.browser",
-           "bayes_sfc.synthesis.batch", "bayes_sfc.synthesis.control", "bayes_sfc.cli.main", "bayes_sfc.records", "bayes_sfc.inference.nuts"]
+           "bayes_sfc.synthesis.batch", "bayes_sfc.synthesis.control", "bayes_sfc.cli.main", "bayes_sfc.records", "bayes_sfc.inference.nuts",
+           "bayes_sfc.synthesis.limiter"]
 
 
 @pytest.mark.parametrize("name", MODULES)

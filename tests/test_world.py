@@ -115,7 +115,7 @@ def test_envelope_change_is_measured_back_from_the_input_and_replaces_the_tilt()
     (the same CheapTrick ruler); ``voice_controls`` starts it from WORLD's copy, so the input's values plus
     the change are what comes back, and renders no tilt on top of it (a nucleus with no envelope target
     gets the tilt for its alpha ratio)."""
-    from bayes_sfc.synthesis.voice import neutral_voice, voice_controls
+    from bayes_sfc.synthesis.voice import LIMITS, lowband_coefficients, neutral_voice, voice_controls
 
     y = vowel(dur=0.6)
     tr = _track(y)
@@ -133,18 +133,52 @@ def test_envelope_change_is_measured_back_from_the_input_and_replaces_the_tilt()
     copy = world_copy_voice(y, SR, an, nuc, (75.0, 500.0))
     target = neutral.copy()
     target[:, 0] += 3.0
-    target[:, 3:] += ask
+    target[:, 3:6] += ask
     ctl = voice_controls(an, nuc, target, neutral, copy=copy)
     assert np.all(ctl["tilt_db_per_oct"] == 0.0)            # the envelope renders the tilt: no tilt on top
-    assert np.allclose(ctl["envelope_db"], target[:, 3:] - copy[:, 3:])
+    # from the copy, less the part of the low-band ramp that coefficients 1-3 read (the ramp takes the slope
+    # 0-500 Hz from the copy's back to the neutral's: WORLD's copy of this vowel raises it by ~40 dB/kHz)
+    ramp = ctl["lowband_slope"][:, None] * lowband_coefficients(an.freqs)[None]
+    assert np.all(ctl["lowband_slope"] < -20.0)
+    lim = LIMITS["envelope_db"]
+    assert np.allclose(ctl["envelope_db"], np.clip(target[:, 3:6] - copy[:, 3:6] - ramp, -lim, lim))
     got = neutral_voice(world_resynthesise(y, SR, **kw, **ctl), SR, nuc, (75.0, 500.0))
     # measured from the input, the copy's bias (here up to 1.6 dB) is gone; a change this large comes back at
     # 80–90 % of its size
-    assert np.allclose(got[:, 3:] - neutral[:, 3:], ask, atol=0.6)
+    assert np.allclose(got[:, 3:6] - neutral[:, 3:6], ask, atol=0.6)
     target[:, 3:] = np.nan                                   # no envelope target: the tilt meets the alpha ratio
     ctl = voice_controls(an, nuc, target, neutral, copy=copy)
     got = neutral_voice(world_resynthesise(y, SR, **kw, **ctl), SR, nuc, (75.0, 500.0))
     assert np.allclose(got[:, 0] - neutral[:, 0], 3.0, atol=1.0) and np.all(ctl["envelope_db"] == 0.0)
+
+
+def test_lowband_slope_is_measured_back_and_leaves_the_envelope_coefficients_alone():
+    """A low-band ramp changes the spectral slope 0-500 Hz that Praat measures on the written audio by about
+    the asked amount and leaves the level above 500 Hz; through ``voice_controls`` (its share of coefficients
+    1-3 taken off the envelope change) the coefficients come back where they were asked to stay."""
+    from bayes_sfc.synthesis.voice import neutral_voice, voice_controls, world_copy_voice
+    from bayes_sfc.synthesis.world import lowband_gain_db
+
+    assert lowband_gain_db(np.array([100.0, 600.0]), -30.0).tolist() == pytest.approx([12.0, 0.0])
+    y = vowel(dur=0.6)
+    nuc = np.array([(0.15, 0.3), (0.35, 0.5)])
+    an = world_analyse(y, SR)
+    kw = dict(pitch_t=[], pitch_hz=[], warp=identity_warp(0.6), analysis=an)
+    copy = world_copy_voice(y, SR, an, nuc, (75.0, 500.0))
+    for asked in (30.0, -30.0):
+        out = world_resynthesise(y, SR, lowband_slope=asked, **kw)
+        got = neutral_voice(out, SR, nuc, (75.0, 500.0))
+        assert np.allclose(got[:, 6] - copy[:, 6], asked, rtol=0.3), (asked, got[:, 6] - copy[:, 6])
+    target = copy.copy()
+    target[:, 6] += 40.0                                     # a tenser voice: only the slope asked to change
+    ctl = voice_controls(an, nuc, target, copy, copy=copy)
+    # the ramp is steeper than asked: the coefficient correction gives part of the slope back
+    assert np.all(ctl["lowband_slope"] > 40.0) and np.any(np.abs(ctl["envelope_db"]) > 0.3)
+    got = neutral_voice(world_resynthesise(y, SR, **kw, **ctl), SR, nuc, (75.0, 500.0))
+    assert np.allclose(got[:, 6] - copy[:, 6], 40.0, rtol=0.3), got[:, 6] - copy[:, 6]
+    ramp_only = neutral_voice(world_resynthesise(y, SR, lowband_slope=40.0, **kw), SR, nuc, (75.0, 500.0))
+    # without the correction the ramp moves the coefficients; with it they stay closer to the copy's
+    assert np.abs(got[:, 3:6] - copy[:, 3:6]).max() < 0.5 * np.abs(ramp_only[:, 3:6] - copy[:, 3:6]).max()
 
 
 def test_unvoiced_stretches_come_from_the_overlap_add_with_the_same_envelope_change():

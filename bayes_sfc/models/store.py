@@ -256,6 +256,10 @@ def _load_take(path: Path, checksum: str, tdoc: dict):
     except ValueError as e:
         raise ModelStoreError(path, f"model.json: {e}") from None
     S, A, J = len(tdoc["styles"]), len(tdoc["actors"]), len(tdoc["sentences"])
+    if config.layout == "voice" and "scale" in arr and arr["scale"].ndim == 1 and arr["scale"].size < lay.n_out:
+        raise ModelStoreError(path, f"the {config.layout} take model has {arr['scale'].shape[0]} outputs, this "
+                                    f"version's has {lay.n_out} ({', '.join(lay.outputs)}): it was saved by an older "
+                                    "version; fit the model again")
     missing = [k for k in stored_sites(config) + tuple(f"theta_{g}" for g, _, _ in lay.groups) if k not in draws]
     if missing or "scale" not in arr or arr["scale"].shape != (lay.n_out,):
         raise ModelStoreError(path, f"take-model arrays are missing or malformed ({', '.join(missing) or 'scale'})")

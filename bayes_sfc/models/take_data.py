@@ -116,21 +116,22 @@ FORMANT_REF_HZ = 1000.0
 
 
 def voice_values(vq: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(n, 6) outputs of the voice-quality take model from per-nucleus voice quality (n, 12) and its mask.
+    """(n, 7) outputs of the voice-quality take model from per-nucleus voice quality (n, 12) and its mask.
 
     The alpha ratio (dB) for spectral tilt, the harmonics-to-noise ratio (dB) for breathiness,
     ``12 log2(√(F1 F2) / 1 kHz)``, the geometric mean of the first two formants in semitones (a formant
     warp by α moves it by ``12 log2 α``), and the envelope's mel-cepstral coefficients 1–3 (dB,
-    :data:`~bayes_sfc.features.voice_quality.ENVELOPE_NAMES`): the quantities the WORLD backend can change
-    (tilt, aperiodicity, formant warp, envelope gain; :mod:`bayes_sfc.synthesis.world`).  NaN where
-    unmeasured.
+    :data:`~bayes_sfc.features.voice_quality.ENVELOPE_NAMES`) and the spectral slope 0–500 Hz (dB/kHz): the
+    quantities the WORLD backend can change (tilt, aperiodicity, formant warp, envelope gain, low-band ramp;
+    :mod:`bayes_sfc.synthesis.world`).  NaN where unmeasured.
     """
     vq = np.asarray(vq, float)
     ok = np.asarray(mask, bool)
     col = {n: np.where(ok[:, i], vq[:, i], np.nan) for i, n in enumerate(VQ_NAMES)}
     f12 = col["f1_hz"] * col["f2_hz"]
     formant = np.where(f12 > 0, 6.0 * np.log2(np.where(f12 > 0, f12, 1.0) / FORMANT_REF_HZ ** 2), np.nan)
-    return np.column_stack([col["alpha_ratio_db"], col["hnr_db"], formant] + [col[n] for n in ENVELOPE_NAMES])
+    return np.column_stack([col["alpha_ratio_db"], col["hnr_db"], formant] + [col[n] for n in ENVELOPE_NAMES]
+                           + [col["slope_0_500"]])
 
 
 def _positions(fs: FeatureSet, k: int) -> np.ndarray:

@@ -328,10 +328,12 @@ def _extractor_pass(inp, vutts: list, settings):
 def _energy_changes(v: dict, syl: dict, *, e_in_man, e_in, e_out):
     """(predicted, measured) energy change per syllable of variant ``v``, both also added to the pooled ``syl``.
 
-    The prediction includes the output gain: the whole variant may have been scaled
-    down by the peak limiter (a constant, recorded gain).
+    The prediction includes the peak limiter's cut in each nucleus (``measured.limiter_gain_db``; manifests
+    written before the look-ahead limiter scaled the whole variant by ``output_gain_db``).
     """
-    pred_change = _arr(v["measured"]["energy_target_db"]) - e_in_man + float(v.get("output_gain_db", 0.0))
+    cut = v["measured"].get("limiter_gain_db")
+    cut = _arr(cut) if cut is not None else float(v.get("output_gain_db", 0.0))
+    pred_change = _arr(v["measured"]["energy_target_db"]) - e_in_man + cut
     meas_change = e_out - e_in
     syl["pred_change"] += pred_change.tolist()
     syl["meas_change"] += meas_change.tolist()

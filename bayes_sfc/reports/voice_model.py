@@ -23,6 +23,10 @@ in ``../shared/data/emodb`` extracted with voice quality:
    deltas (the alpha ratio of each held-out take with its style's noise-free
    tilt, minus the neutral take's) inside the 90 % intervals of the model's
    contour mean, and the per-style mean shifts beside the truth.
+5. **Copies through the conversion path** (:mod:`bayes_sfc.evaluation.copies`):
+   every expressive take converted onto itself with its own contours (PSOLA,
+   WORLD, WORLD with its own voice quality), scored by eGeMAPS listeners of the
+   section-2 folds: distance to the original, answers unchanged, accuracy.
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ import logging
 import time
 from pathlib import Path
 
+from ..evaluation.copies import copy_scores, self_copy_functionals
+from ..evaluation.egemaps_listener import egemaps_functionals, train_egemaps_listener
 from ..evaluation.evaluate import run_heldout, summarise
 from ..evaluation.heldout import sentence_folds
 from ..evaluation.tables import fmt
@@ -85,9 +91,36 @@ def conversion_folds(corpus, fs, *, st: dict, seed: int, progress: bool = False)
     return m
 
 
+def self_copies(corpus, fs, *, st: dict, seed: int, progress: bool = False) -> dict:
+    """Section 5: every expressive take converted onto itself (PSOLA, WORLD, WORLD with its own voice quality;
+    :mod:`bayes_sfc.evaluation.copies`), scored by eGeMAPS listeners that never heard its sentence (the
+    section-2 folds).  The rendering model is a quick ramps-only fit on all takes: a given contour uses
+    only its phone means."""
+    folds = sentence_folds(fs, n_folds=st["folds"], seed=report_seed(seed, "folds"))
+    neutral = fs.neutral_style
+    takes = [k for k, u in enumerate(fs.utterances) if u["style"] != neutral]
+    r = fit_for_report(fs, None, seed=report_seed(seed, "fits"), inputs="ramps", steps=300, num_draws=50,
+                       gv_warmup=40, gv_samples=40, baseline_steps=300)
+    X_copies = self_copy_functionals(r.model, fs, corpus, takes, seed=report_seed(seed, "conversions"),
+                                     progress=progress)
+    by_id = {u.id: u for u in corpus}
+    X = egemaps_functionals([by_id[fs.utterances[k]["id"]].audio for k in takes])
+    lis_of = {}
+    for test in folds:
+        tr = [i for i, k in enumerate(takes) if fs.utterances[k]["sentence"] not in test]
+        lis = train_egemaps_listener(X[tr], [fs.utterances[takes[i]]["style"] for i in tr],
+                                     speakers=[fs.utterances[takes[i]]["actor"] for i in tr],
+                                     sentences=[fs.utterances[takes[i]]["sentence"] for i in tr],
+                                     seed=report_seed(seed, "evaluations"))
+        lis_of.update({s: lis for s in test})
+    u = [fs.utterances[k] for k in takes]
+    return copy_scores(X, X_copies, truth=[x["style"] for x in u], speakers=[x["actor"] for x in u],
+                       listeners=[lis_of[x["sentence"]] for x in u])
+
+
 #: the sections ``bayes-sfc report voice-model --only A,B`` can build alone (the others are kept from the JSON in the
 #: folder when it was made with the same seed and settings)
-SECTIONS = ("heldout", "conversions", "embedded")
+SECTIONS = ("heldout", "conversions", "embedded", "copies")
 
 
 def _earlier(out, *, seed: int, st: dict, want: set) -> dict:
@@ -115,7 +148,7 @@ def build(ctx: ReportContext) -> Report:
     if emodb is None or not emodb.is_dir():
         m["emodb"] = None
         return Report(m, "# The voice-quality take model\n\nEmoDB is absent: nothing was measured.\n", {})
-    if want & {"heldout", "conversions"}:
+    if want & {"heldout", "conversions", "copies"}:
         corpus = open_corpus(f"emodb:{emodb}")
         fs = extract_features(corpus, voice_quality=True, hash_files=False, progress=ctx.progress)
     if "heldout" in want:
@@ -127,6 +160,10 @@ def build(ctx: ReportContext) -> Report:
         t0 = time.perf_counter()
         m["conversions"] = conversion_folds(corpus, fs, st=st, seed=ctx.seed, progress=ctx.progress)
         m["timings"]["conversions_s"] = time.perf_counter() - t0
+    if "copies" in want:
+        t0 = time.perf_counter()
+        m["copies"] = self_copies(corpus, fs, st=st, seed=ctx.seed, progress=ctx.progress)
+        m["timings"]["copies_s"] = time.perf_counter() - t0
     if "embedded" in want:
         t0 = time.perf_counter()
         m["embedded"] = embedded_prototypes(ctx.seed, st=st, progress=ctx.progress)
@@ -161,7 +198,30 @@ def markdown(m: dict) -> str:
         L += _following_md(c.get("voice_following", {}))
     if m.get("embedded"):
         L += _embedded_md(m["embedded"])
+    if m.get("copies"):
+        L += _copies_md(m["copies"])
     return "\n".join(L) + "\n"
+
+
+def _copies_md(c: dict) -> list[str]:
+    L = ["## 5. Copies through the conversion path", "",
+         f"Each of the {c['n_takes']} expressive takes converted onto itself with its own measured f0 points, "
+         "lengthening and energy (`convert --method given`), through PSOLA, WORLD, and WORLD with its own voice "
+         "quality as well (the changes taken from WORLD's unchanged copy to the take's values, so they also undo "
+         "WORLD's own drift).  eGeMAPS listeners of the section-2 folds, each trained on the real takes of the "
+         f"other sentences; accuracy on the originals {fmt(c['original_accuracy'], 2)}.  "
+         "`reports/voice_quality.md` §3 has the vocoders alone (own pitch track, no time change, no level match).",
+         "", "| copy | mean \\|dz\\| all | prosody | rest | median \\|dz\\| | answers unchanged | accuracy | "
+         "LR test p |", "|---|---|---|---|---|---|---|---|"]
+    for name in ("psola", "world", "world_vq"):
+        r = c.get(name)
+        if r:
+            L.append(f"| {name} | {fmt(r['egemaps_mean_abs_dz'], 3)} | {fmt(r['egemaps_mean_abs_dz_prosody'], 3)} | "
+                     f"{fmt(r['egemaps_mean_abs_dz_voice_quality_spectral'], 3)} | "
+                     f"{fmt(r.get('egemaps_median_abs_dz'), 3)} | "
+                     f"{fmt(r['unchanged_answer_fraction'], 2)} | {fmt(r['copy_accuracy'], 2)} | "
+                     f"{fmt(r['lrt_vs_original'].get('p_value'), 3)} |")
+    return L + [""]
 
 
 def _embedded_md(e: dict) -> list[str]:
@@ -231,7 +291,8 @@ def _listener_table(c: dict) -> list[str]:
                  f"{fmt(ep.get(name, {}).get('accuracy'), 2)} | {lr} |")
     L += ["", "*oracle*: the real take's own f0, durations and energy rendered onto its neutral take (PSOLA); "
               "*oracle_world*: the same through WORLD; *oracle_world_vq*: also its own voice quality (alpha ratio, "
-              "HNR, formant mean, envelope coefficients 1–3) as WORLD changes; *converted_world*: our variants through WORLD with their "
+              "HNR, formant mean, envelope coefficients 1–3, slope 0–500 Hz) as WORLD changes; *converted_world*: "
+              "our variants through WORLD with their "
               "voice quality.", ""]
     return L
 

@@ -37,8 +37,9 @@ from pathlib import Path
 import numpy as np
 
 from ..corpus.audio import load_audio
+from ..evaluation.copies import copy_scores
 from ..evaluation.egemaps_listener import (
-    egemaps_functionals, egemaps_names, likelihood_ratio_test, listen_egemaps, prosody_columns, scores,
+    egemaps_functionals, egemaps_names, listen_egemaps, prosody_columns, scores,
     sentence_folds, train_egemaps_listener,
 )
 from ..features.acoustic import measure_pitch
@@ -184,47 +185,21 @@ def _copies(utt, *, praat_seed: int = 0):
 
 def copy_synthesis_section(corpus, X: np.ndarray, per_fold: list, *, progress: bool = False,
                            max_takes: int | None = None) -> dict:
-    """eGeMAPS distances of WORLD and PSOLA copies to the originals, and unchanged listener answers."""
+    """eGeMAPS distances of WORLD and PSOLA copies to the originals, and unchanged listener answers
+    (:func:`~bayes_sfc.evaluation.copies.copy_scores`, each take under its fold's listener)."""
     utts = list(corpus)
-    names = egemaps_names()
-    pros = np.array([n in set(prosody_columns(names)) for n in names])
     todo = [(k, fold) for fold in per_fold for k in fold[0]]
     if max_takes is not None:
         todo = todo[:max_takes]
-    rec = {"world": {"d_all": [], "d_prosody": [], "d_rest": [], "same": [], "correct": []},
-           "psola": {"d_all": [], "d_prosody": [], "d_rest": [], "same": [], "correct": []}}
-    orig_correct, truth, ans = [], [], {"original": [], "world": [], "psola": []}
-    for k, (test, full, _) in _bar(todo, progress, "copy synthesis", len(todo)):
-        u = utts[k]
-        y, zw, zp, sr = _copies(u)
-        F = egemaps_functionals([zw, zp], sr=sr)
-        # the listener's per-speaker z-scoring (fold training takes) on all 88 columns
-        sd = full.norm.sd.get(str(full.codes.get(u.actor, -1)), full.norm.pooled_sd)
-        a0 = listen_egemaps(full, X[k:k + 1], speakers=[u.actor])[0]
-        orig_correct.append(a0 == u.style)
-        truth.append(u.style)
-        ans["original"].append(str(a0))
-        for name, f in (("world", F[0]), ("psola", F[1])):
-            dz = np.abs((f - X[k]) / sd)
-            r = rec[name]
-            r["d_all"].append(float(np.nanmean(dz)))
-            r["d_prosody"].append(float(np.nanmean(dz[pros])))
-            r["d_rest"].append(float(np.nanmean(dz[~pros])))
-            a = listen_egemaps(full, f[None], speakers=[u.actor])[0]
-            r["same"].append(a == a0)
-            r["correct"].append(a == u.style)
-            ans[name].append(str(a))
-    out = {"n_takes": len(todo), "original_accuracy": float(np.mean(orig_correct)) if orig_correct else None}
-    styles = sorted(set(truth))
-    conf = {k: np.asarray(scores(truth, v, styles)["confusion"]) for k, v in ans.items()}
-    for name, r in rec.items():
-        out[name] = {"egemaps_mean_abs_dz": float(np.mean(r["d_all"])),
-                     "egemaps_mean_abs_dz_prosody": float(np.mean(r["d_prosody"])),
-                     "egemaps_mean_abs_dz_voice_quality_spectral": float(np.mean(r["d_rest"])),
-                     "unchanged_answer_fraction": float(np.mean(r["same"])),
-                     "copy_accuracy": float(np.mean(r["correct"])),
-                     "lrt_vs_original": likelihood_ratio_test(conf["original"], conf[name])}
-    return out
+    F = {"world": [], "psola": []}
+    for k, _ in _bar(todo, progress, "copy synthesis", len(todo)):
+        y, zw, zp, sr = _copies(utts[k])
+        fw, fp = egemaps_functionals([zw, zp], sr=sr)
+        F["world"].append(fw)
+        F["psola"].append(fp)
+    ks = [k for k, _ in todo]
+    return copy_scores(X[ks], {name: np.asarray(v) for name, v in F.items()}, truth=[utts[k].style for k in ks],
+                       speakers=[utts[k].actor for k in ks], listeners=[fold[1] for _, fold in todo])
 
 
 # --- 4. tilt rendering ---------------------------------------------------------------------------------------

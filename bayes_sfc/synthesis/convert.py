@@ -18,9 +18,11 @@
    so that each nucleus reaches ``E_ref + E_pred`` dB (``E_ref`` the input's
    register energy: the median of its nucleus energies), which is the
    article's ``y·10^((E_pred − E_neutral)/20)`` corrected for what PSOLA itself
-   changed; then inserted pauses (silence) where the duration rule asks; a
-   variant whose peak would exceed full scale is scaled down as a whole
-   (``output_gain_db`` in the manifest) rather than clipped;
+   changed; then inserted pauses (silence) where the duration rule asks;
+   samples that would exceed full scale are turned down by a look-ahead peak
+   limiter (:mod:`bayes_sfc.synthesis.limiter`: a smooth gain over about 10 ms
+   around each such peak, recorded in the manifest) rather than clipped, and
+   rather than scaling the whole variant down, which changed its loudness;
 5. **motion** (if given): the input's motion warped onto the new timing.
 
 Audio keeps the input's sample rate; multi-channel input is mixed to mono
@@ -65,6 +67,7 @@ from .control import check_intensity, mix_label, normalise_blend
 from .durations import plan_durations
 from .figure import variants_figure
 from .motion import reconstruct_motion
+from .limiter import limit_peaks, nucleus_gain_db
 from .psola import match_energy, resynthesise, sound
 from .variants import baseline_variant, sample_variants, variant_subkeys
 from .voice import neutral_voice, voice_controls, world_copy_voice
@@ -74,7 +77,8 @@ __all__ = ["NeutralInput", "load_neutral", "convert", "ConversionResult", "TEXTG
            "PreparedInput", "RenderedVariant", "prepare_input", "draw_variants", "render_variant", "write_variant",
            "write_figure", "write_manifest"]
 
-#: Outputs louder than this peak are scaled down as a whole (recorded as ``output_gain_db``).
+#: Samples louder than this are turned down locally by the peak limiter (:mod:`bayes_sfc.synthesis.limiter`; its
+#: deepest cut is recorded as ``output_gain_db``, its cut per nucleus as ``measured.limiter_gain_db``).
 PEAK_LIMIT = 0.99
 #: How far (s, or fraction of the audio) a TextGrid's end may differ from its audio's.
 TEXTGRID_SLACK = (0.25, 0.05)
@@ -95,8 +99,8 @@ class NeutralInput:
     energy_db: np.ndarray     # (n,) nucleus energies
     pitch_range: tuple
     duration: float
-    voice: np.ndarray | None = None   # (n, 6) voice quality of the nuclei (measured for a voice-quality model)
-    world_copy: np.ndarray | None = None  # (n, 6) voice quality of WORLD's unchanged copy (where HNR and envelope changes start)
+    voice: np.ndarray | None = None   # (n, 7) voice quality of the nuclei (measured for a voice-quality model)
+    world_copy: np.ndarray | None = None  # (n, 7) voice quality of WORLD's unchanged copy (where HNR and envelope changes start)
 
 
 def load_neutral(wav, textgrid, *, inventory: str = "auto", phone_tier=None, word_tier=None,
@@ -421,7 +425,7 @@ def prepare_input(wav, textgrid, motion, cfg: ConvertConfig) -> PreparedInput:
 
 
 def _measure_voice(inp: NeutralInput) -> np.ndarray:
-    """(n, 6) voice quality of the input's nuclei (alpha ratio, HNR, formant mean, envelope coefficients 1–3; NaN where masked)."""
+    """(n, 7) voice quality of the input's nuclei (alpha ratio, HNR, formant mean, envelope coefficients 1–3, slope 0–500 Hz; NaN where masked)."""
     nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in inp.utt.syllables])
     return neutral_voice(inp.samples, inp.sr, nuc, inp.pitch_range, path=inp.utt.audio)
 
@@ -503,16 +507,16 @@ def _voice_record(model, cfg: ConvertConfig, inp: NeutralInput) -> dict:
     return {"drawn": bool(drawn), "rendered": bool(rendered), **({"why_not": why} if why else {})}
 
 
-def _limit_peak(y: np.ndarray) -> tuple[np.ndarray, float, float, int]:
-    """Peak limiting: a variant louder than :data:`PEAK_LIMIT` is scaled down as a whole (its energy contour
-    is kept; the gain is recorded) instead of being clipped.  Returns (audio, peak, gain dB, clipped samples)."""
+def _limit_peak(y: np.ndarray, sr: int, nuclei) -> tuple[np.ndarray, dict]:
+    """Peak limiting (:func:`~bayes_sfc.synthesis.limiter.limit_peaks`): only the stretches around samples over
+    :data:`PEAK_LIMIT` are turned down, so the variant's loudness and energy contour are kept.  Returns the audio
+    and the levels recorded in the manifest: the peak before limiting, the deepest cut (dB, ``output_gain_db``), the
+    cut per nucleus (dB) and the samples still clipped."""
     peak = float(np.max(np.abs(y))) if len(y) else 0.0
-    out_gain_db = 0.0
-    if peak > PEAK_LIMIT:
-        out_gain_db = float(20 * np.log10(PEAK_LIMIT / peak))
-        y = y * (PEAK_LIMIT / peak)
-    clipped = int(np.sum(np.abs(y) > 1.0))
-    return np.clip(y, -1.0, 1.0), peak, out_gain_db, clipped
+    out, gain = limit_peaks(y, sr, limit=PEAK_LIMIT)
+    deepest = float(20 * np.log10(gain.min())) if len(gain) else 0.0
+    return out, {"peak": peak, "output_gain_db": deepest, "limiter_gain_db": nucleus_gain_db(y, gain, sr, nuclei),
+                 "clipped": int(np.sum(np.abs(y * gain) > 1.0))}
 
 
 def _textgrid_tiers(timing, utt, xmax: float) -> list:
@@ -544,6 +548,7 @@ def _variant_entry(name: str, v, files: list, timing, meas: dict, levels: dict, 
         "measured": {"f0_st": np.where(ok, meas["f0_st"], np.nan).tolist(), "f0_rms_diff_st": rmse(meas["f0_st"], f0_t),
                      "energy_db": meas["energy_db"].tolist(), "energy_target_db": levels["energy_target_db"].tolist(),
                      "energy_gain_db": levels["energy_gain_db"].tolist(),
+                     "limiter_gain_db": levels["limiter_gain_db"].tolist(),
                      **({"voice": meas["voice"].tolist()} if "voice" in meas else {}),
                      # the neutral input's own voice quality (what the asked change is from)
                      **({"voice_input": meas["voice_input"].tolist()} if "voice_input" in meas else {})},
@@ -580,7 +585,7 @@ def render_variant(model, prepared: PreparedInput, v, cfg: ConvertConfig, *, n_v
     y, timing, gains, e_target = _render(inp, v, model,
                                          praat_seed=praat_key_seed(_render_keys(cfg.seed, v.index)["praat"]),
                                          vocoder=cfg.vocoder, world_analysis=prepared.world_analysis)
-    y, peak, out_gain_db, clipped = _limit_peak(y)
+    y, levels = _limit_peak(y, inp.sr, timing.nuclei)
     subtype = inp.subtype if inp.subtype in ("PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE") else "PCM_16"
     xmax = len(y) / inp.sr      # the audio is a whole number of samples: no interval may end after it
     tiers = _textgrid_tiers(timing, inp.utt, xmax)
@@ -595,8 +600,7 @@ def render_variant(model, prepared: PreparedInput, v, cfg: ConvertConfig, *, n_v
         meas["voice"] = neutral_voice(y, inp.sr, timing.nuclei, inp.pitch_range)
         if inp.voice is not None:
             meas["voice_input"] = inp.voice
-    levels = {"energy_target_db": e_target, "energy_gain_db": gains, "peak": peak, "output_gain_db": out_gain_db,
-              "clipped": clipped}
+    levels.update(energy_target_db=e_target, energy_gain_db=gains)
     entry = _variant_entry(name, v, files, timing, meas, levels, key=_variant_key(cfg, model, v.index),
                            total_s=len(y) / inp.sr)
     return RenderedVariant(name=name, variant=v, audio=y, sr=inp.sr, subtype=subtype, textgrid=(xmax, tiers),

@@ -23,6 +23,12 @@ through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
      1–3 (dB, :data:`~bayes_sfc.features.voice_quality.ENVELOPE_NAMES`), decoded
      into a smooth gain (:func:`~bayes_sfc.features.voice_quality.envelope_gain`),
      applied first;
+   * ``lowband_slope`` (dB/kHz): a gain of ``s · (min(f, 500 Hz) − 500 Hz)`` dB,
+     a ramp below 500 Hz and nothing above (:func:`lowband_gain_db`), which changes
+     the spectral slope 0–500 Hz (H1 against the first formant's region: weaker
+     in a tense voice, stronger in a lax or breathy one) by ``s``; the broad part
+     of the ramp that coefficients 1–3 read is taken off ``envelope_db`` by
+     :func:`bayes_sfc.synthesis.voice.voice_controls`;
    * ``tilt_db_per_oct``: a gain of ``tilt · log2(f / 1 kHz)`` dB on the envelope
      (frequencies below 50 Hz get the 50 Hz gain): positive tilts brighten;
    * ``formant_warp``: the envelope is read at ``f / α`` (α > 1 raises every
@@ -85,7 +91,8 @@ from ..features.voice_quality import envelope_gain
 from .psola import RAMP, Warp, resynthesise
 
 __all__ = ["MIN_DURATION", "MIN_VOICED_FRAMES", "MIN_VOICED_FRACTION", "FRAME_PERIOD_MS", "TILT_REF_HZ", "UNVOICED_CROSSFADE", "WorldAnalysis", "identity_warp",
-           "world_analyse", "envelope_change", "world_resynthesise", "tilt_gain_db"]
+           "world_analyse", "envelope_change", "world_resynthesise", "tilt_gain_db",
+           "lowband_gain_db", "LOWBAND_HZ"]
 
 log = logging.getLogger(__name__)
 
@@ -168,6 +175,21 @@ def tilt_gain_db(freqs: np.ndarray, tilt_db_per_oct: float) -> np.ndarray:
     return float(tilt_db_per_oct) * np.log2(np.maximum(np.asarray(freqs, float), 50.0) / TILT_REF_HZ)
 
 
+#: the low-band slope control's corner (Hz): its ramp gain is zero from here up
+LOWBAND_HZ = 500.0
+
+
+def lowband_gain_db(freqs: np.ndarray, slope_db_per_khz: float) -> np.ndarray:
+    """Gain (dB) of a low-band slope change: ``s · (min(f, 500) − 500) / 1000``.
+
+    Examples
+    --------
+    >>> lowband_gain_db(np.array([0.0, 250.0, 500.0, 2000.0]), 40.0).tolist()
+    [-20.0, -10.0, 0.0, 0.0]
+    """
+    return float(slope_db_per_khz) * (np.minimum(np.asarray(freqs, float), LOWBAND_HZ) - LOWBAND_HZ) / 1000.0
+
+
 def _per_frame(values, times, at: np.ndarray, default: float) -> np.ndarray:
     """A per-nucleus change (scalar or at ``times``) at every frame time ``at`` (linear, held outside)."""
     if values is None:
@@ -195,12 +217,15 @@ def envelope_change(sp: np.ndarray, sr: int, u: np.ndarray, times, envelope_db) 
 
 
 def _voice_changes(sp: np.ndarray, ap: np.ndarray, f: np.ndarray, u: np.ndarray, times, *, tilt_db_per_oct=None,
-                   formant_warp=None, aperiodicity_db=None, noise_fraction=None, envelope_db=None
-                   ) -> tuple[np.ndarray, np.ndarray]:
+                   formant_warp=None, aperiodicity_db=None, noise_fraction=None, envelope_db=None,
+                   lowband_slope=None) -> tuple[np.ndarray, np.ndarray]:
     """The envelope ``sp`` and aperiodicity ``ap`` (frames at original times ``u``, bins at ``f`` Hz) with the
     voice-quality changes of :func:`world_resynthesise` (module docstring, item 4) applied."""
     if envelope_db is not None:
         sp = envelope_change(sp, int(round(f[1] * 2 * (len(f) - 1))), u, times, envelope_db)
+    if lowband_slope is not None:
+        slope = _per_frame(lowband_slope, times, u, 0.0)
+        sp = sp * 10.0 ** (slope[:, None] * lowband_gain_db(f, 1.0)[None] / 10.0)
     if tilt_db_per_oct is not None:
         tilt = _per_frame(tilt_db_per_oct, times, u, 0.0)
         sp = sp * 10.0 ** (tilt[:, None] * np.log2(np.maximum(f, 50.0) / TILT_REF_HZ)[None] / 10.0)
@@ -225,7 +250,8 @@ def _voice_changes(sp: np.ndarray, ap: np.ndarray, f: np.ndarray, u: np.ndarray,
 
 
 def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp, tilt_db_per_oct=None,
-                       formant_warp=None, aperiodicity_db=None, noise_fraction=None, envelope_db=None, times=None,
+                       formant_warp=None, aperiodicity_db=None, noise_fraction=None, envelope_db=None, lowband_slope=None,
+                       times=None,
                        f0_floor: float = 60.0,
                        f0_ceil: float = 600.0, f0_method: str = "dio", path=None,
                        analysis: WorldAnalysis | None = None, unvoiced: str = "psola",
@@ -243,6 +269,8 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
         Changes per syllable nucleus (see the module docstring), at ``times``.
     envelope_db : (n, 3) or (3,), optional
         The change of the envelope's mel-cepstral coefficients per nucleus (dB), at ``times``.
+    lowband_slope : (n,) or scalar, optional
+        The change of the spectral slope 0–500 Hz per nucleus (dB/kHz; :func:`lowband_gain_db`), at ``times``.
     times : (n,) nucleus times (original axis), needed when a change has several values
     f0_floor, f0_ceil : analysis pitch range (Hz)
     f0_method : {"dio", "harvest"}
@@ -284,7 +312,8 @@ def world_resynthesise(y: np.ndarray, sr: int, *, pitch_t, pitch_hz, warp: Warp,
     # per-frame voice-quality changes
     sp_in = sp
     sp, ap = _voice_changes(sp, ap, a.freqs, u, times, tilt_db_per_oct=tilt_db_per_oct, formant_warp=formant_warp,
-                            aperiodicity_db=aperiodicity_db, noise_fraction=noise_fraction, envelope_db=envelope_db)
+                            aperiodicity_db=aperiodicity_db, noise_fraction=noise_fraction, envelope_db=envelope_db,
+                            lowband_slope=lowband_slope)
     ap = np.clip(ap, 1e-6, 1.0)
     out = pw.synthesize(np.ascontiguousarray(f0), np.ascontiguousarray(sp), np.ascontiguousarray(ap), sr,
                         FRAME_PERIOD_MS)
