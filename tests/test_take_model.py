@@ -229,6 +229,32 @@ def test_line_kind_adds_the_sentence_effect_and_nothing_else(tfs, fitted, n_draw
         predict_take(post, inp, kind="sentence", **kw)
 
 
+@pytest.mark.parametrize("n_draws", [40, 300])           # the numpy path and the jitted one
+def test_take_without_offset_keeps_the_residual_and_drops_the_take_level_shift(tfs, fitted, n_draws):
+    """``kind="take_no_offset"``: a new take at its line's level.  Its utterance means spread less than whole
+    takes' (no take offset), its values about their utterance mean as much (the residual path is kept)."""
+    import jax
+
+    from bayes_sfc.models.take_posterior import predict_take
+
+    post, _, _ = fitted
+    k = next(k for k, u in enumerate(tfs.utterances) if u["sentence"] == "s9" and u["style"] == "happy")
+    inp = paired_input(tfs, k, neutral_reference(tfs))[0]
+    idx = np.arange(n_draws) % post.num_draws
+    kw = dict(actor="a", style="happy", key=jax.random.PRNGKey(5), draw_indices=idx)
+    line, take, level = (predict_take(post, inp, kind=kind, **kw) for kind in ("line", "take", "take_no_offset"))
+    spread = [np.std(v[:, :, :3].mean((1, 2))) for v in (level, take)]     # f0: the known take offset sd
+    assert spread[0] < 0.7 * spread[1]
+    e = 4                                               # energy: no range gain
+
+    def inside(v):      # draw-to-draw spread of the values about their utterance mean
+        r = v[:, :, e] - v[:, :, e].mean(0)
+        return np.std(r - r.mean(1, keepdims=True))
+
+    assert 0.8 < inside(level) / inside(take) < 1.25
+    assert inside(line) < 0.5 * inside(level)
+
+
 def test_prototype_ranks_of_the_take_model_on_known_truth(tfs, fitted):
     """``prototype_ranks_take``: the simulation's noise-free style deltas (TRUTH on the measured neutral values)
     of the held-out sentences ranked among the line draws: every value of every group ranked, in 0 … S, and

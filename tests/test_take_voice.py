@@ -320,7 +320,7 @@ def test_a_corpus_with_voice_quality_prototypes_records_them_and_its_tilt_moves_
 
 def test_prototype_coverage_reports_the_mean_line_and_take_intervals(vfs):
     """``prototype_coverage_voice`` against known deltas (the simulation's style shifts on the measured neutral
-    values): the three intervals are nested in width, so their coverages rise; every style has both intervals."""
+    values): the four intervals are nested in width, so their coverages rise; every style has both intervals."""
     from bayes_sfc.evaluation.voice_eval import prototype_coverage_voice
 
     ref = neutral_reference(vfs)
@@ -335,8 +335,13 @@ def test_prototype_coverage_reports_the_mean_line_and_take_intervals(vfs):
     c = prototype_coverage_voice(vfs, {"takes": takes}, ("s8", "s9"), seed=0, steps=300, num_draws=60)
     assert c["n_takes"] == len(takes) > 0 and c["n_nuclei"] > 0
     for p in (50, 90):
-        assert c[f"coverage{p}"] <= c[f"coverage{p}_line"] + 0.05 <= c[f"coverage{p}_take"] + 0.1
+        assert c[f"coverage{p}"] <= c[f"coverage{p}_line"] + 0.05 <= c[f"coverage{p}_take_no_offset"] + 0.1
+        assert c[f"coverage{p}_take_no_offset"] <= c[f"coverage{p}_take"] + 0.05
     assert c["coverage90_take"] > 0.8
+    # the known deltas here are one shift per style: nothing of them varies inside a take
+    w = c["within_take"]
+    assert w["rms_proto"] < 1e-6 and w["rms_psola"] < 1e-6 and w["rms_line"] > 0
+    assert np.isnan(w["corr_line_proto"])
     for s, r in c["styles"].items():
         assert np.isnan(r["prototype_delta_train"])         # the truth here holds held-out takes only
         lo, hi = r["model_delta_90"]

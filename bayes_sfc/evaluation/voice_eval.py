@@ -139,10 +139,16 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
     The model is fitted on the takes of the sentences not in ``test_sentences``; for every held-out
     expressive take, the draws of its contour mean's alpha ratio minus the neutral take's (``kind="mean"``:
     no sentence or take effects; ``coverage*``), of the expected take of its line (``kind="line"``: a fresh
-    sentence × style effect; ``coverage*_line``, the interval a noise-free prototype of a new sentence
-    belongs in) and of whole new takes (``kind="take"``; ``coverage*_take``), against the known prototype
+    sentence × style effect; ``coverage*_line``: what the takes of a new sentence
+    average to) and of whole new takes (``kind="take"``; ``coverage*_take``), against the known prototype
     delta: the take's alpha ratio with its style's noise-free tilt (``prototypes.json``,
     ``takes[id]["voice"]["alpha_ratio_db_prototype"]``) minus the neutral take's.
+
+    That prototype is the written take with one thing removed, its tilt's take offset: it keeps the take's own
+    f0 and timing (what PSOLA does to the spectrum differs from nucleus to nucleus and take to take) and each
+    vowel's own response to the tilt.  So its interval is that of a whole new take without its take offset
+    (``kind="take_no_offset"``; ``coverage*_take_no_offset``), and ``within_take`` says how much of it varies
+    from nucleus to nucleus inside a take, which no line-level interval can hold.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
@@ -153,7 +159,8 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
     post, _ = fit_take(td, key=jax.random.PRNGKey(seed), config=voice_config(None),
                        steps=TAKE_STEPS if steps is None else steps, num_draws=num_draws)
     ref = neutral_reference(fs)
-    hits = {kind: {0.5: [], 0.9: []} for kind in ("mean", "line", "take")}
+    hits = {kind: {0.5: [], 0.9: []} for kind in ("mean", "line", "take_no_offset", "take")}
+    parts: dict = {"tilt": [], "psola": [], "line": [], "proto": []}
     per_style: dict = {}
     train_proto: dict = {}
     n_takes = 0
@@ -171,9 +178,12 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
         tilt_part = np.asarray(t["alpha_ratio_db_prototype"], float) - np.asarray(t["alpha_ratio_db_untilted"], float)
         d = {kind: predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=jax.random.fold_in(
             jax.random.PRNGKey(seed + j), k), kind=kind, num_draws=num_draws)[:, :, 0] - x[None]
-            for j, kind in ((1, "mean"), (3, "line"), (2, "take"))}
+            for j, kind in ((1, "mean"), (3, "line"), (2, "take"), (4, "take_no_offset"))}
         ok = np.isfinite(proto) & np.all([np.isfinite(v).all(0) for v in d.values()], axis=0)
         _add_hits(hits, d, proto, ok)
+        untilted = np.asarray(t["alpha_ratio_db_untilted"], float) - x
+        for name, v in (("tilt", tilt_part), ("psola", untilted), ("line", d["line"].mean(0)), ("proto", proto)):
+            parts[name].append(v[ok] - v[ok].mean())       # within the take: about the take's own mean
         r = per_style.setdefault(u["style"], {"proto": [], "tilt": [], "model": [], "line": [], "tilts": []})
         r["proto"].append(proto[ok])
         r["tilt"].append(tilt_part[ok])
@@ -189,7 +199,21 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
     return {"n_takes": n_takes, "n_nuclei": int(sum(len(v) for v in hits["mean"][0.9])),
             "n_train_sentences": len({fs.utterances[k]["sentence"] for k in train}), **cov,
             "tilt_take_sd": float(truth.get("voice_quality", {}).get("tilt_take_sd", float("nan"))),
-            "styles": styles}
+            "within_take": _within_take(parts), "styles": styles}
+
+
+def _within_take(parts: dict) -> dict:
+    """How the prototype deltas vary from nucleus to nucleus inside a take (each about its take's mean): the rms of
+    the tilt's part, of PSOLA's part (the take without its tilt minus the neutral) and of the prototype, and the
+    correlation of the line's expected take (posterior mean) with each."""
+    v = {k: np.concatenate(a) if a else np.zeros(0) for k, a in parts.items()}
+    if v["proto"].size < 3:
+        return {}
+    rms = {f"rms_{k}": float(np.sqrt(np.mean(v[k] ** 2))) for k in ("tilt", "psola", "proto", "line")}
+    flat = lambda a: np.std(a) <= 1e-9      # noqa: E731  (no correlation with a constant)
+    corr = {f"corr_line_{k}": float("nan") if flat(v["line"]) or flat(v[k])
+            else float(np.corrcoef(v["line"], v[k])[0, 1]) for k in ("tilt", "psola", "proto")}
+    return {**rms, **corr}
 
 
 def _add_hits(hits: dict, draws: dict, proto: np.ndarray, ok: np.ndarray) -> None:

@@ -18,7 +18,13 @@ expressive take's values:
 - ``kind="take"``: a whole new take per draw — a fresh sentence × style effect,
   for a new actor fresh actor deviations and sds from the style level, and a
   take-level offset, tempo, f0 range gain and residual path drawn from the
-  take's covariance.  These are the variants.
+  take's covariance.  These are the variants;
+- ``kind="take_no_offset"``: a whole new take without its take-level effects
+  (the offset of every group and the f0 range gain set to 0, the residual path
+  kept): a take at its line's level.  The interval of a known prototype that is
+  noise-free in its take-level effect only (the embedded corpus's voice-quality
+  prototypes: a take with its style's tilt but without the take's tilt offset,
+  :func:`bayes_sfc.evaluation.voice_eval.prototype_coverage_voice`).
 
 **Control** (``intensity``, ``blend``).  The model's mean of an expressive value
 is the neutral's own value plus ``X θ_s`` (design ``X``, output layer ``θ_s`` of
@@ -48,7 +54,7 @@ __all__ = ["TakePosterior", "predict_take", "style_weights", "take_shares", "INT
            "model_sites", "stored_sites"]
 
 #: what :func:`predict_take` draws (module docstring)
-KINDS = ("mean", "line", "take")
+KINDS = ("mean", "line", "take", "take_no_offset")
 
 #: the sampled sites of :func:`bayes_sfc.models.take.take_model`
 SITES = ("W1", "b1", "c0", "g0", "V0", "tau_raw", "ls_mu", "ls_tau_raw", "ls_eta", "ls_eps", "phi_raw", "L3")
@@ -122,6 +128,8 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
         sd_new = w @ new_actor_sd(draw, config, jax.random.normal(keys["new_actor"], (A, S, layout.n_sd))[0])
         sd_known = w @ p["sd"][bk["actor"][0]]
         sd = actor_on * sd_known + (1.0 - actor_on) * sd_new
+        if kind == "take_no_offset":      # no take-level effects: their sds (after the residual sds) set to 0
+            sd = sd.at[layout.n_out:].set(0.0)
         base = dict(bk, sd=sd[None])
         if config.student:     # this take's Student-t weights, drawn afresh (take_model.tail_sites)
             base["tail_sw"] = tail_scales(config, (1, n_pad), lambda g, sh: jax.random.gamma(
@@ -132,7 +140,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
             Xd, _, _, B, mean, var = _group_parts(g, p, b, config, A, J, actor_on=actor_on, sentence_on=0.0)
             th = k * (w @ thetas[g])                                          # style level: blend, intensity
             mu = Xd[0] @ th                                                   # (n·Dg,)
-            if kind in ("line", "take"):
+            if kind != "mean":
                 q = var.shape[0] // Dg
                 t = p["tau"][:, d0:d0 + Dg]                                   # (6, Dg)
                 kg = jax.random.split(jax.random.fold_in(keys["effects"], g), 3)
@@ -142,7 +150,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
                 dg = k * (1.0 - actor_on) * t[4] * jax.random.normal(kg[2], (Dg,))
                 xc = Xd[0].reshape(n_pad, Dg, Dg * q)[:, jnp.arange(Dg), jnp.arange(Dg) * q + 1]  # (n, Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
-            if kind == "take":
+            if kind in ("take", "take_no_offset"):
                 L = _factor_jax(B[0])
                 e = jax.random.normal(jax.random.fold_in(keys["residual"], g), (n_pad * Dg,))
                 if shared:       # the line's share of the take covariance, and this take's own (take_repeats)
@@ -232,6 +240,8 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
         sd_new = w @ new_actor_sd(draw, post.config, line.standard_normal((A, S, post.layout.n_sd))[0], xp=np)
         on = float(known)
         sd = on * (w @ p["sd"][int(bk["actor"][0])]) + (1.0 - on) * sd_new
+        if kind == "take_no_offset":      # no take-level effects: their sds (after the residual sds) set to 0
+            sd = np.concatenate([sd[:post.layout.n_out], np.zeros(sd.size - post.layout.n_out)])
         base = dict(bk, sd=sd[None])
         if post.config.student:     # this take's Student-t weights (take_model.tail_sites)
             half = 0.5 * post.config.student_df
@@ -242,7 +252,7 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
             Xd, _, _, B, _, var = _group_parts(g, p, base, post.config, A, J, actor_on=on,
                                                sentence_on=0.0, xp=np)
             mu = Xd[0] @ (k * (w @ np.asarray(post.draws[f"theta_{name}"][i], float)))
-            if kind in ("line", "take"):
+            if kind != "mean":
                 q = var.shape[0] // Dg
                 t = p["tau"][:, d0:d0 + Dg]
                 n_pad = Xd.shape[1] // Dg
@@ -251,7 +261,7 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
                 dc = k * (1.0 - on) * t[3] * line.standard_normal(Dg)
                 dg = k * (1.0 - on) * t[4] * line.standard_normal(Dg)
                 mu = mu + (beta + dc + dg * xc).reshape(-1)
-            if kind == "take":
+            if kind in ("take", "take_no_offset"):
                 e = rng.standard_normal(B.shape[-1])
                 if line_seed is not None:     # the line's share of the take covariance, and this take's own
                     r = float(share[j, g])
@@ -322,8 +332,10 @@ def predict_take(post: TakePosterior, inp: TakeInput, *, actor: str | None, styl
     style : str or None
         Target style (None when ``blend`` is given).
     key : jax PRNG key
-    kind : {"mean", "line", "take"}
-        Contour means, the expected take of this line (:data:`KINDS`), or whole new takes (module docstring).
+    kind : {"mean", "line", "take", "take_no_offset"}
+        Contour means, the expected take of this line (:data:`KINDS`), whole new takes (module docstring),
+        or whole new takes without their take-level effects (the take offset of every group and the f0
+        range gain; the residual path kept): a take at its line's level.
     draw_indices : sequence of int, optional
         Posterior draws to use (default all, or ``num_draws`` resampled with ``key``).
     num_draws : int, optional

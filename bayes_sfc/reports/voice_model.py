@@ -234,14 +234,28 @@ def _embedded_md(e: dict) -> list[str]:
          "intervals (minus the neutral value):", "",
          "| interval | 50 % | 90 % |", "|---|---|---|"]
     for kind, what in (("", "contour mean (no sentence or take effects)"),
-                       ("_line", "expected take of the line (a fresh sentence × style effect): **the target's**"),
+                       ("_line", "expected take of the line (a fresh sentence × style effect)"),
+                       ("_take_no_offset", "new take without its take offset (line and residual): **the target's**"),
                        ("_take", "whole new take (also take offset and residual)")):
         if f"coverage90{kind}" in e:
             L.append(f"| {what} | {fmt(e[f'coverage50{kind}'], 2)} | {fmt(e[f'coverage90{kind}'], 2)} |")
-    L += ["", "A noise-free prototype of a *new* sentence is what that sentence's takes average to: the same tilt "
-              "moves the alpha ratio of different sentences' vowels by different amounts (compare a style's mean "
-              "prototype delta on the training and on the held-out sentences below), which the sentence × style "
-              "effect models, so the line's interval is the one it should fall in.", "",
+    L += ["", "The prototype is the written take with one thing removed, the take offset of its tilt: it keeps the "
+              "take's own f0 and timing, and what PSOLA does to the spectrum with them differs from nucleus to "
+              "nucleus and from take to take; it keeps each vowel's own response to the tilt too.  So its interval "
+              "is a new take's without the take offset.  The line's interval (what the takes of a new sentence "
+              "average to) cannot hold the part that varies from nucleus to nucleus inside a take:", ""]
+    w = e.get("within_take") or {}
+    if w:
+        L += ["| inside a take (about its mean), per nucleus | rms (dB) | correlation with the line's expected take |",
+              "|---|---|---|"]
+        for k, what in (("tilt", "the tilt's part"), ("psola", "PSOLA's part (take without tilt − neutral)"),
+                        ("proto", "the prototype delta")):
+            L.append(f"| {what} | {fmt(w[f'rms_{k}'], 2)} | {fmt(w[f'corr_line_{k}'], 2)} |")
+        L.append(f"| the line's expected take (posterior mean) | {fmt(w['rms_line'], 2)} | |")
+        L.append("")
+    L += ["Per style, the means over the held-out nuclei: the same tilt moves the alpha ratio of different "
+          "sentences' vowels by different amounts (compare a style's mean prototype delta on the training and on "
+          "the held-out sentences), which the sentence × style effect models.", "",
           "| style | tilt (dB/oct) | prototype Δ alpha, training sentences (dB) | held-out sentences | of which the tilt "
           "| model Δ alpha, posterior mean [90 %, contour mean] | [90 %, line] |", "|---|---|---|---|---|---|---|"]
     for s, r in e["styles"].items():
