@@ -24,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fast", action="store_true", help="fewer steps and draws (for tests)")
     p.add_argument("--only", default=None, metavar="A,B",
                    help="build only these sections (generators: lso, new_speaker, nuts, embedded; voice-model: heldout, "
-                        "conversions, embedded, copies); the report "
+                        "conversions, embedded, copies, gap); the report "
                         "says which it holds")
     add_seed(p)
     add_quiet(p)

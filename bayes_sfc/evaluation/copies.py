@@ -35,7 +35,7 @@ from .egemaps_listener import egemaps_functionals, egemaps_names, listen_egemaps
 from .listener import likelihood_ratio_test, scores
 from .oracle import oracle_variant
 
-__all__ = ["COPY_SETS", "self_copy_functionals", "copy_scores"]
+__all__ = ["COPY_SETS", "self_copy_functionals", "rendered_functionals", "copy_scores"]
 
 #: (name, vocoder, with the take's own voice quality)
 COPY_SETS = (("psola", "psola", False), ("world", "world", False), ("world_vq", "world", True))
@@ -53,18 +53,30 @@ def self_copy_functionals(model, fs, corpus, takes: Sequence[int], *, sets=COPY_
     every conversion); its generators are not used.  ``fs`` must have voice quality for a set that asks for it.
     The copies are written in a temporary folder, removed.
     """
+    return rendered_functionals(model, fs, corpus, [(k, k) for k in takes], sets=sets, seed=seed, progress=progress,
+                                desc="self copies")
+
+
+def rendered_functionals(model, fs, corpus, pairs: Sequence[tuple[int, int]], *, sets=COPY_SETS, seed: int = 0,
+                         progress: bool = False, desc: str = "renderings") -> dict:
+    """eGeMAPS functionals ``{set: (len(pairs), 88)}`` of take ``k``'s own contours rendered onto take ``onto``,
+    for every ``(k, onto)`` in ``pairs`` (``onto = k``: a self copy; ``onto`` its neutral take: the oracle).
+
+    Each set of ``sets`` is (name, vocoder, with the take's own voice quality); ``model`` only carries the
+    rendering (:func:`self_copy_functionals`).  Written in a temporary folder, removed.
+    """
     by_id = {u.id: u for u in corpus}
     out: dict = {name: [] for name, _, _ in sets}
     with tempfile.TemporaryDirectory(prefix="bayes_sfc_copies_") as tmp:
-        for k in bar(list(takes), desc="self copies", unit="take", enabled=progress):
+        for k, onto in bar(list(pairs), desc=desc, unit="take", enabled=progress):
             u = fs.utterances[k]
-            utt = by_id[u["id"]]
+            utt = by_id[fs.utterances[onto]["id"]]
             tg = write_utterance_textgrid(utt, Path(tmp) / f"{_safe(utt.id)}.TextGrid")
             inp = load_neutral(utt.audio, tg, inventory=utt.inventory)
             wavs = []
             for name, vocoder, voice in sets:
                 res = convert(model, wav=utt.audio, textgrid=tg, style=u["style"], samples=1, seed=seed,
-                              out=Path(tmp) / f"{_safe(utt.id)}__{name}", actor=u["actor"], inventory=utt.inventory,
+                              out=Path(tmp) / f"{_safe(u['id'])}__{name}", actor=u["actor"], inventory=utt.inventory,
                               plot=False, force=True, method="given", vocoder=vocoder,
                               given=oracle_variant(fs, k, inp, voice=voice))
                 wavs.append(res.out / res.manifest["variants"][0]["files"][0])

@@ -27,6 +27,10 @@ in ``../shared/data/emodb`` extracted with voice quality:
    every expressive take converted onto itself with its own contours (PSOLA,
    WORLD, WORLD with its own voice quality), scored by eGeMAPS listeners of the
    section-2 folds: distance to the original, answers unchanged, accuracy.
+6. **What keeps the oracle from the real takes** (:mod:`bayes_sfc.evaluation.gap`):
+   the oracle with its own voice quality through WORLD for every expressive take,
+   under the same listeners; each group of eGeMAPS functionals swapped between the
+   oracle and the real take.
 """
 
 from __future__ import annotations
@@ -36,9 +40,10 @@ import logging
 import time
 from pathlib import Path
 
-from ..evaluation.copies import copy_scores, self_copy_functionals
+from ..evaluation.copies import copy_scores, rendered_functionals, self_copy_functionals
 from ..evaluation.egemaps_listener import egemaps_functionals, train_egemaps_listener
 from ..evaluation.evaluate import run_heldout, summarise
+from ..evaluation.gap import swap_accuracies
 from ..evaluation.heldout import sentence_folds
 from ..evaluation.tables import fmt
 from ..evaluation.voice_eval import prototype_coverage_voice, voice_heldout
@@ -96,13 +101,44 @@ def self_copies(corpus, fs, *, st: dict, seed: int, progress: bool = False) -> d
     :mod:`bayes_sfc.evaluation.copies`), scored by eGeMAPS listeners that never heard its sentence (the
     section-2 folds).  The rendering model is a quick ramps-only fit on all takes: a given contour uses
     only its phone means."""
+    takes = [k for k, u in enumerate(fs.utterances) if u["style"] != fs.neutral_style]
+    X_copies = self_copy_functionals(_rendering_model(fs, seed), fs, corpus, takes,
+                                     seed=report_seed(seed, "conversions"), progress=progress)
+    X, listeners = _fold_listeners(corpus, fs, takes, st=st, seed=seed)
+    u = [fs.utterances[k] for k in takes]
+    return copy_scores(X, X_copies, truth=[x["style"] for x in u], speakers=[x["actor"] for x in u],
+                       listeners=listeners)
+
+
+def oracle_gap(corpus, fs, *, st: dict, seed: int, progress: bool = False) -> dict:
+    """Section 6: each expressive take's own prosody and voice quality rendered onto its neutral take through
+    WORLD (the ``oracle_world_vq`` of section 2, here for every take, with the rendering model of section 5);
+    the eGeMAPS listeners of section 5 on it, with each group of functionals swapped between the oracle and
+    the real take (:func:`bayes_sfc.evaluation.gap.swap_accuracies`)."""
+    neutral_of = {(u["actor"], u["sentence"]): k for k, u in enumerate(fs.utterances)
+                  if u["style"] == fs.neutral_style}
+    pairs = [(k, neutral_of[(u["actor"], u["sentence"])]) for k, u in enumerate(fs.utterances)
+             if u["style"] != fs.neutral_style and (u["actor"], u["sentence"]) in neutral_of]
+    takes = [k for k, _ in pairs]
+    X_or = rendered_functionals(_rendering_model(fs, seed), fs, corpus, pairs,
+                                sets=(("oracle_world_vq", "world", True),), seed=report_seed(seed, "conversions"),
+                                progress=progress, desc="oracles")
+    X, listeners = _fold_listeners(corpus, fs, takes, st=st, seed=seed)
+    u = [fs.utterances[k] for k in takes]
+    return swap_accuracies(X, X_or["oracle_world_vq"], truth=[x["style"] for x in u], speakers=[x["actor"] for x in u],
+                           listeners=listeners)
+
+
+def _rendering_model(fs, seed: int):
+    """A quick ramps-only model on every take: what a given contour needs (its phone means), nothing more."""
+    return fit_for_report(fs, None, seed=report_seed(seed, "fits"), inputs="ramps", steps=300, num_draws=50,
+                          gv_warmup=40, gv_samples=40, baseline_steps=300).model
+
+
+def _fold_listeners(corpus, fs, takes: list, *, st: dict, seed: int) -> tuple:
+    """The real takes' eGeMAPS functionals (len(takes), 88) and, per take, the listener of the section-2 fold
+    that holds its sentence out (trained on the real takes of the other sentences)."""
     folds = sentence_folds(fs, n_folds=st["folds"], seed=report_seed(seed, "folds"))
-    neutral = fs.neutral_style
-    takes = [k for k, u in enumerate(fs.utterances) if u["style"] != neutral]
-    r = fit_for_report(fs, None, seed=report_seed(seed, "fits"), inputs="ramps", steps=300, num_draws=50,
-                       gv_warmup=40, gv_samples=40, baseline_steps=300)
-    X_copies = self_copy_functionals(r.model, fs, corpus, takes, seed=report_seed(seed, "conversions"),
-                                     progress=progress)
     by_id = {u.id: u for u in corpus}
     X = egemaps_functionals([by_id[fs.utterances[k]["id"]].audio for k in takes])
     lis_of = {}
@@ -113,14 +149,12 @@ def self_copies(corpus, fs, *, st: dict, seed: int, progress: bool = False) -> d
                                      sentences=[fs.utterances[takes[i]]["sentence"] for i in tr],
                                      seed=report_seed(seed, "evaluations"))
         lis_of.update({s: lis for s in test})
-    u = [fs.utterances[k] for k in takes]
-    return copy_scores(X, X_copies, truth=[x["style"] for x in u], speakers=[x["actor"] for x in u],
-                       listeners=[lis_of[x["sentence"]] for x in u])
+    return X, [lis_of[fs.utterances[k]["sentence"]] for k in takes]
 
 
 #: the sections ``bayes-sfc report voice-model --only A,B`` can build alone (the others are kept from the JSON in the
 #: folder when it was made with the same seed and settings)
-SECTIONS = ("heldout", "conversions", "embedded", "copies")
+SECTIONS = ("heldout", "conversions", "embedded", "copies", "gap")
 
 
 def _earlier(out, *, seed: int, st: dict, want: set) -> dict:
@@ -148,7 +182,7 @@ def build(ctx: ReportContext) -> Report:
     if emodb is None or not emodb.is_dir():
         m["emodb"] = None
         return Report(m, "# The voice-quality take model\n\nEmoDB is absent: nothing was measured.\n", {})
-    if want & {"heldout", "conversions", "copies"}:
+    if want & {"heldout", "conversions", "copies", "gap"}:
         corpus = open_corpus(f"emodb:{emodb}")
         fs = extract_features(corpus, voice_quality=True, hash_files=False, progress=ctx.progress)
     if "heldout" in want:
@@ -164,6 +198,10 @@ def build(ctx: ReportContext) -> Report:
         t0 = time.perf_counter()
         m["copies"] = self_copies(corpus, fs, st=st, seed=ctx.seed, progress=ctx.progress)
         m["timings"]["copies_s"] = time.perf_counter() - t0
+    if "gap" in want:
+        t0 = time.perf_counter()
+        m["gap"] = oracle_gap(corpus, fs, st=st, seed=ctx.seed, progress=ctx.progress)
+        m["timings"]["gap_s"] = time.perf_counter() - t0
     if "embedded" in want:
         t0 = time.perf_counter()
         m["embedded"] = embedded_prototypes(ctx.seed, st=st, progress=ctx.progress)
@@ -200,7 +238,27 @@ def markdown(m: dict) -> str:
         L += _embedded_md(m["embedded"])
     if m.get("copies"):
         L += _copies_md(m["copies"])
+    if m.get("gap"):
+        L += _gap_md(m["gap"])
     return "\n".join(L) + "\n"
+
+
+def _gap_md(g: dict) -> list[str]:
+    L = ["## 6. What keeps the oracle from the real takes", "",
+         f"Each of the {g['n_takes']} expressive takes' own f0, lengthening, energy and voice quality rendered onto "
+         "its neutral take through WORLD (`oracle_world_vq` of section 2, here for every take, with section 5's "
+         "rendering model), under section 5's eGeMAPS listeners (each trained on the real takes of the other "
+         f"sentences): accuracy on the real takes {fmt(g['real_accuracy'], 2)}, on the oracle "
+         f"{fmt(g['stimulus_accuracy'], 2)}.  Per group of functionals, the accuracy on the oracle with that "
+         "group taken from the real take, and on the real takes with that group taken from the oracle "
+         "(`bayes_sfc/evaluation/gap.py`); every other functional keeps its value.", "",
+         "| functionals | n | oracle with the real group | real with the oracle's group |", "|---|---|---|---|"]
+    for name, r in g["groups"].items():
+        L.append(f"| {name} | {r['n_functionals']} | {fmt(r['stimulus_with_real'], 2)} | "
+                 f"{fmt(r['real_with_stimulus'], 2)} |")
+    L += ["", "Single functionals whose real value alone raises the oracle's accuracy most: "
+          + "; ".join(f"`{r['functional']}` {fmt(r['stimulus_with_real'], 2)}" for r in g["single"]) + ".", ""]
+    return L
 
 
 def _copies_md(c: dict) -> list[str]:
