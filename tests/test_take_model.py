@@ -202,21 +202,29 @@ def test_take_draws_spread_like_the_truth(tfs, fitted):
     assert np.all(np.isfinite(new))
 
 
+def _s9_happy(tfs) -> int:
+    return next(k for k, u in enumerate(tfs.utterances) if u["sentence"] == "s9" and u["style"] == "happy")
+
+
+def _kinds_of_s9_happy(tfs, post, kinds, *, n_draws: int, seed: int) -> list:
+    """Draws of each kind for the held-out take (s9, happy) of actor a, the same draws and key for every kind."""
+    import jax
+
+    from bayes_sfc.models.take_posterior import predict_take
+
+    inp = paired_input(tfs, _s9_happy(tfs), neutral_reference(tfs))[0]
+    kw = dict(actor="a", style="happy", key=jax.random.PRNGKey(seed), draw_indices=np.arange(n_draws) % post.num_draws)
+    return [predict_take(post, inp, kind=kind, **kw) for kind in kinds]
+
+
 @pytest.mark.parametrize("n_draws", [40, 300])           # the numpy path and the jitted one
 def test_line_kind_adds_the_sentence_effect_and_nothing_else(tfs, fitted, n_draws):
     """``kind="line"`` (the expected take of a new line): for a known actor, the contour mean plus one
     sentence × style offset per feature group and draw (constant along the syllables), so its utterance
     means spread more than the mean's and less than whole takes'."""
-    import jax
-
-    from bayes_sfc.models.take_posterior import predict_take
-
     post, _, _ = fitted
-    k = next(k for k, u in enumerate(tfs.utterances) if u["sentence"] == "s9" and u["style"] == "happy")
-    inp = paired_input(tfs, k, neutral_reference(tfs))[0]
+    mean, line, take = _kinds_of_s9_happy(tfs, post, ("mean", "line", "take"), n_draws=n_draws, seed=3)
     idx = np.arange(n_draws) % post.num_draws
-    kw = dict(actor="a", style="happy", key=jax.random.PRNGKey(3), draw_indices=idx)
-    mean, line, take = (predict_take(post, inp, kind=kind, **kw) for kind in ("mean", "line", "take"))
     d = line - mean
     for _, d0, Dg in post.layout.groups:            # one offset per group and draw, the same at every syllable
         np.testing.assert_allclose(d[:, :, d0:d0 + Dg], d[:, :1, d0:d0 + Dg].repeat(d.shape[1], 1), atol=1e-3)
@@ -226,23 +234,15 @@ def test_line_kind_adds_the_sentence_effect_and_nothing_else(tfs, fitted, n_draw
     sd = [np.std(v[:, :, :3].mean((1, 2))) for v in (line, take)]
     assert sd[0] < sd[1]
     with pytest.raises(ValueError, match="kind must be one of mean, line, take"):
-        predict_take(post, inp, kind="sentence", **kw)
+        _kinds_of_s9_happy(tfs, post, ("sentence",), n_draws=2, seed=3)
 
 
 @pytest.mark.parametrize("n_draws", [40, 300])           # the numpy path and the jitted one
 def test_take_without_offset_keeps_the_residual_and_drops_the_take_level_shift(tfs, fitted, n_draws):
     """``kind="take_no_offset"``: a new take at its line's level.  Its utterance means spread less than whole
     takes' (no take offset), its values about their utterance mean as much (the residual path is kept)."""
-    import jax
-
-    from bayes_sfc.models.take_posterior import predict_take
-
     post, _, _ = fitted
-    k = next(k for k, u in enumerate(tfs.utterances) if u["sentence"] == "s9" and u["style"] == "happy")
-    inp = paired_input(tfs, k, neutral_reference(tfs))[0]
-    idx = np.arange(n_draws) % post.num_draws
-    kw = dict(actor="a", style="happy", key=jax.random.PRNGKey(5), draw_indices=idx)
-    line, take, level = (predict_take(post, inp, kind=kind, **kw) for kind in ("line", "take", "take_no_offset"))
+    line, take, level = _kinds_of_s9_happy(tfs, post, ("line", "take", "take_no_offset"), n_draws=n_draws, seed=5)
     spread = [np.std(v[:, :, :3].mean((1, 2))) for v in (level, take)]     # f0: the known take offset sd
     assert spread[0] < 0.7 * spread[1]
     e = 4                                               # energy: no range gain
