@@ -256,7 +256,10 @@ def _gap_md(g: dict) -> list[str]:
     for name, r in g["groups"].items():
         L.append(f"| {name} | {r['n_functionals']} | {fmt(r['stimulus_with_real'], 2)} | "
                  f"{fmt(r['real_with_stimulus'], 2)} |")
-    L += ["", "Single functionals whose real value alone raises the oracle's accuracy most: "
+    best = max(g["groups"].items(), key=lambda kv: kv[1]["stimulus_with_real"])
+    L += ["", f"The most one group gives the oracle: {best[0]}, {fmt(best[1]['stimulus_with_real'], 2)} (from "
+          f"{fmt(g['stimulus_accuracy'], 2)}; the real takes {fmt(g['real_accuracy'], 2)}).", ""]
+    L += ["Single functionals whose real value alone raises the oracle's accuracy most: "
           + "; ".join(f"`{r['functional']}` {fmt(r['stimulus_with_real'], 2)}" for r in g["single"]) + ".", ""]
     return L
 
