@@ -8,6 +8,7 @@ per syllable nucleus (the project's voice-quality features) of
 - the copy with D4C's aperiodicity lowered by 10 and 30 dB,
 - the copy with a wholly periodic excitation in every voiced frame,
 - that, with the f0 contour also smoothed (9 frames, log Hz),
+- the copy with f0 raised by 2 and by 4 semitones (what a new f0 alone does),
 
 each printed as the mean change from the input take's HNR (dB) and the difference
 from the copy's.  The HNR control of the WORLD backend can lower an HNR (a share
@@ -36,7 +37,8 @@ from bayes_sfc.synthesis.convert import load_neutral
 from bayes_sfc.synthesis.voice import neutral_voice
 from bayes_sfc.synthesis.world import identity_warp, world_analyse, world_resynthesise
 
-VARIANTS = ("copy", "aperiodicity −10 dB", "aperiodicity −30 dB", "periodic", "periodic, smoothed f0")
+VARIANTS = ("copy", "aperiodicity −10 dB", "aperiodicity −30 dB", "periodic", "periodic, smoothed f0",
+            "f0 +2 st", "f0 +4 st")
 
 
 def _variant(a, name: str):
@@ -46,9 +48,11 @@ def _variant(a, name: str):
         b.ap = a.ap * 10 ** (-float(name.split("−")[1].split()[0]) / 10)
     elif name.startswith("periodic"):
         b.ap = np.where(a.f0[:, None] > 0, 1e-8, a.ap)
+    v = a.f0 > 0
     if name == "periodic, smoothed f0":
-        v = a.f0 > 0
         return b, a.times[v], np.exp(uniform_filter1d(np.log(a.f0[v]), 9))
+    if name.startswith("f0 +"):
+        return b, a.times[v], a.f0[v] * 2.0 ** (float(name.split("+")[1].split()[0]) / 12.0)
     return b, [], []
 
 
