@@ -134,6 +134,7 @@ def _score_take(post, fs: FeatureSet, k: int, inp, anchors: tuple, acc: dict, *,
 
 def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, seed: int = 0, steps: int | None = None,
                              num_draws: int = 200) -> dict:
+    # over 60 lines: an 18-line docstring (the four intervals, and why the target is a take without its offset); the body (~47 lines) is one loop over the held-out takes
     """Known voice-quality prototypes of the embedded corpus (``synthetic-vq``) against the voice-quality take model.
 
     The model is fitted on the takes of the sentences not in ``test_sentences``; for every held-out
@@ -175,13 +176,11 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
             train_proto.setdefault(u["style"], []).append(proto[np.isfinite(proto)])
             continue
         n_takes += 1
-        tilt_part = np.asarray(t["alpha_ratio_db_prototype"], float) - np.asarray(t["alpha_ratio_db_untilted"], float)
-        d = {kind: predict_take(post, pi[0], actor=u["actor"], style=u["style"], key=jax.random.fold_in(
-            jax.random.PRNGKey(seed + j), k), kind=kind, num_draws=num_draws)[:, :, 0] - x[None]
-            for j, kind in ((1, "mean"), (3, "line"), (2, "take"), (4, "take_no_offset"))}
+        untilted = np.asarray(t["alpha_ratio_db_untilted"], float) - x
+        tilt_part = proto - untilted
+        d = _kind_draws(post, pi[0], u, seed=seed, k=k, num_draws=num_draws)
         ok = np.isfinite(proto) & np.all([np.isfinite(v).all(0) for v in d.values()], axis=0)
         _add_hits(hits, d, proto, ok)
-        untilted = np.asarray(t["alpha_ratio_db_untilted"], float) - x
         for name, v in (("tilt", tilt_part), ("psola", untilted), ("line", d["line"].mean(0)), ("proto", proto)):
             parts[name].append(v[ok] - v[ok].mean())       # within the take: about the take's own mean
         r = per_style.setdefault(u["style"], {"proto": [], "tilt": [], "model": [], "line": [], "tilts": []})
@@ -200,6 +199,24 @@ def prototype_coverage_voice(fs: FeatureSet, truth: dict, test_sentences, *, see
             "n_train_sentences": len({fs.utterances[k]["sentence"] for k in train}), **cov,
             "tilt_take_sd": float(truth.get("voice_quality", {}).get("tilt_take_sd", float("nan"))),
             "within_take": _within_take(parts), "styles": styles}
+
+
+def _kind_draws(post, inp, u: dict, *, seed: int, k: int, num_draws: int) -> dict:
+    """Per kind of :func:`~bayes_sfc.models.take_posterior.predict_take`, the draws of take ``u``'s (index ``k``)
+    alpha ratio minus the neutral take's (S', n); kind ``j`` of :data:`_KIND_STREAMS` with key
+    ``fold_in(PRNGKey(seed + j), k)``."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    x = inp.x[:, 0]
+    return {kind: predict_take(post, inp, actor=u["actor"], style=u["style"],
+                               key=jax.random.fold_in(jax.random.PRNGKey(seed + j), k), kind=kind,
+                               num_draws=num_draws)[:, :, 0] - x[None]
+            for kind, j in _KIND_STREAMS.items()}
+
+
+#: the key stream of each kind of draws in :func:`prototype_coverage_voice`
+_KIND_STREAMS = {"mean": 1, "line": 3, "take": 2, "take_no_offset": 4}
 
 
 def _within_take(parts: dict) -> dict:
