@@ -420,6 +420,44 @@ def test_kalman_whitening_equals_the_dense_cholesky(tfs, student):
         assert np.allclose(np.asarray(ga[k]), np.asarray(gb[k]), rtol=2e-3, atol=1e-4 * scale), k
 
 
+def test_sbc_refits_by_the_schedule_and_start_of_the_fit_it_checks():
+    """The SBC refits by fit_take's SVI settings: its defaults are fit_take's step count and decaying step
+    size, and the batched refit honours the schedule and the starting values it is given.  (Until stop 15
+    the SBC refitted 600 steps at a constant 0.01 from other starting values: it checked another fit.)"""
+    import inspect
+    from functools import partial
+
+    import jax
+    import jax.numpy as jnp
+
+    from bayes_sfc.evaluation.sbc_take import run_sbc
+    from bayes_sfc.inference.svi import fit_svi_batched
+    from bayes_sfc.inference.take_fit import TAKE_LR, TAKE_LR_END, TAKE_STEPS, fit_take, start_values, take_model_data
+    from bayes_sfc.models.take import TakeConfig, take_model
+
+    sbc, fit = inspect.signature(run_sbc).parameters, inspect.signature(fit_take).parameters
+    assert [sbc[k].default for k in ("steps", "lr", "lr_end")] == [TAKE_STEPS, TAKE_LR, TAKE_LR_END]
+    assert [fit[k].default for k in ("steps", "lr", "lr_end")] == [TAKE_STEPS, TAKE_LR, TAKE_LR_END]
+    config = TakeConfig(hidden=3)
+    data = take_model_data(build_take_data(take_featureset(n_sentences=3)))
+    model = partial(take_model, config=config)
+    ys = [b["Y"][None] for b in data["buckets"]]
+
+    def make_kwargs(yy):
+        return {"data": {**data, "buckets": [dict(bk, Y=y) for bk, y in zip(data["buckets"], yy)]}}
+
+    def refit(**kw):
+        return fit_svi_batched(model, make_kwargs, ys, keys=jnp.stack([jax.random.PRNGKey(3)]), num_draws=50,
+                               **kw)[0]
+
+    start = dict(start_values(config, data), ls_mu=jnp.full(9, 2.0))      # far from the prior median
+    at_start = refit(steps=0, init_values=start)
+    assert np.allclose(at_start["ls_mu"].mean(0), 2.0, atol=0.05)
+    assert np.abs(refit(steps=0)["ls_mu"].mean(0) - 2.0).min() > 0.5
+    decayed, constant = refit(steps=30, lr=0.03, lr_end=0.003), refit(steps=30, lr=0.03)
+    assert not np.allclose(decayed["ls_mu"], constant["ls_mu"], atol=1e-3)
+
+
 def test_sbc_ranks_every_quantity_of_every_refit(tmp_path, monkeypatch):
     """Batched SBC refits: ranks in 0 … num_draws for every quantity, and the report renders them."""
     import jax

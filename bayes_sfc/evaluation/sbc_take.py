@@ -28,7 +28,8 @@ import numpy as np
 from scipy import stats
 
 from ..inference.svi import fit_svi_batched
-from ..inference.take_fit import N_BUCKETS, _theta_and_contours, contour_rows, contour_values, take_model_data
+from ..inference.take_fit import (N_BUCKETS, TAKE_LR, TAKE_LR_END, TAKE_STEPS, _theta_and_contours, contour_rows,
+                                  contour_values, start_values, take_model_data)
 from ..io import atomic_write_bytes
 from ..models.take import GROUPS, TakeConfig, derived, n_theta, prior_theta, simulate_bucket, take_model
 from ..models.take_data import TakeData, buckets
@@ -104,14 +105,16 @@ def _save_checkpoint(path, meta: dict, done: dict[int, dict]) -> None:
 _QUANTITIES = ("style_offset", "style_gain", "scales", "contours")
 
 
-def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_draws: int = 99,
-            n_contour_values: int = 40, config: TakeConfig = TakeConfig(), batch: int = 10,
-            progress: bool = False, checkpoint=None) -> dict:
+def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = TAKE_STEPS, lr: float = TAKE_LR,
+            lr_end: float | None = TAKE_LR_END, num_draws: int = 99, n_contour_values: int = 40,
+            config: TakeConfig = TakeConfig(), batch: int = 10, progress: bool = False, checkpoint=None) -> dict:
     # over 60 lines: a 16-line docstring (the keys and the checkpoint); the body (~50 lines) is one loop over batches: simulate, refit in one vectorised program, rank (_ranks), checkpoint
     """SBC of the SVI fit of the take model at the shape of ``td`` (module docstring).
 
     The data sets are refitted ``batch`` at a time in one vectorised program
-    (:func:`bayes_sfc.inference.svi.fit_svi_batched`, the same guide and optimiser as
+    (:func:`bayes_sfc.inference.svi.fit_svi_batched`, the same guide, optimiser, step-size schedule
+    (``steps``, ``lr``, ``lr_end``: :func:`~bayes_sfc.inference.take_fit.fit_take`'s defaults) and starting
+    values (:func:`~bayes_sfc.inference.take_fit.start_values`) as
     :func:`~bayes_sfc.inference.take_fit.fit_take`); data set *i* is simulated and fitted with keys
     derived from ``key`` and ``i`` alone, so the same ``key`` and ``batch`` give the same ranks.
 
@@ -136,9 +139,10 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
         return subkeys(jax.random.fold_in(root["datasets"], i), ("simulate", "fit", "contours"))
     base = take_model_data(td)
     model = partial(take_model, config=config)
+    init = start_values(config, base)      # fit_take's starting values
     meta = {"key": np.asarray(jax.random.key_data(key) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
                               else key).tolist(),
-            "steps": steps, "num_draws": num_draws, "n_contour_values": n_contour_values, "batch": batch,
+            "steps": steps, "lr": lr, "lr_end": lr_end, "start": "start_values", "num_draws": num_draws, "n_contour_values": n_contour_values, "batch": batch,
             "contours_of": "draw", "keys": "named subkeys", "contour_pick": "real syllables",
             "config": list(config), "shape": [int(td.Y.shape[0]), int(td.Y.shape[1]), A, J, len(td.styles)]}
     meta = json.loads(json.dumps(meta))       # as the checkpoint gives it back (tuples in the config → lists)
@@ -160,7 +164,8 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
             ys = [jnp.stack([take_model_data(sim)["buckets"][b]["Y"] for sim in sims])
                   for b in range(len(base["buckets"]))]
             fit_keys = jnp.stack([ks[i]["fit"] for i in ids])
-            fits = fit_svi_batched(model, make_kwargs, ys, keys=fit_keys, steps=steps, num_draws=num_draws)
+            fits = fit_svi_batched(model, make_kwargs, ys, keys=fit_keys, steps=steps, lr=lr, lr_end=lr_end,
+                                   num_draws=num_draws, init_values=init)
             for j, (i, truth, draws) in enumerate(zip(ids, truths, fits)):
                 data = make_kwargs([y[j] for y in ys])["data"]
                 # the true contour X θ (θ drawn from its prior) is ranked among posterior draws of X θ, not
@@ -176,7 +181,8 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = 800, num_d
                 _save_checkpoint(checkpoint, meta, done)
             pb.update(len(ids))
     ranks = {k: [done[i][k] for i in range(n_datasets)] for k in _QUANTITIES}
-    return {"n_datasets": n_datasets, "steps": steps, "num_draws": num_draws, "batch": batch, "resumed": resumed,
+    return {"n_datasets": n_datasets, "steps": steps, "lr": lr, "lr_end": lr_end, "num_draws": num_draws,
+            "batch": batch, "resumed": resumed,
             **{k: rank_uniformity(np.concatenate([np.ravel(x) for x in v]), num_draws) for k, v in ranks.items()}}
 
 

@@ -177,7 +177,8 @@ def _guarded_update(svi, state, kwargs: dict):
 
 
 def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: float = 0.01, num_draws: int = 100,
-                    guide: str = "lowrank", init_scale: float = 0.05) -> list[dict]:
+                    guide: str = "lowrank", init_scale: float = 0.05, lr_end: float | None = None,
+                    init_values: dict | None = None) -> list[dict]:
     """:func:`fit_svi` on several data sets of one shape at once (``jax.vmap`` over the data sets).
 
     ``batched`` is a pytree of arrays with a leading data-set axis, ``make_kwargs(one)`` turns one data
@@ -186,11 +187,13 @@ def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: 
     same shape would otherwise each pay the per-operation overhead of a small model.  Returns one
     dict of numpy draws (site → (num_draws, ...)) per data set.  The same batch gives the same bytes;
     the same data set in a batch of another size agrees only to rounding (vectorised reductions).
+    ``lr_end`` and ``init_values`` as in :func:`fit_svi`: with the same values a calibration check
+    refits by the very schedule and starting point of the fit it checks.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     # lazy: SortedTraceELBO subclasses numpyro's Trace_ELBO, so inference/elbo.py builds it on first access
     import jax
-    from numpyro.infer import SVI, init_to_median
+    from numpyro.infer import SVI
     from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal
     from numpyro.optim import Adam
 
@@ -199,8 +202,8 @@ def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: 
     cls = {"normal": AutoNormal, "lowrank": AutoLowRankMultivariateNormal}.get(guide)
     if cls is None:
         raise ValueError(f"unknown guide {guide!r}")
-    g = cls(model, init_scale=init_scale, init_loc_fn=init_to_median(num_samples=15))
-    svi = SVI(model, g, Adam(lr), SortedTraceELBO())
+    g = cls(model, init_scale=init_scale, init_loc_fn=partial(_init_given, values=init_values or {}))
+    svi = SVI(model, g, Adam(_schedule(lr, lr_end, steps)), SortedTraceELBO())
     first = jax.tree_util.tree_map(lambda x: x[0], batched)
     svi.init(keys[0], **make_kwargs(first))          # the guide's prototype trace, once, unbatched
     split = jax.vmap(jax.random.split)(keys)
