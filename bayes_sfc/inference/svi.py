@@ -188,7 +188,10 @@ def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: 
     dict of numpy draws (site → (num_draws, ...)) per data set.  The same batch gives the same bytes;
     the same data set in a batch of another size agrees only to rounding (vectorised reductions).
     ``lr_end`` and ``init_values`` as in :func:`fit_svi`: with the same values a calibration check
-    refits by the very schedule and starting point of the fit it checks.
+    refits by the schedule and the given starting values of the fit it checks.  The sites that
+    ``init_values`` leaves to the median of prior draws start where the guide's one eager prototype
+    trace (``keys[0]``) puts them, for every data set of the batch; that is not exactly where
+    :func:`fit_svi`'s compiled initialisation puts them, so a batch of one does not repeat its draws.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     # lazy: SortedTraceELBO subclasses numpyro's Trace_ELBO, so inference/elbo.py builds it on first access
