@@ -21,9 +21,9 @@ from bayes_sfc.models.take_data import (build_take_data, has_voice_quality, neut
                                         paired_input, voice_values)
 
 #: known style shifts of the simulation: style -> (alpha ratio dB, HNR dB, formant mean st, envelope
-#: coefficients 1-3 dB, slope 0-500 Hz dB/kHz)
-VQ_TRUTH = {"happy": (-6.0, 2.0, 1.5, -1.0, 0.5, 0.3, 20.0), "sad": (3.0, -1.5, -0.5, 1.0, -0.5, 0.0, -15.0)}
-VQ_NOISE = (1.0, 1.0, 0.3, 0.5, 0.5, 0.5, 5.0)
+#: coefficients 1-4 dB, slope 0-500 Hz dB/kHz)
+VQ_TRUTH = {"happy": (-6.0, 2.0, 1.5, -1.0, 0.5, 0.3, -0.4, 20.0), "sad": (3.0, -1.5, -0.5, 1.0, -0.5, 0.0, 0.6, -15.0)}
+VQ_NOISE = (1.0, 1.0, 0.3, 0.5, 0.5, 0.5, 0.5, 5.0)
 
 
 def _with_voice_quality(fs: FeatureSet, *, seed: int = 1) -> FeatureSet:
@@ -40,10 +40,10 @@ def _with_voice_quality(fs: FeatureSet, *, seed: int = 1) -> FeatureSet:
         key = (u["actor"], u["sentence"])
         if key not in base:
             base[key] = (12.0 + 3.0 * rng.standard_normal(n), 10.0 + 2.0 * rng.standard_normal(n),
-                         -3.0 + 1.0 * rng.standard_normal(n), 2.0 * rng.standard_normal((n, 3)),
+                         -3.0 + 1.0 * rng.standard_normal(n), 2.0 * rng.standard_normal((n, 4)),
                          20.0 + 8.0 * rng.standard_normal(n))
         a0, h0, f0, e0, s0 = base[key]
-        da, dh, dfm, *de, ds = VQ_TRUTH.get(u["style"], (0.0,) * 7)
+        da, dh, dfm, *de, ds = VQ_TRUTH.get(u["style"], (0.0,) * 8)
         rows = np.full((n, len(VQ_NAMES)), np.nan)
         rows[:, ix["alpha_ratio_db"]] = a0 + da + VQ_NOISE[0] * rng.standard_normal(n)
         rows[:, ix["hnr_db"]] = h0 + dh + VQ_NOISE[1] * rng.standard_normal(n)
@@ -51,8 +51,8 @@ def _with_voice_quality(fs: FeatureSet, *, seed: int = 1) -> FeatureSet:
         f = 1000.0 * 2.0 ** ((f0 + dfm + VQ_NOISE[2] * rng.standard_normal(n)) / 12.0)
         rows[:, ix["f1_hz"]] = f
         rows[:, ix["f2_hz"]] = f
-        rows[:, 9:] = e0 + np.asarray(de) + np.asarray(VQ_NOISE[3:6]) * rng.standard_normal((n, 3))
-        rows[:, ix["slope_0_500"]] = s0 + ds + VQ_NOISE[6] * rng.standard_normal(n)
+        rows[:, 9:] = e0 + np.asarray(de) + np.asarray(VQ_NOISE[3:7]) * rng.standard_normal((n, 4))
+        rows[:, ix["slope_0_500"]] = s0 + ds + VQ_NOISE[7] * rng.standard_normal(n)
         rows[rng.random(n) < 0.05] = np.nan
         vq[sl] = rows
     arrays = dict(fs.arrays, vq=vq, vq_mask=np.isfinite(vq))
@@ -81,10 +81,10 @@ def test_voice_values_are_alpha_hnr_and_the_formants_geometric_mean_in_semitones
     vq = np.full((2, len(VQ_NAMES)), np.nan)
     vq[0, [0, 5, 6, 7]] = [10.0, 12.0, 500.0, 2000.0]        # √(500 · 2000) = 1 kHz: 0 st
     vq[1, [0, 5, 6, 7]] = [-3.0, 4.0, 1000.0, 4000.0]        # 2 kHz: 12 st
-    vq[0, 9:] = [1.0, -2.0, 0.5]                              # the envelope coefficients pass through
+    vq[0, 9:] = [1.0, -2.0, 0.5, 0.25]                        # the envelope coefficients pass through
     vq[0, 2] = 30.0                                           # and so does the slope 0-500 Hz
     v = voice_values(vq, np.isfinite(vq))
-    assert v[0].tolist() == pytest.approx([10.0, 12.0, 0.0, 1.0, -2.0, 0.5, 30.0])
+    assert v[0].tolist() == pytest.approx([10.0, 12.0, 0.0, 1.0, -2.0, 0.5, 0.25, 30.0])
     assert v[1, :3].tolist() == pytest.approx([-3.0, 4.0, 12.0]) and np.isnan(v[1, 3:]).all()
     vq[1, 6] = np.nan                                         # a missing formant masks the formant output only
     v = voice_values(vq, np.isfinite(vq))
@@ -93,9 +93,10 @@ def test_voice_values_are_alpha_hnr_and_the_formants_geometric_mean_in_semitones
 
 def test_the_voice_layout_and_a_feature_set_without_voice_quality():
     assert layout_of(TakeConfig()) == ACOUSTIC and layout_of(TakeConfig(layout="voice")) == VOICE
-    assert VOICE.n_sd == 12 and VOICE.correlated and ACOUSTIC.n_sd == 9 and ACOUSTIC.correlated
-    assert VOICE.outputs[3:6] == ENVELOPE_NAMES and VOICE.groups[-2] == ("envelope", 3, 3)
-    assert VOICE.outputs[6] == "slope_0_500" and VOICE.groups[-1] == ("low_slope", 6, 1)
+    assert VOICE.n_sd == 14 and VOICE.correlated and ACOUSTIC.n_sd == 9 and ACOUSTIC.correlated
+    assert VOICE.outputs[3:7] == ENVELOPE_NAMES and VOICE.groups[3:5] == (("envelope", 3, 3), ("envelope_c4", 6, 1))
+    assert VOICE.outputs[7] == "slope_0_500" and VOICE.groups[-1] == ("low_slope", 7, 1)
+    assert VOICE.n_sd == VOICE.n_out + len(VOICE.groups) and len(VOICE.sd_prior) == VOICE.n_sd
     with pytest.raises(ValueError, match="layout"):
         layout_of(TakeConfig(layout="spectrum"))
     fs = take_featureset(n_sentences=3)
@@ -107,10 +108,10 @@ def test_the_voice_layout_and_a_feature_set_without_voice_quality():
 def test_voice_data_read_voice_quality_and_the_acoustic_hidden_inputs(vfs):
     td = build_take_data(vfs, layout=VOICE)
     ta = build_take_data(vfs)
-    assert td.Y.shape[-1] == 7 and td.layout == VOICE and ta.layout == ACOUSTIC
+    assert td.Y.shape[-1] == 8 and td.layout == VOICE and ta.layout == ACOUSTIC
     # the hidden layer reads the same inputs in both layouts (ramps, positions, the neutral's acoustic values)
     assert np.array_equal(td.P, ta.P)
-    assert td.scale.shape == (7,) and np.all(td.scale > 0)
+    assert td.scale.shape == (8,) and np.all(td.scale > 0)
 
 
 def test_the_layout_must_match_the_data(vfs):
@@ -143,7 +144,7 @@ def test_voice_model_recovers_the_style_shifts_on_held_out_sentences(vfs, vfitte
         err[u["style"]].append(shift - np.array(VQ_TRUTH[u["style"]]))
     for s, e in err.items():
         e = np.abs(np.mean(e, axis=0))
-        assert e[0] < 1.0 and e[1] < 1.0 and e[2] < 0.4 and np.all(e[3:6] < 0.5) and e[6] < 3.0, (s, e)
+        assert e[0] < 1.0 and e[1] < 1.0 and e[2] < 0.4 and np.all(e[3:7] < 0.5) and e[7] < 3.0, (s, e)
 
 
 def test_voice_takes_spread_and_a_new_speaker(vfs, vfitted):
@@ -178,10 +179,12 @@ def test_voice_model_store_round_trip(vfitted, tmp_path):
                                                             post.draws["theta_alpha_ratio"])
     with pytest.raises(ModelStoreError, match="missing or malformed"):
         _load_take(p, sha256_file(p), {**doc, "config": {**doc["config"], "layout": "acoustic"}})
-    old = tmp_path / "old_take_voice.npz"       # an older version's six outputs (no slope 0-500 Hz)
-    old.write_bytes(_npz_bytes({**{f"draw_{k}": v for k, v in post.draws.items()}, "scale": post.scale[:6]}))
-    with pytest.raises(ModelStoreError, match=r"has 6 outputs, this version.s has 7 .*older version; fit the model again"):
-        _load_take(old, sha256_file(old), doc)
+    for n_old in (6, 7):        # older versions' outputs: no slope 0-500 Hz; no fourth envelope coefficient
+        old = tmp_path / f"old{n_old}_take_voice.npz"
+        old.write_bytes(_npz_bytes({**{f"draw_{k}": v for k, v in post.draws.items()}, "scale": post.scale[:n_old]}))
+        with pytest.raises(ModelStoreError,
+                           match=rf"has {n_old} outputs, this version.s has 8 .*older version; fit the model again"):
+            _load_take(old, sha256_file(old), doc)
 
 
 def test_voice_contours_of_variants_drive_world(vfs, vfitted):

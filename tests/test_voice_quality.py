@@ -110,6 +110,10 @@ def test_featureset_roundtrip_with_and_without_vq(tmp_path):
     fs.arrays["vq"], fs.arrays["vq_mask"] = fs.arrays["vq_mask"][:, :9].astype(float), fs.arrays["vq_mask"][:, :9]
     with pytest.raises(FeatureSetError, match="older version.*extract again with --voice-quality"):
         save_features(fs, tmp_path / "old")
+    fs.arrays["vq"], fs.arrays["vq_mask"] = np.zeros((len(fs.arrays["vq"]), 12)), np.ones((len(fs.arrays["vq"]), 12), bool)
+    with pytest.raises(FeatureSetError, match="12 voice-quality columns of an older version, without the envelope's "
+                                              "fourth coefficient"):
+        save_features(fs, tmp_path / "old12")
 
 
 def test_paired_differential_aligns_with_the_neutral_take():

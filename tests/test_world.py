@@ -122,9 +122,9 @@ def test_envelope_change_is_measured_back_from_the_input_and_replaces_the_tilt()
     nuc = np.array([(0.15, 0.3), (0.35, 0.5)])
     an = world_analyse(y, SR)
     kw = dict(pitch_t=[], pitch_hz=[], warp=identity_warp(0.6), analysis=an)
-    env = [I[n] for n in ("env_c1_db", "env_c2_db", "env_c3_db")]
+    env = [I[n] for n in ("env_c1_db", "env_c2_db", "env_c3_db", "env_c4_db")]
     before = voice_quality_features(world_resynthesise(y, SR, **kw), SR, nuc, tr)[0]
-    ask = np.array([[2.0, -1.0, 0.5], [2.0, -1.0, 0.5]])
+    ask = np.array([[2.0, -1.0, 0.5, -0.75], [2.0, -1.0, 0.5, -0.75]])
     after = voice_quality_features(world_resynthesise(y, SR, envelope_db=ask, times=nuc.mean(1), **kw), SR, nuc, tr)[0]
     assert np.allclose(after[:, env] - before[:, env], ask, atol=0.35)
     from bayes_sfc.synthesis.voice import world_copy_voice
@@ -133,19 +133,27 @@ def test_envelope_change_is_measured_back_from_the_input_and_replaces_the_tilt()
     copy = world_copy_voice(y, SR, an, nuc, (75.0, 500.0))
     target = neutral.copy()
     target[:, 0] += 3.0
-    target[:, 3:6] += ask
+    target[:, 3:7] += ask
     ctl = voice_controls(an, nuc, target, neutral, copy=copy)
     assert np.all(ctl["tilt_db_per_oct"] == 0.0)            # the envelope renders the tilt: no tilt on top
-    # from the copy, less the part of the low-band ramp that coefficients 1-3 read (the ramp takes the slope
+    # from the copy, less the part of the low-band ramp that coefficients 1-4 read (the ramp takes the slope
     # 0-500 Hz from the copy's back to the neutral's: WORLD's copy of this vowel raises it by ~40 dB/kHz)
     ramp = ctl["lowband_slope"][:, None] * lowband_coefficients(an.freqs)[None]
     assert np.all(ctl["lowband_slope"] < -20.0)
     lim = LIMITS["envelope_db"]
-    assert np.allclose(ctl["envelope_db"], np.clip(target[:, 3:6] - copy[:, 3:6] - ramp, -lim, lim))
+    assert np.allclose(ctl["envelope_db"], np.clip(target[:, 3:7] - copy[:, 3:7] - ramp, -lim, lim))
+    # taking this vowel's ~40 dB/kHz back needs a ramp whose share of the coefficients pushes c2 past
+    # LIMITS["envelope_db"] (with four coefficients the ramp and the coefficients read more of each other:
+    # 1 / (1 - u·w) is 2.4, 1.55 with three), so the coefficients are measured back without a slope asked
+    assert np.any(np.abs(ctl["envelope_db"]) == lim)
+    target[:, 7] = np.nan
+    ctl = voice_controls(an, nuc, target, neutral, copy=copy)
+    assert np.all(ctl["lowband_slope"] == 0.0)
     got = neutral_voice(world_resynthesise(y, SR, **kw, **ctl), SR, nuc, (75.0, 500.0))
-    # measured from the input, the copy's bias (here up to 1.6 dB) is gone; a change this large comes back at
-    # 80–90 % of its size
-    assert np.allclose(got[:, 3:6] - neutral[:, 3:6], ask, atol=0.6)
+    # measured from the input, the copy's bias (here up to 1.6 dB) is gone; a change this large (the asked
+    # change plus the copy's bias: up to 3.6 dB) comes back at 60–90 % of its size
+    err = np.abs(got[:, 3:7] - neutral[:, 3:7] - ask)
+    assert np.all(err < 0.4 * np.abs(target[:, 3:7] - copy[:, 3:7]) + 0.1), err
     target[:, 3:] = np.nan                                   # no envelope target: the tilt meets the alpha ratio
     ctl = voice_controls(an, nuc, target, neutral, copy=copy)
     got = neutral_voice(world_resynthesise(y, SR, **kw, **ctl), SR, nuc, (75.0, 500.0))
@@ -168,17 +176,17 @@ def test_lowband_slope_is_measured_back_and_leaves_the_envelope_coefficients_alo
     for asked in (30.0, -30.0):
         out = world_resynthesise(y, SR, lowband_slope=asked, **kw)
         got = neutral_voice(out, SR, nuc, (75.0, 500.0))
-        assert np.allclose(got[:, 6] - copy[:, 6], asked, rtol=0.3), (asked, got[:, 6] - copy[:, 6])
+        assert np.allclose(got[:, 7] - copy[:, 7], asked, rtol=0.3), (asked, got[:, 7] - copy[:, 7])
     target = copy.copy()
-    target[:, 6] += 40.0                                     # a tenser voice: only the slope asked to change
+    target[:, 7] += 40.0                                     # a tenser voice: only the slope asked to change
     ctl = voice_controls(an, nuc, target, copy, copy=copy)
     # the ramp is steeper than asked: the coefficient correction gives part of the slope back
     assert np.all(ctl["lowband_slope"] > 40.0) and np.any(np.abs(ctl["envelope_db"]) > 0.3)
     got = neutral_voice(world_resynthesise(y, SR, **kw, **ctl), SR, nuc, (75.0, 500.0))
-    assert np.allclose(got[:, 6] - copy[:, 6], 40.0, rtol=0.3), got[:, 6] - copy[:, 6]
+    assert np.allclose(got[:, 7] - copy[:, 7], 40.0, rtol=0.3), got[:, 7] - copy[:, 7]
     ramp_only = neutral_voice(world_resynthesise(y, SR, lowband_slope=40.0, **kw), SR, nuc, (75.0, 500.0))
     # without the correction the ramp moves the coefficients; with it they stay closer to the copy's
-    assert np.abs(got[:, 3:6] - copy[:, 3:6]).max() < 0.5 * np.abs(ramp_only[:, 3:6] - copy[:, 3:6]).max()
+    assert np.abs(got[:, 3:7] - copy[:, 3:7]).max() < 0.5 * np.abs(ramp_only[:, 3:7] - copy[:, 3:7]).max()
 
 
 def test_unvoiced_stretches_come_from_the_overlap_add_with_the_same_envelope_change():

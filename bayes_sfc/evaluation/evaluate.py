@@ -79,7 +79,7 @@ class HeldoutRun:
     info: dict = field(default_factory=dict)
     # eGeMAPS listeners ("all", "prosody") -> set -> answers, as ``listener`` (empty unless asked for)
     listener_egemaps: dict = field(default_factory=dict)
-    # per converted variant with a voice contour: set, style, predicted / measured / input voice quality (n, 7)
+    # per converted variant with a voice contour: set, style, predicted / measured / input voice quality (n, 8)
     voice: list = field(default_factory=list)
 
 

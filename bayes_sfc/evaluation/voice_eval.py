@@ -3,7 +3,7 @@
 For each leave-sentences-out fold the voice-quality take model
 (:data:`bayes_sfc.models.take.VOICE`) is fitted on the training sentences and
 predicts every held-out expressive take from its neutral take.  Per output
-(alpha ratio, HNR, formant mean, envelope coefficients 1–3), on the same held-out nuclei:
+(alpha ratio, HNR, formant mean, envelope coefficients 1–4, slope 0–500 Hz), on the same held-out nuclei:
 
 - RMSE of the posterior mean, of a **constant per (actor, style)** (the
   training takes' mean) and of **neutral + the group's mean shift** (the held-out

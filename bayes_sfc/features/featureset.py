@@ -31,10 +31,10 @@ name            shape     meaning
 ``positions``   (S, 3)    word-initial, word-final, syllables to the next pause
                           (:mod:`bayes_sfc.features.positions`; optional: sets
                           saved before it was added lack it)
-``vq``          (S, 12)   voice quality per nucleus (optional, ``extract
+``vq``          (S, 13)   voice quality per nucleus (optional, ``extract
                           --voice-quality``; columns
                           :data:`bayes_sfc.features.voice_quality.VQ_NAMES`)
-``vq_mask``     (S, 12)   True where ``vq`` was measured (NaN elsewhere)
+``vq_mask``     (S, 13)   True where ``vq`` was measured (NaN elsewhere)
 ==============  ========  ===============================================
 
 Visual arrays (``extract --visual``; read them as :class:`VisualFeatures` and
@@ -82,9 +82,12 @@ ARRAY_SPECS = {  # name -> (trailing shape, dtype kind)
     "duration": ((), "f"), "pause_after": ((), "f"), "nucleus": ((2,), "f"), "bounds": ((2,), "f"),
 }
 #: arrays a feature set may lack (written by later versions; readers derive a fall-back)
-#: voice-quality columns (:data:`bayes_sfc.features.voice_quality.VQ_NAMES`); sets saved before the envelope
-#: coefficients were added have 9 and are refused with a message to extract them again
-N_VQ = 12
+#: voice-quality columns (:data:`bayes_sfc.features.voice_quality.VQ_NAMES`); sets saved by an older version have
+#: fewer (9 before the envelope coefficients, 12 before the fourth) and are refused with a message to extract
+#: them again
+N_VQ = 13
+#: column counts of older versions' voice-quality arrays -> what they lack
+OLDER_VQ_COLUMNS = {9: "the envelope coefficients", 12: "the envelope's fourth coefficient"}
 OPTIONAL_ARRAYS = {"positions": ((3,), "f"), "vq": ((N_VQ,), "f"), "vq_mask": ((N_VQ,), "b")}
 UTT_COLUMNS = ("id", "actor", "style", "sentence", "take", "n_syllables", "audio", "alignment", "motion")
 
@@ -278,9 +281,11 @@ def _check_arrays(arrays: dict[str, np.ndarray], where) -> None:
         elif arr.shape[0] != n:
             raise FeatureSetError(where, f"array {name!r} has {arr.shape[0]} rows, expected {n}")
     for name, (shape, kind) in OPTIONAL_ARRAYS.items():
-        if name in ("vq", "vq_mask") and name in arrays and arrays[name].shape[1:] == (9,):
-            raise FeatureSetError(where, f"array {name!r} has the 9 voice-quality columns of an older version, "
-                                         f"without the envelope coefficients: extract again with --voice-quality")
+        if (name in ("vq", "vq_mask") and name in arrays and arrays[name].ndim == 2
+                and arrays[name].shape[1] in OLDER_VQ_COLUMNS):
+            raise FeatureSetError(where, f"array {name!r} has the {arrays[name].shape[1]} voice-quality columns of an "
+                                         f"older version, without {OLDER_VQ_COLUMNS[arrays[name].shape[1]]}: "
+                                         "extract again with --voice-quality")
         if name in arrays and (arrays[name].shape[1:] != shape or arrays[name].shape[0] != n
                                or arrays[name].dtype.kind != kind):
             raise FeatureSetError(where, f"array {name!r} has shape {arrays[name].shape} and dtype "

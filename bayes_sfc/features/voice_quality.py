@@ -13,7 +13,7 @@ name                      definition
                           for formants), peaks searched within ±10 % of f0 and 2·f0
 ``hnr_db``                harmonics-to-noise ratio, Praat ``To Harmonicity (cc)``
 ``f1_hz`` … ``f3_hz``     Burg formants (Praat ``To Formant (burg)``)
-``env_c1_db`` … ``_c3_db``  the envelope's low-order mel cepstrum (dB): WORLD's
+``env_c1_db`` … ``_c4_db``  the envelope's low-order mel cepstrum (dB): WORLD's
                           CheapTrick envelope at the voiced frames (the Praat
                           track's times and f0), coded by
                           :func:`pyworld.code_spectral_envelope` on
@@ -54,7 +54,7 @@ Examples
 >>> y = sum(0.6 ** k * np.sin(2 * np.pi * 150 * (k + 1) * t) for k in range(20)) * 0.1
 >>> X, names = voice_quality_features(y, sr, [(0.1, 0.3)], (75.0, 500.0))
 >>> X.shape, names[4]
-((1, 12), 'h1_h2_db')
+((1, 13), 'h1_h2_db')
 >>> bool(abs(X[0, 4] - 20 * np.log10(1 / 0.6)) < 0.5)
 True
 """
@@ -80,8 +80,12 @@ __all__ = ["VQ_NAMES", "ENVELOPE_NAMES", "ENVELOPE_DIMS", "ENVELOPE_ORDER", "env
 
 log = logging.getLogger(__name__)
 
-#: the envelope's mel-cepstral coefficients kept (1 … ENVELOPE_ORDER)
-ENVELOPE_ORDER = 3
+#: the envelope's mel-cepstral coefficients kept (1 … ENVELOPE_ORDER): four, as eGeMAPS reads MFCC 1–4.  On
+#: EmoDB the oracle of ``report voice-model`` section 6 (53 takes), rendering the real takes' own coefficients,
+#: was recognised by the eGeMAPS listener 0.49 of the time with coefficients 1–3, 0.60 with 1–4 and 0.57 with
+#: 1–6 (a probe that changed this constant; the order is not a run-time option); the report regenerated with
+#: four (and the low-band ramp's limit set on its net slope change) gives 0.58
+ENVELOPE_ORDER = 4
 ENVELOPE_NAMES = tuple(f"env_c{k}_db" for k in range(1, ENVELOPE_ORDER + 1))
 VQ_NAMES = ("alpha_ratio_db", "hammarberg_db", "slope_0_500", "slope_500_1500", "h1_h2_db", "hnr_db",
             "f1_hz", "f2_hz", "f3_hz") + ENVELOPE_NAMES
@@ -143,7 +147,7 @@ def envelope_coefficients(sp: np.ndarray, sr: int) -> np.ndarray:
     --------
     >>> sp = np.ones((2, 513))
     >>> envelope_coefficients(sp, 16000).round(6).tolist()
-    [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    [[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
     """
     sp = np.ascontiguousarray(np.atleast_2d(np.asarray(sp, np.float64)))
     return pw.code_spectral_envelope(np.maximum(sp, 1e-30), int(sr), ENVELOPE_DIMS)[:, 1:1 + ENVELOPE_ORDER] * DB_PER_NEPER
@@ -156,12 +160,12 @@ def envelope_gain(delta_db: np.ndarray, sr: int, fft_size: int) -> np.ndarray:
 
     Examples
     --------
-    >>> g = envelope_gain(np.array([[1.0, 0.0, 0.0]]), 16000, 1024)
+    >>> g = envelope_gain(np.array([[1.0, 0.0, 0.0, 0.0]]), 16000, 1024)
     >>> bool(g[0, 0] > 1.0 > g[0, -1])             # c1 > 0: more low-frequency power (darker)
     True
     >>> sp = np.exp(np.random.default_rng(0).normal(0, 0.3, (1, 513)))
     >>> d = envelope_coefficients(sp * g, 16000) - envelope_coefficients(sp, 16000)
-    >>> np.allclose(d, [[1.0, 0.0, 0.0]], atol=1e-3)   # up to the coding's interpolation
+    >>> np.allclose(d, [[1.0, 0.0, 0.0, 0.0]], atol=1e-3)   # up to the coding's interpolation
     True
     """
     d = np.atleast_2d(np.asarray(delta_db, float))

@@ -52,11 +52,12 @@ program, no Python loop over groups.
 **Layouts.**  What the model predicts is a :class:`TakeLayout` (``TakeConfig.layout``):
 :data:`ACOUSTIC` (the above: melody, rhythm, energy; nine take-level sds) or
 :data:`VOICE` (alpha ratio, HNR, formant mean, one group each, the envelope's
-mel-cepstral coefficients 1–3, a group of three, and the slope 0–500 Hz; each group
-with its own take offset and AR(1) residual; twelve sds; no range gain).  The
+mel-cepstral coefficients 1–3, a group of three, its coefficient 4 and the slope
+0–500 Hz; each group with its own take offset and AR(1) residual; fourteen sds; no
+range gain).  The
 hierarchy, inputs and variance components are the same code; the groups are
 independent given their own parameters, so the two layouts fitted apart are the
-model with all eight groups.
+model with all nine groups.
 """
 
 from __future__ import annotations
@@ -117,15 +118,18 @@ ACOUSTIC = TakeLayout(outputs=("f0_20", "f0_50", "f0_80", "log1p_C", "energy"), 
 #: the voice-quality take model (issue 11; :mod:`bayes_sfc.models.take_data` says how each is measured):
 #: spectral tilt (alpha ratio, dB), harmonics-to-noise ratio (dB) and the formants' geometric mean
 #: (F1, F2; semitones re 1 kHz), one group each, the envelope's mel-cepstral coefficients 1–3 (dB), one
-#: group of three with a correlated residual, and the spectral slope 0–500 Hz (dB/kHz), a group of its own
+#: group of three with a correlated residual, its coefficient 4 (dB), a group of its own (a group has one
+#: or three outputs; the fourth's residual is independent of the first three's), and the spectral slope
+#: 0–500 Hz (dB/kHz), a group of its own
 VOICE = TakeLayout(outputs=("alpha_ratio_db", "hnr_db", "formant_st", "env_c1_db", "env_c2_db", "env_c3_db",
-                            "slope_0_500"),
+                            "env_c4_db", "slope_0_500"),
                    groups=(("alpha_ratio", 0, 1), ("hnr", 1, 1), ("formants", 2, 1), ("envelope", 3, 3),
-                           ("low_slope", 6, 1)),
+                           ("envelope_c4", 6, 1), ("low_slope", 7, 1)),
                    sd_names=("resid_alpha_ratio", "resid_hnr", "resid_formants", "resid_env_c1", "resid_env_c2",
-                             "resid_env_c3", "resid_slope_0_500", "take_alpha_ratio_offset", "take_hnr_offset",
-                             "take_formant_offset", "take_envelope_offset", "take_slope_offset"),
-                   sd_prior=(0.6, 0.6, 0.6, 0.6, 0.6, 0.6, 0.6, 0.3, 0.3, 0.3, 0.3, 0.3), range_group=None)
+                             "resid_env_c3", "resid_env_c4", "resid_slope_0_500", "take_alpha_ratio_offset",
+                             "take_hnr_offset", "take_formant_offset", "take_envelope_offset",
+                             "take_envelope_c4_offset", "take_slope_offset"),
+                   sd_prior=(0.6,) * 8 + (0.3,) * 6, range_group=None)
 #: ``TakeConfig.layout`` -> layout
 LAYOUTS = {"acoustic": ACOUSTIC, "voice": VOICE}
 

@@ -116,11 +116,11 @@ FORMANT_REF_HZ = 1000.0
 
 
 def voice_values(vq: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(n, 7) outputs of the voice-quality take model from per-nucleus voice quality (n, 12) and its mask.
+    """(n, 8) outputs of the voice-quality take model from per-nucleus voice quality (n, 13) and its mask.
 
     The alpha ratio (dB) for spectral tilt, the harmonics-to-noise ratio (dB) for breathiness,
     ``12 log2(√(F1 F2) / 1 kHz)``, the geometric mean of the first two formants in semitones (a formant
-    warp by α moves it by ``12 log2 α``), and the envelope's mel-cepstral coefficients 1–3 (dB,
+    warp by α moves it by ``12 log2 α``), and the envelope's mel-cepstral coefficients 1–4 (dB,
     :data:`~bayes_sfc.features.voice_quality.ENVELOPE_NAMES`) and the spectral slope 0–500 Hz (dB/kHz): the
     quantities the WORLD backend can change (tilt, aperiodicity, formant warp, envelope gain, low-band ramp;
     :mod:`bayes_sfc.synthesis.world`).  NaN where unmeasured.

@@ -366,7 +366,7 @@ def _listener_table(c: dict) -> list[str]:
                  f"{fmt(ep.get(name, {}).get('accuracy'), 2)} | {lr} |")
     L += ["", "*oracle*: the real take's own f0, durations and energy rendered onto its neutral take (PSOLA); "
               "*oracle_world*: the same through WORLD; *oracle_world_vq*: also its own voice quality (alpha ratio, "
-              "HNR, formant mean, envelope coefficients 1–3, slope 0–500 Hz) as WORLD changes; *converted_world*: "
+              "HNR, formant mean, envelope coefficients 1–4, slope 0–500 Hz) as WORLD changes; *converted_world*: "
               "our variants through WORLD with their "
               "voice quality.", ""]
     return L

@@ -99,8 +99,8 @@ class NeutralInput:
     energy_db: np.ndarray     # (n,) nucleus energies
     pitch_range: tuple
     duration: float
-    voice: np.ndarray | None = None   # (n, 7) voice quality of the nuclei (measured for a voice-quality model)
-    world_copy: np.ndarray | None = None  # (n, 7) voice quality of WORLD's unchanged copy (where HNR and envelope changes start)
+    voice: np.ndarray | None = None   # (n, 8) voice quality of the nuclei (measured for a voice-quality model)
+    world_copy: np.ndarray | None = None  # (n, 8) voice quality of WORLD's unchanged copy (where HNR and envelope changes start)
 
 
 def load_neutral(wav, textgrid, *, inventory: str = "auto", phone_tier=None, word_tier=None,
@@ -425,7 +425,7 @@ def prepare_input(wav, textgrid, motion, cfg: ConvertConfig) -> PreparedInput:
 
 
 def _measure_voice(inp: NeutralInput) -> np.ndarray:
-    """(n, 7) voice quality of the input's nuclei (alpha ratio, HNR, formant mean, envelope coefficients 1–3, slope 0–500 Hz; NaN where masked)."""
+    """(n, 8) voice quality of the input's nuclei (alpha ratio, HNR, formant mean, envelope coefficients 1–4, slope 0–500 Hz; NaN where masked)."""
     nuc = np.array([[s.nucleus_phone.start, s.nucleus_phone.end] for s in inp.utt.syllables])
     return neutral_voice(inp.samples, inp.sr, nuc, inp.pitch_range, path=inp.utt.audio)
 

@@ -213,7 +213,7 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
     neutral_voice : TakeInput, optional
         The neutral take's voice quality (:func:`bayes_sfc.models.take_data.voice_values`
         and the hidden inputs of ``neutral``).  With a voice-quality take model
-        (``model.take_voice``) each variant also gets a ``"voice"`` contour (n, 7):
+        (``model.take_voice``) each variant also gets a ``"voice"`` contour (n, 8):
         alpha ratio (dB), HNR (dB), formant mean (st re 1 kHz), drawn in the same way
         from that model with the variant's keys (:data:`VOICE_STREAM` folded in).
 
@@ -427,7 +427,7 @@ VOICE_STREAM = 0x70C3
 
 def _voice_contours(voice, neutral_voice, contours: dict, before: dict, tv: dict, *, actor, style, key, draw: int,
                     intensity: float, blend, line_key) -> None:
-    """Add the ``"voice"`` contour (n, 7) of one variant from the voice-quality take model (in place)."""
+    """Add the ``"voice"`` contour (n, 8) of one variant from the voice-quality take model (in place)."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 

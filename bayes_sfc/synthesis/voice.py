@@ -3,7 +3,7 @@
 The voice-quality take model (:data:`bayes_sfc.models.take.VOICE`) predicts, per
 syllable nucleus, the alpha ratio (dB), the harmonics-to-noise ratio (dB), the
 formants' geometric mean (semitones re 1 kHz), the envelope's mel-cepstral
-coefficients 1–3 (dB) and the spectral slope 0–500 Hz (dB/kHz).  The WORLD backend
+coefficients 1–4 (dB) and the spectral slope 0–500 Hz (dB/kHz).  The WORLD backend
 (:func:`bayes_sfc.synthesis.world.world_resynthesise`) changes a take by an
 envelope gain, a low-band ramp, a spectral tilt, a formant warp and an aperiodicity
 change per nucleus.  The change asked of each is the variant's value minus the neutral
@@ -17,12 +17,12 @@ take's own (measured on the input, :func:`neutral_voice`):
   and coefficients 2–3 move each other's measures by several dB on a vowel);
 - **low-band slope** (dB/kHz, from WORLD's copy too): a gain ramp below 500 Hz
   (:func:`~bayes_sfc.synthesis.world.lowband_gain_db`) that changes the slope
-  0–500 Hz by the asked amount.  The ramp also moves coefficients 1–3 and the
+  0–500 Hz by the asked amount.  The ramp also moves coefficients 1–4 and the
   coefficients' gain moves the slope; both measures are linear in the log gain,
   so the ramp and the coefficient change are solved together, each meeting its
   target (:func:`_envelope_and_slope`).  On EmoDB the slope 0–500 Hz is
   eGeMAPS's most style-telling functional (one-way F = 58 over the styles; tense
-  anger about +30 dB/kHz re neutral, sadness −20); coefficients 1–3 are too broad to
+  anger about +30 dB/kHz re neutral, sadness −20); coefficients 1–3 were too broad to
   move it (an oracle with the real takes' coefficients reproduced 0.89 of its
   change, their correlation);
 - **tilt** (dB/octave, pivot 1 kHz), for a nucleus with no envelope target: the
@@ -51,7 +51,7 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.signal import filtfilt, firwin2
 
-from ..features.voice_quality import envelope_coefficients, envelope_gain, voice_quality_features
+from ..features.voice_quality import ENVELOPE_NAMES, ENVELOPE_ORDER, envelope_coefficients, envelope_gain, voice_quality_features
 from ..models.take import VOICE
 from ..models.take_data import voice_values
 from .world import WorldAnalysis, identity_warp, lowband_gain_db, tilt_gain_db, world_resynthesise
@@ -59,6 +59,10 @@ from .world import WorldAnalysis, identity_warp, lowband_gain_db, tilt_gain_db, 
 __all__ = ["LIMITS", "HNR_RESPONSE", "neutral_voice", "world_copy_hnr", "alpha_change", "tilt_for_alpha",
            "world_copy_voice",
            "noise_for_hnr", "voice_controls", "tilt_filter", "lowband_coefficients"]
+
+#: the envelope coefficients' and the slope's columns among the voice outputs (:data:`~bayes_sfc.models.take.VOICE`)
+_ENV = slice(VOICE.outputs.index(ENVELOPE_NAMES[0]), VOICE.outputs.index(ENVELOPE_NAMES[-1]) + 1)
+_SLOPE = VOICE.outputs.index("slope_0_500")
 
 #: bounds of the changes: tilt (dB/octave), formant warp factor, aperiodicity (dB), noise fraction, envelope
 #: coefficients (dB), low-band slope (dB/kHz: ±80 is a ramp of ±40 dB at 0 Hz, ±30 dB at a 120 Hz H1; EmoDB's
@@ -73,15 +77,15 @@ HNR_RESPONSE = 0.75
 
 
 def neutral_voice(y: np.ndarray, sr: int, nuclei: np.ndarray, pitch_range, *, path=None) -> np.ndarray:
-    """(n, 7) voice-quality outputs of the neutral take (alpha ratio, HNR, formant mean, envelope coefficients
-    1–3, slope 0–500 Hz; :func:`~bayes_sfc.models.take_data.voice_values`), NaN where masked."""
+    """(n, 8) voice-quality outputs of the neutral take (alpha ratio, HNR, formant mean, envelope coefficients
+    1–4, slope 0–500 Hz; :func:`~bayes_sfc.models.take_data.voice_values`), NaN where masked."""
     X, _ = voice_quality_features(y, sr, [tuple(n) for n in np.asarray(nuclei, float)], tuple(pitch_range), path=path)
     return voice_values(X, np.isfinite(X))
 
 
 def world_copy_voice(y: np.ndarray, sr: int, analysis: WorldAnalysis, nuclei: np.ndarray, pitch_range, *,
                      path=None) -> np.ndarray:
-    """(n, 7) voice-quality outputs (:func:`neutral_voice`) of WORLD's unchanged copy of ``y``: what the HNR,
+    """(n, 8) voice-quality outputs (:func:`neutral_voice`) of WORLD's unchanged copy of ``y``: what the HNR,
     envelope and slope changes of :func:`voice_controls` start from (the copy moves them a little)."""
     y_copy = world_resynthesise(y, sr, pitch_t=[], pitch_hz=[], warp=identity_warp(len(y) / sr), analysis=analysis)
     return neutral_voice(y_copy, sr, nuclei, pitch_range, path=path)
@@ -121,7 +125,7 @@ def noise_for_hnr(base_hnr, target_hnr) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _all_outputs(v) -> np.ndarray:
-    """(n, 7) float: the voice outputs given, NaN (no change) for those a shorter row leaves out."""
+    """(n, 8) float: the voice outputs given, NaN (no change) for those a shorter row leaves out."""
     v = np.atleast_2d(np.asarray(v, float))
     n_out = VOICE.n_out
     if v.shape[1] > n_out:
@@ -130,7 +134,7 @@ def _all_outputs(v) -> np.ndarray:
 
 
 def lowband_coefficients(freqs: np.ndarray) -> np.ndarray:
-    """(3,) change (dB) of the envelope coefficients 1–3 that a low-band slope change of 1 dB/kHz makes
+    """(ENVELOPE_ORDER,) change (dB) of the envelope coefficients 1–4 that a low-band slope change of 1 dB/kHz makes
     (:func:`~bayes_sfc.synthesis.world.lowband_gain_db` on an envelope with bins at ``freqs``, 0 … sr/2).
 
     Examples
@@ -155,26 +159,30 @@ def _slope_0_500(freqs: np.ndarray, gain_db: np.ndarray) -> np.ndarray:
 
 
 def _envelope_and_slope(freqs: np.ndarray, d_env: np.ndarray, d_slope: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(n,) low-band ramps (dB/kHz) and (n, 3) envelope-coefficient changes that together change the
-    coefficients 1–3 by ``d_env`` and the envelope's slope 0–500 Hz by ``d_slope`` (NaN: not asked).
+    """(n,) low-band ramps (dB/kHz) and (n, ENVELOPE_ORDER) envelope-coefficient changes that together change the
+    coefficients 1–4 by ``d_env`` and the envelope's slope 0–500 Hz by ``d_slope`` (NaN: not asked).
 
     Both measures are linear in the envelope's log gain.  A ramp ``r`` moves the coefficients by ``r u``
     (:func:`lowband_coefficients`) and the slope by ``r``; a coefficient change ``c`` moves the slope by
     ``c · w`` (the slope of its decoded gain).  So the coefficients get ``d_env − r u`` and the ramp is
     ``r = (d_slope − d_env · w) / (1 − u · w)``.  Where no coefficients are asked the ramp is the slope
-    change alone and the coefficients stay; both are clipped to :data:`LIMITS`.
+    change alone and the coefficients stay.  Both are clipped to :data:`LIMITS`, the ramp by the slope change
+    it makes with the coefficients held (``r (1 − u · w)``; ``u · w`` is 0.58 with four coefficients at
+    16 kHz, 0.36 with three: the more coefficients, the more of the ramp they read).
     """
     f = np.asarray(freqs, float)
     sr = int(round(2 * f[-1]))
     u = lowband_coefficients(f)
-    w = _slope_0_500(f, 10.0 * np.log10(envelope_gain(np.eye(3), sr, 2 * (len(f) - 1))))
+    w = _slope_0_500(f, 10.0 * np.log10(envelope_gain(np.eye(ENVELOPE_ORDER), sr, 2 * (len(f) - 1))))
     has_env = np.all(np.isfinite(d_env), axis=1)
     has_slope = np.isfinite(d_slope)
     c = np.where(has_env[:, None], d_env, 0.0)
-    ramp = np.where(has_slope, np.where(has_env, (np.nan_to_num(d_slope) - c @ w) / (1.0 - u @ w),
-                                        np.nan_to_num(d_slope)), 0.0)
+    k = 1.0 - u @ w                 # the share of a ramp's slope left once the coefficients are held
+    ramp = np.where(has_slope, np.where(has_env, (np.nan_to_num(d_slope) - c @ w) / k, np.nan_to_num(d_slope)), 0.0)
     lim_r, lim_e = LIMITS["lowband_slope"], LIMITS["envelope_db"]
-    ramp = np.clip(ramp, -lim_r, lim_r)
+    # the limit bounds the slope change the ramp makes, with the coefficients held where they are asked
+    lim = np.where(has_env, lim_r / k, lim_r)
+    ramp = np.clip(ramp, -lim, lim)
     env = np.where(has_env[:, None], np.clip(c - ramp[:, None] * u[None], -lim_e, lim_e), 0.0)
     return ramp, env
 
@@ -223,7 +231,7 @@ def tilt_for_alpha(analysis: WorldAnalysis, nuclei: np.ndarray, delta_alpha: np.
 def voice_controls(analysis: WorldAnalysis, nuclei: np.ndarray, target: np.ndarray, neutral: np.ndarray, *,
                    copy=None, copy_hnr=None) -> dict:
     """WORLD's changes per nucleus from the variant's voice-quality ``target`` and the ``neutral`` values
-    (both (n, 7): alpha ratio, HNR, formant mean, envelope coefficients 1–3, slope 0–500 Hz): keywords of
+    (both (n, 8): alpha ratio, HNR, formant mean, envelope coefficients 1–4, slope 0–500 Hz): keywords of
     :func:`~bayes_sfc.synthesis.world.world_resynthesise` (``envelope_db``, ``lowband_slope``, ``tilt_db_per_oct``,
     ``formant_warp``, ``aperiodicity_db``, ``noise_fraction``, ``times``).
 
@@ -231,7 +239,7 @@ def voice_controls(analysis: WorldAnalysis, nuclei: np.ndarray, target: np.ndarr
     ratio follows from the gain); one without gets the tilt that meets its alpha ratio.  Rows with fewer
     columns (an older layout) get no change for the outputs they lack.  The slope 0–500 Hz is rendered as
     a low-band ramp solved with the coefficients so that each gets its change (:func:`_envelope_and_slope`).
-    ``copy`` (n, 7): :func:`world_copy_voice`,
+    ``copy`` (n, 8): :func:`world_copy_voice`,
     from which the HNR, the envelope and the slope are taken to the target's (default: the neutral take's
     own values; ``copy_hnr`` (n,) gives the HNR's alone)."""
     target, neutral = _all_outputs(target), _all_outputs(neutral)
@@ -241,8 +249,8 @@ def voice_controls(analysis: WorldAnalysis, nuclei: np.ndarray, target: np.ndarr
         base[:, 1] = np.asarray(copy_hnr, float)
     w_lo, w_hi = LIMITS["formant_warp"]
     noise, ap = noise_for_hnr(base[:, 1], np.where(np.isfinite(neutral[:, 1]), target[:, 1], np.nan))
-    slope, env = _envelope_and_slope(analysis.freqs, target[:, 3:6] - base[:, 3:6], target[:, 6] - base[:, 6])
-    has_env = np.all(np.isfinite(target[:, 3:6] - base[:, 3:6]), axis=1)
+    slope, env = _envelope_and_slope(analysis.freqs, target[:, _ENV] - base[:, _ENV], target[:, _SLOPE] - base[:, _SLOPE])
+    has_env = np.all(np.isfinite(target[:, _ENV] - base[:, _ENV]), axis=1)
     tilt = tilt_for_alpha(analysis, nuclei, np.where(has_env, np.nan, delta[:, 0]))
     return {"envelope_db": env, "lowband_slope": slope, "tilt_db_per_oct": tilt, "aperiodicity_db": ap,
             "noise_fraction": noise,

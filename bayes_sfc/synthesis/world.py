@@ -19,15 +19,15 @@ through WORLD (``pyworld``, installed as ``pyworld-prebuilt``):
 4. **voice quality** (optional, each given per syllable nucleus at ``times``,
    original axis, and interpolated linearly between nuclei, held outside):
 
-   * ``envelope_db`` (n, 3): a change of the envelope's mel-cepstral coefficients
-     1–3 (dB, :data:`~bayes_sfc.features.voice_quality.ENVELOPE_NAMES`), decoded
+   * ``envelope_db`` (n, 4): a change of the envelope's mel-cepstral coefficients
+     1–4 (dB, :data:`~bayes_sfc.features.voice_quality.ENVELOPE_NAMES`), decoded
      into a smooth gain (:func:`~bayes_sfc.features.voice_quality.envelope_gain`),
      applied first;
    * ``lowband_slope`` (dB/kHz): a gain of ``s · (min(f, 500 Hz) − 500 Hz)`` dB,
      a ramp below 500 Hz and nothing above (:func:`lowband_gain_db`), which changes
      the spectral slope 0–500 Hz (H1 against the first formant's region: weaker
      in a tense voice, stronger in a lax or breathy one) by ``s``; the broad part
-     of the ramp that coefficients 1–3 read is taken off ``envelope_db`` by
+     of the ramp that coefficients 1–4 read is taken off ``envelope_db`` by
      :func:`bayes_sfc.synthesis.voice.voice_controls`;
    * ``tilt_db_per_oct``: a gain of ``tilt · log2(f / 1 kHz)`` dB on the envelope
      (frequencies below 50 Hz get the 50 Hz gain): positive tilts brighten;
