@@ -51,7 +51,8 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.signal import filtfilt, firwin2
 
-from ..features.voice_quality import ENVELOPE_NAMES, ENVELOPE_ORDER, envelope_coefficients, envelope_gain, voice_quality_features
+from ..features.voice_quality import (ENVELOPE_NAMES, ENVELOPE_ORDER, envelope_coefficients, envelope_gain,
+                                      voice_quality_features)
 from ..models.take import VOICE
 from ..models.take_data import voice_values
 from .world import WorldAnalysis, identity_warp, lowband_gain_db, tilt_gain_db, world_resynthesise
