@@ -146,8 +146,8 @@ class TakeConfig(NamedTuple):
     hidden: int = 8
     w1_scale: float = 1.0
     inputs: str = "neutral"          # the take model reads the neutral take (the article's mode is "ramps")
-    sd_centring: str = "none"        # which log-sd levels are centred (:func:`sd_levels`): "none" or "residuals"
-    scale_prior: str = "halfnormal"  # prior of the hierarchy's sds ``tau_raw``, ``ls_tau_raw`` (:func:`scale_prior`)
+    sd_centring: str = "residuals"   # which log-sd levels are centred (:func:`sd_levels`): "residuals" or "none"
+    scale_prior: str = "lognormal"   # prior of the hierarchy's sds ``tau_raw``, ``ls_tau_raw`` (:func:`scale_prior`)
     student: tuple = ("rhythm",)     # feature groups whose residual is Student-t (:func:`tail_sites`); () all Gaussian
     student_df: float = 10.0         # its degrees of freedom (fixed; see :data:`STUDENT_DF_NOTE`)
     layout: str = "acoustic"         # what the model predicts (:data:`LAYOUTS`): "acoustic" or "voice"
@@ -157,9 +157,10 @@ class TakeConfig(NamedTuple):
 #: with a take holds some 20 syllables × its outputs of residuals, so its residual sd is well identified and
 #: a non-centred ``μ + τ ε`` ties ``τ`` and ``ε`` into a curved ridge; a take offset or range gain is one
 #: value per take, weakly identified, and stays non-centred (the usual funnel otherwise).  The same model
-#: either way (same prior, same likelihood); only what the samplers see differs.  Not the default: on
-#: EmoDB it did not, by itself, bring NUTS below the maximum tree depth (issue 10 notes), and the
-#: measured SVI figures were made with ``"none"``.
+#: either way (same prior, same likelihood); only what the samplers see differs.  The default since
+#: stop 18 (with ``scale_prior="lognormal"``): together they are the configuration under which NUTS
+#: converged on EmoDB and under which SBC's scale ranks are least piled in the end bins (issue 10 notes);
+#: by itself centring did not bring NUTS below the maximum tree depth.
 CENTRED_SDS = np.arange(9) < 5
 
 
@@ -184,7 +185,7 @@ def scale_prior(config: "TakeConfig", shape):
     marginal likelihood of a weakly identified sd (actor-level offsets with two actors) is flat or
     convex there: the potential has flat and negative-curvature directions (measured on EmoDB at an SVI
     draw: 14 negative Hessian eigenvalues, 95 % along these sds), and NUTS runs at its maximum tree depth.
-    ``"lognormal"``: LogNormal(log 0.674, 0.5), the same median; curvature ``1 / 0.5² = 4`` in log space
+    ``"lognormal"`` (the default): LogNormal(log 0.674, 0.5), the same median; curvature ``1 / 0.5² = 4`` in log space
     everywhere, which bounds those directions; 90 % of its mass in [0.30, 1.53].
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
