@@ -48,3 +48,21 @@ def test_heldout_scores_never_use_test_sentences():
     assert 0.6 < m["coverage90"] <= 1.0 and m["coverage50"] < m["coverage90"]
     assert m["baseline"]["n_values"] == m["n_values"]
     assert np.isfinite(m["baseline"]["crps"])
+
+
+def test_posterior_predictive_checks_leave_an_undefined_statistic_nan_without_a_warning():
+    """A take whose draws have no voiced f0 gives NaN f0 statistics, not numpy's empty-slice warning."""
+    from bayes_sfc.evaluation.take_eval import _raw, posterior_predictive_checks
+
+    fs = simulated_featureset(seed=3)
+    k = 1
+    real = _raw(fs, k)
+    unvoiced = real.copy()
+    unvoiced[:, :3] = np.nan
+    draws = {k: np.stack([unvoiced + 0.01 * i for i in range(6)])}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        out = posterior_predictive_checks(fs, draws, [k], train=[], n_variants=3)
+    assert np.isnan(out["f0_jump_rms"]["model"]) and np.isnan(out["f0_sd"]["model"])
+    assert np.isfinite(out["f0_jump_rms"]["real"])
+    assert out["energy_mean"]["model"] == pytest.approx(out["energy_mean"]["real"] + 0.025, abs=1e-9)

@@ -362,6 +362,16 @@ def _pairwise_rms(draws: np.ndarray) -> float:
     return float(np.mean(d)) if d else float("nan")
 
 
+def _finite_mean(values) -> float:
+    """Mean of the finite values; NaN (without numpy's empty-slice warning) when there are none.
+
+    A statistic can be undefined for a take (``f0_jump_rms`` without two adjacent voiced nuclei).
+    """
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return float(np.mean(v)) if v.size else float("nan")
+
+
 def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], train: list[int] | None = None,
                                 *, n_variants: int = 5, variants: dict | None = None) -> dict:
     """Utterance-level PPC on held-out takes: the real statistic beside the model's predictive takes.
@@ -381,27 +391,28 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
         t = utterance_stats(_raw(fs, k), exp)
         sims = [utterance_stats(d, exp) for d in draws[k]]
         real_rows.append(t)
-        model_rows.append({s: float(np.nanmean([x[s] for x in sims])) for s in t})
-        row = {}
+        row, mrow = {}, {}
         for s in t:
             vals = np.array([x[s] for x in sims], float)
             vals = vals[np.isfinite(vals)]
+            mrow[s] = _finite_mean(vals)
             row[s] = (np.quantile(vals, 0.05) <= t[s] <= np.quantile(vals, 0.95)) if vals.size and np.isfinite(t[s]) \
                 else np.nan
+        model_rows.append(mrow)
         inside.append(row)
     out = {}
     for s in real_rows[0] if real_rows else []:
-        r = float(np.nanmean([x[s] for x in real_rows]))
-        m = float(np.nanmean([x[s] for x in model_rows]))
+        r = _finite_mean([x[s] for x in real_rows])
+        m = _finite_mean([x[s] for x in model_rows])
         out[s] = {"real": r, "model": m, "ratio": m / r if r else float("nan"),
-                  "inside_90": float(np.nanmean([x[s] for x in inside]))}
+                  "inside_90": _finite_mean([x[s] for x in inside])}
     div = {}
     src = draws if variants is None else variants
     for name, cols in GROUP_COLUMNS.items():
-        div[name] = float(np.nanmean([_pairwise_rms(src[k][:n_variants, :, cols].reshape(min(n_variants, len(src[k])), -1))
-                                      for k in keys]))
+        div[name] = _finite_mean([_pairwise_rms(src[k][:n_variants, :, cols].reshape(min(n_variants, len(src[k])), -1))
+                                for k in keys])
     spreads = real_spread(fs, train)
-    real_div = {g: float(np.nanmean([x[f] for x in spreads])) if spreads else float("nan")
+    real_div = {g: _finite_mean([x[f] for x in spreads])
                 for g, f in (("melody", "f0_st"), ("rhythm", "C"), ("energy", "energy_db"))}
     out["diversity"] = {g: {"model": div[g], "real_repeated_takes": real_div[g],
                             "ratio": div[g] / real_div[g] if real_div[g] else float("nan")} for g in div}
