@@ -91,3 +91,40 @@ def test_the_committed_generators_report_renders_again_from_its_json():
     committed = sorted(x for x in (root / "generators.md").read_text(encoding="utf-8").splitlines()
                        if not x.startswith(wording))
     assert again == committed
+
+
+def test_the_conversion_report_leaves_out_a_variant_the_extractor_cannot_measure(monkeypatch):
+    """A variant with no voiced frame in the speaker's range is counted and named, not the end of the report."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    import bayes_sfc.reports.conversion as conv
+    from bayes_sfc.errors import AudioError
+
+    inp = SimpleNamespace(audio=Path("in.wav"))
+    vutts = [SimpleNamespace(audio=Path(f"variant_0{i}.wav")) for i in (1, 2, 3)]
+    vs = [{"name": f"variant_0{i}", "predicted": {"f0_st": [-15.0, -16.0, None]}} for i in (1, 2, 3)]
+    calls = []
+
+    def extractor(i, us, settings):
+        calls.append([u.audio.name for u in us])
+        if any(u.audio.name == "variant_02.wav" for u in us):
+            raise AudioError(Path("variant_02.wav"), "no voiced frame in the whole take")
+        return "features"
+
+    monkeypatch.setattr(conv, "_extractor_pass", extractor)
+    fsx, vs2, vutts2, unmeasured = conv._measurable(inp, vs, vutts, None)
+    assert fsx == "features" and [v["name"] for v in vs2] == ["variant_01", "variant_03"]
+    assert [u.audio.name for u in vutts2] == ["variant_01.wav", "variant_03.wav"]
+    assert unmeasured == [{"name": "variant_02", "reason": "no voiced frame in the whole take",
+                           "f0_target_mean_st": -15.5}]
+    line = conv._unmeasured_line([{"take": "03b01Nb", "style": "sadness", **unmeasured[0]}])
+    assert "1 could not be measured" in line and "03b01Nb sadness variant_02" in line and "-15.5 st" in line
+    assert conv._unmeasured_line([]) == "."
+
+    def broken_input(i, us, settings):       # a problem with the input itself is not swallowed
+        raise AudioError(Path("in.wav"), "empty")
+
+    monkeypatch.setattr(conv, "_extractor_pass", broken_input)
+    with pytest.raises(AudioError):
+        conv._measurable(inp, vs, vutts, None)

@@ -73,6 +73,7 @@ from ..corpus.audio import load_audio
 from ..corpus.export import write_utterance_textgrid
 from ..corpus.model import Corpus
 from ..evaluation.heldout import sentence_folds
+from ..errors import AudioError
 from ..features.acoustic import AcousticSettings, measure_pitch, stylise_f0
 from ..features.extract import extract_features, pitch_ranges
 from ..io import jsonable, sha256_file
@@ -214,7 +215,7 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
     shift = 12.0 * np.log2(ruler.reg_in / ruler.reg_m)
     voicing: dict = {}
     # (b) the feature extractor as `bayes-sfc extract` runs it
-    fsx = _extractor_pass(inp, vutts, ruler.settings)
+    fsx, vs, vutts, unmeasured = _measurable(inp, vs, vutts, ruler.settings)
     shift_x = 12.0 * np.log2(fsx.meta["actors"]["speaker"]["f0_ref_hz"] / ruler.reg_m)
 
     def f0_of(k):
@@ -254,7 +255,32 @@ def analyse_conversion(out: Path, *, wav: Path, textgrid: Path, inventory: str, 
     return {"n_syllables": n, "input_duration_s": float(man["input"]["duration_s"]),
             "register_diff_st": float(shift), "register_hz": ruler.reg_m, "pitch_range_hz": [ruler.lo, ruler.hi],
             "extractor_register_diff_st": float(shift_x),
-            "extractor_pitch_range_hz": [a["pitch_floor_hz"], a["pitch_ceiling_hz"]], "variants": rows, "syllables": syl, "spread": spread}
+            "extractor_pitch_range_hz": [a["pitch_floor_hz"], a["pitch_ceiling_hz"]], "variants": rows, "syllables": syl,
+            "spread": spread, "unmeasured": unmeasured}
+
+
+def _measurable(inp, vs: list, vutts: list, settings):
+    """:func:`_extractor_pass` on the input and the variants it can measure: (feature set, those variants'
+    manifest entries and utterances, the others with the extractor's one-line reason and their mean f0 target).
+
+    A variant drawn far outside the speaker's range (a take-level f0 offset from the tail of its sd's
+    posterior) can have no voiced frame inside the range the extractor sets for the speaker; it is
+    left out of the measurements and counted, instead of ending the report.
+    """
+    unmeasured = []
+    while True:
+        try:
+            return _extractor_pass(inp, vutts, settings), vs, vutts, unmeasured
+        except AudioError as e:
+            bad = [j for j, u in enumerate(vutts) if e.path is not None and Path(u.audio) == e.path]
+            if not bad:
+                raise
+            j = bad[0]
+            unmeasured.append({"name": vs[j]["name"], "reason": e.problem,
+                               "f0_target_mean_st": float(np.nanmean(_arr(vs[j]["predicted"]["f0_st"])))})
+            vs, vutts = vs[:j] + vs[j + 1:], vutts[:j] + vutts[j + 1:]
+            if not vutts:
+                raise
 
 
 class _Ruler(NamedTuple):
@@ -575,6 +601,7 @@ def _summaries(convs: list[dict]) -> dict:
                        "energy_mae_db": float(np.nanmean([r["energy_mae_db"] for r in rs]))}
     return {
         "n_conversions": len(convs), "n_variants": len(rows),
+        "unmeasured": [{"take": c["take"], "style": c["style"], **u} for c in convs for u in c.get("unmeasured", [])],
         "n_takes": len({c["take"] for c in convs}),
         "f0_rms_manifest": _stats(col("f0_rms_manifest")), "f0_rms_remeasured": _stats(col("f0_rms_remeasured")),
         "f0_rms_extractor": _stats(col("f0_rms_extractor")),
@@ -705,11 +732,21 @@ def _stat_row(name: str, s: dict, p: int = 2) -> str:
     return f"| {name} | {s['n']} | {_f(s['mean'], p)} | {_f(s['median'], p)} | {_f(s['p90'], p)} | {_f(s['max'], p)} |"
 
 
+def _unmeasured_line(unmeasured: list[dict]) -> str:
+    """The sentence end that names the variants the extractor could not measure (left out of every figure)."""
+    if not unmeasured:
+        return "."
+    names = "; ".join(f"{u['take']} {u['style']} {u['name']} (mean f0 target {u['f0_target_mean_st']:+.1f} st: "
+                      f"{u['reason']})" for u in unmeasured)
+    return (f"; {len(unmeasured)} could not be measured by the feature extractor and are left out of every "
+            f"figure below: {names}.")
+
+
 def _section(title: str, sm: dict) -> list[str]:
     # over 60 lines: markdown written line by line (a template, no logic to split)
     L = [f"### {title}", "",
-         f"{sm['n_conversions']} conversions ({sm['n_takes']} neutral takes × styles) × 5 variants = "
-         f"{sm['n_variants']} variants.", "",
+         f"{sm['n_conversions']} conversions ({sm['n_takes']} neutral takes × styles) × 5 variants; "
+         f"{sm['n_variants']} variants measured" + _unmeasured_line(sm.get("unmeasured", [])), "",
          "**Melody** (semitones; RMS over the voiced nucleus points of each variant):", "",
          "| per variant | n | mean | median | p90 | max |", "|---|---|---|---|---|---|",
          _stat_row("f0 RMS, manifest (`measured.f0_rms_diff_st`)", sm["f0_rms_manifest"]),
