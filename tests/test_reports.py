@@ -116,6 +116,7 @@ def test_the_conversion_report_leaves_out_a_variant_the_extractor_cannot_measure
     fsx, vs2, vutts2, unmeasured = conv._measurable(inp, vs, vutts, None)
     assert fsx == "features" and [v["name"] for v in vs2] == ["variant_01", "variant_03"]
     assert [u.audio.name for u in vutts2] == ["variant_01.wav", "variant_03.wav"]
+    assert calls == [["variant_01.wav", "variant_02.wav", "variant_03.wav"], ["variant_01.wav", "variant_03.wav"]]
     assert unmeasured == [{"name": "variant_02", "reason": "no voiced frame in the whole take",
                            "f0_target_mean_st": -15.5}]
     line = conv._unmeasured_line([{"take": "03b01Nb", "style": "sadness", **unmeasured[0]}])

@@ -185,8 +185,8 @@ def scale_prior(config: "TakeConfig", shape):
     marginal likelihood of a weakly identified sd (actor-level offsets with two actors) is flat or
     convex there: the potential has flat and negative-curvature directions (measured on EmoDB at an SVI
     draw: 14 negative Hessian eigenvalues, 95 % along these sds), and NUTS runs at its maximum tree depth.
-    ``"lognormal"`` (the default): LogNormal(log 0.674, 0.5), the same median; curvature ``1 / 0.5² = 4`` in log space
-    everywhere, which bounds those directions; 90 % of its mass in [0.30, 1.53].
+    ``"lognormal"`` (the default): LogNormal(log 0.674, 0.5), the same median; curvature ``1 / 0.5² = 4``
+    in log space everywhere, which bounds those directions; 90 % of its mass in [0.30, 1.53].
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import numpyro.distributions as dist
