@@ -66,3 +66,33 @@ def test_posterior_predictive_checks_leave_an_undefined_statistic_nan_without_a_
     assert np.isnan(out["f0_jump_rms"]["model"]) and np.isnan(out["f0_sd"]["model"])
     assert np.isfinite(out["f0_jump_rms"]["real"])
     assert out["energy_mean"]["model"] == pytest.approx(out["energy_mean"]["real"] + 0.025, abs=1e-9)
+
+
+def test_tail_checks_flag_predictive_takes_wider_than_any_real_take():
+    """Predictive takes shifted by 3× the real range stray beyond it; ones shifted by a tenth of it never do."""
+    from bayes_sfc.evaluation.take_eval import _raw, posterior_predictive_checks, real_take_range
+
+    fs = simulated_featureset(seed=4, takes=2)
+    expressive = [k for k, u in enumerate(fs.utterances) if u["style"] != fs.neutral_style]
+    train, test = expressive[::2], expressive[1::2]
+    lim = real_take_range(fs, train)
+    assert all(np.isfinite(v) and v > 0 for v in lim.values())
+    rng = np.random.default_rng(0)
+
+    def checks(spread):
+        draws = {}
+        for k in test:
+            shift = spread * lim["f0_mean"] * rng.uniform(-1.0, 1.0, 200)
+            d = np.repeat(_raw(fs, k)[None], 200, axis=0)
+            d[:, :, :3] += shift[:, None, None]
+            draws[k] = d
+        return posterior_predictive_checks(fs, draws, test, train, n_variants=3)["tails"]["f0_mean"]
+
+    wide, narrow = checks(3.0), checks(0.1)
+    assert wide["limit"] == pytest.approx(lim["f0_mean"])
+    assert wide["model_beyond"] > 0.5 and narrow["model_beyond"] == 0.0
+    # uniform shifts on ±3 × the range: the 95th percentile of |shift| is 0.95 × 3 × the range
+    assert wide["model_q95"] == pytest.approx(2.85 * lim["f0_mean"], rel=0.1)
+    assert narrow["real_beyond"] == 0.0
+    assert posterior_predictive_checks(fs, draws={k: np.repeat(_raw(fs, k)[None], 4, 0) for k in test}, keys=test,
+                                       n_variants=3).get("tails") is None

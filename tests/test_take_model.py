@@ -371,11 +371,12 @@ def test_comparison_on_folds_scores_every_predictor_on_the_same_values(tfs):
     assert mel["rmse_take"] < mel["rmse_neutral_shift"] < mel["rmse_constant"]
     assert 0 <= mel["coverage50_take"] <= mel["coverage90_take"] <= 1
     ppc = r["ppc"]["take"]
-    assert set(ppc) >= {"f0_mean", "f0_jump_rms", "duration_s", "rate_syl_per_s", "diversity"}
+    assert set(ppc) >= {"f0_mean", "f0_jump_rms", "duration_s", "rate_syl_per_s", "diversity", "tails"}
+    assert 0 <= ppc["tails"]["f0_mean"]["model_beyond"] <= 1 and ppc["tails"]["log_tempo"]["limit"] > 0
     assert ppc["duration_s"]["real"] > 0          # a take's spoken duration, not a timing
     assert 0 <= ppc["f0_mean"]["inside_90"] <= 1
     md = "\n".join(comparison_markdown(r, "simulated") + ppc_markdown(r))
-    assert "take model" in md and "| melody |" in md
+    assert "take model" in md and "| melody |" in md and "| log_tempo |" in md
 
 
 @pytest.mark.parametrize("student", [(), ("rhythm", "melody")])

@@ -372,6 +372,76 @@ def _finite_mean(values) -> float:
     return float(np.mean(v)) if v.size else float("nan")
 
 
+#: utterance statistics of the tail check (:func:`tail_checks`): mean f0 (st), mean energy (dB) and the log of
+#: the duration over its neutral-based expectation (a tempo, comparable across sentences of different length)
+TAIL_STATS = ("f0_mean", "energy_mean", "log_tempo")
+
+
+def _tail_values(st: dict, expected: np.ndarray) -> dict:
+    dur = st["duration_s"]
+    tot = float(np.sum(expected))
+    return {"f0_mean": st["f0_mean"], "energy_mean": st["energy_mean"],
+            "log_tempo": float(np.log(dur / tot)) if dur > 0 and tot > 0 else np.nan}
+
+
+def real_take_range(fs: FeatureSet, utterances) -> dict:
+    """Largest real deviation of each :data:`TAIL_STATS` statistic from its (actor, style) mean.
+
+    Over the expressive takes of ``utterances`` (the training takes) in cells of two takes or more: how far a
+    real take's utterance mean f0, mean energy and log tempo stray from the other takes of its actor and style
+    (different sentences, so sentence and take effects both count).
+    """
+    cells: dict = {}
+    for k in utterances:
+        u = fs.utterances[k]
+        if u["style"] == fs.neutral_style:
+            continue
+        exp = np.asarray(fs.arrays["expected"][fs.utterance_slice(k)], float)
+        cells.setdefault((u["actor"], u["style"]), []).append(_tail_values(utterance_stats(_raw(fs, k), exp), exp))
+    out = {}
+    for s in TAIL_STATS:
+        devs = [np.abs(v - np.nanmean(v)) for v in (np.array([x[s] for x in c], float) for c in cells.values())
+                if np.isfinite(v).sum() > 1]
+        devs = np.concatenate(devs) if devs else np.array([])
+        out[s] = float(np.nanmax(devs)) if np.isfinite(devs).any() else float("nan")
+    return out
+
+
+def tail_checks(real: list[dict], sims: list[list[dict]], limits: dict) -> dict:
+    """How often the model's predictive takes stray further than any real take does (the tails of the predictive).
+
+    ``real[i]`` and ``sims[i]`` are :func:`_tail_values` of held-out take ``i`` and of its predictive draws;
+    ``limits`` the real range (:func:`real_take_range` of the training takes).  Deviations are taken from the
+    median of the take's predictive draws.  Per statistic: ``limit``; ``model_beyond`` the share of predictive
+    draws beyond it and ``real_beyond`` the share of held-out real takes beyond it; ``model_q95`` and
+    ``real_q95`` the 95th percentiles of those absolute deviations, and their ratio.  A model whose predictive
+    takes are no wider than the real ones has ``model_beyond`` near ``real_beyond`` and a ratio near 1.
+    """
+    out = {}
+    for s in TAIL_STATS:
+        md, rd = [], []
+        for t, sm in zip(real, sims):
+            v = np.array([x[s] for x in sm], float)
+            v = v[np.isfinite(v)]
+            if not v.size or not np.isfinite(t[s]):
+                continue
+            med = np.median(v)
+            md.append(np.abs(v - med))
+            rd.append(abs(t[s] - med))
+        lim = limits.get(s, float("nan"))
+        if not md:
+            out[s] = {"limit": lim, **dict.fromkeys(("model_beyond", "real_beyond", "model_q95", "real_q95",
+                                                      "q95_ratio"), float("nan"))}
+            continue
+        md, rd = np.concatenate(md), np.array(rd)
+        mq, rq = float(np.quantile(md, 0.95)), float(np.quantile(rd, 0.95))
+        out[s] = {"limit": lim,
+                  "model_beyond": float(np.mean(md > lim)) if np.isfinite(lim) else float("nan"),
+                  "real_beyond": float(np.mean(rd > lim)) if np.isfinite(lim) else float("nan"),
+                  "model_q95": mq, "real_q95": rq, "q95_ratio": mq / rq if rq > 0 else float("nan")}
+    return out
+
+
 def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], train: list[int] | None = None,
                                 *, n_variants: int = 5, variants: dict | None = None) -> dict:
     """Utterance-level PPC on held-out takes: the real statistic beside the model's predictive takes.
@@ -382,15 +452,19 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
     interval.  ``diversity``: mean pairwise RMS among ``n_variants`` draws of a
     take, per feature, beside the spread of real repeated takes of the
     *training* sentences (:func:`bayes_sfc.evaluation.variants_eval.real_spread`); from ``variants``
-    (take -> the variants of its line) where given, else from the first ``draws``.
+    (take -> the variants of its line) where given, else from the first ``draws``.  ``tails`` (with
+    ``train``): :func:`tail_checks` against the training takes' real range.
     """
     real_rows, model_rows, inside = [], [], []
+    real_tail, sim_tail = [], []
     for k in keys:
         sl = fs.utterance_slice(k)
         exp = np.asarray(fs.arrays["expected"][sl], float)
         t = utterance_stats(_raw(fs, k), exp)
         sims = [utterance_stats(d, exp) for d in draws[k]]
         real_rows.append(t)
+        real_tail.append(_tail_values(t, exp))
+        sim_tail.append([_tail_values(x, exp) for x in sims])
         row, mrow = {}, {}
         for s in t:
             vals = np.array([x[s] for x in sims], float)
@@ -417,4 +491,6 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
     out["diversity"] = {g: {"model": div[g], "real_repeated_takes": real_div[g],
                             "ratio": div[g] / real_div[g] if real_div[g] else float("nan")} for g in div}
     out["diversity"]["n_real_repeat_groups"] = len(spreads)
+    if train is not None:
+        out["tails"] = tail_checks(real_tail, sim_tail, real_take_range(fs, train))
     return out

@@ -211,7 +211,7 @@ def ppc_markdown(r: dict) -> list[str]:
          "| statistic | model | real | model | ratio | inside 90 % |", "|---|---|---|---|---|---|"]
     for m, p in in_order(r["ppc"]):
         for s, v in in_order(p):
-            if s == "diversity":
+            if s in ("diversity", "tails"):
                 continue
             L.append(f"| {s} | {m} | {_fmt(v['real'])} | {_fmt(v['model'])} | {_fmt(v['ratio'], 2)} | "
                      f"{_fmt(v['inside_90'], 2)} |")
@@ -222,6 +222,17 @@ def ppc_markdown(r: dict) -> list[str]:
         for g in ("melody", "rhythm", "energy"):
             d = p["diversity"][g]
             L.append(f"| {g} | {m} | {_fmt(d['model'])} | {_fmt(d['real_repeated_takes'])} | {_fmt(d['ratio'], 2)} |")
+    if any("tails" in p for _, p in in_order(r["ppc"])):
+        L += ["", "Tails of the predictive takes: the real range is the largest deviation of a real training take from "
+              "its (actor, style) mean; deviations of held-out takes are from the median of their predictive draws "
+              "(shares beyond the range; 95th percentiles of the absolute deviations; log tempo = log of the duration "
+              "over its neutral-based expectation):", "",
+              "| statistic | model | real range | model beyond | real beyond | model q95 | real q95 | ratio |",
+              "|---|---|---|---|---|---|---|---|"]
+        for m, p in in_order(r["ppc"]):
+            for s, v in in_order(p.get("tails", {})):
+                L.append(f"| {s} | {m} | {_fmt(v['limit'], 2)} | {_fmt(v['model_beyond'])} | {_fmt(v['real_beyond'])} | "
+                         f"{_fmt(v['model_q95'], 2)} | {_fmt(v['real_q95'], 2)} | {_fmt(v['q95_ratio'], 2)} |")
     return L + [""]
 
 
