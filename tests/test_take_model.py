@@ -483,14 +483,32 @@ def test_sbc_ranks_every_quantity_of_every_refit(tmp_path, monkeypatch):
     with np.load(ck) as z:
         assert z["ids"].tolist() == [0, 1] and z["contours"].shape == (2, 10)
     assert res["style_offset"]["n"] == 2 * S * 5 and res["style_gain"]["n"] == 2 * S * 5
-    assert res["scales"]["n"] == 2 * 9 and res["contours"]["n"] == 2 * 10
-    for k in ("style_offset", "style_gain", "scales", "contours"):
+    assert res["scales"]["n"] == 2 * 9 and res["contours"]["n"] == 2 * 10 and res["style_mean"]["n"] == 2 * S * 5
+    for k in ("style_offset", "style_gain", "style_mean", "scales", "contours"):
         assert sum(res[k]["counts"]) == res[k]["n"] and 0.0 <= res[k]["p_value"] <= 1.0
     assert n_theta(TakeConfig(hidden=3), len(td.actors), len(td.sentences)) > 2
     ranks_figure(res, tmp_path / "new" / "r.png")          # the report folder need not exist yet
     md = markdown({"settings": {"n_datasets": 2, "steps": 40, "num_draws": 9}, "seed": 1, "shape": "a test set",
                    "n_takes": int(td.length.size), "sbc": res, "wall_s": 1.0})
     assert (tmp_path / "new" / "r.png").stat().st_size > 1000 and "| style-level offset" in md
+
+
+def test_contour_cells_average_a_style_over_its_own_real_syllables():
+    """contour_cells labels each contour entry with its (style, output); padding is −1; the SBC cell mean of a
+    contour that is constant per (style, output) is that constant."""
+    from bayes_sfc.evaluation.sbc_take import _cell_means
+    from bayes_sfc.inference.take_fit import contour_cells, contour_rows, take_model_data
+
+    td = build_take_data(take_featureset(n_sentences=3))
+    data = take_model_data(td)
+    cells, rows = contour_cells(data), contour_rows(data)
+    assert np.array_equal(cells >= 0, rows)
+    S, D = len(td.styles), 5
+    assert set(np.unique(cells[rows])) == set(range(S * D))
+    const = np.where(cells >= 0, 10.0 * (cells // D) + (cells % D), 123.0)      # padding must not count
+    means = _cell_means(np.stack([const, 2 * const]), cells)
+    expect = np.array([10.0 * s + d for s in range(S) for d in range(D)])
+    assert np.allclose(means, np.stack([expect, 2 * expect]))
 
 
 def test_contour_rows_mark_the_real_syllables():
@@ -529,6 +547,29 @@ def test_centred_residual_sds_are_the_same_prior():
     for f in (lambda x: x.mean(0), lambda x: x.std(0)):         # per cell and sd: location and spread
         se = np.sqrt(2.0 / a.shape[0]) * a.std(0) * 4 + 0.02
         assert np.all(np.abs(f(a) - f(b)) < se)
+
+
+def test_take_sd_spread_narrows_the_take_effect_sds_across_cells_and_leaves_the_residual_sds():
+    """take_sd_spread scales the prior spread of the take effects' log-sds across (actor, style) cells only."""
+    import jax
+    from numpyro.infer import Predictive
+
+    from bayes_sfc.inference.take_fit import take_model_data
+    from bayes_sfc.models.take import TakeConfig, derived, take_model
+
+    data = take_model_data(build_take_data(take_featureset(n_sentences=3)))
+    spread = {}
+    for v in (0.5, 0.1):
+        cfg = TakeConfig(hidden=2, take_sd_spread=v)
+        pr = Predictive(take_model, num_samples=1500)(jax.random.PRNGKey(2), data=data, config=cfg)
+        sd = np.asarray(jax.vmap(lambda d: derived(d, cfg)["sd"])({k: x for k, x in pr.items() if k != "marginal"}))
+        ls = np.log(sd).reshape(sd.shape[0], -1, 9)
+        spread[v] = (ls - ls.mean(1, keepdims=True)).std((0, 1))      # (9,) spread across cells within a draw
+    assert np.all(spread[0.1][5:] < 0.3 * spread[0.5][5:])            # take offsets and range: 5× narrower
+    assert np.allclose(spread[0.1][:5], spread[0.5][:5], rtol=0.1)     # residual sds: the same prior
+    with pytest.raises(ValueError, match="take_sd_spread"):
+        Predictive(take_model, num_samples=1)(jax.random.PRNGKey(0), data=data,
+                                              config=TakeConfig(hidden=2, take_sd_spread=0.0))
 
 
 def test_lognormal_scale_prior_has_the_halfnormal_median_and_no_mass_near_zero():

@@ -9,6 +9,10 @@ the posterior draws.  With a calibrated posterior the ranks are uniform; the
 
 - ``style_offset``: the style-level offset ``c[s, d]`` of every style and output;
 - ``style_gain``: the style-level gain ``γ[s, d]`` on the neutral's own contour;
+- ``style_mean``: each style's mean predicted value of each output over the data's syllables (the mean of
+  the contour means of the style's takes, :func:`~bayes_sfc.inference.take_fit.contour_cells`).  The raw
+  offset ``c[s, d]`` is the output layer's bias, which trades off with the hidden units' weights (logistic
+  units have means near 0.5); this is the style effect the data identify;
 - ``scales``: the global log-sds ``ls_mu`` (residuals, take effects, range);
 - ``contours``: the contour means of a fixed random subset of the training
   takes' values.
@@ -28,8 +32,8 @@ import numpy as np
 from scipy import stats
 
 from ..inference.svi import fit_svi_batched
-from ..inference.take_fit import (N_BUCKETS, TAKE_LR, TAKE_LR_END, TAKE_STEPS, _theta_and_contours, contour_rows,
-                                  contour_values, start_values, take_model_data)
+from ..inference.take_fit import (N_BUCKETS, TAKE_LR, TAKE_LR_END, TAKE_STEPS, _theta_and_contours, contour_cells,
+                                  contour_rows, contour_values, start_values, take_model_data)
 from ..io import atomic_write_bytes
 from ..models.take import GROUPS, TakeConfig, derived, n_theta, prior_theta, simulate_bucket, take_model
 from ..models.take_data import TakeData, buckets
@@ -102,7 +106,7 @@ def _save_checkpoint(path, meta: dict, done: dict[int, dict]) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-_QUANTITIES = ("style_offset", "style_gain", "scales", "contours")
+_QUANTITIES = ("style_offset", "style_gain", "style_mean", "scales", "contours")
 
 
 def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = TAKE_STEPS, lr: float = TAKE_LR,
@@ -143,7 +147,7 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = TAKE_STEPS
     meta = {"key": np.asarray(jax.random.key_data(key) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
                               else key).tolist(),
             "steps": steps, "lr": lr, "lr_end": lr_end, "start": "start_values", "num_draws": num_draws, "n_contour_values": n_contour_values, "batch": batch,
-            "contours_of": "draw", "keys": "named subkeys", "contour_pick": "real syllables",
+            "contours_of": "draw", "keys": "named subkeys", "quantities": list(_QUANTITIES), "contour_pick": "real syllables",
             "config": list(config), "shape": [int(td.Y.shape[0]), int(td.Y.shape[1]), A, J, len(td.styles)]}
     meta = json.loads(json.dumps(meta))       # as the checkpoint gives it back (tuples in the config → lists)
     done = _load_checkpoint(checkpoint, meta) if checkpoint is not None else {}
@@ -176,7 +180,8 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = TAKE_STEPS
                 if pick is None:        # among real syllables: a padded entry is 0 in truth and draws (a tie)
                     real = np.flatnonzero(contour_rows(data))
                     pick = rng.choice(real, min(n_contour_values, real.size), replace=False)
-                done[i] = _ranks(thetas, c, draws, truth, q=q, pick=pick)
+                    cells = contour_cells(data)
+                done[i] = _ranks(thetas, c, draws, truth, q=q, pick=pick, cells=cells)
             if checkpoint is not None:
                 _save_checkpoint(checkpoint, meta, done)
             pb.update(len(ids))
@@ -186,9 +191,20 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = TAKE_STEPS
             **{k: rank_uniformity(np.concatenate([np.ravel(x) for x in v]), num_draws) for k, v in ranks.items()}}
 
 
-def _ranks(thetas: list, contours: np.ndarray, draws: dict, truth: dict, *, q: int, pick: np.ndarray) -> dict:
+def _cell_means(contours: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(..., n_cells) means of ``contours`` (..., entries) over each (style, output) cell of ``cells``."""
+    ok = cells >= 0
+    n = int(cells.max()) + 1
+    onehot = (cells[ok][:, None] == np.arange(n)[None]).astype(float)
+    cnt = onehot.sum(0)
+    return (np.asarray(contours)[..., ok] @ onehot)[..., cnt > 0] / cnt[cnt > 0]
+
+
+def _ranks(thetas: list, contours: np.ndarray, draws: dict, truth: dict, *, q: int, pick: np.ndarray,
+           cells: np.ndarray) -> dict:
     """Ranks of one data set's true values among its posterior draws: the style-level offset and gain of
-    every (style, output), the global log-sds, and the contour values ``pick``."""
+    every (style, output), each style's mean predicted value per output (``cells``: :func:`contour_cells`),
+    the global log-sds, and the contour values ``pick``."""
     r = {"style_offset": [], "style_gain": []}
     for g, (name, d0, Dg) in enumerate(GROUPS):
         th, tt = thetas[g], truth["thetas"][g]              # (S, styles, Dg·q), (styles, Dg·q)
@@ -196,5 +212,6 @@ def _ranks(thetas: list, contours: np.ndarray, draws: dict, truth: dict, *, q: i
             for col, what in ((d * q + 0, "style_offset"), (d * q + 1, "style_gain")):
                 r[what].append((th[:, :, col] < tt[None, :, col]).sum(0))
     return {"style_offset": np.concatenate(r["style_offset"]), "style_gain": np.concatenate(r["style_gain"]),
+            "style_mean": (_cell_means(contours, cells) < _cell_means(truth["contours"], cells)[None]).sum(0),
             "scales": (draws["ls_mu"] < truth["draw"]["ls_mu"][None]).sum(0),
             "contours": (contours[:, pick] < truth["contours"][None, pick]).sum(0)}

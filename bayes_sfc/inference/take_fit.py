@@ -86,6 +86,24 @@ def contour_rows(data: dict, config: TakeConfig = TakeConfig()) -> np.ndarray:
     return np.concatenate(out)
 
 
+def contour_cells(data: dict, config: TakeConfig = TakeConfig()) -> np.ndarray:
+    """(style, output) cell of every entry of :func:`contour_values` as ``style · D + output`` (−1: padding).
+
+    The mean of the contours over a cell's entries is the style's mean predicted value of that output over
+    the data's syllables: what the data identify of a style's effect, whatever share of it the output
+    layer's bias and its hidden units' weights each carry.
+    """
+    D = layout_of(config).n_out
+    out = []
+    for name, d0, Dg in layout_of(config).groups:
+        for bk in data["buckets"]:
+            row = np.asarray(bk["row"], bool)
+            style = np.asarray(bk["style"], int)[:, None, None]
+            cell = style * D + d0 + np.arange(Dg)[None, None, :]
+            out.append(np.where(row[..., None], cell, -1).reshape(-1))
+    return np.concatenate(out)
+
+
 def contour_values(p: dict, thetas: list, data: dict, config: TakeConfig):
     """The contour means ``X θ`` of every training take and output, flattened (jnp; fixed order)."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)

@@ -66,7 +66,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "scale_prior", "new_actor_sd", "SD_NAMES",
+__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "scale_prior", "ls_tau_scale", "new_actor_sd", "SD_NAMES",
            "hidden", "n_theta", "tail_sites", "tail_scales", "residual_sd_factor"]
 
 #: feature group -> (first output, number of outputs)
@@ -151,6 +151,7 @@ class TakeConfig(NamedTuple):
     student: tuple = ("rhythm",)     # feature groups whose residual is Student-t (:func:`tail_sites`); () all Gaussian
     student_df: float = 10.0         # its degrees of freedom (fixed; see :data:`STUDENT_DF_NOTE`)
     layout: str = "acoustic"         # what the model predicts (:data:`LAYOUTS`): "acoustic" or "voice"
+    take_sd_spread: float = 0.5      # scale of the take-effect sds' spread across styles and actors (:func:`ls_tau_scale`)
 
 
 #: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
@@ -175,6 +176,25 @@ def _centred(config: "TakeConfig", xp):
 
 #: spread (log scale) of the ``"lognormal"`` scale prior; its median is HalfNormal(1)'s (0.674)
 SCALE_LOG_SD = 0.5
+
+
+#: scale of the spread ``τ`` (across styles and across actors, log scale) of the residual sds: ``τ = 0.5 τ_raw``
+RESIDUAL_SD_SPREAD = 0.5
+
+
+def ls_tau_scale(config: "TakeConfig") -> np.ndarray:
+    """(n_sd,) factors from ``ls_tau_raw`` to the spread ``τ`` of each take-level log-sd across styles and actors.
+
+    The residual sds get :data:`RESIDUAL_SD_SPREAD`; the take effects' sds (offsets, range) get
+    ``config.take_sd_spread``.  A residual sd is seen in every syllable of a cell's takes and the data
+    place it; a take effect's sd is seen once per take (some four per (actor, style) on EmoDB), so its spread
+    across cells stays at the prior's, and each cell's sd, drawn from that spread, turns the predictive take
+    effect into a wide scale mixture (issue 10 notes: a smaller spread pools the cells' take sds harder).
+    """
+    if not (np.isfinite(config.take_sd_spread) and config.take_sd_spread > 0):
+        raise ValueError(f"TakeConfig.take_sd_spread must be a positive number, got {config.take_sd_spread!r}")
+    lay = layout_of(config)
+    return np.where(np.arange(lay.n_sd) < lay.n_out, RESIDUAL_SD_SPREAD, float(config.take_sd_spread))
 
 
 def scale_prior(config: "TakeConfig", shape):
@@ -322,7 +342,7 @@ def new_actor_sd(draw: dict, config: "TakeConfig", z, xp=None):
     if xp is None:
         # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
-    ls_tau = 0.5 * draw["ls_tau_raw"]
+    ls_tau = ls_tau_scale(config) * draw["ls_tau_raw"]
     style, _ = sd_levels(draw["ls_mu"], ls_tau, draw["ls_eta"], draw["ls_eps"], _centred(config, xp), xp=xp)
     return xp.exp(style + ls_tau[1] * z)
 
@@ -746,7 +766,7 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig(), likelihood: boo
     tau_scale = jnp.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5])[:, None]
     tau = tau_scale * numpyro.sample("tau_raw", scale_prior(config, (6, D)))
     ls_mu = numpyro.sample("ls_mu", dist.Normal(jnp.log(jnp.asarray(np.array(lay.sd_prior))), 1.0).to_event(1))
-    ls_tau = 0.5 * numpyro.sample("ls_tau_raw", scale_prior(config, (2, K)))
+    ls_tau = jnp.asarray(ls_tau_scale(config)) * numpyro.sample("ls_tau_raw", scale_prior(config, (2, K)))
     c = _centred(config, jnp)
     ls_eta = numpyro.sample("ls_eta", dist.Normal(jnp.where(c, ls_mu, 0.0),
                                                   jnp.where(c, ls_tau[0], 1.0)).expand([S, K]).to_event(2))
@@ -777,7 +797,7 @@ def derived(draw: dict, config: TakeConfig, xp=None) -> dict:
     return {"W1": config.w1_scale * draw["W1"], "b1": config.w1_scale * draw["b1"], "c0": draw["c0"],
             "g0": draw["g0"], "V0": draw["V0"], "tau": tau_scale * draw["tau_raw"],
             "phi": -0.5 + 1.45 * draw["phi_raw"], **({"L3": draw["L3"]} if "L3" in draw else {}),
-            "sd": sd_table(draw["ls_mu"], 0.5 * draw["ls_tau_raw"], draw["ls_eta"], draw["ls_eps"],
+            "sd": sd_table(draw["ls_mu"], ls_tau_scale(config) * draw["ls_tau_raw"], draw["ls_eta"], draw["ls_eps"],
                            _centred(config, xp), xp=xp),
             # the training syllables' Student-t weights, where the draw has them (fit time; not stored)
             **{k: draw[k] for k in tail_sites(config) if k in draw}}

@@ -39,6 +39,7 @@ FILES = ("sbc.json", "sbc.md")
 log = logging.getLogger(__name__)
 
 QUANTITIES = (("style_offset", "style-level offset c[s, d]"), ("style_gain", "style-level gain γ[s, d]"),
+              ("style_mean", "style's mean predicted value per output over the data's syllables"),
               ("scales", "global log-sds (residuals, take effects, range)"),
               ("contours", "predicted contour values (40 fixed values, real syllables)"))
 
