@@ -34,6 +34,7 @@ from ..synthetic import EXTRAPOLATION_SENTENCES, NOISE, ensure_corpus, load_prot
 from .base import Report, ReportContext
 from .generators_take import (
     comparison_markdown, noise_recovery, nuts_markdown, nuts_vs_svi, ppc_markdown, prototype_coverage_take,
+    tails_markdown,
     prototype_markdown,
 )
 
@@ -364,6 +365,7 @@ def markdown(m: dict) -> str:
         L += comparison_markdown(m["emodb_new_speaker"], "New speaker: leave-one-actor-out (no --actor)")
         L += ["(For a new speaker the anchors are per style, over the training actor; the article's baseline "
               "has no network for an actor it never saw.)", ""]
+        L += tails_markdown(m["emodb_new_speaker"])
     if "emodb_nuts" in m:
         L += nuts_markdown(m["emodb_nuts"])
     if "emodb_pooling" in m:

@@ -24,7 +24,7 @@ from ..inference.take_fit import fit_take, predictive_draws
 from ..models.take import SD_NAMES, TakeConfig, derived, residual_sd_factor
 from ..models.take_data import build_take_data
 
-__all__ = ["nuts_vs_svi", "svi_nuts_agreement", "interval_agreement", "NUTS_CONFIG", "NUTS_OPTIONS", "prototype_coverage_take", "noise_recovery", "comparison_markdown", "ppc_markdown",
+__all__ = ["nuts_vs_svi", "svi_nuts_agreement", "interval_agreement", "NUTS_CONFIG", "NUTS_OPTIONS", "prototype_coverage_take", "noise_recovery", "comparison_markdown", "ppc_markdown", "tails_markdown",
            "nuts_markdown", "prototype_markdown"]
 
 PREDICTORS = (("constant", "constant per (actor, style)"), ("neutral_shift", "neutral + group shift"),
@@ -222,6 +222,12 @@ def ppc_markdown(r: dict) -> list[str]:
         for g in ("melody", "rhythm", "energy"):
             d = p["diversity"][g]
             L.append(f"| {g} | {m} | {_fmt(d['model'])} | {_fmt(d['real_repeated_takes'])} | {_fmt(d['ratio'], 2)} |")
+    return L + tails_markdown(r)
+
+
+def tails_markdown(r: dict) -> list[str]:
+    """The PPC's tails table (:func:`bayes_sfc.evaluation.take_eval.tail_checks`), empty without one."""
+    L: list[str] = []
     if any("tails" in p for _, p in in_order(r["ppc"])):
         L += ["", "Tails of the predictive takes: the real range is the largest deviation of a real training take from "
               "its (actor, style) mean; deviations of held-out takes are from the median of their predictive draws "
