@@ -364,3 +364,30 @@ def test_the_default_vocoder_is_world_for_a_voice_quality_model_only():
     assert cfg.with_vocoder(plain).vocoder == "psola" and cfg.with_vocoder(voiced).vocoder == "world"
     assert ConvertConfig(style="happy", method="baseline").with_vocoder(voiced).vocoder == "psola"
     assert ConvertConfig(style="happy", vocoder="psola").with_vocoder(voiced).vocoder == "psola"
+
+
+def test_voice_layout_kalman_whitening_equals_the_dense_cholesky(vfs):
+    """The voice layout mixes one-output groups with a group of three (the envelope): each group size gets
+    its own Kalman scan, and together they give the dense Cholesky log likelihood and its gradient."""
+    import jax
+    import numpyro
+    from numpyro.infer.util import constrain_fn, initialize_model
+
+    from bayes_sfc.inference.fit import voice_config
+    from bayes_sfc.inference.take_fit import take_model_data
+    from bayes_sfc.models.take import dense_marginal_ll, derived, marginal_ll, take_model
+
+    config = voice_config(TakeConfig(hidden=3))
+    few = [k for k, u in enumerate(vfs.utterances) if u["sentence"] in ("s0", "s1", "s2")]
+    data = take_model_data(build_take_data(vfs, utterances=few, layout=VOICE), n_buckets=2)
+    model = lambda data: take_model(data, config=config)          # noqa: E731
+    info = initialize_model(jax.random.PRNGKey(3), model, model_kwargs={"data": data},
+                            init_strategy=numpyro.infer.init_to_sample)
+    p = derived(constrain_fn(model, (), {"data": data}, info.param_info.z), config)
+    a, b = float(marginal_ll(p, data, config)), float(dense_marginal_ll(p, data, config))
+    assert abs(a - b) < 1e-4 * abs(b), (a, b)
+    ga = jax.grad(lambda q: marginal_ll(q, data, config))(p)
+    gb = jax.grad(lambda q: dense_marginal_ll(q, data, config))(p)
+    scale = max(float(np.abs(np.asarray(v)).max()) for v in gb.values())
+    for k in ga:
+        assert np.allclose(np.asarray(ga[k]), np.asarray(gb[k]), rtol=2e-3, atol=1e-4 * scale), k

@@ -585,31 +585,36 @@ def _pad_group(cov: TakeCov, cols, C: int, D: int = 3):
 
 
 def _whitened_groups(params: dict, bk: dict, config: TakeConfig, A: int, J: int):
-    """Whitened design and target of every group for one bucket, by one Kalman scan over all the groups.
+    """Whitened design and target of every group for one bucket, by one Kalman scan per group size.
 
     Returns a list over groups of (compressed W (U, n·Dg, Dg·(2 + H)), whitened z (U, n·Dg), log det B
-    (U,), mask, prior mean, prior variance, expansion E (U, 2 + H, q)).  The groups are independent; stacking them
-    (padded to the largest group's outputs) makes one compiled scan instead of one per group, which is most of
-    the compile time.
+    (U,), mask, prior mean, prior variance, expansion E (U, 2 + H, q)).  The groups are independent; the
+    groups of the same number of outputs are stacked (columns padded to the widest) into one scan.  One scan
+    for all the groups (each padded to three outputs) compiles a little faster, but a one-output group then
+    pays for three outputs and three times its columns: on EmoDB's acoustic takes the gradient of the
+    whitening took 14.0 ms that way and 6.7 ms as two scans (melody; rhythm with energy).
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     lay = layout_of(config)
-    D = lay.max_outputs
     parts = [_group_parts(g, params, bk, config, A, J, dense=False) for g in range(len(lay.groups))]
     cols = [jnp.concatenate([pt[0], pt[1][..., None]], axis=-1) for pt in parts]
-    C = max(c.shape[-1] for c in cols)
-    padded = [_pad_group(pt[3], c, C, D) for pt, c in zip(parts, cols)]
     U = cols[0].shape[0]
-    cov = TakeCov(*[jnp.concatenate([pc[0][i] for pc in padded], axis=0) for i in range(len(TakeCov._fields))])
-    W, ld = whiten(cov, jnp.concatenate([pc[1] for pc in padded], axis=0))
+    white: dict = {}
+    for D in sorted({Dg for _, _, Dg in lay.groups}):
+        members = [g for g, (_, _, Dg) in enumerate(lay.groups) if Dg == D]
+        C = max(cols[g].shape[-1] for g in members)
+        padded = [_pad_group(parts[g][3], cols[g], C, D) for g in members]
+        cov = TakeCov(*[jnp.concatenate([pc[0][i] for pc in padded], axis=0) for i in range(len(TakeCov._fields))])
+        W, ld = whiten(cov, jnp.concatenate([pc[1] for pc in padded], axis=0))
+        for i, g in enumerate(members):
+            white[g] = (W[i * U:(i + 1) * U], ld[i * U:(i + 1) * U])
     out = []
     for g, ((name, d0, Dg), (Xc, z, m, _, mean, var, E)) in enumerate(zip(lay.groups, parts)):
-        N = Xc.shape[1] // Dg
-        Wg = W[g * U:(g + 1) * U].reshape(U, N, D, C)[:, :, :Dg].reshape(U, N * Dg, C)
+        Wg, ldg = white[g]
         p = Xc.shape[-1]
-        out.append((Wg[..., :p], Wg[..., p], ld[g * U:(g + 1) * U], m, mean, var, E))
+        out.append((Wg[..., :p], Wg[..., p], ldg, m, mean, var, E))
     return out
 
 
