@@ -107,10 +107,6 @@ class TakeLayout(NamedTuple):
         """Whether a group of three outputs (and so the LKJ site ``L3``) exists."""
         return any(Dg == 3 for _, _, Dg in self.groups)
 
-    @property
-    def max_outputs(self) -> int:
-        return max(Dg for _, _, Dg in self.groups)
-
 
 #: the acoustic take model: melody (three f0 points), rhythm (log(1 + C)), energy
 ACOUSTIC = TakeLayout(outputs=("f0_20", "f0_50", "f0_80", "log1p_C", "energy"), groups=GROUPS, sd_names=SD_NAMES,
