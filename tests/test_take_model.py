@@ -379,12 +379,30 @@ def test_comparison_on_folds_scores_every_predictor_on_the_same_values(tfs):
     assert "take model" in md and "| melody |" in md and "| log_tempo |" in md
 
 
+def _random_draw(td, data, config, key):
+    """A draw of every site of the take model's collapsed likelihood (moderate values, correlated f0 points)."""
+    import jax
+    import jax.numpy as jnp
+
+    H = config.hidden
+    shapes = {"W1": (3, td.P.shape[-1], H), "b1": (3, H), "c0": (5,), "g0": (5,), "V0": (5, H), "tau_raw": (6, 5),
+              "ls_mu": (9,), "ls_tau_raw": (2, 9), "ls_eta": (len(td.styles), 9),
+              "ls_eps": (len(td.actors), len(td.styles), 9)}
+    draw = {k: 0.3 * jax.random.normal(jax.random.fold_in(key, i), s) for i, (k, s) in enumerate(shapes.items())}
+    draw["tau_raw"] = jnp.abs(draw["tau_raw"]) + 0.5
+    draw["ls_tau_raw"] = jnp.abs(draw["ls_tau_raw"])
+    draw["phi_raw"] = jnp.array([0.8, 0.3, 0.6])
+    draw["L3"] = jnp.linalg.cholesky(jnp.array([[1.0, 0.8, 0.5], [0.8, 1.0, 0.8], [0.5, 0.8, 1.0]]))
+    for i, g in enumerate(config.student):
+        draw[f"tail_{g}"] = jnp.exp(0.7 * jax.random.normal(jax.random.fold_in(key, 50 + i), (data[f"n_tail_{g}"],)))
+    return draw
+
+
 @pytest.mark.parametrize("student", [(), ("rhythm", "melody")])
 def test_kalman_whitening_equals_the_dense_cholesky(tfs, student):
     """The likelihood's Kalman filter gives the dense Cholesky whitening, log det and gradient (with
     Student-t weights: per-syllable residual scales)."""
     import jax
-    import jax.numpy as jnp
 
     from bayes_sfc.inference.take_fit import take_model_data
     from bayes_sfc.models.take import TakeConfig, dense_marginal_ll, derived, marginal_ll
@@ -393,17 +411,7 @@ def test_kalman_whitening_equals_the_dense_cholesky(tfs, student):
     td = build_take_data(take_featureset(n_sentences=3))
     data = take_model_data(td, n_buckets=2)
     config = TakeConfig(hidden=3, student=student)
-    key = jax.random.PRNGKey(4)
-    shapes = {"W1": (3, td.P.shape[-1], 3), "b1": (3, 3), "c0": (5,), "g0": (5,), "V0": (5, 3), "tau_raw": (6, 5),
-              "ls_mu": (9,), "ls_tau_raw": (2, 9), "ls_eta": (len(td.styles), 9),
-              "ls_eps": (len(td.actors), len(td.styles), 9)}
-    draw = {k: 0.3 * jax.random.normal(jax.random.fold_in(key, i), s) for i, (k, s) in enumerate(shapes.items())}
-    draw["tau_raw"] = jnp.abs(draw["tau_raw"]) + 0.5
-    draw["ls_tau_raw"] = jnp.abs(draw["ls_tau_raw"])
-    draw["phi_raw"] = jnp.array([0.8, 0.3, 0.6])
-    draw["L3"] = jnp.linalg.cholesky(jnp.array([[1.0, 0.8, 0.5], [0.8, 1.0, 0.8], [0.5, 0.8, 1.0]]))
-    for i, g in enumerate(student):
-        draw[f"tail_{g}"] = jnp.exp(0.7 * jax.random.normal(jax.random.fold_in(key, 50 + i), (data[f"n_tail_{g}"],)))
+    draw = _random_draw(td, data, config, jax.random.PRNGKey(4))
     assert set(draw) == set(model_sites(config))
 
     def dense_ll(p):
@@ -419,6 +427,87 @@ def test_kalman_whitening_equals_the_dense_cholesky(tfs, student):
     scale = max(float(np.abs(np.asarray(v)).max()) for v in gb.values())      # float32 sums of large terms
     for k in ga:
         assert np.allclose(np.asarray(ga[k]), np.asarray(gb[k]), rtol=2e-3, atol=1e-4 * scale), k
+
+
+def _padded(n_buckets: int = 2):
+    """A small data set and the same padded to the shape of a larger corpus it could be a fold of."""
+    from bayes_sfc.inference.take_fit import take_model_data, take_shape
+
+    td = build_take_data(take_featureset(n_sentences=3))
+    corpus = take_shape(build_take_data(take_featureset(n_sentences=5, takes=3)))
+    return td, take_model_data(td, n_buckets=n_buckets), take_model_data(td, n_buckets=n_buckets, pad_to=corpus), corpus
+
+
+def test_padded_data_give_the_same_likelihood_and_gradient():
+    """fit_take's padding to the corpus's shape (takes, syllables, sentences, Student-t weights) changes the
+    shapes, not the collapsed likelihood: the same value and gradient, no gradient on the padded weights."""
+    import jax
+    import jax.numpy as jnp
+
+    from bayes_sfc.models.take import TakeConfig, derived, marginal_ll
+
+    td, data, padded, corpus = _padded()
+    for bk in padded["buckets"]:
+        assert bk["Y"].shape[0] == corpus["takes"] > td.length.size
+    assert padded["n_sentences"] == 5 and data["n_sentences"] == 3
+    config = TakeConfig(hidden=3, student=("rhythm", "melody"))
+    draw = _random_draw(td, data, config, jax.random.PRNGKey(5))
+    wide = dict(draw)
+    for g in config.student:
+        n, n_pad = data[f"n_tail_{g}"], padded[f"n_tail_{g}"]
+        assert n_pad == corpus[f"observed_{g}"] > n == padded["unpadded"][f"observed_{g}"]
+        wide[f"tail_{g}"] = jnp.concatenate([draw[f"tail_{g}"], jnp.full(n_pad - n, 0.3)])
+    a = float(marginal_ll(derived(draw, config), data, config))
+    b = float(marginal_ll(derived(wide, config), padded, config))
+    assert abs(a - b) < 1e-5 * abs(a), (a, b)
+    ga = jax.grad(lambda d: marginal_ll(derived(d, config), data, config))(draw)
+    gb = jax.grad(lambda d: marginal_ll(derived(d, config), padded, config))(wide)
+    for k in ga:
+        v = np.asarray(gb[k])
+        if k.startswith("tail_"):
+            assert np.all(v[ga[k].shape[0]:] == 0), k
+            v = v[:ga[k].shape[0]]
+        assert np.allclose(np.asarray(ga[k]), v, rtol=2e-3, atol=1e-3), k
+
+
+def test_contours_and_theta_of_padded_data_unpad_to_the_unpadded_ones():
+    """θ's conditional mean and the contours it gives are those of the unpadded data once the padding is
+    removed (the padded sentences' columns are independent of the rest in θ's conditional), and the fitted
+    posterior's θ has the real sentences' columns only."""
+    import jax
+    import jax.numpy as jnp
+
+    from bayes_sfc.inference.take_fit import _theta_and_contours, unpad_contours, unpad_sites, unpad_thetas
+    from bayes_sfc.models.take import TakeConfig
+
+    td, data, padded, _ = _padded()
+    config = TakeConfig(hidden=3, student=("rhythm",))
+    draw = _random_draw(td, data, config, jax.random.PRNGKey(6))
+    n, n_pad = data["n_tail_rhythm"], padded["n_tail_rhythm"]
+    wide = dict(draw, tail_rhythm=jnp.concatenate([draw["tail_rhythm"], jnp.full(n_pad - n, 2.0)]))
+    two = lambda d: {k: jnp.stack([v, v]) for k, v in d.items()}                         # noqa: E731
+    _, c = _theta_and_contours(two(draw), data, config, jax.random.PRNGKey(0))
+    _, cp = _theta_and_contours(two(wide), padded, config, jax.random.PRNGKey(0))
+    assert cp.shape[1] > c.shape[1]
+    back = unpad_contours(cp, padded, config)
+    assert back.shape == c.shape
+    assert np.allclose(back, c, rtol=1e-4, atol=1e-4 * np.abs(c).max())
+    assert np.array_equal(unpad_sites(two(wide), padded, config)["tail_rhythm"], np.asarray(two(draw)["tail_rhythm"]))
+    # θ per output: 2 + H + 2A columns, then one per sentence; the padded sentences' columns go
+    q, Dg = 2 + 3 + 2 * data["n_actors"], 3
+    th = np.arange(2 * 4 * Dg * (q + 5)).reshape(2, 4, Dg, q + 5)
+    (back,) = unpad_thetas([th.reshape(2, 4, -1)], padded, config)[:1]
+    assert np.array_equal(back, th[..., :q + 3].reshape(2, 4, -1))
+
+
+def test_fit_returns_theta_of_the_real_sentences(tfs, fitted):
+    from bayes_sfc.models.take import n_theta
+
+    post, diag, train = fitted
+    td = build_take_data(tfs, utterances=train)
+    for name, d0, Dg in post.layout.groups:
+        q = n_theta(post.config, len(td.actors), len(td.sentences))
+        assert post.draws[f"theta_{name}"].shape[1:] == (len(td.styles), Dg * q)
 
 
 def test_sbc_refits_by_the_schedule_and_start_of_the_fit_it_checks():

@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import UnknownStyleError
 from ..features.featureset import FeatureSet
 from ..inference.fit import fit_generators
-from ..inference.take_fit import TAKE_STEPS, fit_take
+from ..inference.take_fit import TAKE_STEPS, fit_take, shared_shape
 from ..models.baseline import baseline_predict, fit_baseline
 from ..models.data import build_data
 from ..models.posterior import predict_mean_std
@@ -259,14 +259,16 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
     timing = {"take_fit_s": [], "previous_fit_s": [], "baseline_fit_s": []}
     fold_keys, posts = [], []
     splits = folds if folds and isinstance(folds[0], tuple) else sentence_splits(fs, folds)
+    tds = [build_take_data(fs, utterances=train) for train, _ in splits]
+    shape = shared_shape(tds)                     # every fold padded to one shape: one compiled program
     for f, (train, test) in enumerate(splits):
         # fold f: its own key, split into the take fit, the ramps-only fit, the baselines' fits and the
         # predictions of the take model and of the ramps-only models
         kf = subkeys(jax.random.fold_in(jax.random.PRNGKey(seed), f),
                      ("take", "previous", "baseline", "take_predictions", "ramps_predictions"))
         t0 = time.perf_counter()
-        post, _ = fit_take(build_take_data(fs, utterances=train), key=kf["take"], config=config or TakeConfig(),
-                           steps=take_steps or TAKE_STEPS, num_draws=num_draws, progress=progress)
+        post, _ = fit_take(tds[f], key=kf["take"], config=config or TakeConfig(),
+                           steps=take_steps or TAKE_STEPS, num_draws=num_draws, progress=progress, pad_to=shape)
         timing["take_fit_s"].append(time.perf_counter() - t0)
         if keep_posteriors:
             posts.append((post, test))

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..features.featureset import FeatureSet
 from ..inference.fit import voice_config
-from ..inference.take_fit import TAKE_STEPS, fit_take
+from ..inference.take_fit import TAKE_STEPS, fit_take, shared_shape
 from ..models.take import VOICE
 from ..models.take_data import build_take_data, neutral_reference, paired_input, voice_values
 from ..models.take_posterior import predict_take
@@ -77,10 +77,12 @@ def voice_heldout(fs: FeatureSet, *, n_folds: int = 4, seed: int = 0, steps: int
            "cov": {p: [] for p in ("cov50", "cov90", "utt_cov50", "utt_cov90")},
            "crps": {name: [] for name in VOICE.outputs}, "n_test": 0}
     ref_all = neutral_reference(fs)
-    for f, (train, test) in enumerate(bar(sentence_splits(fs, folds), desc="voice folds", enabled=progress)):
-        td = build_take_data(fs, utterances=train, layout=VOICE)
-        post, _ = fit_take(td, key=jax.random.fold_in(jax.random.PRNGKey(seed), f), config=voice_config(None),
-                           steps=TAKE_STEPS if steps is None else steps, num_draws=num_draws)
+    splits = sentence_splits(fs, folds)
+    tds = [build_take_data(fs, utterances=train, layout=VOICE) for train, _ in splits]
+    shape = shared_shape(tds)                     # every fold padded to one shape: one compiled program
+    for f, (train, test) in enumerate(bar(splits, desc="voice folds", enabled=progress)):
+        post, _ = fit_take(tds[f], key=jax.random.fold_in(jax.random.PRNGKey(seed), f), config=voice_config(None),
+                           steps=TAKE_STEPS if steps is None else steps, num_draws=num_draws, pad_to=shape)
         anchors = _anchors(fs, train, neutral_reference(fs, among=set(train)))
         for k in test:
             u = fs.utterances[k]

@@ -27,7 +27,7 @@ from ..models.take_data import build_take_data, has_voice_quality
 from ..seeds import check_seed, numpy_seed, subkeys
 from .nuts import fit_nuts
 from .svi import fit_svi
-from .take_fit import TAKE_STEPS, fit_take
+from .take_fit import TAKE_STEPS, fit_take, take_shape
 
 __all__ = ["model_kwargs", "fit_generators", "FitConfig", "fit_model", "DiagnosticsWarning"]
 
@@ -310,15 +310,18 @@ def _fit_take(fs, utterances, *, key, method, config, steps, num_draws, num_warm
     """The take model of ``fs`` (None, recorded in ``meta["take"]`` with a warning, without paired takes);
     ``layout="voice"``: the voice-quality one (recorded in ``meta["take_voice"]``)."""
     field_, label = ("take", "take model") if layout == "acoustic" else ("take_voice", "voice-quality take model")
+    lay = VOICE if layout == "voice" else ACOUSTIC
     try:
-        td = build_take_data(fs, utterances=utterances, layout=VOICE if layout == "voice" else ACOUSTIC)
+        td = build_take_data(fs, utterances=utterances, layout=lay)
+        # padded to the whole corpus: the folds of a corpus and its full fit share compiled programs
+        shape = td if utterances is None else build_take_data(fs, layout=lay)
     except InputError as e:
         meta[field_] = {"fitted": False, "reason": e.problem}
         warnings.warn(f"{label} not fitted: {e.problem}", DiagnosticsWarning, stacklevel=3)
         return None
     post, diag = fit_take(td, key=key, method=method, config=config or TakeConfig(), steps=steps,
                           num_draws=num_draws, num_warmup=num_warmup, num_samples=num_samples,
-                          progress=progress, neutral_style=fs.neutral_style)
+                          progress=progress, neutral_style=fs.neutral_style, pad_to=take_shape(shape))
     meta[field_] = {"fitted": True, "n_takes": int(td.length.size), "dropped_no_neutral": list(td.dropped),
                     "final_loss": float(np.nanmean(diag["losses"][-100:])) if "losses" in diag else None}
     if method == "nuts" and (diag.get("divergences", 0) or diag.get("rhat_max", 1.0) > 1.01):

@@ -64,10 +64,17 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
                                step_size=_schedule(lr, lr_end, steps), prior_model=prior_model,
                                init_values=init_values)
 
-    def body(st, _):
-        return _guarded_update(svi, st, model_kwargs)
+    # the data's arrays are arguments of the compiled loop, not constants baked into it, so JAX's persistent
+    # cache serves any data set of the same shapes (the folds of a report, padded to one shape by
+    # take_fit.shared_shape; a refit).  The compile itself takes as long either way (EmoDB fold: ~30 s)
+    arrays, rebuild = split_arrays(model_kwargs)
 
-    run_chunk = jax.jit(lambda st: jax.lax.scan(body, st, None, length=chunk)).lower(state).compile()
+    def loop(st, arrs):
+        kw = rebuild(arrs)
+        return jax.lax.scan(lambda s, _: _guarded_update(svi, s, kw), st, None, length=chunk)
+
+    compiled = jax.jit(loop).lower(state, arrays).compile()
+    run_chunk = lambda st: compiled(st, arrays)     # noqa: E731
     compile_s = time.perf_counter() - t0
 
     t1 = time.perf_counter()
@@ -110,6 +117,24 @@ def _svi_state(model, model_kwargs: dict, *, key, guide: str, init_scale: float,
     state = jax.jit(lambda k: svi0.init(k, **model_kwargs))(key)
     svi.constrain_fn = svi0.constrain_fn
     return svi, g, state
+
+
+def split_arrays(tree):
+    """``(arrays, rebuild)``: the array leaves of a pytree and a function putting them back among its other
+    leaves (ints, strings: static, part of the compiled program)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    is_array = [hasattr(v, "shape") and hasattr(v, "dtype") for v in leaves]
+    arrays = [v for v, a in zip(leaves, is_array) if a]
+    static = [v for v, a in zip(leaves, is_array) if not a]
+
+    def rebuild(arrs):
+        it_a, it_s = iter(arrs), iter(static)
+        return jax.tree_util.tree_unflatten(treedef, [next(it_a) if a else next(it_s) for a in is_array])
+
+    return arrays, rebuild
 
 
 def _run_chunks(run_chunk, state, *, n_chunks: int, chunk: int, progress: bool):

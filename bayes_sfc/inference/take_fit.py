@@ -27,7 +27,7 @@ from ..seeds import numpy_rng
 from .nuts import fit_nuts, unconstrained_covariance
 from .svi import fit_svi
 
-__all__ = ["take_model_data", "fit_take", "contour_draws", "contour_rows", "predictive_draws", "take_share_draws"]
+__all__ = ["take_model_data", "take_shape", "shared_shape", "fit_take", "contour_draws", "contour_rows", "predictive_draws", "take_share_draws"]
 
 #: folded into the fit's key for the take-share draws (:func:`take_share_draws`), apart from the fit's own split
 TAKE_SHARE_STREAM = 0x5E7A
@@ -38,8 +38,43 @@ import os
 N_BUCKETS = int(os.environ.get("BAYES_SFC_TAKE_BUCKETS", "1"))
 
 
-def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
-    """The jnp data dict :func:`~bayes_sfc.models.take.take_model` reads (the groups of ``td.layout``)."""
+def take_shape(td: TakeData) -> dict:
+    """The sizes :func:`take_model_data` pads to (``pad_to``) for the folds of ``td``'s corpus to share them.
+
+    ``{"takes", "syllables", "sentences", "observed_<group>"}``: ``td``'s takes, longest take, sentences and
+    observed syllables per feature group.  A fold's training takes are a subset of the corpus's, so each of
+    its counts is at most the corpus's: padded to them, every fold of a corpus (and the fit of the whole
+    corpus) has the same shapes, hence the same compiled programs.  The data are arguments of the compiled
+    SVI loop, so JAX's persistent cache serves every fold after the first.  Padding is exact (a padded take
+    has no observed value, a padded sentence or Student-t weight only its prior) and :func:`fit_take`
+    removes it from what it returns.
+    """
+    out = {"takes": int(td.length.size), "syllables": int(td.Y.shape[1]), "sentences": len(td.sentences)}
+    for name, d0, Dg in td.layout.groups:
+        out[f"observed_{name}"] = int((td.M[..., d0:d0 + Dg].any(-1)
+                                       & (np.arange(td.Y.shape[1])[None] < td.length[:, None])).sum())
+    return out
+
+
+def shared_shape(tds) -> dict:
+    """The smallest sizes every one of ``tds`` (the training sets of a corpus's folds) pads to: the largest of
+    their :func:`take_shape` entries.  Tighter than the corpus's own shape: on EmoDB's four leave-sentences-out
+    folds 41 takes instead of 53 (the collapsed likelihood's gradient 17 ms at 41 takes, 21 ms at 53)."""
+    out: dict = {}
+    for td in tds:
+        for k, v in take_shape(td).items():
+            out[k] = max(out.get(k, 0), v)
+    return out
+
+
+def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS, pad_to: dict | None = None) -> dict:
+    """The jnp data dict :func:`~bayes_sfc.models.take.take_model` reads (the groups of ``td.layout``).
+
+    ``pad_to`` (:func:`take_shape` of the corpus ``td`` is drawn from): pad each bucket's takes and
+    syllables, the sentences and the Student-t weight vectors to at least those sizes (padded takes have
+    no row; :func:`unpad_contours`, :func:`unpad_sites`, :func:`unpad_thetas` remove the padding again).
+    The real sizes are under ``"unpadded"``.
+    """
     configure()
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
@@ -48,31 +83,86 @@ def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS) -> dict:
         return {k: (jnp.asarray(v, jnp.float32) if v.dtype.kind == "f" else jnp.asarray(v))
                 for k, v in b.items() if k != "take"}
 
+    pad_to = pad_to or {}
     bks = buckets(td, n_buckets=n_buckets)
-    counts = tail_indices(bks, td.layout.groups)
+    real = {"shapes": tuple(tuple(int(n) for n in b["Y"].shape[:2]) for b in bks), "n_sentences": len(td.sentences)}
+    bks = [_pad_bucket(b, pad_to.get("takes", 0), pad_to.get("syllables", 0)) for b in bks]
+    counts = tail_indices(bks, td.layout.groups, at_least=pad_to)
+    real.update({k: v for k, v in counts.items() if k.startswith("observed_")})
+    counts = {k: v for k, v in counts.items() if k.startswith("n_tail")}
     return {"buckets": [jb(b) for b in bks], "n_styles": len(td.styles), "n_actors": len(td.actors),
-            "n_sentences": len(td.sentences), **counts}
+            "n_sentences": max(len(td.sentences), int(pad_to.get("sentences", 0))), **counts, "unpadded": real}
 
 
-def tail_indices(bks: list, groups) -> dict:
+def _pad_bucket(b: dict, takes: int, syllables: int) -> dict:
+    """A bucket of :func:`~bayes_sfc.models.take_data.buckets` with at least ``takes`` takes and ``syllables``
+    syllables: the added entries zeros, no observed value, no row (take index −1)."""
+    U, N = b["Y"].shape[:2]
+    eu, en = max(int(takes) - U, 0), max(int(syllables) - N, 0)
+    if eu == 0 and en == 0:
+        return b
+    out = {}
+    for k, v in b.items():
+        width = [(0, eu)] + ([(0, en)] if v.ndim > 1 else []) + [(0, 0)] * (v.ndim - 2)
+        out[k] = np.pad(v, width, constant_values=-1 if k == "take" else 0)
+    return out
+
+
+def tail_indices(bks: list, groups, *, at_least: dict | None = None) -> dict:
     """Number the observed syllables of every feature group across the buckets (in place).
 
     Adds ``tail_index_<group>`` (U, N) int32 to each bucket: the syllable's entry in the group's vector of
     Student-t weights (:func:`~bayes_sfc.models.take.tail_sites`), or the vector's length (a dummy entry
-    of weight 1) where none of the group's outputs is observed.  Returns ``{"n_tail_<group>": count}``.
+    of weight 1) where none of the group's outputs is observed.  Returns ``{"n_tail_<group>": length}``, the
+    count of observed syllables or ``at_least["observed_<group>"]`` if larger (the extra weights: no
+    syllable), and ``{"observed_<group>": count}``.
     """
     counts = {}
     for name, d0, Dg in groups:
         obs = [np.asarray(b["M"][..., d0:d0 + Dg]).any(-1) & np.asarray(b["row"]) for b in bks]
         n = int(sum(o.sum() for o in obs))
+        length = max(n, int((at_least or {}).get(f"observed_{name}", 0)))
         start = 0
         for b, o in zip(bks, obs):
-            idx = np.full(o.shape, n, np.int32)
+            idx = np.full(o.shape, length, np.int32)
             idx[o] = start + np.arange(int(o.sum()), dtype=np.int32)
             start += int(o.sum())
             b[f"tail_index_{name}"] = idx
-        counts[f"n_tail_{name}"] = n
+        counts[f"n_tail_{name}"] = length
+        counts[f"observed_{name}"] = n
     return counts
+
+
+def unpad_contours(contours: np.ndarray, data: dict, config: TakeConfig) -> np.ndarray:
+    """Contours (…, values) of :func:`contour_values` on padded data, in the order of the unpadded data."""
+    shapes = data["unpadded"]["shapes"]
+    out, a = [], 0
+    for name, d0, Dg in layout_of(config).groups:
+        for bk, (U, N) in zip(data["buckets"], shapes):
+            Up, Np = bk["Y"].shape[:2]
+            block = contours[..., a:a + Up * Np * Dg].reshape(contours.shape[:-1] + (Up, Np, Dg))
+            out.append(block[..., :U, :N, :].reshape(contours.shape[:-1] + (-1,)))
+            a += Up * Np * Dg
+    return np.concatenate(out, axis=-1)
+
+
+def unpad_sites(draws: dict, data: dict, config: TakeConfig) -> dict:
+    """Draws on padded data without the padding: the Student-t weights of the observed syllables only."""
+    real = data["unpadded"]
+    return {k: (np.asarray(v)[:, :real[f"observed_{k[len('tail_'):]}"]] if k in tail_sites(config) else v)
+            for k, v in draws.items()}
+
+
+def unpad_thetas(thetas: list, data: dict, config: TakeConfig) -> list:
+    """θ draws (S, styles, Dg·q) on padded data without the padded sentences' columns (the last of each output's)."""
+    extra = data["n_sentences"] - data["unpadded"]["n_sentences"]
+    if extra == 0:
+        return thetas
+    out = []
+    for (name, d0, Dg), th in zip(layout_of(config).groups, thetas):
+        th = np.asarray(th)
+        out.append(th.reshape(th.shape[:-1] + (Dg, -1))[..., :-extra].reshape(th.shape[:-1] + (-1,)))
+    return out
 
 
 def contour_rows(data: dict, config: TakeConfig = TakeConfig()) -> np.ndarray:
@@ -304,8 +394,9 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
              num_chains: int = 2, max_tree_depth: int = 8, guide: str = "lowrank", progress: bool = False,
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
              nuts_hidden: str = "svi", nuts_mass: str = "svi_fixed",
-             nuts_precision: str = "float64", nuts_chains: str = "vectorized") -> tuple[TakePosterior, dict]:
-    # over 60 lines: a 31-line docstring (every NUTS option); the body (~35 lines) dispatches to fit_svi / _nuts_draws
+             nuts_precision: str = "float64", nuts_chains: str = "vectorized",
+             pad_to: dict | None = None) -> tuple[TakePosterior, dict]:
+    # over 60 lines: a 37-line docstring (every NUTS option, padding); the body (~40 lines) dispatches to fit_svi / _nuts_draws and unpads
     """Fit the take model to ``td`` by SVI or NUTS.
 
     For NUTS, ``nuts_init="svi"`` (default) starts each chain at a different draw of an SVI fit of
@@ -332,6 +423,9 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     the gradient of the collapsed likelihood is too inexact for long leapfrog trajectories (issue 10 notes).
     ``nuts_chains`` is :func:`~bayes_sfc.inference.nuts.fit_nuts`'s ``chain_method`` (``"parallel"``: one
     chain per device, each at the pace of its own trees).
+    ``pad_to``: :func:`take_shape` of the corpus ``td`` is a part of (a fold's training takes): the fit then
+    compiles the programs every fold of that corpus shares (:func:`take_model_data`); the same posterior
+    up to rounding and the random streams.
 
     Returns
     -------
@@ -346,7 +440,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
 
     if layout_of(config) != td.layout:
         raise ValueError(f"TakeConfig.layout {config.layout!r} does not match the data's outputs {td.layout.outputs}")
-    data = take_model_data(td)
+    data = take_model_data(td, pad_to=pad_to)
     model = partial(take_model, config=config)
     prior_model = partial(take_model, config=config, likelihood=False)
     start = start_values(config, data)
@@ -369,6 +463,8 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     else:
         raise ValueError(f"unknown method {method!r} (svi or nuts)")
     thetas, contours = _theta_and_contours(draws, data, config, k_theta)
+    draws, thetas = unpad_sites(draws, data, config), unpad_thetas(thetas, data, config)
+    contours = unpad_contours(contours, data, config)
     diag["wall_s"] = time.perf_counter() - t0
     if method == "nuts":
         diag.update(contour_convergence(contours, num_chains))
