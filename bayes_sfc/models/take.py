@@ -384,7 +384,7 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     Returns X (U, n·Dg, Dg·q), z (U, n·Dg), m (U, n·Dg), the covariance B (U, n·Dg, n·Dg), the prior
     mean (Dg·q,) and the prior variance (Dg·q,) of θ.  With ``dense=False`` (jax only): the compressed
     design (U, n·Dg, Dg·(2 + H)), z, m, a :class:`TakeCov`, the prior mean and variance, and the
-    expansion ``E`` (U, 2 + H, q) from compressed to full columns (per output).  ``xp`` is the array module (default ``jax.numpy``; ``numpy`` gives the same values with no
+    expansion ``E`` from compressed to full columns (per output; an :class:`Expansion`).  ``xp`` is the array module (default ``jax.numpy``; ``numpy`` gives the same values with no
     compilation, for few draws).
     """
     if xp is None:
@@ -428,10 +428,7 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
         qc = 2 + H
         pc = phi[..., :qc]
         Xd = (pc[..., None, :] * jnp.eye(Dg)[:, :, None]).reshape(U, N * Dg, Dg * qc) * mf[..., None]
-        E = jnp.zeros((U, qc, q))
-        E = E.at[:, 0, 0].set(1.0).at[:, 1, 1].set(1.0).at[:, 2:qc, 2:qc].set(jnp.eye(H))
-        E = E.at[:, 0, 2 + H:2 + H + A].set(oa[:, 0, 0]).at[:, 1, 2 + H + A:2 + H + 2 * A].set(oa[:, 0, 0])
-        E = E.at[:, 0, 2 + H + 2 * A:].set(oj[:, 0, 0])
+        E = _expansion(bk, H, A, J, actor_on=actor_on, sentence_on=sentence_on)
     # prior of θ per output: mean (c0, γ0, V0, 0…), variance (τ_cs², τ_γs², τ_V², τ_ca², τ_γa², σ_β²)
     mean = jnp.concatenate([params["c0"][d0:d0 + Dg, None], params["g0"][d0:d0 + Dg, None],
                             params["V0"][d0:d0 + Dg], jnp.zeros((Dg, 2 * A + J))], axis=1)
@@ -450,6 +447,72 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     if dense:
         return Xd, zf, mf, dense_cov(cov, xp=xp), mean.reshape(-1), var.reshape(-1)
     return Xd, zf, mf, cov, mean.reshape(-1), var.reshape(-1), E
+
+
+class Expansion(NamedTuple):
+    """Where a take's compressed design columns go among the full ones (:func:`_group_parts`, ``dense=False``).
+
+    Full column ``cols[u, k]`` of take ``u`` is ``weight[u, k]`` × compressed column ``source[k]``: the
+    constant goes to the style's offset, the take's actor offset and its sentence effect; ``xc`` to the
+    style's gain and the actor's gain; each hidden unit to its own column.  As a dense (U, 2 + H, q) matrix
+    this is mostly zeros; :func:`style_stats_all` scatters by it instead.
+    """
+    cols: object      # (U, K) int32: full column index of each image (< q)
+    weight: object    # (U, K) float: 1, or 0 for an actor / sentence the take does not have (padding, a new one)
+    source: np.ndarray  # (K,) int: the compressed column each image copies (static)
+
+
+def _expansion(bk: dict, H: int, A: int, J: int, *, actor_on: float = 1.0, sentence_on: float = 1.0) -> Expansion:
+    """The :class:`Expansion` of the takes of one bucket (jax)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax.numpy as jnp
+
+    a, j = bk["actor"], bk["sentence"]
+    a_ok = actor_on * ((a >= 0) & (a < A)).astype(jnp.float32)
+    j_ok = sentence_on * ((j >= 0) & (j < J)).astype(jnp.float32)
+    a, j = jnp.clip(a, 0, A - 1), jnp.clip(j, 0, J - 1)
+    one = jnp.ones_like(a_ok)
+    fixed = lambda c: jnp.full(a.shape, c, jnp.int32)     # noqa: E731
+    cols = [fixed(0), 2 + H + a, 2 + H + 2 * A + j, fixed(1), 2 + H + A + a] + [fixed(2 + h) for h in range(H)]
+    weight = [one, a_ok, j_ok, one, a_ok] + [one] * H
+    source = np.array([0, 0, 0, 1, 1] + list(range(2, 2 + H)))
+    return Expansion(cols=jnp.stack(cols, -1).astype(jnp.int32), weight=jnp.stack(weight, -1), source=source)
+
+
+def _expanded_stats(Gc, Wr, ex: Expansion, style, *, S: int, Dg: int, q: int):
+    """Per-style ``Σ Eᵀ G E`` (S, Dg·q, Dg·q) and ``Σ Eᵀ w`` (S, Dg·q) from the compressed per-take products.
+
+    ``Gc`` (U, Dg, qc, Dg, qc) and ``Wr`` (U, Dg, qc): WᵀW and Wᵀr of each take's compressed whitened design.
+    A scatter-add (``segment_sum``) of each entry into its full column(s), some 80 000 values on EmoDB's
+    melody, instead of forming every take's dense (Dg·q)² product by a three-operand einsum with a dense
+    expansion matrix and summing those: the expansion's value and gradient alone 9.3 → 1.1 ms (EmoDB's
+    melody shapes), a take-model SVI step ~12 % faster.
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+    import jax.numpy as jnp
+
+    src, w = ex.source, ex.weight
+    Gk = Gc[:, :, src][..., src] * (w[:, None, :, None, None] * w[:, None, None, None, :])   # (U, Dg, K, Dg, K)
+    row = jnp.arange(Dg)[None, :, None] * q + ex.cols[:, None, :]                           # (U, Dg, K)
+    n = Dg * q
+    flat = style[:, None, None, None, None] * (n * n) + row[:, :, :, None, None] * n + row[:, None, None, :, :]
+    WtW = jax.ops.segment_sum(Gk.reshape(-1), flat.reshape(-1), num_segments=S * n * n).reshape(S, n, n)
+    flat_u = style[:, None, None] * n + row
+    u = jax.ops.segment_sum((Wr[:, :, src] * w[:, None, :]).reshape(-1), flat_u.reshape(-1),
+                            num_segments=S * n).reshape(S, n)
+    return WtW, u
+
+
+def _expanded_mean(mean, ex: Expansion, *, Dg: int, q: int, qc: int):
+    """``E · mean`` per take (U, Dg·qc): the prior mean of θ seen through each take's compressed columns."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax.numpy as jnp
+
+    U = ex.cols.shape[0]
+    got = mean.reshape(Dg, q)[jnp.arange(Dg)[None, :, None], ex.cols[:, None, :]] * ex.weight[:, None, :]
+    pick = np.eye(qc, dtype=np.float32)[ex.source]                                          # (K, qc)
+    return jnp.einsum("udk,kc->udc", got, pick).reshape(U, Dg * qc)
 
 
 def dense_cov(cov: TakeCov, xp=None):
@@ -584,7 +647,7 @@ def _whitened_groups(params: dict, bk: dict, config: TakeConfig, A: int, J: int)
     """Whitened design and target of every group for one bucket, by one Kalman scan per group size.
 
     Returns a list over groups of (compressed W (U, n·Dg, Dg·(2 + H)), whitened z (U, n·Dg), log det B
-    (U,), mask, prior mean, prior variance, expansion E (U, 2 + H, q)).  The groups are independent; the
+    (U,), mask, prior mean, prior variance, :class:`Expansion` E).  The groups are independent; the
     groups of the same number of outputs are stacked (columns padded to the widest) into one scan.  One scan
     for all the groups (each padded to three outputs) compiles a little faster, but a one-output group then
     pays for three outputs and three times its columns: on EmoDB's acoustic takes the gradient of the
@@ -677,16 +740,15 @@ def style_stats_all(params: dict, data: dict, config: TakeConfig, *, need_factor
         for g, (Wc, wz, ld, m, mean, var, E) in enumerate(_whitened_groups(params, bk, config, A, J)):
             U, _, Dqc = Wc.shape
             Dg = groups[g][2]
-            qc, q = E.shape[1], E.shape[2]
+            qc, q = Dqc // Dg, mean.shape[0] // Dg
             # full W = Wc (I_Dg ⊗ E): r = wz − W mean, WᵀW and Wᵀr expanded from the compressed products
-            Em = jnp.einsum("ukq,dq->udk", E, mean.reshape(Dg, q)).reshape(U, Dqc)
-            r = wz - jnp.einsum("unk,uk->un", Wc, Em)
+            r = wz - jnp.einsum("unk,uk->un", Wc, _expanded_mean(mean, E, Dg=Dg, q=q, qc=qc))
             Gc = jnp.einsum("unp,unq->upq", Wc, Wc).reshape(U, Dg, qc, Dg, qc)
-            WtW = jnp.einsum("uka,udkel,ulb->udaeb", E, Gc, E).reshape(U, Dg * q, Dg * q)
             Wr = jnp.einsum("unp,un->up", Wc, r).reshape(U, Dg, qc)
+            WtW, u = _expanded_stats(Gc, Wr, E, bk["style"], S=S, Dg=Dg, q=q)
             a = acc[g]
-            a["WtW"] = a["WtW"] + seg(WtW)
-            a["u"] = a["u"] + seg(jnp.einsum("uka,udk->uda", E, Wr).reshape(U, Dg * q))
+            a["WtW"] = a["WtW"] + WtW
+            a["u"] = a["u"] + u
             a["rr"] = a["rr"] + seg(jnp.sum(r ** 2, -1))
             a["ld"] = a["ld"] + seg(ld)
             a["n"] = a["n"] + seg(m.sum(-1))
