@@ -67,3 +67,39 @@ def test_given_start_values_are_where_the_guide_starts():
     assert r.settings["init_values"] == ["mu", "w"]
     # the site not given starts at its prior median (HalfNormal(1): 0.674), of 15 draws
     assert 0.2 < float(np.median(r.draws["sd"])) < 1.5
+
+
+def test_a_compiled_loop_served_from_the_cache_gives_the_bytes_of_a_fresh_compile():
+    """Data of one shape share the compiled step loop; the data are its arguments, not constants in it."""
+    import jax
+
+    from bayes_sfc.inference import svi
+
+    opts = dict(steps=300, num_draws=20, guide="lowrank", lr=0.05, lr_end=0.005)
+    other = {"y": _y()[::-1] * 2.0 - 1.0}
+    svi.clear_compiled_loops()
+    fresh = svi.fit_svi(_model, other, key=jax.random.PRNGKey(5), **opts)
+    svi.clear_compiled_loops()
+    svi.fit_svi(_model, {"y": _y()}, key=jax.random.PRNGKey(4), **opts)   # compiles the loop
+    assert len(svi._COMPILED_LOOPS) == 1
+    served = svi.fit_svi(_model, other, key=jax.random.PRNGKey(5), **opts)
+    assert len(svi._COMPILED_LOOPS) == 1                                   # a hit: nothing compiled
+    for k in fresh.draws:
+        np.testing.assert_array_equal(fresh.draws[k], served.draws[k])
+    np.testing.assert_array_equal(fresh.losses, served.losses)
+    # the fit is of its own data (mean −1.0 + 2·1.5 = 2.0), not the first fit's (1.5)
+    assert abs(float(np.mean(served.draws["mu"] + served.draws["w"])) - float(np.mean(other["y"]))) < 0.3
+    # another shape or another schedule: another program
+    svi.fit_svi(_model, {"y": _y()[:30]}, key=jax.random.PRNGKey(5), **opts)
+    svi.fit_svi(_model, other, key=jax.random.PRNGKey(5), **{**opts, "lr_end": 0.01})
+    assert len(svi._COMPILED_LOOPS) == 3
+
+
+def test_the_loop_cache_key_holds_a_partial_models_arguments():
+    from functools import partial
+
+    from bayes_sfc.inference.svi import _model_key
+
+    assert _model_key(partial(_model, likelihood=False)) == _model_key(partial(_model, likelihood=False))
+    assert _model_key(partial(_model, likelihood=False)) != _model_key(partial(_model, likelihood=True))
+    assert _model_key(_model) == _model

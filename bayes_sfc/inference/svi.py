@@ -10,13 +10,13 @@ import numpy as np
 
 from ..progress import bar as _bar
 
-__all__ = ["SVIResult", "fit_svi", "fit_svi_batched"]
+__all__ = ["SVIResult", "fit_svi", "fit_svi_batched", "clear_compiled_loops"]
 
 
 class SVIResult(NamedTuple):
     draws: dict            # site -> (S, ...) numpy
     losses: np.ndarray     # ELBO loss per step
-    compile_s: float       # jit(svi.init) + first update
+    compile_s: float       # jit(svi.init) + tracing and compiling the step loop (a cached loop: the init alone)
     run_s: float
     settings: dict
 
@@ -73,7 +73,13 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         kw = rebuild(arrs)
         return jax.lax.scan(lambda s, _: _guarded_update(svi, s, kw), st, None, length=chunk)
 
-    compiled = jax.jit(loop).lower(state, arrays).compile()
+    ckey = _loop_key(model, guide=guide, init_scale=init_scale, schedule=(lr, lr_end, steps), chunk=chunk,
+                     prior_model=prior_model, state=state, model_kwargs=model_kwargs)
+    compiled = None if ckey is None else _COMPILED_LOOPS.get(ckey)
+    if compiled is None:
+        compiled = jax.jit(loop).lower(state, arrays).compile()
+        if ckey is not None:
+            _remember(ckey, compiled)
     run_chunk = lambda st: compiled(st, arrays)     # noqa: E731
     compile_s = time.perf_counter() - t0
 
@@ -117,6 +123,53 @@ def _svi_state(model, model_kwargs: dict, *, key, guide: str, init_scale: float,
     state = jax.jit(lambda k: svi0.init(k, **model_kwargs))(key)
     svi.constrain_fn = svi0.constrain_fn
     return svi, g, state
+
+
+#: compiled SVI step loops of this process (at most :data:`MAX_COMPILED_LOOPS`, the latest kept), by
+#: :func:`_loop_key`.  Only what the compiled program depends on enters the key, so a hit runs exactly
+#: the program a fresh compile would give (``tests/test_svi_options.py`` checks the bytes); the folds of a
+#: report, padded to one shape, then trace and lower the loop once (EmoDB's take model: ~3 s a fold).
+_COMPILED_LOOPS: dict = {}
+MAX_COMPILED_LOOPS = 4
+
+
+def _remember(ckey, compiled) -> None:
+    _COMPILED_LOOPS[ckey] = compiled
+    while len(_COMPILED_LOOPS) > MAX_COMPILED_LOOPS:
+        _COMPILED_LOOPS.pop(next(iter(_COMPILED_LOOPS)))
+
+
+def clear_compiled_loops() -> None:
+    """Forget the compiled SVI loops of :func:`fit_svi` (the next fits trace and compile afresh)."""
+    _COMPILED_LOOPS.clear()
+
+
+def _model_key(fn):
+    """A value key of a model function: a ``functools.partial``'s function and arguments, else the function."""
+    if isinstance(fn, partial):
+        return (_model_key(fn.func), fn.args, tuple(sorted(fn.keywords.items())))
+    return fn
+
+
+def _loop_key(model, *, guide, init_scale, schedule, chunk, prior_model, state, model_kwargs):
+    """What :func:`fit_svi`'s compiled loop depends on: the model and guide, the optimiser's schedule, the
+    static leaves of the data (ints, strings) and the structure, shapes and dtypes of the data's arrays and
+    of the SVI state.  None where the model's arguments cannot be hashed (then nothing is cached)."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    def layout(tree):
+        leaves, treedef = jax.tree_util.tree_flatten(tree)
+        return treedef, tuple((tuple(v.shape), str(v.dtype)) if hasattr(v, "shape") and hasattr(v, "dtype") else v
+                              for v in leaves)
+
+    key = (_model_key(model), None if prior_model is None else _model_key(prior_model), guide, init_scale,
+           schedule, chunk, layout(model_kwargs), layout(state))
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
 
 
 def split_arrays(tree):

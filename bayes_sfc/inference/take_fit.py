@@ -444,17 +444,19 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     model = partial(take_model, config=config)
     prior_model = partial(take_model, config=config, likelihood=False)
     start = start_values(config, data)
+    # what the model reads: the real sizes stay out, so the folds padded to one shape share one compiled loop
+    model_data = {k: v for k, v in data.items() if k != "unpadded"}
     k_fit, k_theta = jax.random.split(key)
     t0 = time.perf_counter()
     diag: dict = {"method": method}
     if method == "svi":
-        res = fit_svi(model, {"data": data}, key=k_fit, steps=steps, lr=lr, lr_end=lr_end, num_draws=num_draws,
+        res = fit_svi(model, {"data": model_data}, key=k_fit, steps=steps, lr=lr, lr_end=lr_end, num_draws=num_draws,
                       guide=guide, progress=progress, prior_model=prior_model, init_values=start)
         draws = {k: res.draws[k] for k in model_sites(config)}
         diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
     elif method == "nuts":
         _check_nuts_options(nuts_hidden, nuts_init, nuts_mass, nuts_precision)
-        draws = _nuts_draws(model, data, key=k_fit, diag=diag, sites=model_sites(config), steps=steps,
+        draws = _nuts_draws(model, model_data, key=k_fit, diag=diag, sites=model_sites(config), steps=steps,
                             svi=dict(lr=lr, lr_end=lr_end, prior_model=prior_model, init_values=start),
                             guide=guide, progress=progress, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                             max_tree_depth=max_tree_depth, dense_mass=dense_mass, nuts_init=nuts_init,
