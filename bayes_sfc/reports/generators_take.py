@@ -287,7 +287,7 @@ def prototype_markdown(p: dict, noise: dict) -> list[str]:
               "own part of it is the sentence × style effect, so the line's interval is the one it belongs in.", "",
           "Take-noise scales (posterior median over actors and styles; 5 / 50 / 95 % over draws) beside the noise "
          "the generator added:", "", "| sd | posterior 5 % | 50 % | 95 % | added by the generator |", "|---|---|---|---|---|"]
-    for name, q in noise["posterior_5_50_95"].items():
+    for name, q in sorted(noise["posterior_5_50_95"].items()):     # the order of a fresh run and of its JSON
         t = noise["truth"].get(name)
         L.append(f"| {name} | {_fmt(q[0])} | {_fmt(q[1])} | {_fmt(q[2])} | {_fmt(t) if t is not None else ''} |")
     return L + ["", f"({noise['note']}.)", ""]
