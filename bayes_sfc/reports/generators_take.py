@@ -269,8 +269,16 @@ def _predictive_lines(n: dict) -> list[str]:
             f"{100 * p['inside_q05']:.1f} %; target 90 ± 2); SVI's are {p['width_ratio']:.2f}× as wide. The 90 % "
             f"predictive intervals hold {100 * p['svi_covers_real']:.1f} % (SVI) and {100 * p['nuts_covers_real']:.1f} % "
             f"(NUTS) of the real training values.", "",
-            f"Model and sampler settings of both fits: {', '.join(f'{k}={v}' for k, v in cfg.items())}; NUTS "
-            f"{', '.join(f'{k}={v}' for k, v in opts.items())}.", ""]
+            f"Model and sampler settings of both fits: {_settings_text(cfg)}; NUTS {_settings_text(opts)}.", ""]
+
+
+def _settings_text(d: dict) -> str:
+    """``k=v, …`` in name order, a sequence as ``[a, b]``: a fresh run and its JSON (keys sorted, tuples as
+    lists) render alike."""
+    def plain(v):
+        return "[" + ", ".join(str(x) for x in v) + "]" if isinstance(v, (list, tuple)) else str(v)
+
+    return ", ".join(f"{k}={plain(v)}" for k, v in sorted(d.items()))
 
 
 def prototype_markdown(p: dict, noise: dict) -> list[str]:
