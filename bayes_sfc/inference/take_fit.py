@@ -396,7 +396,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
              nuts_hidden: str = "svi", nuts_mass: str = "svi_fixed",
              nuts_precision: str = "float64", nuts_chains: str = "vectorized",
              pad_to: dict | None = None) -> tuple[TakePosterior, dict]:
-    # over 60 lines: a 37-line docstring (every NUTS option, padding); the body (~40 lines) dispatches to fit_svi / _nuts_draws and unpads
+    # over 60 lines: a 37-line docstring (every NUTS option, padding); the body (~35 lines) dispatches to fit_svi / _nuts_draws, unpads and keeps the draws (_stored_draws)
     """Fit the take model to ``td`` by SVI or NUTS.
 
     For NUTS, ``nuts_init="svi"`` (default) starts each chain at a different draw of an SVI fit of
@@ -470,24 +470,32 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     diag["wall_s"] = time.perf_counter() - t0
     if method == "nuts":
         diag.update(contour_convergence(contours, num_chains))
+    all_draws = _stored_draws(draws, thetas, td, config, key=jax.random.fold_in(key, TAKE_SHARE_STREAM), diag=diag)
+    post = TakePosterior(config=config, draws=all_draws, actors=td.actors, styles=td.styles,
+                         sentences=td.sentences, scale=td.scale, neutral_style=neutral_style,
+                         inference={k: v for k, v in diag.items() if k != "losses"})
+    diag["contours"] = contours
+    return post, diag
+
+
+def _stored_draws(draws: dict, thetas: list, td: TakeData, config: TakeConfig, *, key, diag: dict) -> dict:
+    """What a :class:`TakePosterior` keeps of a fit's (unpadded) draws: the stored sites, θ per group and the
+    take shares (drawn with ``key``), float32; the Student-t weights' quantiles and the shares' medians go
+    into ``diag``."""
     # the training syllables' Student-t weights served θ's conditional; a posterior keeps what predicts new takes
-    all_draws = {k: np.asarray(v, np.float32) for k, v in draws.items() if k in stored_sites(config)}
+    out = {k: np.asarray(v, np.float32) for k, v in draws.items() if k in stored_sites(config)}
     if config.student:
         # posterior-mean precision weight of the training syllables: the outliers are the smallest
         diag["tail_weight_quantiles"] = {k: [float(q) for q in np.quantile(np.asarray(draws[k]).mean(0),
                                                                            [0.01, 0.5, 0.99])]
                                          for k in tail_sites(config)}
     for (name, _, _), th in zip(layout_of(config).groups, thetas):
-        all_draws[f"theta_{name}"] = np.asarray(th, np.float32)
-    share = take_share_draws(draws, td, config, key=jax.random.fold_in(key, TAKE_SHARE_STREAM))
+        out[f"theta_{name}"] = np.asarray(th, np.float32)
+    share = take_share_draws(draws, td, config, key=key)
     if share is not None:
-        all_draws["take_share"] = share
+        out["take_share"] = share
         diag["take_share_median"] = [float(v) for v in np.median(share, axis=0)]
-    post = TakePosterior(config=config, draws=all_draws, actors=td.actors, styles=td.styles,
-                         sentences=td.sentences, scale=td.scale, neutral_style=neutral_style,
-                         inference={k: v for k, v in diag.items() if k != "losses"})
-    diag["contours"] = contours
-    return post, diag
+    return out
 
 
 def start_values(config: TakeConfig, data: dict) -> dict:
