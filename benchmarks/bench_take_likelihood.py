@@ -1,10 +1,11 @@
-"""Cost of the take model's collapsed likelihood: Kalman whitening / dense per-take Cholesky, one run.
+"""Cost of the take model's collapsed likelihood: closed-form Gram products / dense per-take Cholesky, one run.
 
 Both compute the same log likelihood (``tests/test_take_model.py`` checks values and gradients agree):
-:func:`bayes_sfc.models.take.marginal_ll` (the model's, a Kalman filter along syllables) and
+:func:`bayes_sfc.models.take.marginal_ll` (the model's: the AR(1) chain's precision in closed form,
+``models/take_gram.py``) and
 :func:`bayes_sfc.models.take.dense_marginal_ll` (the reference, batched Cholesky factors of every take's
 covariance).  Printed: compile time and time per value-and-gradient (best of ``--repeat`` batches), as
-ratios Kalman / dense, at a fixed parameter point (the prior median), on EmoDB's takes when present, else
+ratios Gram / dense, at a fixed parameter point (the prior median), on EmoDB's takes when present, else
 the embedded corpus.
 
 Usage: ``python benchmarks/bench_take_likelihood.py [--features DIR] [--repeat N]``.
@@ -46,7 +47,7 @@ def likelihood_timings(features: str, *, repeat: int = 5, calls: int = 10) -> di
                             init_strategy=numpyro.infer.init_to_median)
     params = derived(constrain_fn(model, (), {"data": data}, info.param_info.z), config)
     out = {"takes": int(td.Y.shape[0]), "max_syllables": int(td.Y.shape[1])}
-    for name, f in (("kalman", marginal_ll), ("dense", dense_marginal_ll)):
+    for name, f in (("gram", marginal_ll), ("dense", dense_marginal_ll)):
         g = jax.jit(jax.value_and_grad(lambda p, f=f: f(p, data, config)))
         t = time.perf_counter()
         c = g.lower(params).compile()
@@ -72,11 +73,11 @@ def main() -> int:
     feats = features_dir(a.features)
     r = likelihood_timings(feats, repeat=a.repeat)
     print(f"features: {feats}; {r['takes']} takes, up to {r['max_syllables']} syllables")
-    print(f"log likelihood, Kalman - dense       : {r['kalman_value'] - r['dense_value']:+.4f} "
+    print(f"log likelihood, Gram - dense         : {r['gram_value'] - r['dense_value']:+.4f} "
           f"(of {abs(r['dense_value']):.1f})")
-    print(f"value+gradient time, Kalman / dense  : {r['kalman_grad'] / r['dense_grad']:.3f}")
-    print(f"compile time, Kalman / dense         : {r['kalman_compile'] / r['dense_compile']:.2f}")
-    print(f"(context: Kalman {1e3 * r['kalman_grad']:.1f} ms and {r['kalman_compile']:.1f} s compile; "
+    print(f"value+gradient time, Gram / dense    : {r['gram_grad'] / r['dense_grad']:.3f}")
+    print(f"compile time, Gram / dense           : {r['gram_compile'] / r['dense_compile']:.2f}")
+    print(f"(context: Gram {1e3 * r['gram_grad']:.1f} ms and {r['gram_compile']:.1f} s compile; "
           f"dense {1e3 * r['dense_grad']:.1f} ms and {r['dense_compile']:.1f} s)")
     return 0
 

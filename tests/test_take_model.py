@@ -399,9 +399,10 @@ def _random_draw(td, data, config, key):
 
 
 @pytest.mark.parametrize("student", [(), ("rhythm", "melody")])
-def test_kalman_whitening_equals_the_dense_cholesky(tfs, student):
-    """The likelihood's Kalman filter gives the dense Cholesky whitening, log det and gradient (with
-    Student-t weights: per-syllable residual scales)."""
+def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student):
+    """The likelihood's closed-form Gram products (``models/take_gram.py``) give the dense Cholesky
+    likelihood and gradient (with Student-t weights: per-syllable residual scales), on takes with unvoiced
+    and partly voiced syllables."""
     import jax
 
     from bayes_sfc.inference.take_fit import take_model_data
@@ -413,17 +414,20 @@ def test_kalman_whitening_equals_the_dense_cholesky(tfs, student):
     config = TakeConfig(hidden=3, student=student)
     draw = _random_draw(td, data, config, jax.random.PRNGKey(4))
     assert set(draw) == set(model_sites(config))
+    miss = np.concatenate([np.asarray(bk["miss_melody"]).ravel() for bk in data["buckets"]])
+    gaps = sum(int((np.asarray(bk["row"]) & ~np.asarray(bk["M"][..., :3]).any(-1)).sum()) for bk in data["buckets"])
+    assert (miss >= 0).sum() > 0 and gaps > 0          # partly voiced and unvoiced syllables are in the test
 
     def dense_ll(p):
         return dense_marginal_ll(p, data, config)
 
-    def kalman_ll(p):
+    def gram_ll(p):
         return marginal_ll(p, data, config)
 
     p = derived(draw, config)
-    a, b = float(kalman_ll(p)), float(dense_ll(p))
+    a, b = float(gram_ll(p)), float(dense_ll(p))
     assert abs(a - b) < 1e-4 * abs(b), (a, b)
-    ga, gb = jax.grad(kalman_ll)(p), jax.grad(dense_ll)(p)
+    ga, gb = jax.grad(gram_ll)(p), jax.grad(dense_ll)(p)
     scale = max(float(np.abs(np.asarray(v)).max()) for v in gb.values())      # float32 sums of large terms
     for k in ga:
         assert np.allclose(np.asarray(ga[k]), np.asarray(gb[k]), rtol=2e-3, atol=1e-4 * scale), k

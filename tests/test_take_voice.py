@@ -366,9 +366,10 @@ def test_the_default_vocoder_is_world_for_a_voice_quality_model_only():
     assert ConvertConfig(style="happy", vocoder="psola").with_vocoder(voiced).vocoder == "psola"
 
 
-def test_voice_layout_kalman_whitening_equals_the_dense_cholesky(vfs):
+def test_voice_layout_closed_form_likelihood_equals_the_dense_cholesky(vfs):
     """The voice layout mixes one-output groups with a group of three (the envelope): each group size gets
-    its own Kalman scan, and together they give the dense Cholesky log likelihood and its gradient."""
+    its own call of the closed-form Gram, and together they give the dense Cholesky log likelihood and its
+    gradient."""
     import jax
     import numpyro
     from numpyro.infer.util import constrain_fn, initialize_model

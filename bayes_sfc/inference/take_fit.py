@@ -21,13 +21,14 @@ from ..jaxconfig import configure
 from ..models.take import (TakeConfig, _group_parts, derived, layout_of, residual_sd_factor, simulate_bucket,
                            style_stats_all, tail_sites, take_model)
 from ..models.take_data import TakeData, buckets
+from ..models.take_gram import MISSING_PAD, chain_links
 from ..models.take_posterior import TakePosterior, model_sites, stored_sites
 from ..models.take_repeats import repeat_contrasts, share_statistics
 from ..seeds import numpy_rng
 from .nuts import fit_nuts, unconstrained_covariance
 from .svi import fit_svi
 
-__all__ = ["take_model_data", "take_shape", "shared_shape", "fit_take", "contour_draws", "contour_rows", "predictive_draws", "take_share_draws"]
+__all__ = ["take_model_data", "take_shape", "shared_shape", "chain_indices", "fit_take", "contour_draws", "contour_rows", "predictive_draws", "take_share_draws"]
 
 #: folded into the fit's key for the take-share draws (:func:`take_share_draws`), apart from the fit's own split
 TAKE_SHARE_STREAM = 0x5E7A
@@ -41,8 +42,9 @@ N_BUCKETS = int(os.environ.get("BAYES_SFC_TAKE_BUCKETS", "1"))
 def take_shape(td: TakeData) -> dict:
     """The sizes :func:`take_model_data` pads to (``pad_to``) for the folds of ``td``'s corpus to share them.
 
-    ``{"takes", "syllables", "sentences", "observed_<group>"}``: ``td``'s takes, longest take, sentences and
-    observed syllables per feature group.  A fold's training takes are a subset of the corpus's, so each of
+    ``{"takes", "syllables", "sentences", "observed_<group>", "missing_<group>"}``: ``td``'s takes, longest
+    take, sentences, observed syllables per feature group and the most values one take's likelihood marginalises
+    (:func:`~bayes_sfc.models.take_gram.chain_links`).  A fold's training takes are a subset of the corpus's, so each of
     its counts is at most the corpus's: padded to them, every fold of a corpus (and the fit of the whole
     corpus) has the same shapes, hence the same compiled programs.  The data are arguments of the compiled
     SVI loop, so JAX's persistent cache serves every fold after the first.  Padding is exact (a padded take
@@ -51,8 +53,9 @@ def take_shape(td: TakeData) -> dict:
     """
     out = {"takes": int(td.length.size), "syllables": int(td.Y.shape[1]), "sentences": len(td.sentences)}
     for name, d0, Dg in td.layout.groups:
-        out[f"observed_{name}"] = int((td.M[..., d0:d0 + Dg].any(-1)
-                                       & (np.arange(td.Y.shape[1])[None] < td.length[:, None])).sum())
+        real = np.arange(td.Y.shape[1])[None] < td.length[:, None]
+        out[f"observed_{name}"] = int((td.M[..., d0:d0 + Dg].any(-1) & real).sum())
+        out[f"missing_{name}"] = int(chain_links(td.M[..., d0:d0 + Dg], real)[2].shape[1])
     return out
 
 
@@ -90,6 +93,7 @@ def take_model_data(td: TakeData, *, n_buckets: int = N_BUCKETS, pad_to: dict | 
     counts = tail_indices(bks, td.layout.groups, at_least=pad_to)
     real.update({k: v for k, v in counts.items() if k.startswith("observed_")})
     counts = {k: v for k, v in counts.items() if k.startswith("n_tail")}
+    chain_indices(bks, td.layout.groups, at_least=pad_to)
     return {"buckets": [jb(b) for b in bks], "n_styles": len(td.styles), "n_actors": len(td.actors),
             "n_sentences": max(len(td.sentences), int(pad_to.get("sentences", 0))), **counts, "unpadded": real}
 
@@ -131,6 +135,25 @@ def tail_indices(bks: list, groups, *, at_least: dict | None = None) -> dict:
         counts[f"n_tail_{name}"] = length
         counts[f"observed_{name}"] = n
     return counts
+
+
+def chain_indices(bks: list, groups, *, at_least: dict | None = None) -> dict:
+    """The residual chain's links of every feature group, per bucket (in place).
+
+    Adds ``prev_<group>``, ``next_<group>`` (U, N) and ``miss_<group>`` (U, M) int32 of
+    :func:`~bayes_sfc.models.take_gram.chain_links` to each bucket, ``M`` widened to
+    ``at_least["missing_<group>"]`` if larger (so that folds share shapes).  Returns
+    ``{"missing_<group>": M}`` (the largest over the buckets).
+    """
+    out = {}
+    for name, d0, Dg in groups:
+        links = [chain_links(np.asarray(b["M"][..., d0:d0 + Dg]), np.asarray(b["row"])) for b in bks]
+        width = max([lk[2].shape[1] for lk in links] + [int((at_least or {}).get(f"missing_{name}", 0))])
+        for b, (prev, nxt, miss) in zip(bks, links):
+            b[f"prev_{name}"], b[f"next_{name}"] = prev, nxt
+            b[f"miss_{name}"] = np.pad(miss, ((0, 0), (0, width - miss.shape[1])), constant_values=MISSING_PAD)
+        out[f"missing_{name}"] = width
+    return out
 
 
 def unpad_contours(contours: np.ndarray, data: dict, config: TakeConfig) -> np.ndarray:

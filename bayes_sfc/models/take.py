@@ -66,7 +66,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["TakeConfig", "TakeCov", "dense_cov", "whiten", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "scale_prior", "ls_tau_scale", "new_actor_sd", "SD_NAMES",
+from .take_gram import MISSING_PAD, take_gram
+
+__all__ = ["TakeConfig", "TakeCov", "dense_cov", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "scale_prior", "ls_tau_scale", "new_actor_sd", "SD_NAMES",
            "hidden", "n_theta", "tail_sites", "tail_scales", "residual_sd_factor"]
 
 #: feature group -> (first output, number of outputs)
@@ -358,8 +360,8 @@ class TakeCov(NamedTuple):
     ``B = S (R(φ) ⊗ Ce) S + σ_off² 1 1ᵀ + σ_rng² xc xcᵀ`` (the range term for melody only), restricted to the
     observed entries ``m``, where ``R(φ)`` is the AR(1) correlation along syllables and ``S = diag(sw)`` the
     per-syllable scale of a Student-t residual (:func:`tail_sites`; the identity otherwise).  :func:`dense_cov`
-    builds the matrix (for one take's prediction); :func:`whiten` applies ``L⁻¹`` (``B = L Lᵀ``) with a
-    Kalman filter along the syllables, never forming ``B``.
+    builds the matrix (for one take's prediction); :func:`~bayes_sfc.models.take_gram.take_gram` gives the
+    likelihood's products under ``B⁻¹`` in closed form, never forming ``B``.
     """
 
     Ce: object        # (U, Dg, Dg) residual covariance across the group's outputs
@@ -371,8 +373,9 @@ class TakeCov(NamedTuple):
     sw: object        # (U, N, Dg) residual sd multiplier per syllable (λ^(-1/2) of a Student-t group, else 1)
 
 
-#: added to every observed variance (model units, where residual sds are about 0.4): keeps float32 filters and
-#: Cholesky factors positive definite
+#: added to every observed variance of :func:`dense_cov` (model units, where residual sds are about 0.4): keeps
+#: float32 Cholesky factors of new takes' covariances positive definite; the likelihood needs none
+#: (:func:`~bayes_sfc.models.take_gram.take_gram` factors only Ce, an AR(1) precision block and 2 × 2 matrices)
 JITTER = 1e-4
 
 
@@ -383,7 +386,7 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
 
     Returns X (U, n·Dg, Dg·q), z (U, n·Dg), m (U, n·Dg), the covariance B (U, n·Dg, n·Dg), the prior
     mean (Dg·q,) and the prior variance (Dg·q,) of θ.  With ``dense=False`` (jax only): the compressed
-    design (U, n·Dg, Dg·(2 + H)), z, m, a :class:`TakeCov`, the prior mean and variance, and the
+    design per output (U, n, Dg, 2 + H) (output d's columns on its own values), z, m, a :class:`TakeCov`, the prior mean and variance, and the
     expansion ``E`` from compressed to full columns (per output; an :class:`Expansion`).  ``xp`` is the array module (default ``jax.numpy``; ``numpy`` gives the same values with no
     compilation, for few draws).
     """
@@ -425,9 +428,7 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
         # h), the others are copies of them (actor offset and sentence effect = 1, actor gain = xc) or 0.
         # Whitening is per take, so it is applied to the distinct columns only and expanded afterwards
         # (``E``: compressed column → full column), 4× fewer columns on EmoDB.
-        qc = 2 + H
-        pc = phi[..., :qc]
-        Xd = (pc[..., None, :] * jnp.eye(Dg)[:, :, None]).reshape(U, N * Dg, Dg * qc) * mf[..., None]
+        Xd = phi[..., :2 + H] * m[..., None]                # (U, N, Dg, 2 + H): output d's own columns
         E = _expansion(bk, H, A, J, actor_on=actor_on, sentence_on=sentence_on)
     # prior of θ per output: mean (c0, γ0, V0, 0…), variance (τ_cs², τ_γs², τ_V², τ_ca², τ_γa², σ_β²)
     mean = jnp.concatenate([params["c0"][d0:d0 + Dg, None], params["g0"][d0:d0 + Dg, None],
@@ -533,56 +534,6 @@ def dense_cov(cov: TakeCov, xp=None):
     return B * (mf[:, :, None] * mf[:, None, :]) + eye * (1.0 - mf[:, None, :]) + JITTER * eye * mf[:, None, :]
 
 
-def whiten(cov: TakeCov, cols):
-    """``L⁻¹ cols`` and ``log det B`` per take, ``B = L Lᵀ`` the take covariance, by a Kalman filter.
-
-    ``cols`` (U, n·Dg, C) are columns in the layout of the group's values (row ``(n, d)``); their
-    unobserved rows must be 0.  The residual is an AR(1) state along the syllables, the take effects
-    (offset, range gain) static states; each observed value is one scalar update, an unobserved one
-    none.  Exactly the Cholesky whitening of :func:`dense_cov` (up to rounding), at O(n) cost and with
-    a small compiled program (one scan over syllables instead of batched n·Dg × n·Dg factorisations).
-    Returns (whitened (U, n·Dg, C), log det (U,)).
-    """
-    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
-    import jax
-    import jax.numpy as jnp
-
-    U, N, Dg = cov.xc.shape
-    C = cols.shape[-1]
-    K = Dg + 2                                      # residual state per output, take offset, range gain
-    P0 = jnp.zeros((U, K, K)).at[:, :Dg, :Dg].set(cov.Ce)
-    P0 = P0.at[:, Dg, Dg].set(cov.off_sd ** 2).at[:, Dg + 1, Dg + 1].set(cov.rng_sd ** 2 + 1e-12)
-    phi = jnp.broadcast_to(cov.phi, (U,))
-    Q = jnp.zeros((U, K, K)).at[:, :Dg, :Dg].set((1.0 - phi ** 2)[:, None, None] * cov.Ce)
-    F = jnp.concatenate([jnp.broadcast_to(phi[:, None], (U, Dg)), jnp.ones((U, 2))], axis=1)   # (U, K)
-    Y = cols.reshape(U, N, Dg, C)
-    xs = (jnp.moveaxis(Y, 1, 0), jnp.moveaxis(cov.xc, 1, 0), jnp.moveaxis(cov.m, 1, 0), jnp.moveaxis(cov.sw, 1, 0))
-
-    def step(carry, x):
-        P, Mx, ld = carry
-        y, xc, m, sw = x                             # (U, Dg, C), (U, Dg), (U, Dg), (U, Dg)
-        ws = []
-        for d in range(Dg):
-            # the residual state enters scaled by the syllable's sd multiplier (Student-t weights; else 1)
-            h = jnp.zeros((U, K)).at[:, d].set(sw[:, d]).at[:, Dg].set(1.0).at[:, Dg + 1].set(xc[:, d])
-            Ph = jnp.einsum("ukl,ul->uk", P, h)
-            f = jnp.einsum("uk,uk->u", h, Ph) + JITTER
-            v = y[:, d] - jnp.einsum("uk,ukc->uc", h, Mx)
-            md = m[:, d]
-            ws.append(jnp.where(md[:, None], v * jax.lax.rsqrt(f)[:, None], 0.0))
-            gain = jnp.where(md[:, None], Ph / f[:, None], 0.0)
-            Mx = Mx + gain[:, :, None] * v[:, None, :]
-            P = P - gain[:, :, None] * Ph[:, None, :]
-            P = 0.5 * (P + jnp.swapaxes(P, 1, 2))
-            ld = ld + jnp.where(md, jnp.log(f), 0.0)
-        Mx = F[:, :, None] * Mx
-        P = F[:, :, None] * P * F[:, None, :] + Q
-        return (P, Mx, ld), jnp.stack(ws, axis=1)    # (U, Dg, C)
-
-    (_, _, ld), W = jax.lax.scan(step, (P0, jnp.zeros((U, K, C)), jnp.zeros(U)), xs)
-    return jnp.moveaxis(W, 0, 1).reshape(U, N * Dg, C), ld
-
-
 def prior_theta(params: dict, config: TakeConfig, A: int, J: int, key) -> list:
     """One draw of every style's output layer θ from its prior given the global level: list of (S, p_g)."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
@@ -627,54 +578,46 @@ def simulate_bucket(params: dict, bk: dict, config: TakeConfig, A: int, J: int, 
     return jnp.concatenate(ys, axis=-1)
 
 
-def _pad_group(cov: TakeCov, cols, C: int, D: int = 3):
-    """A group's covariance and columns padded to ``D`` outputs and ``C`` columns (padding unobserved)."""
-    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
-    import jax.numpy as jnp
+def _gram_groups(params: dict, bk: dict, config: TakeConfig, A: int, J: int):
+    """Gram products of every group's compressed design and target under its take covariance, one bucket.
 
-    U, N, Dg = cov.xc.shape
-    e = D - Dg
-    Ce = jnp.pad(cov.Ce, ((0, 0), (0, e), (0, e))) + jnp.diag(jnp.array([0.0] * Dg + [1.0] * e))
-    cov = TakeCov(Ce=Ce, phi=jnp.broadcast_to(cov.phi, (U,)), off_sd=cov.off_sd,
-                  rng_sd=jnp.broadcast_to(cov.rng_sd, (U,)),
-                  xc=jnp.pad(cov.xc, ((0, 0), (0, 0), (0, e))), m=jnp.pad(cov.m, ((0, 0), (0, 0), (0, e))),
-                  sw=jnp.pad(cov.sw, ((0, 0), (0, 0), (0, e)), constant_values=1.0))
-    cols = jnp.pad(cols.reshape(U, N, Dg, -1), ((0, 0), (0, 0), (0, e), (0, C - cols.shape[-1])))
-    return cov, cols.reshape(U, N * D, C)
-
-
-def _whitened_groups(params: dict, bk: dict, config: TakeConfig, A: int, J: int):
-    """Whitened design and target of every group for one bucket, by one Kalman scan per group size.
-
-    Returns a list over groups of (compressed W (U, n·Dg, Dg·(2 + H)), whitened z (U, n·Dg), log det B
-    (U,), mask, prior mean, prior variance, :class:`Expansion` E).  The groups are independent; the
-    groups of the same number of outputs are stacked (columns padded to the widest) into one scan.  One scan
-    for all the groups (each padded to three outputs) compiles a little faster, but a one-output group then
-    pays for three outputs and three times its columns: on EmoDB's acoustic takes the gradient of the
-    whitening took 14.0 ms that way and 6.7 ms as two scans (melody; rhythm with energy).
+    Returns a list over groups of (G (U, C, C) with C = Dg·(2 + H) + 1: ``[W, z]ᵀ [W, z]`` of the whitened
+    compressed design and target, log det B (U,), mask, prior mean, prior variance, :class:`Expansion` E).
+    The groups of the same number of outputs are stacked (columns padded to the widest) into one call of
+    :func:`~bayes_sfc.models.take_gram.take_gram`, whose cost is its count of operations more than their size.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
     lay = layout_of(config)
     parts = [_group_parts(g, params, bk, config, A, J, dense=False) for g in range(len(lay.groups))]
-    cols = [jnp.concatenate([pt[0], pt[1][..., None]], axis=-1) for pt in parts]
-    U = cols[0].shape[0]
-    white: dict = {}
+    U = parts[0][0].shape[0]
+    grams: dict = {}
     for D in sorted({Dg for _, _, Dg in lay.groups}):
         members = [g for g, (_, _, Dg) in enumerate(lay.groups) if Dg == D]
-        C = max(cols[g].shape[-1] for g in members)
-        padded = [_pad_group(parts[g][3], cols[g], C, D) for g in members]
-        cov = TakeCov(*[jnp.concatenate([pc[0][i] for pc in padded], axis=0) for i in range(len(TakeCov._fields))])
-        W, ld = whiten(cov, jnp.concatenate([pc[1] for pc in padded], axis=0))
+        k = max(parts[g][0].shape[-1] for g in members)
+        M = max(bk[f"miss_{lay.groups[g][0]}"].shape[-1] for g in members)
+        covs = [parts[g][3]._replace(phi=jnp.broadcast_to(parts[g][3].phi, (U,)),
+                                     rng_sd=jnp.broadcast_to(parts[g][3].rng_sd, (U,))) for g in members]
+        cov = TakeCov(*[jnp.concatenate(f, axis=0) for f in zip(*covs)])
+        design = jnp.concatenate([jnp.pad(parts[g][0], ((0, 0), (0, 0), (0, 0), (0, k - parts[g][0].shape[-1])))
+                                  for g in members], axis=0)
+        target = jnp.concatenate([parts[g][1].reshape(U, -1, D, 1) for g in members], axis=0)
+        names = [lay.groups[g][0] for g in members]
+        miss = jnp.concatenate([jnp.pad(bk[f"miss_{nm}"], ((0, 0), (0, M - bk[f"miss_{nm}"].shape[-1])),
+                                        constant_values=MISSING_PAD) for nm in names], axis=0)
+        links = (jnp.concatenate([bk[f"prev_{nm}"] for nm in names], axis=0),
+                 jnp.concatenate([bk[f"next_{nm}"] for nm in names], axis=0), miss)
+        G, ld = take_gram(cov, design, target, links, jnp.concatenate([bk["row"]] * len(members), axis=0))
         for i, g in enumerate(members):
-            white[g] = (W[i * U:(i + 1) * U], ld[i * U:(i + 1) * U])
-    out = []
-    for g, ((name, d0, Dg), (Xc, z, m, _, mean, var, E)) in enumerate(zip(lay.groups, parts)):
-        Wg, ldg = white[g]
-        p = Xc.shape[-1]
-        out.append((Wg[..., :p], Wg[..., p], ldg, m, mean, var, E))
-    return out
+            Gi = G[i * U:(i + 1) * U]
+            if parts[g][0].shape[-1] < k:
+                # drop the padded design columns of a narrower group (its own columns, then the target)
+                keep = np.concatenate([(np.arange(D)[:, None] * k + np.arange(parts[g][0].shape[-1])[None]).ravel(),
+                                       [D * k]])
+                Gi = Gi[:, keep][:, :, keep]
+            grams[g] = (Gi, ld[i * U:(i + 1) * U])
+    return [grams[g] + (m, mean, var, E) for g, (_, _, m, _, mean, var, E) in enumerate(parts)]
 
 
 def _logdet_quad_fwd(Q, u):
@@ -737,19 +680,23 @@ def style_stats_all(params: dict, data: dict, config: TakeConfig, *, need_factor
     vars_ = [None] * G
     for bk in data["buckets"]:
         seg = lambda v, bk=bk: jax.ops.segment_sum(v, bk["style"], num_segments=S)   # noqa: E731
-        for g, (Wc, wz, ld, m, mean, var, E) in enumerate(_whitened_groups(params, bk, config, A, J)):
-            U, _, Dqc = Wc.shape
+        for g, (Gw, ld, m, mean, var, E) in enumerate(_gram_groups(params, bk, config, A, J)):
+            U, Cw, _ = Gw.shape
             Dg = groups[g][2]
-            qc, q = Dqc // Dg, mean.shape[0] // Dg
-            # full W = Wc (I_Dg ⊗ E): r = wz − W mean, WᵀW and Wᵀr expanded from the compressed products
-            r = wz - jnp.einsum("unk,uk->un", Wc, _expanded_mean(mean, E, Dg=Dg, q=q, qc=qc))
-            Gc = jnp.einsum("unp,unq->upq", Wc, Wc).reshape(U, Dg, qc, Dg, qc)
-            Wr = jnp.einsum("unp,un->up", Wc, r).reshape(U, Dg, qc)
-            WtW, u = _expanded_stats(Gc, Wr, E, bk["style"], S=S, Dg=Dg, q=q)
+            p = Cw - 1
+            qc, q = p // Dg, mean.shape[0] // Dg
+            # [W, z] of the compressed design and target: r = z − W μ (μ the prior mean through each take's
+            # columns), so Wᵀr and rᵀr follow from the Gram; WᵀW and Wᵀr are expanded to the full columns
+            mu = _expanded_mean(mean, E, Dg=Dg, q=q, qc=qc)
+            Gc, Wz, zz = Gw[:, :p, :p], Gw[:, :p, p], Gw[:, p, p]
+            GcMu = jnp.einsum("upq,uq->up", Gc, mu)
+            Wr = (Wz - GcMu).reshape(U, Dg, qc)
+            rr = zz - 2.0 * jnp.sum(mu * Wz, -1) + jnp.sum(mu * GcMu, -1)
+            WtW, u = _expanded_stats(Gc.reshape(U, Dg, qc, Dg, qc), Wr, E, bk["style"], S=S, Dg=Dg, q=q)
             a = acc[g]
             a["WtW"] = a["WtW"] + WtW
             a["u"] = a["u"] + u
-            a["rr"] = a["rr"] + seg(jnp.sum(r ** 2, -1))
+            a["rr"] = a["rr"] + seg(rr)
             a["ld"] = a["ld"] + seg(ld)
             a["n"] = a["n"] + seg(m.sum(-1))
             means[g], vars_[g] = mean, var
@@ -782,7 +729,8 @@ def dense_marginal_ll(params: dict, data: dict, config: TakeConfig):
         acc = [0.0] * 5
         for bk in data["buckets"]:
             Xd, z, m, B, mean, var = _group_parts(g, params, bk, config, A, J)
-            L = jnp.linalg.cholesky(B)
+            # the likelihood's covariance has no jitter (dense_cov's keeps float32 factors of new takes positive)
+            L = jnp.linalg.cholesky(B - JITTER * jnp.eye(B.shape[-1]) * m[:, None, :])
             W = solve_triangular(L, Xd, lower=True)
             r = solve_triangular(L, (z - Xd @ mean)[..., None], lower=True)[..., 0]
             seg = lambda v, bk=bk: jax.ops.segment_sum(v, bk["style"], num_segments=S)   # noqa: E731
