@@ -7,7 +7,8 @@ smallest bulk ESS over the predicted contour values, and SVI's intervals against
 r-hat ≤ 1.01 and bulk ESS ≥ 400 on predicted contours, no divergence, in ≤ 10 min on 2 cores: this
 script finds the budget that does it.
 
-Usage: ``python benchmarks/bench_nuts.py [--features DIR] [--warmup 200] [--samples 400] [--seed 0]``
+Usage: ``python benchmarks/bench_nuts.py [--features DIR] [--warmup 200] [--samples 400] [--seed 0]
+[--config nuts|default]``
 (EmoDB's takes when present, else the embedded corpus; ~10 min on 2 cores at the defaults).
 """
 
@@ -29,6 +30,9 @@ def main(argv=None) -> None:
     ap.add_argument("--samples", type=int, default=400, help="NUTS draws kept per chain")
     ap.add_argument("--depth", type=int, default=8, help="maximum tree depth")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--config", choices=("nuts", "default"), default="nuts",
+                    help="the model: the report's NUTS_CONFIG (Gaussian residuals) or fit's default TakeConfig() "
+                         "(Student-t rhythm residuals: one more weight per syllable for NUTS to sample)")
     a = ap.parse_args(argv)
 
     from bayes_sfc.jaxconfig import configure
@@ -38,12 +42,14 @@ def main(argv=None) -> None:
 
     from bayes_sfc.features.featureset import load_features
     from bayes_sfc.inference.take_fit import TAKE_STEPS
-    from bayes_sfc.reports.generators_take import nuts_markdown, nuts_vs_svi
+    from bayes_sfc.models.take import TakeConfig
+    from bayes_sfc.reports.generators_take import NUTS_CONFIG, nuts_markdown, nuts_vs_svi
 
     features = features_dir(a.features)
     n = nuts_vs_svi(load_features(features), key=jax.random.PRNGKey(a.seed), steps=TAKE_STEPS, num_draws=200,
-                    num_warmup=a.warmup, num_samples=a.samples, max_tree_depth=a.depth)
-    print(f"features: {features}")
+                    num_warmup=a.warmup, num_samples=a.samples, max_tree_depth=a.depth,
+                    config=NUTS_CONFIG if a.config == "nuts" else TakeConfig())
+    print(f"features: {features}; model: {a.config}")
     print("\n".join(nuts_markdown(n)))
 
 

@@ -103,3 +103,36 @@ def test_the_loop_cache_key_holds_a_partial_models_arguments():
     assert _model_key(partial(_model, likelihood=False)) == _model_key(partial(_model, likelihood=False))
     assert _model_key(partial(_model, likelihood=False)) != _model_key(partial(_model, likelihood=True))
     assert _model_key(_model) == _model
+
+
+def test_a_prior_model_fit_served_from_the_cache_sets_nothing_up_again_and_gives_the_same_bytes():
+    """With a likelihood-free prior model the guide and its compiled initialisation are kept too: a later fit
+    of the same shapes traces neither model again, starts from its own key, and gives a fresh fit's bytes."""
+    from functools import partial
+
+    import jax
+
+    from bayes_sfc.inference import svi
+
+    traced = []
+
+    def prior(y):
+        traced.append(1)
+        return _model(y, likelihood=False)
+
+    opts = dict(steps=200, num_draws=20, guide="lowrank", lr=0.05, lr_end=0.005, prior_model=prior)
+    other = {"y": _y()[::-1] * 2.0 - 1.0}
+    svi.clear_compiled_loops()
+    fresh = svi.fit_svi(_model, other, key=jax.random.PRNGKey(7), **opts)
+    svi.clear_compiled_loops()
+    svi.fit_svi(_model, {"y": _y()}, key=jax.random.PRNGKey(6), **opts)
+    n = len(traced)
+    served = svi.fit_svi(_model, other, key=jax.random.PRNGKey(7), **opts)
+    assert len(traced) == n and len(svi._COMPILED_LOOPS) == 1              # nothing traced again
+    for k in fresh.draws:
+        np.testing.assert_array_equal(fresh.draws[k], served.draws[k])
+    np.testing.assert_array_equal(fresh.losses, served.losses)
+    assert abs(float(np.mean(served.draws["mu"] + served.draws["w"])) - float(np.mean(other["y"]))) < 0.3
+    # other start values: another key, set up afresh
+    svi.fit_svi(_model, other, key=jax.random.PRNGKey(7), **opts, init_values={"w": np.float32(0.7)})
+    assert len(svi._COMPILED_LOOPS) == 2 and len(traced) > n

@@ -48,7 +48,11 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         set-up and the initial state are then traced on it: the same state (the guide's initial
         values come from the priors either way), but the compiled initialisation no longer holds the
         likelihood and its gradient (numpyro checks both at the initial point; the update that
-        follows evaluates them anyway).  On the take model this cut the first compile by half.
+        follows evaluates them anyway).  On the take model this cut the first compile by half.  Such
+        a model reads only the data's shapes, so a later fit of the same key (:func:`_loop_key`: the
+        same models, options, start values and data shapes) reuses the guide and its compiled
+        initialisation as well as the step loop: nothing is traced again (EmoDB's folds: ~0.9 s each).
+        The initial state still comes from that fit's own key.
     init_values : dict, optional
         Constrained starting values of some sites; the others start at their prior median (of 15 draws).
         Giving the medians of the sites whose priors are drawn by rejection samplers (Beta, Gamma, LKJ)
@@ -60,10 +64,6 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     k_init, k_draw = jax.random.split(key)
     chunk = min(200, max(1, steps))
     t0 = time.perf_counter()
-    svi, g, state = _svi_state(model, model_kwargs, key=k_init, guide=guide, init_scale=init_scale,
-                               step_size=_schedule(lr, lr_end, steps), prior_model=prior_model,
-                               init_values=init_values)
-
     # the data's arrays are arguments of the compiled loop, not constants baked into it, so JAX's persistent
     # cache serves any data set of the same shapes (the folds of a report, padded to one shape by
     # take_fit.shared_shape; a refit).  The compile itself takes as long either way (EmoDB fold: ~30 s)
@@ -74,12 +74,22 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         return jax.lax.scan(lambda s, _: _guarded_update(svi, s, kw), st, None, length=chunk)
 
     ckey = _loop_key(model, guide=guide, init_scale=init_scale, schedule=(lr, lr_end, steps), chunk=chunk,
-                     prior_model=prior_model, state=state, model_kwargs=model_kwargs)
-    compiled = None if ckey is None else _COMPILED_LOOPS.get(ckey)
-    if compiled is None:
-        compiled = jax.jit(loop).lower(state, arrays).compile()
-        if ckey is not None:
-            _remember(ckey, compiled)
+                     prior_model=prior_model, init_values=init_values, model_kwargs=model_kwargs)
+    hit = None if ckey is None else _COMPILED_LOOPS.get(ckey)
+    if hit is not None and hit.init is not None:
+        # a likelihood-free prior model reads only the data's shapes: its guide, set up once, and its
+        # compiled initialisation serve these data too (the initial state depends on the key alone)
+        svi, g, compiled = hit.svi, hit.guide, hit.loop
+        state = hit.init(k_init)
+    else:
+        svi, g, init = _svi_state(model, model_kwargs, guide=guide, init_scale=init_scale,
+                                  step_size=_schedule(lr, lr_end, steps), prior_model=prior_model,
+                                  init_values=init_values)
+        state = init(k_init)
+        compiled = hit.loop if hit is not None else jax.jit(loop).lower(state, arrays).compile()
+        if ckey is not None and hit is None:
+            _remember(ckey, _Compiled(svi=svi, guide=g, init=init if prior_model is not None else None,
+                                      loop=compiled))
     run_chunk = lambda st: compiled(st, arrays)     # noqa: E731
     compile_s = time.perf_counter() - t0
 
@@ -97,9 +107,9 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
                                "skipped_steps": skipped})
 
 
-def _svi_state(model, model_kwargs: dict, *, key, guide: str, init_scale: float, step_size, prior_model,
+def _svi_state(model, model_kwargs: dict, *, guide: str, init_scale: float, step_size, prior_model,
                init_values: dict | None):
-    """numpyro's ``SVI`` object, its guide and the compiled initial state (:func:`fit_svi`'s options)."""
+    """numpyro's ``SVI`` object, its guide and the jitted initialisation ``key -> state`` (:func:`fit_svi`'s options)."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     # lazy: SortedTraceELBO subclasses numpyro's Trace_ELBO, so inference/elbo.py builds it on first access
     import jax
@@ -116,17 +126,31 @@ def _svi_state(model, model_kwargs: dict, *, key, guide: str, init_scale: float,
             init_loc_fn=partial(_init_given, values=init_values or {}))
     svi = SVI(model, g, Adam(step_size), SortedTraceELBO())
     if prior_model is None:
-        return svi, g, jax.jit(lambda k: svi.init(k, **model_kwargs))(key)
+        return svi, g, jax.jit(lambda k: svi.init(k, **model_kwargs))
     # the same state from the likelihood-free model: its guide parameters, the optimiser's state and the
     # constraint map of the parameters (numpyro sets it in init) do not depend on the likelihood
     svi0 = SVI(prior_model, g, Adam(step_size), SortedTraceELBO())
-    state = jax.jit(lambda k: svi0.init(k, **model_kwargs))(key)
-    svi.constrain_fn = svi0.constrain_fn
-    return svi, g, state
+    init = jax.jit(lambda k: svi0.init(k, **model_kwargs))
+
+    def first(k):
+        state = init(k)          # the guide is set up while this traces; numpyro then sets svi0.constrain_fn
+        svi.constrain_fn = svi0.constrain_fn
+        return state
+
+    return svi, g, first
 
 
-#: compiled SVI step loops of this process (at most :data:`MAX_COMPILED_LOOPS`, the latest kept), by
-#: :func:`_loop_key`.  Only what the compiled program depends on enters the key, so a hit runs exactly
+class _Compiled(NamedTuple):
+    """What :func:`fit_svi` keeps of a fit for the next one of the same key (:func:`_loop_key`)."""
+
+    svi: object          # numpyro SVI (its constrain_fn set)
+    guide: object        # the autoguide, set up
+    init: object         # jitted key -> initial state (a likelihood-free prior model only; else None)
+    loop: object         # the compiled chunk of steps
+
+
+#: compiled SVI step loops of this process (at most :data:`MAX_COMPILED_LOOPS`, the latest kept), with the
+#: guide and initialisation of a likelihood-free prior model (:class:`_Compiled`), by :func:`_loop_key`.  Only what the compiled program depends on enters the key, so a hit runs exactly
 #: the program a fresh compile would give (``tests/test_svi_options.py`` checks the bytes); the folds of a
 #: report, padded to one shape, then trace and lower the loop once (EmoDB's take model: ~3 s a fold).
 _COMPILED_LOOPS: dict = {}
@@ -151,10 +175,11 @@ def _model_key(fn):
     return fn
 
 
-def _loop_key(model, *, guide, init_scale, schedule, chunk, prior_model, state, model_kwargs):
-    """What :func:`fit_svi`'s compiled loop depends on: the model and guide, the optimiser's schedule, the
-    static leaves of the data (ints, strings) and the structure, shapes and dtypes of the data's arrays and
-    of the SVI state.  None where the model's arguments cannot be hashed (then nothing is cached)."""
+def _loop_key(model, *, guide, init_scale, schedule, chunk, prior_model, init_values, model_kwargs):
+    """What :func:`fit_svi`'s compiled loop and set-up depend on: the model and guide, the optimiser's
+    schedule, the start values (by value), the static leaves of the data (ints, strings) and the structure,
+    shapes and dtypes of the data's arrays (they fix the SVI state's).  None where the model's arguments
+    cannot be hashed (then nothing is cached)."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
@@ -163,8 +188,10 @@ def _loop_key(model, *, guide, init_scale, schedule, chunk, prior_model, state, 
         return treedef, tuple((tuple(v.shape), str(v.dtype)) if hasattr(v, "shape") and hasattr(v, "dtype") else v
                               for v in leaves)
 
+    starts = tuple((k, str(np.asarray(v).dtype), np.asarray(v).shape, np.asarray(v).tobytes())
+                   for k, v in sorted((init_values or {}).items()))
     key = (_model_key(model), None if prior_model is None else _model_key(prior_model), guide, init_scale,
-           schedule, chunk, layout(model_kwargs), layout(state))
+           schedule, chunk, starts, layout(model_kwargs))
     try:
         hash(key)
     except TypeError:
