@@ -29,6 +29,8 @@ factors of :func:`~bayes_sfc.models.take.dense_cov`.
 
 from __future__ import annotations
 
+import numpy as np
+
 __all__ = ["take_gram", "chain_links", "MISSING_PAD"]
 
 #: the entry of ``miss`` that stands for no entry (each take's list is padded to the bucket's width)
@@ -52,8 +54,6 @@ def chain_links(M, row):
     >>> prev.tolist(), nxt.tolist(), miss.tolist()
     ([[-1, -1, 0, 2]], [[2, -1, 3, -1]], [[7]])
     """
-    import numpy as np
-
     M = np.asarray(M, bool)
     kept = np.asarray(row, bool) & M.any(-1)
     U, N, Dg = M.shape
@@ -121,6 +121,7 @@ def _small_cholesky(S):
 
     D = S.shape[-1]
     if D > 3:
+        # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         from jax.scipy.linalg import solve_triangular
         L = jnp.linalg.cholesky(S)
         return L, solve_triangular(L, jnp.broadcast_to(jnp.eye(D, dtype=S.dtype), S.shape), lower=True)
@@ -174,6 +175,37 @@ def _adjoint_innovations(E, f, sd, nxt):
     return E / sd[(...,) + e] - _rows(E * (f / sd)[(...,) + e], nxt)
 
 
+def _unvoiced_correction(G, ld, inn_d, xi_e, Cei, f, sd, nxt, miss):
+    """The Gram and log det of :func:`take_gram` with the unvoiced values of kept syllables marginalised.
+
+    ``Yᵀ (Q_oo − Q_om Q_mm⁻¹ Q_mo) Y`` with ``Q_mo Y`` read off ``Q Ȳ = Tᵀ (I ⊗ Ce⁻¹) T Ȳ`` at the listed
+    entries, and ``det A_oo = det A · det Q_mm``.  ``inn_d`` (U, N, Dg, k) and ``xi_e`` (U, N, Dg, c) are
+    the design's innovations and the extra columns' innovations times ``Ce⁻¹``.
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax.numpy as jnp
+    from jax.scipy.linalg import solve_triangular
+
+    U, N, Dg, k = inn_d.shape
+    c2 = xi_e.shape[-1]
+    M = miss.shape[-1]
+    ok = miss != MISSING_PAD
+    at = jnp.where(ok, miss, 0)
+    ti, di = at // Dg, at % Dg
+    TT_d = _adjoint_innovations(inn_d, f, sd, nxt)                  # (U, N, Dg, k): per design column
+    QY_e = _adjoint_innovations(xi_e, f, sd, nxt).reshape(U, N * Dg, c2)
+    Ci = jnp.take_along_axis(Cei, di[:, :, None], axis=1)           # (U, M, Dg): Ce⁻¹[d_i, a]
+    V_d = (Ci[..., None] * jnp.take_along_axis(TT_d, ti[:, :, None, None], axis=1)).reshape(U, M, Dg * k)
+    V = jnp.concatenate([V_d, jnp.take_along_axis(QY_e, at[..., None], axis=1)], -1) * ok[..., None]
+    Qmm = (_chain_precision(f, sd, nxt, ti[:, :, None], ti[:, None, :])
+           * jnp.take_along_axis(Ci, di[:, None, :], axis=2))
+    Qmm = jnp.where(ok[:, :, None] & ok[:, None, :], Qmm, 0.0) + jnp.eye(M, dtype=G.dtype) * (~ok)[:, None, :]
+    Lm = jnp.linalg.cholesky(Qmm)
+    Km = solve_triangular(Lm, V, lower=True)
+    return (G - jnp.einsum("umc,ume->uce", Km, Km),
+            ld + 2.0 * jnp.sum(jnp.log(jnp.diagonal(Lm, axis1=-2, axis2=-1)), -1))
+
+
 def take_gram(cov, design, extra, links, row):
     """The Gram ``[X, e]ᵀ B⁻¹ [X, e]`` (U, Dg·k + c, Dg·k + c) and ``log det B`` (U,) of every take of one bucket.
 
@@ -187,7 +219,6 @@ def take_gram(cov, design, extra, links, row):
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
-    from jax.scipy.linalg import solve_triangular
 
     prev, nxt, miss = links
     U, N, Dg = cov.xc.shape
@@ -214,25 +245,8 @@ def take_gram(cov, design, extra, links, row):
     ld = (kept.sum(-1) * 2.0 * jnp.sum(jnp.log(jnp.diagonal(Lc, axis1=-2, axis2=-1)), -1)
           + Dg * jnp.sum(jnp.where(kept, 2.0 * jnp.log(sd), 0.0), -1)
           + 2.0 * jnp.sum(jnp.where(m, jnp.log(cov.sw), 0.0), (1, 2)))
-    M = miss.shape[-1]
-    if M:
-        # unobserved values of kept syllables: Yᵀ (Q_oo − Q_om Q_mm⁻¹ Q_mo) Y, Q_mo Y read off
-        # Q Ȳ = Tᵀ (I ⊗ Ce⁻¹) T Ȳ; det A_oo = det A · det Q_mm
-        ok = miss != MISSING_PAD
-        at = jnp.where(ok, miss, 0)
-        ti, di = at // Dg, at % Dg
-        TT_d = _adjoint_innovations(inn_d, f, sd, nxt)              # (U, N, Dg, k): per design column
-        QY_e = _adjoint_innovations(xi_e, f, sd, nxt).reshape(U, N * Dg, c + 2)
-        Ci = jnp.take_along_axis(Cei, di[:, :, None], axis=1)       # (U, M, Dg): Ce⁻¹[d_i, a]
-        V_d = (Ci[..., None] * jnp.take_along_axis(TT_d, ti[:, :, None, None], axis=1)).reshape(U, M, K)
-        V = jnp.concatenate([V_d, jnp.take_along_axis(QY_e, at[..., None], axis=1)], -1) * ok[..., None]
-        Qmm = (_chain_precision(f, sd, nxt, ti[:, :, None], ti[:, None, :])
-               * jnp.take_along_axis(Ci, di[:, None, :], axis=2))
-        Qmm = jnp.where(ok[:, :, None] & ok[:, None, :], Qmm, 0.0) + jnp.eye(M, dtype=design.dtype) * (~ok)[:, None, :]
-        Lm = jnp.linalg.cholesky(Qmm)
-        Km = solve_triangular(Lm, V, lower=True)
-        G = G - jnp.einsum("umc,ume->uce", Km, Km)
-        ld = ld + 2.0 * jnp.sum(jnp.log(jnp.diagonal(Lm, axis1=-2, axis2=-1)), -1)
+    if miss.shape[-1]:
+        G, ld = _unvoiced_correction(G, ld, inn_d, xi_e, Cei, f, sd, nxt, miss)
     # take effects (Woodbury): B⁻¹ = A⁻¹ − A⁻¹ Z σ (I + σ Zᵀ A⁻¹ Z σ)⁻¹ σ Zᵀ A⁻¹
     C = K + c
     sig = jnp.stack([cov.off_sd, jnp.broadcast_to(cov.rng_sd, (U,))], -1)                          # (U, 2)
