@@ -410,6 +410,10 @@ def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student):
     from bayes_sfc.models.take_posterior import model_sites
 
     td = build_take_data(take_featureset(n_sentences=3))
+    M = td.M.copy()
+    M[::3, 1, 0] = False                # partly voiced syllables (the fixture's f0 is voiced or not per syllable)
+    M[1::3, 2, 2] = False
+    td = td._replace(M=M)
     data = take_model_data(td, n_buckets=2)
     config = TakeConfig(hidden=3, student=student)
     draw = _random_draw(td, data, config, jax.random.PRNGKey(4))
