@@ -133,7 +133,7 @@ def _bar(it, progress, desc, total):
 def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws: int = 300, workdir=None,
                 max_inputs: int | None = None, compare_no_process: bool = False, oracle: bool = True,
                 progress: bool = False, egemaps: bool = False, vocoders=("psola",)) -> HeldoutRun:
-    # over 60 lines: a 41-line docstring (every option); the body (~50 lines) is named steps and the run's info record
+    # over 60 lines: a 40-line docstring (every option); the body (~25 lines) is named steps
     """Evaluate ``model`` on the held-out sentences of ``fs`` (features of ``corpus``).
 
     Parameters
@@ -177,53 +177,90 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     # one root, one split: predictions -> predict_heldout's key; listener -> its scikit-learn seed;
     # conversions -> the seed of every convert call (variant i of a line keyed by (that seed, i))
     keys = subkeys(seed, ("predictions", "listener", "conversions"))
-    post = model.generators
-    neutral = fs.neutral_style
-    train, test, held = heldout_split(model, fs)
-    if egemaps and not train:       # before any work
-        raise EvaluationError(None, "the eGeMAPS listener needs the training takes' audio: evaluate on a "
-                                    "corpus that holds the training sentences")
-    known = set(post.styles)
-    unknown = sorted({fs.utterances[k]["style"] for k in test} - known)
-    test_expr = [k for k in test if fs.utterances[k]["style"] != neutral and fs.utterances[k]["style"] in known]
+    train, held, test_expr, inputs, unknown = _heldout_takes(model, fs, egemaps=egemaps, max_inputs=max_inputs)
     baselines = {"baseline": model.baseline} if model.baseline is not None else {}
-    preds = predict_heldout(fs, post, baselines, test_expr, key=keys["predictions"], num_draws=num_draws,
+    preds = predict_heldout(fs, model.generators, baselines, test_expr, key=keys["predictions"], num_draws=num_draws,
                             take=getattr(model, "take", None))
 
-    # the listener: real expressive takes of the training sentences (of this corpus, or of the model's
-    # training corpus when this one holds new sentences only)
-    fs_train, train_src = (fs, train) if train else training_features(model)
-    lis, styles = _train_heldout_listener(fs_train, train_src, neutral, numpy_seed(keys["listener"]))
+    fs_train, train_src, lis, styles = _heldout_listener(model, fs, train, key=keys["listener"])
     listener = {"real": _listen_real(lis, fs, test_expr, styles)}
 
     # conversions of the held-out neutral takes, into every style the listener knows
-    inputs = [k for k in test if fs.utterances[k]["style"] == neutral]
-    if max_inputs is not None:
-        inputs = inputs[:max_inputs]
     sets = _conversion_sets(compare_no_process, oracle, vocoders=vocoders,
                             voice="world" in vocoders and has_voice_quality(fs))
-    fs_conv, conv_meta, counts, X_conv = _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets,
-                                                          has_baseline=bool(baselines), samples=samples,
-                                                          seed=numpy_seed(keys["conversions"]),
-                                                          workdir=workdir, progress=progress, egemaps=egemaps)
+    fs_conv, conv_meta, counts, X_conv = _convert_heldout(
+        model, fs, corpus, inputs, test_expr, styles, sets, has_baseline=bool(baselines), samples=samples,
+        seed=numpy_seed(keys["conversions"]), workdir=workdir, progress=progress, egemaps=egemaps)
     if fs_conv is not None:
         listener.update(_listen_conversions(lis, fs, fs_conv, conv_meta, sets))
     lis_eg = (_egemaps_listeners(fs, corpus, train, test_expr, styles, conv_meta, X_conv, sets,
                                  seed=numpy_seed(keys["listener"])) if egemaps else {})
     variants = _variant_sets(fs, fs_conv, conv_meta, sets)
-    spreads = real_spread(fs_train, train_src)     # the real spread of the training sentences only
-    info = {"held_out_sentences": held,
+    info = _run_info(model, preds, fs_train, train_src, held=held, new_sentences=not train, test_expr=test_expr,
+                     inputs=inputs, conv_meta=conv_meta, styles=styles, unknown=unknown, samples=samples,
+                     num_draws=num_draws, counts=counts)
+    return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info, listener_egemaps=lis_eg,
+                      voice=_voice_rows(conv_meta))
+
+
+def _heldout_takes(model, fs, *, egemaps: bool, max_inputs: int | None):
+    """The takes of :func:`run_heldout` (:func:`heldout_split`), as indices into ``fs.utterances``.
+
+    Returns ``(train, held, test_expr, inputs, unknown)``: the training takes, the held-out
+    sentences, the held-out expressive takes of a style the model knows, the held-out neutral
+    takes to convert (the first ``max_inputs``, if given) and the held-out styles the model
+    does not know.
+
+    Raises
+    ------
+    EvaluationError
+        As :func:`heldout_split`; with ``egemaps``, when ``fs`` holds no training take.
+    """
+    neutral = fs.neutral_style
+    train, test, held = heldout_split(model, fs)
+    if egemaps and not train:       # before any work
+        raise EvaluationError(None, "the eGeMAPS listener needs the training takes' audio: evaluate on a "
+                                    "corpus that holds the training sentences")
+    known = set(model.generators.styles)
+    unknown = sorted({fs.utterances[k]["style"] for k in test} - known)
+    test_expr = [k for k in test if fs.utterances[k]["style"] != neutral and fs.utterances[k]["style"] in known]
+    inputs = [k for k in test if fs.utterances[k]["style"] == neutral]
+    if max_inputs is not None:
+        inputs = inputs[:max_inputs]
+    return train, held, test_expr, inputs, unknown
+
+
+def _heldout_listener(model, fs, train: list[int], *, key):
+    """``(fs_train, train_src, listener, styles)``: the automatic listener (:func:`_train_heldout_listener`,
+    seeded by ``key``) and the takes it was trained on.
+
+    Those are the real expressive takes of the training sentences: of this corpus, or of the model's
+    training corpus (:func:`training_features`) when this one holds new sentences only.
+    """
+    fs_train, train_src = (fs, train) if train else training_features(model)
+    lis, styles = _train_heldout_listener(fs_train, train_src, fs.neutral_style, numpy_seed(key))
+    return fs_train, train_src, lis, styles
+
+
+def _run_info(model, preds, fs_train, train_src, *, held, new_sentences: bool, test_expr, inputs, conv_meta, styles,
+              unknown, samples: int, num_draws: int, counts: dict) -> dict:
+    """:class:`HeldoutRun`'s ``info``: what was held out, converted and skipped, and the real spread between
+    repeated takes of the training sentences only (:func:`~.variants_eval.real_spread`)."""
+    spreads = real_spread(fs_train, train_src)
+    return {"held_out_sentences": held,
             "n_training_sentences": len({fs_train.utterances[k]["sentence"] for k in train_src}),
-            "corpus_of_new_sentences": not train,
+            "corpus_of_new_sentences": new_sentences,
             "n_heldout_expressive_takes": len(test_expr), "n_converted_inputs": len(inputs),
             "n_conversions": len(conv_meta), "listener_styles": styles, "styles_unknown_to_model": unknown,
             "samples": samples, "num_draws": num_draws, "real_spread": spreads,
             "generator": "take model" if getattr(model, "take", None) is not None else "ramps-only generators",
             "heldout_takes_without_neutral_input": list(preds.skipped),
             "heldout_takes_without_baseline": [list(x) for x in preds.no_baseline], **counts}
-    voice = [{"set": m["method"], "style": m["style"], **m["voice"]} for m in conv_meta if "voice" in m]
-    return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info, listener_egemaps=lis_eg,
-                      voice=voice)
+
+
+def _voice_rows(conv_meta: list[dict]) -> list[dict]:
+    """:class:`HeldoutRun`'s ``voice``: one row per converted variant with a voice contour."""
+    return [{"set": m["method"], "style": m["style"], **m["voice"]} for m in conv_meta if "voice" in m]
 
 
 def _egemaps_listeners(fs, corpus, train, test_expr, styles, conv_meta, X_conv, sets, *, seed: int) -> dict:

@@ -458,7 +458,6 @@ def fit_blink_posterior(takes, *, family: str = "truncnorm", first: str = "renew
                         min_interval: float = MIN_INTERVAL, pooling: str = "none", nwalkers: int = 32,
                         nsteps: int = 3000, burn: int = 500, n_draws: int = 2000, seed: int = 0,
                         prior=None) -> BlinkFit:
-    # over 60 lines: a 38-line docstring (the pooling modes); the body (~40 lines) is checks and named steps
     """emcee posterior of the IBI distribution of every (actor, style) group in ``takes``.
 
     Parameters
@@ -497,6 +496,26 @@ def fit_blink_posterior(takes, *, family: str = "truncnorm", first: str = "renew
         Groups sorted by (actor, style).  ``settings["priors"]`` holds the prior
         each group was fitted with.
     """
+    fam, prior = _checked_options(family, first, pooling, min_interval, prior, burn=burn, nsteps=nsteps)
+    groups, keys = _takes_by_group(takes)
+    run = dict(nwalkers=int(nwalkers), nsteps=int(nsteps), burn=int(burn), n_draws=int(n_draws))
+    t0 = time.perf_counter()
+    fit = dict(family=family, first=first, fam=fam, seed=seed, run=run)
+    group_prior, new_speaker = _pooled_priors(groups, keys, pooling, prior=prior, **fit)
+    rows = [_fit_group(groups[k], k, group_prior[k], **fit) for k in keys]
+    keys = keys + _add_new_speaker_groups(rows, group_prior, new_speaker, fam=fam, prior=prior)
+    notes = [n for r in rows for n in r["notes"]]
+    for n in notes:
+        warnings.warn(n, RuntimeWarning, stacklevel=2)
+    post = _stacked_posterior(rows, keys, family=family, first=first, fam=fam)
+    settings = {"family": family, "first": first, "min_interval": float(fam.a), "pooling": pooling,
+                **run, "n_draws": post.n_draws, "seed": int(seed),
+                "priors": {f"{a}/{s}": [list(p) for p in group_prior[(a, s)]] for a, s in keys}}
+    return _blink_fit(post, rows, notes, wall_s=time.perf_counter() - t0, settings=settings)
+
+
+def _checked_options(family: str, first: str, pooling: str, min_interval: float, prior, *, burn: int, nsteps: int):
+    """(interval family, prior) of :func:`fit_blink_posterior`'s options; ValueError on a bad option."""
     if first not in FIRST_MODES:
         raise ValueError(f"first must be one of {FIRST_MODES}, got {first!r}")
     if pooling not in ("none", "actor", "style"):
@@ -505,40 +524,47 @@ def fit_blink_posterior(takes, *, family: str = "truncnorm", first: str = "renew
     prior = PRIORS[family] if prior is None else tuple(tuple(map(float, p)) for p in prior)
     if burn >= nsteps:
         raise ValueError(f"burn ({burn}) must be smaller than nsteps ({nsteps})")
+    return fam, prior
+
+
+def _takes_by_group(takes) -> tuple[dict[tuple[str, str], list[BlinkTake]], list[tuple[str, str]]]:
+    """(the takes of every (actor, style) group, the groups sorted); ValueError when there is no take."""
     takes = [tk if isinstance(tk, BlinkTake) else BlinkTake(*tk) for tk in takes]
     if not takes:
         raise ValueError("no takes")
     groups: dict[tuple[str, str], list[BlinkTake]] = {}
     for tk in takes:
         groups.setdefault((str(tk.actor), str(tk.style)), []).append(tk)
-    keys = sorted(groups)
-    run = dict(nwalkers=int(nwalkers), nsteps=int(nsteps), burn=int(burn), n_draws=int(n_draws))
-    t0 = time.perf_counter()
-    fit = dict(family=family, first=first, fam=fam, seed=seed, run=run)
-    group_prior, new_speaker = _pooled_priors(groups, keys, pooling, prior=prior, **fit)
-    rows = [_fit_group(groups[k], k, group_prior[k], **fit) for k in keys]
+    return groups, sorted(groups)
+
+
+def _add_new_speaker_groups(rows: list, group_prior: dict, new_speaker: dict, *, fam, prior) -> list:
+    """Append one row per style of ``new_speaker`` (:func:`_pooled_priors`) to ``rows`` and its prior to
+    ``group_prior``; returns the new groups' keys ``(NEW_SPEAKER, style)``."""
     for style, (th, nt, nb) in sorted(new_speaker.items()):
         loc, scale = fam.natural(th[:, 0], th[:, 1])
         rows.append({"loc": loc, "scale": scale, "acc": float("nan"), "tau": np.full(2, np.nan),
                      "neff": float("nan"), "n_takes": nt, "n_blinks": nb, "notes": []})
         group_prior[(NEW_SPEAKER, style)] = prior
-    keys = keys + [(NEW_SPEAKER, st) for st in sorted(new_speaker)]
-    notes = [n for r in rows for n in r["notes"]]
-    for n in notes:
-        warnings.warn(n, RuntimeWarning, stacklevel=2)
+    return [(NEW_SPEAKER, st) for st in sorted(new_speaker)]
+
+
+def _stacked_posterior(rows: list, keys: list, *, family: str, first: str, fam) -> BlinkPosterior:
+    """The groups' draws (each cut to the fewest any group has) as one posterior, groups in ``keys``' order."""
     S = min(len(r["loc"]) for r in rows)
-    post = BlinkPosterior(loc=np.stack([r["loc"][:S] for r in rows], axis=1),
+    return BlinkPosterior(loc=np.stack([r["loc"][:S] for r in rows], axis=1),
                           scale=np.stack([r["scale"][:S] for r in rows], axis=1),
                           group_actor=np.array([a for a, _ in keys], dtype=str),
                           group_style=np.array([s for _, s in keys], dtype=str), family=family, first=first,
                           min_interval=float(fam.a))
+
+
+def _blink_fit(post: BlinkPosterior, rows: list, notes: list, *, wall_s: float, settings: dict) -> BlinkFit:
+    """The :class:`BlinkFit` of ``post``, with each group's diagnostics and counts from its row."""
     col = {name: np.asarray([r[name] for r in rows]) for name in ("acc", "tau", "neff", "n_takes", "n_blinks")}
     return BlinkFit(posterior=post, acceptance=col["acc"], autocorr=col["tau"], n_effective=col["neff"],
-                    n_takes=col["n_takes"], n_blinks=col["n_blinks"], warnings=tuple(notes),
-                    wall_s=time.perf_counter() - t0,
-                    settings={"family": family, "first": first, "min_interval": float(fam.a), "pooling": pooling,
-                              **run, "n_draws": int(S), "seed": int(seed),
-                              "priors": {f"{a}/{s}": [list(p) for p in group_prior[(a, s)]] for a, s in keys}})
+                    n_takes=col["n_takes"], n_blinks=col["n_blinks"], warnings=tuple(notes), wall_s=wall_s,
+                    settings=settings)
 
 
 def _pooled_fit(pooled, seed_seq, *, family, first, fam, prior, run):

@@ -637,12 +637,49 @@ def write_manifest(folder: Path, manifest: dict) -> None:
                                           + "\n", encoding="utf-8")
 
 
+def _checked_model(model, model_path, cfg: ConvertConfig):
+    """(model, its path, ``cfg`` with the model's vocoder): ``model`` loaded if a path, checked against ``cfg``."""
+    if isinstance(model, (str, Path)):
+        model_path = Path(model)
+        model = load_model(model_path)
+    cfg.check_model(model)
+    return model, model_path, cfg.with_vocoder(model)
+
+
+def _write_conversion(out: Path, model, prepared: PreparedInput, variants: list, cfg: ConvertConfig,
+                      manifest: dict) -> None:
+    """Render and write every variant, the figure (``cfg.plot``) and ``manifest`` into ``out``, atomically.
+
+    Each variant's entry is appended to ``manifest["variants"]``.
+
+    Raises
+    ------
+    OutputError
+        ``out`` exists (without ``cfg.force``) or cannot be written; nothing is left behind.
+    """
+    rendered = []
+    try:
+        with atomic_dir(out, force=cfg.force) as tmp:
+            for v in bar(variants, desc="variants", unit="variant", enabled=cfg.progress):
+                r = render_variant(model, prepared, v, cfg, n_variants=len(variants), fallbacks=manifest["fallbacks"])
+                write_variant(tmp, r)
+                manifest["variants"].append(r.entry)
+                rendered.append(r)
+            if cfg.plot:
+                write_figure(tmp, model, prepared.inp, rendered, cfg)
+            write_manifest(tmp, manifest)
+    except FileExistsError:
+        raise OutputError(out, "output folder exists; pass --force to replace it") from None
+    except OSError as e:
+        raise OutputError(out, f"could not write the variants ({e.strerror or e}); nothing was written") from None
+
+
 def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, seed: int = 0, actor: str | None = None,
             motion=None, force: bool = False, inventory: str = "auto", gv: bool = True, plot: bool = True,
             model_path=None, progress: bool = False, method: str = "bayes", process: bool = True,
             given=None, vocoder: str = "auto", intensity: float = 1.0, blend=None,
             one_line: bool = True) -> ConversionResult:
-    # over 60 lines only for its docstring (every public keyword documented); the body is ~30 lines of named steps
+    # over 60 lines only for its 53-line docstring (every public keyword documented); the body is named steps
     """Write ``samples`` expressive variants of a neutral take into the folder ``out``.
 
     Parameters
@@ -700,31 +737,13 @@ def convert(model, *, wav, textgrid, style: str | None, out, samples: int = 5, s
                         plot=plot, progress=progress, method=method, process=process, vocoder=vocoder,
                         intensity=intensity, blend=blend, one_line=one_line).check_options()
     out = check_output(out, force=force, what="output folder")
-    if isinstance(model, (str, Path)):
-        model_path = Path(model)
-        model = load_model(model_path)
-    cfg.check_model(model)
-    cfg = cfg.with_vocoder(model)
+    model, model_path, cfg = _checked_model(model, model_path, cfg)
     t0 = time.perf_counter()
     prepared = prepare_input(wav, textgrid, motion, cfg)
     variants = draw_variants(model, prepared.inp, cfg, given)
     manifest = manifest_head(model, model_path, cfg, prepared.inp, wav=wav, textgrid=textgrid, motion=motion,
                              n_variants=len(variants), fallbacks=generator_fallbacks(model, cfg))
-    rendered = []
-    try:
-        with atomic_dir(out, force=force) as tmp:
-            for v in bar(variants, desc="variants", unit="variant", enabled=progress):
-                r = render_variant(model, prepared, v, cfg, n_variants=len(variants), fallbacks=manifest["fallbacks"])
-                write_variant(tmp, r)
-                manifest["variants"].append(r.entry)
-                rendered.append(r)
-            if plot:
-                write_figure(tmp, model, prepared.inp, rendered, cfg)
-            write_manifest(tmp, manifest)
-    except FileExistsError:
-        raise OutputError(out, "output folder exists; pass --force to replace it") from None
-    except OSError as e:
-        raise OutputError(out, f"could not write the variants ({e.strerror or e}); nothing was written") from None
+    _write_conversion(out, model, prepared, variants, cfg, manifest)
     manifest["elapsed_s"] = time.perf_counter() - t0
     return ConversionResult(out=out, manifest=manifest, files=sorted(p.name for p in out.iterdir()))
 

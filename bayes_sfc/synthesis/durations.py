@@ -124,7 +124,6 @@ def _word_final(utt: Utterance) -> np.ndarray:
 def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, total: float,
                    r: float = AcousticSettings.r, D: float = AcousticSettings.D, max_stretch: float = MAX_STRETCH,
                    min_pause: float = MIN_PAUSE) -> Timing:
-    # over 60 lines: the module docstring's duration rule as one sequence of steps over shared arrays
     """New timing of ``utt`` for per-syllable lengthening coefficients ``C`` (see module docstring).
 
     ``total`` is the duration of the neutral audio.
@@ -137,7 +136,25 @@ def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, tot
     T = np.maximum(exp * (1.0 + C), 0.03)
     d = np.array([s.duration for s in utt.syllables])
     p = np.array([s.pause_after for s in utt.syllables])
-    wf = _word_final(utt)
+    k, q = _stretch_and_pauses(T, d, p, _word_final(utt), max_stretch=max_stretch, min_pause=min_pause)
+    warp, insert_after = _warp_and_insertions(utt, k, q, p, total)
+    ins_arr = _insertion_times(utt, warp, insert_after)
+    timing = Timing(phones=(), syllables=np.zeros((0, 2)), nuclei=np.zeros((0, 2)), words=(), warp=warp,
+                    insertions=ins_arr, targets=T, factors=k, pauses=q, total=0.0)
+    new_phones = _new_phones(utt, timing)
+    sb = np.array([[_new_edge(timing, s.start, "start"), _new_edge(timing, s.end, "end")] for s in utt.syllables])
+    nb = np.array([[_new_edge(timing, s.nucleus_phone.start, "start"), _new_edge(timing, s.nucleus_phone.end, "end")]
+                   for s in utt.syllables])
+    words = tuple(Word(w.label, _new_edge(timing, w.start, "start"), _new_edge(timing, w.end, "end"))
+                  for w in utt.words)
+    total_new = float(warp.new_total + (ins_arr[:, 1].sum() if len(ins_arr) else 0.0))
+    return timing._replace(phones=new_phones, syllables=sb, nuclei=nb, words=words, total=total_new)
+
+
+def _stretch_and_pauses(T: np.ndarray, d: np.ndarray, p: np.ndarray, wf: np.ndarray, *, max_stretch: float,
+                        min_pause: float) -> tuple[np.ndarray, np.ndarray]:
+    """(phone stretch factors k, new pause after each syllable q): the module docstring's pause rule."""
+    n = len(T)
     k = np.empty(n)
     q = np.zeros(n)
     for i in range(n):
@@ -152,8 +169,15 @@ def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, tot
         else:
             ki, qi = k0, k0 * p[i]
         k[i], q[i] = ki, qi
-    k = np.maximum(k, MIN_FACTOR)
+    return np.maximum(k, MIN_FACTOR), q
 
+
+def _warp_and_insertions(utt: Utterance, k: np.ndarray, q: np.ndarray, p: np.ndarray, total: float):
+    """(PSOLA warp, per syllable but the last: ``None`` or ``(where, duration)`` of the silence inserted after it).
+
+    ``where`` is ``"end"`` (at the syllable's end) or ``"start"`` (at the next syllable's start, after a kept pause).
+    """
+    n = utt.n_syllables
     # segments of original time: each syllable's phones, then its pause (if any).  A pause
     # that must grow more than MAX_PAUSE_GROWTH times keeps its length and gets the rest as
     # inserted silence (a huge PSOLA factor would smear the DurationTier's 1 ms ramps).
@@ -182,22 +206,27 @@ def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, tot
     lo = max(bounds[0], h)
     hi = min(bounds[-1], total - h)
     bounds[0], bounds[-1] = lo, hi
-    warp = Warp(bounds, factors, total)
+    return Warp(bounds, factors, total), insert_after
 
+
+def _insertion_times(utt: Utterance, warp: Warp, insert_after: list) -> np.ndarray:
+    """(m, 2) array of (PSOLA time, duration) of the silences inserted after PSOLA."""
     ins = []
     for i, s in enumerate(utt.syllables[:-1]):
         if insert_after[i] is not None:
             where, dur = insert_after[i]
             at = s.end if where == "end" else utt.syllables[i + 1].start
             ins.append((float(warp.forward(at)), float(dur)))
-    ins_arr = np.array(ins).reshape(-1, 2)
-    timing = Timing(phones=(), syllables=np.zeros((0, 2)), nuclei=np.zeros((0, 2)), words=(), warp=warp,
-                    insertions=ins_arr, targets=T, factors=k, pauses=q, total=0.0)
+    return np.array(ins).reshape(-1, 2)
 
+
+def _new_phones(utt: Utterance, timing: Timing) -> tuple:
+    """Every phone and pause interval in new time, and the inserted silences (one touching a kept pause
+    merged into it)."""
     new_phones: list[Phone] = []
     for ph in utt.phones:
         new_phones.append(Phone(ph.label, _new_edge(timing, ph.start, "start"), _new_edge(timing, ph.end, "end")))
-    for at, dur in ins_arr:
+    for at, dur in timing.insertions:
         t0 = float(at + timing._shift(at - 1e-7))
         new_phones.append(Phone("", t0, t0 + float(dur)))
     new_phones.sort(key=lambda x: (x.start, x.end))
@@ -208,14 +237,7 @@ def plan_durations(utt: Utterance, C: Sequence[float], phone_means: dict, *, tot
             merged[-1] = Phone(merged[-1].label, merged[-1].start, max(merged[-1].end, ph.end))
         else:
             merged.append(ph)
-    new_phones = merged
-    sb = np.array([[_new_edge(timing, s.start, "start"), _new_edge(timing, s.end, "end")] for s in utt.syllables])
-    nb = np.array([[_new_edge(timing, s.nucleus_phone.start, "start"), _new_edge(timing, s.nucleus_phone.end, "end")]
-                   for s in utt.syllables])
-    words = tuple(Word(w.label, _new_edge(timing, w.start, "start"), _new_edge(timing, w.end, "end"))
-                  for w in utt.words)
-    total_new = float(warp.new_total + (ins_arr[:, 1].sum() if len(ins_arr) else 0.0))
-    return timing._replace(phones=tuple(new_phones), syllables=sb, nuclei=nb, words=words, total=total_new)
+    return tuple(merged)
 
 
 def _new_edge(timing: Timing, u: float, side: str) -> float:

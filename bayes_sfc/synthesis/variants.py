@@ -177,7 +177,7 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
                     seed: int = 0, gv: bool = True, first: int = 1, process: bool = True,
                     offset_share: float = OFFSET_SHARE, neutral=None, intensity: float = 1.0,
                     blend=None, one_line: bool = True, neutral_voice=None) -> list[Variant]:
-    # over 60 lines: a 37-line docstring; the body (~35 lines) is the per-variant loop over named steps
+    # over 60 lines: a 50-line docstring (every option); the body is the call's plan and one step per variant
     """Draw ``n_variants`` variants (indices ``first`` …) of a sentence of ``n_syllables`` syllables.
 
     Parameters
@@ -230,40 +230,55 @@ def sample_variants(model, n_syllables: int, *, style: str | None, actor: str | 
     """
     post = model.generators
     mix, label, style, blend, intensity, take = _resolve_controls(model, style, blend, intensity, neutral)
+    # every variant's keys and draw indices in one compiled program (the same bits as variant_key & co.)
+    plan = _variant_plan(seed, label if take is not None else None, np.arange(first, first + n_variants),
+                         n_gen=post.num_draws, n_take=take.num_draws if take is not None else 1)
+    call = dict(n_syllables=n_syllables, actor=actor, mix=mix, style=style, blend=blend, intensity=intensity,
+                take=take, neutral=neutral, neutral_voice=neutral_voice, gv=gv, process=process,
+                offset_share=offset_share, line_key=plan["k_line"] if one_line else None)
+    return [_one_variant(model, i, {name: plan[name][j] for name in _PLAN_ROWS}, **call)
+            for j, i in enumerate(range(first, first + n_variants))]
+
+
+#: the per-variant entries of :func:`_variant_plan` (``k_line`` is the line's, shared)
+_PLAN_ROWS = ("d", "k_pred", "k_gv", "k_proc", "k_take", "d_take")
+
+
+def _one_variant(model, index: int, keys: dict, *, n_syllables: int, actor, mix: dict, style, blend,
+                 intensity: float, take, neutral, neutral_voice, gv: bool, process: bool, offset_share: float,
+                 line_key) -> Variant:
+    """Variant ``index`` of :func:`sample_variants` (options resolved), from its entries ``keys`` of the plan.
+
+    In order: the ramps-only generators' draw (when some group needs them), the take model's contours
+    (and the voice-quality take model's), then the groups the generators give.
+    """
+    post = model.generators
     visual = any(g.name in VISUAL_GROUPS for g in post.groups)
     positions = np.arange(-1, n_syllables + 1) if visual else np.arange(n_syllables)
     real = slice(1, n_syllables + 1) if visual else slice(0, n_syllables)
     # with a take model the ramps-only generators are still asked for the visual groups, if any
     need_gen = take is None or any(g.name not in TAKE_GROUPS for g in post.groups)
     voice = getattr(model, "take_voice", None) if (take is not None and neutral_voice is not None) else None
-    out = []
-    # every variant's keys and draw indices in one compiled program (the same bits as variant_key & co.)
-    plan = _variant_plan(seed, label if take is not None else None, np.arange(first, first + n_variants),
-                         n_gen=post.num_draws, n_take=take.num_draws if take is not None else 1)
-    for j, i in enumerate(range(first, first + n_variants)):
-        k_pred, k_gv, k_proc, k_take = (plan[name][j] for name in ("k_pred", "k_gv", "k_proc", "k_take"))
-        d = int(plan["d"][j])
-        mu = sig = target = None
-        if need_gen:
-            mu, sig, target = _generator_draw(model, n_syllables, actor, mix, draw=d, positions=positions,
-                                              k_pred=k_pred, k_gv=k_gv, gv=gv)
-        contours, before, tv = {}, {}, {}
-        if take is not None:
-            d = int(plan["d_take"][j])
-            line_key = plan["k_line"] if one_line else None
-            contours, before, tv = _take_contours(take, neutral, actor=actor, style=style, key=k_take, draw=d,
-                                                  intensity=intensity, blend=blend, line_key=line_key)
-            if voice is not None:
-                _voice_contours(voice, neutral_voice, contours, before, tv, actor=actor, style=style,
-                                key=k_take, draw=d, intensity=intensity, blend=blend, line_key=line_key)
-        for g, spec in enumerate(post.groups):
-            if take is not None and spec.name in TAKE_GROUPS:
-                continue
-            before[spec.name], contours[spec.name], tv[spec.name] = _generator_group(
-                model, g, spec, mu, sig, target, real=real, n_syllables=n_syllables, process=process,
-                offset_share=offset_share, k_proc=k_proc, intensity=intensity)
-        out.append(Variant(index=i, draw=d, contours=contours, before_gv=before, gv_target=tv))
-    return out
+    d = int(keys["d"])
+    mu = sig = target = None
+    if need_gen:
+        mu, sig, target = _generator_draw(model, n_syllables, actor, mix, draw=d, positions=positions,
+                                          k_pred=keys["k_pred"], k_gv=keys["k_gv"], gv=gv)
+    contours, before, tv = {}, {}, {}
+    if take is not None:
+        d = int(keys["d_take"])
+        contours, before, tv = _take_contours(take, neutral, actor=actor, style=style, key=keys["k_take"], draw=d,
+                                              intensity=intensity, blend=blend, line_key=line_key)
+        if voice is not None:
+            _voice_contours(voice, neutral_voice, contours, before, tv, actor=actor, style=style,
+                            key=keys["k_take"], draw=d, intensity=intensity, blend=blend, line_key=line_key)
+    for g, spec in enumerate(post.groups):
+        if take is not None and spec.name in TAKE_GROUPS:
+            continue
+        before[spec.name], contours[spec.name], tv[spec.name] = _generator_group(
+            model, g, spec, mu, sig, target, real=real, n_syllables=n_syllables, process=process,
+            offset_share=offset_share, k_proc=keys["k_proc"], intensity=intensity)
+    return Variant(index=index, draw=d, contours=contours, before_gv=before, gv_target=tv)
 
 
 def _resolve_controls(model, style, blend, intensity, neutral):
