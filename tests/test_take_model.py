@@ -740,6 +740,36 @@ def test_a_fixed_mass_matrix_stays_the_metric_through_warm_up():
                  nuts_hidden="sample")
 
 
+def test_the_nuts_metric_is_the_covariance_given_the_held_sites():
+    """unconstrained_covariance(given=...) is the Gaussian conditional covariance of the draws in NUTS's
+    unconstrained space (a positive site through its log), the Schur complement S_xx − S_xg S_gg⁻¹ S_gx:
+    the metric of NUTS when the hidden layer is held at a value (trees 95 → 38 leapfrog steps on EmoDB with
+    20 × more draws, issue 10 notes)."""
+    import jax
+    import numpyro
+    import numpyro.distributions as dist
+
+    from bayes_sfc.inference.nuts import unconstrained_covariance
+
+    def model():
+        numpyro.sample("x", dist.Normal(0.0, 1.0))
+        numpyro.sample("s", dist.HalfNormal(1.0))
+        numpyro.sample("g", dist.Normal(0.0, 1.0).expand([2]).to_event(1))
+
+    Sigma = np.array([[1.0, 0.3, 0.8, 0.1], [0.3, 0.5, -0.2, 0.3], [0.8, -0.2, 2.0, 0.4], [0.1, 0.3, 0.4, 1.0]])
+    u = np.random.default_rng(0).multivariate_normal(np.zeros(4), Sigma, size=20000)
+    draws, given = {"x": u[:, 0], "s": np.exp(u[:, 1])}, {"g": u[:, 2:]}
+    got = unconstrained_covariance(model, {}, draws, key=jax.random.PRNGKey(0), shrink=0.0, given=given)
+    S = np.cov(u, rowvar=False)                 # sorted site order: s, x (then g)
+    S = S[np.ix_([1, 0, 2, 3], [1, 0, 2, 3])]
+    want = S[:2, :2] - S[:2, 2:] @ np.linalg.solve(S[2:, 2:], S[2:, :2])
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    exact = Sigma[:2, :2] - Sigma[:2, 2:] @ np.linalg.solve(Sigma[2:, 2:], Sigma[2:, :2])
+    np.testing.assert_allclose(got, exact[np.ix_([1, 0], [1, 0])], atol=0.03)
+    marginal = unconstrained_covariance(model, {}, draws, key=jax.random.PRNGKey(0), shrink=0.0)
+    assert marginal[1, 1] > got[1, 1] + 0.2     # x's variance without holding g: 1.0 against 0.68
+
+
 def test_contour_draws_carry_theta_spread_beyond_the_conditional_means(tfs, fitted):
     """SBC ranks a true contour X θ among posterior draws of X θ (of="draw"); the conditional means
     (of="mean", what convergence is judged on) agree with them on average but are narrower."""

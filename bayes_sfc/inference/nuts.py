@@ -100,7 +100,7 @@ def chain_method_for(chain_method: str, num_chains: int, devices: int) -> str:
 
 
 def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shrink: float = 0.1,
-                             dense: bool = True) -> np.ndarray:
+                             dense: bool = True, given: dict | None = None) -> np.ndarray:
     """Covariance of posterior ``draws`` (site → (S, ...), constrained) in NUTS's unconstrained space.
 
     The sites are mapped by the inverse of their support's bijection (``biject_to``, read from one
@@ -109,6 +109,10 @@ def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shr
     the matrix well conditioned when the draws are few.  Used to start NUTS's mass-matrix adaptation
     at an SVI fit's covariance instead of the identity, so the first warm-up window is not spent at
     the maximum tree depth.  ``dense=False``: the diagonal only.
+
+    ``given`` (site → (S, ...) draws of the same joint draws): sites the sampler holds fixed; the covariance
+    is then that of ``draws`` *given* them, the Gaussian conditional ``S_xx − S_xg S_gg⁻¹ S_gx`` (for a
+    Gaussian guide, the covariance of the posterior NUTS samples when those sites are held at a value).
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
@@ -117,14 +121,23 @@ def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shr
     from numpyro.distributions.transforms import biject_to
 
     tr = handlers.trace(handlers.seed(model, key)).get_trace(**model_kwargs)
-    cols = []
-    for name in sorted(draws):
-        site = tr[name]
-        v = jnp.asarray(draws[name])
-        u = biject_to(site["fn"].support).inv(v)
-        cols.append(np.asarray(u, np.float64).reshape(v.shape[0], -1))
-    X = np.concatenate(cols, axis=1)
+
+    def flat(sites: dict) -> np.ndarray:
+        cols = []
+        for name in sorted(sites):
+            v = jnp.asarray(sites[name])
+            u = biject_to(tr[name]["fn"].support).inv(v)
+            cols.append(np.asarray(u, np.float64).reshape(v.shape[0], -1))
+        return np.concatenate(cols, axis=1)
+
+    X = flat(draws)
     S = np.cov(X, rowvar=False)
+    if given:
+        G = flat(given)
+        p = X.shape[1]
+        J = np.cov(np.concatenate([X, G], axis=1), rowvar=False)
+        Sgg = J[p:, p:] + 1e-9 * np.trace(J[p:, p:]) / G.shape[1] * np.eye(G.shape[1])
+        S = J[:p, :p] - J[:p, p:] @ np.linalg.solve(Sgg, J[p:, :p])
     d = np.diag(np.diag(S))
     out = (1.0 - shrink) * S + shrink * d if dense else np.diag(S)
     return out + 1e-6 * (np.eye(X.shape[1]) if dense else 1.0)

@@ -419,7 +419,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
              nuts_hidden: str = "svi", nuts_mass: str = "svi_fixed",
              nuts_precision: str = "float64", nuts_chains: str = "vectorized",
              pad_to: dict | None = None) -> tuple[TakePosterior, dict]:
-    # over 60 lines: a 37-line docstring (every NUTS option, padding); the body (~35 lines) dispatches to fit_svi / _nuts_draws, unpads and keeps the draws (_stored_draws)
+    # over 60 lines: a 33-line docstring (every NUTS option, padding); the body (~30 lines) dispatches to fit_svi / _nuts_draws and makes the posterior (_posterior_of)
     """Fit the take model to ``td`` by SVI or NUTS.
 
     For NUTS, ``nuts_init="svi"`` (default) starts each chain at a different draw of an SVI fit of
@@ -437,11 +437,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     (on EmoDB it never left the maximum tree depth: issue 10 notes).  ``nuts_mass="svi_fixed"``
     (default) keeps the covariance of the SVI draws in unconstrained space as the metric throughout
     (only the step size adapts); ``"svi"`` starts the mass-matrix adaptation there, ``"identity"`` at
-    the identity.  These defaults are the first settings under which NUTS converged on EmoDB's
-    predicted contours (with ``TakeConfig(scale_prior="lognormal", sd_centring="residuals")``).  A dense
-    matrix re-estimated from numpyro's first short warm-up window (25 draws for a few hundred
-    dimensions) is nearly singular: on EmoDB the trees went from 31 leapfrog steps under the SVI metric
-    to the maximum (255) right after that window (issue 10 notes).
+    the identity (:func:`_nuts_draws` says why these defaults).
     ``nuts_precision="float64"`` (default) runs NUTS in double precision (``jax.enable_x64``): in float32
     the gradient of the collapsed likelihood is too inexact for long leapfrog trajectories (issue 10 notes).
     ``nuts_chains`` is :func:`~bayes_sfc.inference.nuts.fit_nuts`'s ``chain_method`` (``"parallel"``: one
@@ -487,18 +483,28 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
                             nuts_chains=nuts_chains)
     else:
         raise ValueError(f"unknown method {method!r} (svi or nuts)")
-    thetas, contours = _theta_and_contours(draws, data, config, k_theta)
+    post = _posterior_of(draws, data, td, config, keys=(k_theta, jax.random.fold_in(key, TAKE_SHARE_STREAM)),
+                         diag=diag, t0=t0, chains=num_chains if method == "nuts" else 0, neutral_style=neutral_style)
+    return post, diag
+
+
+def _posterior_of(draws: dict, data: dict, td: TakeData, config: TakeConfig, *, keys: tuple, diag: dict, t0: float,
+                  chains: int, neutral_style: str) -> TakePosterior:
+    """The :class:`TakePosterior` of a fit's (padded) draws of the model sites: θ and the contours (``keys[0]``),
+    unpadded; the fit's wall time since ``t0``, the contours and, for ``chains`` > 0 NUTS chains, their
+    convergence go into ``diag``; the take shares are drawn with ``keys[1]``."""
+    thetas, contours = _theta_and_contours(draws, data, config, keys[0])
     draws, thetas = unpad_sites(draws, data, config), unpad_thetas(thetas, data, config)
     contours = unpad_contours(contours, data, config)
     diag["wall_s"] = time.perf_counter() - t0
-    if method == "nuts":
-        diag.update(contour_convergence(contours, num_chains))
-    all_draws = _stored_draws(draws, thetas, td, config, key=jax.random.fold_in(key, TAKE_SHARE_STREAM), diag=diag)
+    if chains:
+        diag.update(contour_convergence(contours, chains))
+    all_draws = _stored_draws(draws, thetas, td, config, key=keys[1], diag=diag)
     post = TakePosterior(config=config, draws=all_draws, actors=td.actors, styles=td.styles,
                          sentences=td.sentences, scale=td.scale, neutral_style=neutral_style,
                          inference={k: v for k, v in diag.items() if k != "losses"})
     diag["contours"] = contours
-    return post, diag
+    return post
 
 
 def _stored_draws(draws: dict, thetas: list, td: TakeData, config: TakeConfig, *, key, diag: dict) -> dict:
@@ -539,6 +545,15 @@ def start_values(config: TakeConfig, data: dict) -> dict:
     return out
 
 
+#: SVI draws whose covariance (in NUTS's unconstrained space, given the hidden layer NUTS holds) is NUTS's metric
+#: (``nuts_mass="svi"`` / ``"svi_fixed"``).  The default model's NUTS samples ~1100 dimensions (733 of them the
+#: rhythm syllables' Student-t weights): a sample covariance of 1000 draws is then nearly singular, and the
+#: trees follow its noise.  On EmoDB (40 + 60 draws per chain, scratch, issue 10 notes) the mean tree was 153
+#: leapfrog steps with 1000 draws and the marginal covariance, 95 with the covariance given the hidden layer,
+#: 38 with 8000 draws given it.
+NUTS_METRIC_DRAWS = 20000
+
+
 def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_precision: str) -> None:
     """ValueError for an unknown NUTS option of :func:`fit_take`, before any fitting starts."""
     if nuts_hidden not in ("sample", "svi"):
@@ -557,11 +572,19 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int,
                 num_warmup: int, num_samples: int, num_chains: int, max_tree_depth: int, dense_mass: bool,
                 nuts_init: str, nuts_hidden: str, nuts_mass: str, nuts_precision: str,
                 nuts_chains: str = "vectorized") -> dict:
+    # over 60 lines: a 14-line docstring and a 6-line comment on float64; the body (~40 lines) is one SVI fit, then NUTS from it
     """NUTS draws of every site of the collapsed take model (the options of :func:`fit_take`).
 
     An SVI fit first where the chains start at its draws, the hidden layer is held at its mean, or the
     mass matrix starts at its covariance; ``svi`` holds its
     :func:`~bayes_sfc.inference.svi.fit_svi` options ``lr``, ``lr_end``, ``prior_model``.  Records the sampler's statistics in ``diag``.
+
+    :func:`fit_take`'s NUTS defaults are the first settings under which NUTS converged on EmoDB's predicted
+    contours (with ``TakeConfig(scale_prior="lognormal", sd_centring="residuals")``).  A dense matrix
+    re-estimated from numpyro's first short warm-up window (25 draws for a few hundred dimensions) is
+    nearly singular: on EmoDB the trees went from 31 leapfrog steps under the SVI metric to the maximum
+    (255) right after that window (issue 10 notes).  The fixed metric is the covariance of
+    :data:`NUTS_METRIC_DRAWS` SVI draws given the held hidden layer.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
@@ -573,7 +596,7 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int,
     if nuts_init == "svi" or nuts_hidden == "svi":
         k_svi, k_fit = jax.random.split(key)
         sv = fit_svi(model, {"data": data}, key=k_svi, steps=steps, **svi,
-                     num_draws=max(num_chains, 1000 if (nuts_hidden == "svi" or nuts_mass != "identity") else 0),
+                     num_draws=max(num_chains, NUTS_METRIC_DRAWS if (nuts_hidden == "svi" or nuts_mass != "identity") else 0),
                      guide=guide, progress=progress)
         diag["svi_init_s"] = sv.compile_s + sv.run_s
     # NUTS needs the potential's gradient to be exact to well below its energy-error tolerance; in float32
@@ -595,7 +618,8 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int,
         imm = None
         if nuts_mass != "identity":
             imm = unconstrained_covariance(nuts_model, {"data": data}, {k: sv.draws[k] for k in sampled},
-                                           key=k_svi, dense=dense_mass)
+                                           key=k_svi, dense=dense_mass,
+                                           given={k: sv.draws[k] for k in fixed})
         res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
                        num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
                        init_params=init, inverse_mass_matrix=imm, adapt_mass_matrix=nuts_mass != "svi_fixed",
