@@ -675,6 +675,13 @@ def test_report_only_keeps_the_other_sections_of_the_report_in_the_folder(tmp_pa
     (tmp_path / "generators.json").write_text(json.dumps({**old, "seed": 5}))
     m = gr.build(ReportContext(out=tmp_path, fast=True, only=("embedded",))).metrics
     assert "emodb_nuts" not in m and m["sections"] == ["embedded"] and m["runs"] == [["embedded"]]
+    # the NUTS run's own settings (nuts_*) bind the NUTS section only: other NUTS draws drop it and keep the rest
+    other = {**old, "settings": {**st, "nuts_samples": st["nuts_samples"] + 1}}
+    (tmp_path / "generators.json").write_text(json.dumps(other))
+    m = gr.build(ReportContext(out=tmp_path, fast=True, only=("embedded",))).metrics
+    assert "emodb_nuts" not in m
+    assert gr._same_settings("lso", other["settings"], st) and not gr._same_settings("nuts", other["settings"], st)
+    assert not gr._same_settings("lso", {**st, "take_steps": 1}, st)
 
 
 def test_generators_markdown_names_each_run():

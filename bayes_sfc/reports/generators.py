@@ -60,12 +60,19 @@ def _earlier(out, *, seed: int, st: dict, want: set) -> dict:
         old = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
-    if old.get("seed") != seed or old.get("settings") != st:
+    if old.get("seed") != seed:
         return {}
-    keep = {k: old[k] for sec in SECTIONS if sec not in want for k in SECTION_KEYS[sec] if k in old}
-    runs = [r for r in old.get("runs", [old.get("sections", list(SECTIONS))])
-            if any(sec not in want for sec in r)]
-    return {**keep, "runs": [[sec for sec in r if sec not in want] for r in runs]} if keep else {}
+    kept = [sec for sec in SECTIONS if sec not in want and _same_settings(sec, old.get("settings") or {}, st)]
+    keep = {k: old[k] for sec in kept for k in SECTION_KEYS[sec] if k in old}
+    runs = [r for r in old.get("runs", [old.get("sections", list(SECTIONS))]) if any(sec in kept for sec in r)]
+    return {**keep, "runs": [[sec for sec in r if sec in kept] for r in runs]} if keep else {}
+
+
+def _same_settings(section: str, old: dict, new: dict) -> bool:
+    """Whether a ``section`` made under settings ``old`` stands under ``new``: the NUTS section depends on every
+    setting, the others on all but the NUTS run's own (``nuts_*``)."""
+    mine = (lambda k: True) if section == "nuts" else (lambda k: not k.startswith("nuts_"))   # noqa: E731
+    return ({k: v for k, v in old.items() if mine(k)} == {k: v for k, v in new.items() if mine(k)})
 
 
 def _settings(fast: bool) -> dict:
@@ -74,9 +81,11 @@ def _settings(fast: bool) -> dict:
     model = {"take_student": list(tc.student), "take_student_df": tc.student_df, "take_lr": [TAKE_LR, TAKE_LR_END]}
     if fast:
         return {"steps": 400, "take_steps": 300, "take_steps_embedded": 300, "baseline_steps": 400, "num_draws": 60,
-                "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "folds": 2, "folds_embedded": 2, **model}
+                "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "nuts_model": "default", "folds": 2,
+                "folds_embedded": 2, **model}
     return {"steps": 3000, "take_steps": TAKE_STEPS, "take_steps_embedded": TAKE_STEPS, "baseline_steps": 3000, "num_draws": 200,
-            "nuts_warmup": 200, "nuts_samples": 600, "nuts_depth": 8, "folds": 4, "folds_embedded": 2, **model}
+            "nuts_warmup": 100, "nuts_samples": 500, "nuts_depth": 8, "nuts_model": "default", "folds": 4,
+            "folds_embedded": 2, **model}
 
 
 def _fit_both(fs: FeatureSet, train_utts, *, key, st: dict, prior: str = "hierarchical", baseline: bool = True):
@@ -242,7 +251,8 @@ def build(ctx: ReportContext) -> Report:
             logger.info("EmoDB: NUTS and SVI on the full set ...")
             m["emodb_nuts"] = nuts_vs_svi(fs, key=keys["emodb_nuts"], steps=st["take_steps"],
                                           num_draws=st["num_draws"], num_warmup=st["nuts_warmup"],
-                                          num_samples=st["nuts_samples"], max_tree_depth=st["nuts_depth"])
+                                          num_samples=st["nuts_samples"], max_tree_depth=st["nuts_depth"],
+                                          config=TakeConfig() if st.get("nuts_model") == "default" else None)
     if "embedded" in want:
         _embedded(m, seed=seed, st=st, cmp=cmp, key=keys["prototypes_take"])
     # the pooling experiment of the ramps-only generators (pooling_experiment) is no longer run by default:

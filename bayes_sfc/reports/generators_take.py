@@ -41,11 +41,11 @@ def _fmt(x, p: int = 3) -> str:
     return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{p}f}"
 
 
-#: NUTS settings of the report: the hidden layer held at the SVI mean, the SVI covariance as a fixed metric,
-#: the log-normal scale prior with centred residual sds (issue 10 notes: the first settings under which NUTS
-#: converged on EmoDB's predicted contours)
-#: Gaussian residuals (the default); with a Student-t group NUTS would also sample one weight per training
-#: syllable (733 more dimensions on EmoDB for rhythm), not measured.
+#: NUTS settings: the hidden layer held at the SVI mean, the SVI covariance as a fixed metric.  ``NUTS_CONFIG``:
+#: the log-normal scale prior with centred residual sds and Gaussian residuals (issue 10 notes: the first
+#: settings under which NUTS converged on EmoDB's predicted contours; the report's NUTS section ran it until
+#: stop 24, it now runs the default ``TakeConfig()``, whose Student-t rhythm weights add 733 dimensions on
+#: EmoDB; ``benchmarks/bench_nuts.py --config nuts`` still runs this one).
 NUTS_CONFIG = TakeConfig(scale_prior="lognormal", sd_centring="residuals", student=())
 NUTS_OPTIONS = {"nuts_hidden": "svi", "nuts_mass": "svi_fixed"}
 
