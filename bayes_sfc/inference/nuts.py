@@ -131,13 +131,14 @@ def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shr
         return np.concatenate(cols, axis=1)
 
     X = flat(draws)
-    S = np.cov(X, rowvar=False)
     if given:
         G = flat(given)
         p = X.shape[1]
         J = np.cov(np.concatenate([X, G], axis=1), rowvar=False)
         Sgg = J[p:, p:] + 1e-9 * np.trace(J[p:, p:]) / G.shape[1] * np.eye(G.shape[1])
         S = J[:p, :p] - J[:p, p:] @ np.linalg.solve(Sgg, J[p:, :p])
+    else:
+        S = np.cov(X, rowvar=False)
     d = np.diag(np.diag(S))
     out = (1.0 - shrink) * S + shrink * d if dense else np.diag(S)
     return out + 1e-6 * (np.eye(X.shape[1]) if dense else 1.0)

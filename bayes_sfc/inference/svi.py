@@ -24,7 +24,7 @@ class SVIResult(NamedTuple):
 def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.01, num_draws: int = 400,
             guide: str = "normal", init_scale: float = 0.05, progress: bool = False, lr_end: float | None = None,
             prior_model=None, init_values: dict | None = None) -> SVIResult:
-    # over 60 lines: a 27-line docstring; the body (~25 lines) compiles the state and the step loop (_svi_state), runs it (_run_chunks) and draws
+    # over 60 lines: a 33-line docstring; the body (~25 lines) sets up or reuses the state and the step loop (_set_up), runs it (_run_chunks) and draws
     """Fit ``model`` with an autoguide and return posterior draws.
 
     Parameters
@@ -69,27 +69,17 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     # take_fit.shared_shape; a refit).  The compile itself takes as long either way (EmoDB fold: ~30 s)
     arrays, rebuild = split_arrays(model_kwargs)
 
-    def loop(st, arrs):
-        kw = rebuild(arrs)
-        return jax.lax.scan(lambda s, _: _guarded_update(svi, s, kw), st, None, length=chunk)
+    def loop_of(svi):
+        def loop(st, arrs):
+            kw = rebuild(arrs)
+            return jax.lax.scan(lambda s, _: _guarded_update(svi, s, kw), st, None, length=chunk)
+        return loop
 
     ckey = _loop_key(model, guide=guide, init_scale=init_scale, schedule=(lr, lr_end, steps), chunk=chunk,
                      prior_model=prior_model, init_values=init_values, model_kwargs=model_kwargs)
-    hit = None if ckey is None else _COMPILED_LOOPS.get(ckey)
-    if hit is not None and hit.init is not None:
-        # a likelihood-free prior model reads only the data's shapes: its guide, set up once, and its
-        # compiled initialisation serve these data too (the initial state depends on the key alone)
-        svi, g, compiled = hit.svi, hit.guide, hit.loop
-        state = hit.init(k_init)
-    else:
-        svi, g, init = _svi_state(model, model_kwargs, guide=guide, init_scale=init_scale,
-                                  step_size=_schedule(lr, lr_end, steps), prior_model=prior_model,
-                                  init_values=init_values)
-        state = init(k_init)
-        compiled = hit.loop if hit is not None else jax.jit(loop).lower(state, arrays).compile()
-        if ckey is not None and hit is None:
-            _remember(ckey, _Compiled(svi=svi, guide=g, init=init if prior_model is not None else None,
-                                      loop=compiled))
+    svi, g, state, compiled = _set_up(model, model_kwargs, ckey=ckey, k_init=k_init, loop_of=loop_of, arrays=arrays,
+                                      guide=guide, init_scale=init_scale, step_size=_schedule(lr, lr_end, steps),
+                                      prior_model=prior_model, init_values=init_values)
     run_chunk = lambda st: compiled(st, arrays)     # noqa: E731
     compile_s = time.perf_counter() - t0
 
@@ -105,6 +95,28 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
                                "guide": guide, "init_scale": init_scale, "lr_end": lr_end,
                                "init_values": sorted(init_values or {}),
                                "skipped_steps": skipped})
+
+
+def _set_up(model, model_kwargs: dict, *, ckey, k_init, loop_of, arrays, guide: str, init_scale: float, step_size,
+            prior_model, init_values: dict | None):
+    """(SVI object, guide, initial state from ``k_init``, compiled chunk of steps) of a :func:`fit_svi` fit: what
+    :data:`_COMPILED_LOOPS` keeps under ``ckey`` (:func:`_loop_key`), else set up afresh and kept.
+    ``loop_of(svi)`` is the chunk's function of (state, ``arrays``)."""
+    # lazy: JAX loads at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    hit = None if ckey is None else _COMPILED_LOOPS.get(ckey)
+    if hit is not None and hit.init is not None:
+        # a likelihood-free prior model reads only the data's shapes: its guide, set up once, and its
+        # compiled initialisation serve these data too (the initial state depends on the key alone)
+        return hit.svi, hit.guide, hit.init(k_init), hit.loop
+    svi, g, init = _svi_state(model, model_kwargs, guide=guide, init_scale=init_scale, step_size=step_size,
+                              prior_model=prior_model, init_values=init_values)
+    state = init(k_init)
+    compiled = hit.loop if hit is not None else jax.jit(loop_of(svi)).lower(state, arrays).compile()
+    if ckey is not None and hit is None:
+        _remember(ckey, _Compiled(svi=svi, guide=g, init=init if prior_model is not None else None, loop=compiled))
+    return svi, g, state, compiled
 
 
 def _svi_state(model, model_kwargs: dict, *, guide: str, init_scale: float, step_size, prior_model,

@@ -84,7 +84,7 @@ def _settings(fast: bool) -> dict:
                 "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "nuts_model": "default", "folds": 2,
                 "folds_embedded": 2, **model}
     return {"steps": 3000, "take_steps": TAKE_STEPS, "take_steps_embedded": TAKE_STEPS, "baseline_steps": 3000, "num_draws": 200,
-            "nuts_warmup": 100, "nuts_samples": 500, "nuts_depth": 8, "nuts_model": "default", "folds": 4,
+            "nuts_warmup": 100, "nuts_samples": 600, "nuts_depth": 8, "nuts_model": "default", "folds": 4,
             "folds_embedded": 2, **model}
 
 
