@@ -88,6 +88,17 @@ def test_metrics_are_consistent(evaluated):
     # the oracle: every held-out real take rendered onto its neutral input (one response each)
     assert m["listener"]["oracle"]["n"] == 12
     assert m["listener"]["converted"]["accuracy_ratio_to_oracle"] >= 0
+    ci = m["listener"]["converted"]["accuracy_ratio_to_oracle_bootstrap"]
+    assert ci["n_lines"] == 2 and ci["ratio_interval"][0] <= ci["ratio_interval"][1]
+    # the listener gap: counts of the same stimuli the listener section scored, one bias per style and statistic
+    from bayes_sfc.evaluation.listener import LISTENER_FEATURES
+
+    gap = m["listener_gap"]["converted"]
+    assert gap["n"] == m["listener"]["converted"]["n"]
+    assert gap["accuracy"] == pytest.approx(m["listener"]["converted"]["accuracy"])
+    assert set(gap["corrected"]) == set(LISTENER_FEATURES) and 0 <= gap["all_corrected"] <= 1
+    assert len(gap["bias"]) == 6 and all(len(v) == len(LISTENER_FEATURES) for v in gap["bias"].values())
+    assert "What the listener hears differently" in evaluated[0].joinpath("evaluation.md").read_text()
     assert m["runs"]["generator"] == ["take model"]
 
 

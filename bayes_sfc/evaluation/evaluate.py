@@ -54,8 +54,9 @@ from ..synthesis.convert import convert, load_neutral
 from .figures import figures
 from .heldout import _cat, predict_heldout, score
 from .listener import (
-    likelihood_ratio_test, listen, lr_test_bootstrap, scores, take_statistics, train_listener,
+    accuracy_ratio_bootstrap, likelihood_ratio_test, listen, lr_test_bootstrap, scores, take_statistics, train_listener,
 )
+from .listener_gap import gap_counts, pool_gaps
 from .metrics import interval_coverage, pit_values, rmse
 from .oracle import oracle_variant
 from .tables import markdown_section
@@ -63,6 +64,9 @@ from .egemaps_listener import egemaps_functionals, listen_egemaps, train_egemaps
 from .variants_eval import real_spread, summarise_variants, variant_rows
 
 __all__ = ["EvaluationError", "HeldoutRun", "heldout_split", "run_heldout", "summarise", "evaluate"]
+
+#: the conversion sets whose listener gap (:mod:`~bayes_sfc.evaluation.listener_gap`) is measured
+GAP_SETS = ("oracle", "converted")
 
 
 class EvaluationError(InputError):
@@ -81,6 +85,8 @@ class HeldoutRun:
     listener_egemaps: dict = field(default_factory=dict)
     # per converted variant with a voice contour: set, style, predicted / measured / input voice quality (n, 8)
     voice: list = field(default_factory=list)
+    # set -> the listener's counts with each statistic's style means corrected (listener_gap.gap_counts)
+    listener_gap: dict = field(default_factory=dict)
 
 
 def heldout_split(model, fs) -> tuple[list[int], list[int], list[str]]:
@@ -191,8 +197,10 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     fs_conv, conv_meta, counts, X_conv = _convert_heldout(
         model, fs, corpus, inputs, test_expr, styles, sets, has_baseline=bool(baselines), samples=samples,
         seed=numpy_seed(keys["conversions"]), workdir=workdir, progress=progress, egemaps=egemaps)
+    gaps = {}
     if fs_conv is not None:
         listener.update(_listen_conversions(lis, fs, fs_conv, conv_meta, sets))
+        gaps = _listener_gaps(lis, fs_train, train_src, fs_conv, conv_meta)
     lis_eg = (_egemaps_listeners(fs, corpus, train, test_expr, styles, conv_meta, X_conv, sets,
                                  seed=numpy_seed(keys["listener"])) if egemaps else {})
     variants = _variant_sets(fs, fs_conv, conv_meta, sets)
@@ -200,7 +208,7 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
                      inputs=inputs, conv_meta=conv_meta, styles=styles, unknown=unknown, samples=samples,
                      num_draws=num_draws, counts=counts)
     return HeldoutRun(predictions=preds, listener=listener, variants=variants, info=info, listener_egemaps=lis_eg,
-                      voice=_voice_rows(conv_meta))
+                      voice=_voice_rows(conv_meta), listener_gap=gaps)
 
 
 def _heldout_takes(model, fs, *, egemaps: bool, max_inputs: int | None):
@@ -430,6 +438,20 @@ def _listen_conversions(lis, fs, fs_conv, conv_meta: list[dict], sets) -> dict:
     return _answers_by_set(fs, [str(a) for a in listen(lis, take_statistics(fs_conv))], conv_meta, sets)
 
 
+def _listener_gaps(lis, fs_train, train_src, fs_conv, conv_meta: list[dict], sets=GAP_SETS) -> dict:
+    """Per set of ``sets`` that was converted: :func:`~.listener_gap.gap_counts` of its stimuli under ``lis``,
+    against the listener's training takes (the expressive ones of ``train_src`` in ``fs_train``)."""
+    train = [k for k in train_src if fs_train.utterances[k]["style"] in lis.styles]
+    X_train, X = take_statistics(fs_train, train), take_statistics(fs_conv)
+    out = {}
+    for name in sets:
+        rows = [i for i, m in enumerate(conv_meta) if m["method"] == name]
+        if rows:
+            out[name] = gap_counts(lis, X[rows], [conv_meta[i]["style"] for i in rows], X_train,
+                                   [fs_train.utterances[k]["style"] for k in train])
+    return out
+
+
 def _answers_by_set(fs, answers: list, conv_meta: list[dict], sets) -> dict:
     """A listener's ``answers`` (one per converted take, in ``conv_meta``'s order) split by set: every
     variant, and the first variant of each line (with its line, the LR bootstrap's cluster)."""
@@ -441,6 +463,7 @@ def _answers_by_set(fs, answers: list, conv_meta: list[dict], sets) -> dict:
             continue
         listener[name] = {"truth": [conv_meta[i]["style"] for i in rows],
                           "answers": [str(answers[i]) for i in rows],
+                          "lines": [_line(fs.utterances[conv_meta[i]["input"]]) for i in rows],
                           "first_truth": [conv_meta[i]["style"] for i in first],
                           "first_answers": [str(answers[i]) for i in first],
                           "first_lines": [_line(fs.utterances[conv_meta[i]["input"]]) for i in first]}
@@ -504,7 +527,10 @@ def summarise(runs: list[HeldoutRun], *, seed: int = 0,
                              "C_per_run": [r.listener_egemaps[name]["C"] for r in runs]}
     info = {k: [r.info.get(k) for r in runs] for k in dict.fromkeys(k for r in runs for k in r.info)}
     voice_rows = [row for r in runs for row in r.voice]
+    gaps = {name: pool_gaps([r.listener_gap.get(name) for r in runs]) for name in GAP_SETS
+            if any(name in r.listener_gap for r in runs)}
     return {"contours": contours, "calibration": calib, "listener": lis,
+            **({"listener_gap": gaps} if gaps else {}),
             **({"listener_egemaps": egemaps} if egemaps else {}),
             **({"voice_following": voice_following(voice_rows)} if voice_rows else {}),
             "variants": summarise_variants([row for r in runs for row in r.variants.get("converted", [])], spreads),
@@ -550,6 +576,10 @@ def listener_summary(sets: list[dict], styles: list, *, seed: int) -> dict:
                                                      if lis["oracle"]["accuracy"] > 0 else float("nan"))
             lis[name]["macro_f1_ratio_to_oracle"] = (lis[name]["macro_f1"] / lis["oracle"]["macro_f1"]
                                                      if lis["oracle"]["macro_f1"] > 0 else float("nan"))
+            if all("lines" in r.get(n, {}) for r in sets for n in (name, "oracle") if n in r):
+                cols = [[x for r in sets for x in r.get(n, {}).get(f, [])]
+                        for n in (name, "oracle") for f in ("truth", "answers", "lines")]
+                lis[name]["accuracy_ratio_to_oracle_bootstrap"] = accuracy_ratio_bootstrap(*cols, seed=seed, n_boot=500)
     return lis
 
 

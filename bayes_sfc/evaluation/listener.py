@@ -42,7 +42,7 @@ from sklearn.preprocessing import StandardScaler
 from ..features.featureset import FeatureSet
 
 __all__ = ["LISTENER_FEATURES", "take_statistics", "Listener", "train_listener", "listen", "scores",
-           "likelihood_ratio_test"]
+           "likelihood_ratio_test", "lr_test_bootstrap", "accuracy_ratio_bootstrap"]
 
 LISTENER_FEATURES = ("f0_mean", "f0_sd", "f0_range", "f0_slope", "f0_final", "energy_mean", "energy_sd", "C_mean",
                      "C_sd", "C_final", "rate", "pause_ratio")
@@ -126,6 +126,22 @@ def likelihood_ratio_test(counts_a: np.ndarray, counts_b: np.ndarray) -> dict:
     return {"G": G, "dof": dof, "p_value": p}
 
 
+def _line_resamples(lines_a, lines_b, *, seed: int, n_boot: int):
+    """``n_boot`` bootstrap resamples of whole lines shared by two response sets: yields the row indices of
+    each set (the same draw of lines for both), skipping a draw that leaves either set empty."""
+    rng = np.random.default_rng(seed)
+    la, lb = np.asarray(lines_a, dtype=object), np.asarray(lines_b, dtype=object)
+    uniq = sorted(set(la.tolist()) | set(lb.tolist()))
+    ia = {c: np.flatnonzero(la == c) for c in uniq}
+    ib = {c: np.flatnonzero(lb == c) for c in uniq}
+    for _ in range(int(n_boot)):
+        pick = rng.choice(len(uniq), len(uniq), replace=True)
+        sa = np.concatenate([ia[uniq[i]] for i in pick]).astype(int)
+        sb = np.concatenate([ib[uniq[i]] for i in pick]).astype(int)
+        if sa.size and sb.size:
+            yield sa, sb
+
+
 def lr_test_bootstrap(truth_a, answers_a, lines_a, truth_b, answers_b, lines_b, styles, *, seed: int = 0,
                       n_boot: int = 1000, prob: float = 0.95) -> dict:
     """Bootstrap interval of the G statistic of :func:`likelihood_ratio_test`, resampling whole lines.
@@ -136,19 +152,9 @@ def lr_test_bootstrap(truth_a, answers_a, lines_a, truth_b, answers_b, lines_b, 
     interval and the share of resamples with ``p > 0.05``.
     """
     styles = list(styles)
-    rng = np.random.default_rng(seed)
-    la, lb = np.asarray(lines_a, dtype=object), np.asarray(lines_b, dtype=object)
-    uniq = sorted(set(la.tolist()) | set(lb.tolist()))
-    ia = {c: np.flatnonzero(la == c) for c in uniq}
-    ib = {c: np.flatnonzero(lb == c) for c in uniq}
     ta, aa, tb, ab = (np.asarray(x, dtype=object) for x in (truth_a, answers_a, truth_b, answers_b))
     Gs, ps = [], []
-    for _ in range(int(n_boot)):
-        pick = rng.choice(len(uniq), len(uniq), replace=True)
-        sa = np.concatenate([ia[uniq[i]] for i in pick]).astype(int)
-        sb = np.concatenate([ib[uniq[i]] for i in pick]).astype(int)
-        if sa.size == 0 or sb.size == 0:
-            continue
+    for sa, sb in _line_resamples(lines_a, lines_b, seed=seed, n_boot=n_boot):
         r = likelihood_ratio_test(confusion_matrix(ta[sa].tolist(), aa[sa].tolist(), labels=styles),
                                   confusion_matrix(tb[sb].tolist(), ab[sb].tolist(), labels=styles))
         Gs.append(r["G"])
@@ -156,5 +162,33 @@ def lr_test_bootstrap(truth_a, answers_a, lines_a, truth_b, answers_b, lines_b, 
     if not Gs:
         return {"n_boot": 0}
     lo, hi = np.quantile(Gs, [(1 - prob) / 2, (1 + prob) / 2])
-    return {"n_boot": len(Gs), "n_lines": len(uniq), "G_interval": [float(lo), float(hi)], "prob": prob,
+    return {"n_boot": len(Gs), "n_lines": len(set(map(str, lines_a)) | set(map(str, lines_b))),
+            "G_interval": [float(lo), float(hi)], "prob": prob,
             "share_p_above_0.05": float(np.mean(np.asarray(ps) > 0.05))}
+
+
+def accuracy_ratio_bootstrap(truth_a, answers_a, lines_a, truth_b, answers_b, lines_b, *, seed: int = 0,
+                             n_boot: int = 1000, prob: float = 0.95, at_least: float = 0.9) -> dict:
+    """Bootstrap interval of accuracy(a) / accuracy(b), resampling whole lines (as :func:`lr_test_bootstrap`).
+
+    E.g. ``a`` the converted variants (every variant, each with its line), ``b`` the oracle stimuli of the
+    same lines.  Returns the percentile interval of the ratio and the share of resamples in which it is
+    at least ``at_least``; resamples where ``b`` is never right are left out.
+
+    Examples
+    --------
+    >>> r = accuracy_ratio_bootstrap(["x", "y"], ["x", "x"], ["l1", "l2"], ["x", "y"], ["x", "y"], ["l1", "l2"],
+    ...                              n_boot=200)
+    >>> 0.0 <= r["ratio_interval"][0] <= 0.5 <= r["ratio_interval"][1] <= 1.0
+    True
+    """
+    ra = np.asarray(truth_a, dtype=object) == np.asarray(answers_a, dtype=object)
+    rb = np.asarray(truth_b, dtype=object) == np.asarray(answers_b, dtype=object)
+    ratios = [ra[sa].mean() / rb[sb].mean() for sa, sb in _line_resamples(lines_a, lines_b, seed=seed, n_boot=n_boot)
+              if rb[sb].any()]
+    if not ratios:
+        return {"n_boot": 0}
+    lo, hi = np.quantile(ratios, [(1 - prob) / 2, (1 + prob) / 2])
+    return {"n_boot": len(ratios), "n_lines": len(set(map(str, lines_a)) | set(map(str, lines_b))),
+            "ratio_interval": [float(lo), float(hi)], "prob": prob, "at_least": at_least,
+            "share_at_least": float(np.mean(np.asarray(ratios) >= at_least))}

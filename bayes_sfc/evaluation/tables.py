@@ -48,9 +48,11 @@ def headline(metrics: dict) -> list[dict]:
                      "holds": bool(np.isfinite(r) and r >= 0.9)})
         if "oracle" in lis:
             ro = _num(conv.get("accuracy_ratio_to_oracle"))
+            ri = conv.get("accuracy_ratio_to_oracle_bootstrap", {}).get("ratio_interval")
+            ci = f", 95 % bootstrap by line [{fmt(ri[0], 2)}, {fmt(ri[1], 2)}]" if ri else ""
             rows.append({"check": "listener accuracy converted ≥ 0.9 × oracle (real prosody, same synthesis)",
                          "value": f"{fmt(conv.get('accuracy'), 2)} vs {fmt(lis['oracle'].get('accuracy'), 2)} "
-                                  f"(ratio {fmt(ro, 2)}; real takes {fmt(lis['real'].get('accuracy'), 2)})",
+                                  f"(ratio {fmt(ro, 2)}{ci}; real takes {fmt(lis['real'].get('accuracy'), 2)})",
                          "holds": bool(np.isfinite(ro) and ro >= 0.9)})
         lr = conv.get("lr_test_vs_real", {})
         bt = lr.get("bootstrap_by_line", {})
@@ -81,6 +83,7 @@ def markdown_section(m: dict, *, figures: dict | None = None, level: int = 2) ->
     L += _runs_md(m.get("runs", {}))
     L += _contours_md(m, h, figures)
     L += _listener_md(m.get("listener", {}), h, figures)
+    L += _listener_gap_md(m.get("listener_gap", {}), h)
     L += _egemaps_md(m.get("listener_egemaps", {}), h)
     L += _variants_md(m, h, figures)
     return L
@@ -155,6 +158,32 @@ def _listener_md(lis: dict, h: str, figures: dict) -> list[str]:
         L.append("")
         if "confusion" in figures:
             L += [f"![confusion matrices]({figures['confusion']})", ""]
+    return L
+
+
+def _listener_gap_md(gap: dict, h: str) -> list[str]:
+    """The listener's accuracy with each statistic's style means moved to the training takes', and the biases."""
+    if not gap:
+        return []
+    sets = [n for n in ("converted", "oracle") if n in gap]
+    names = gap[sets[0]]["names"]
+    L = [f"{h}# What the listener hears differently", "",
+         "Accuracy with one statistic's per-style mean moved to the listener's training takes' (each stimulus "
+         "keeps its deviation from its style's mean, every other statistic its value; "
+         "`bayes_sfc/evaluation/listener_gap.py`), then with all moved:", "",
+         "| statistic | " + " | ".join(sets) + " |", "|---|" + "---|" * len(sets),
+         "| none (as heard) | " + " | ".join(fmt(gap[n]["accuracy"], 3) for n in sets) + " |"]
+    L += [f"| {k} | " + " | ".join(fmt(gap[n]["corrected"][k], 3) for n in sets) + " |" for k in names]
+    L += ["| all | " + " | ".join(fmt(gap[n]["all_corrected"], 3) for n in sets) + " |", ""]
+    for n in sets:
+        styles = list(gap[n]["bias"])
+        L += [f"Bias of the {n} stimuli per style: their mean minus the training takes' mean, in the training "
+              "takes' sd within the style:", "",
+              "| statistic | " + " | ".join(f"{s} (n {gap[n]['n_style'][s]})" for s in styles) + " |",
+              "|---|" + "---|" * len(styles)]
+        L += [f"| {k} | " + " | ".join(fmt(gap[n]["bias"][s][j], 2) for s in styles) + " |"
+              for j, k in enumerate(names)]
+        L.append("")
     return L
 
 
