@@ -11,7 +11,8 @@ from scipy import stats
 
 from ..numeric import rmse  # noqa: F401  (re-exported: the one RMS-error implementation)
 
-__all__ = ["rmse", "correlation", "interval_coverage", "crps_samples", "crps_gaussian", "pit_values"]
+__all__ = ["rmse", "correlation", "interval_coverage", "crps_samples", "crps_gaussian", "pit_values",
+           "cluster_bootstrap_interval"]
 
 
 def _m(y, mask):
@@ -64,3 +65,29 @@ def pit_values(draws, truth, mask=None) -> np.ndarray:
     t = np.asarray(truth, float)
     p = np.mean(x <= t[None], axis=0)
     return p[_m(truth, mask)]
+
+
+def cluster_bootstrap_interval(values, clusters, *, seed: int, n_boot: int = 1000, prob: float = 0.95) -> list[float]:
+    """Percentile interval of the mean of ``values``, resampling whole clusters with replacement.
+
+    For shares over held-out takes (e.g. whether each take's utterance mean is inside its interval): the takes
+    of one line (an actor's sentence) are not independent, so lines, not takes, are resampled.
+
+    Examples
+    --------
+    >>> lo, hi = cluster_bootstrap_interval([1, 1, 0, 0], ["a", "a", "b", "b"], seed=0, n_boot=200)
+    >>> 0.0 <= lo <= 0.5 <= hi <= 1.0
+    True
+    """
+    v = np.asarray(values, float)
+    c = np.asarray([str(x) for x in clusters], dtype=object)
+    uniq = sorted(set(c.tolist()))
+    if v.size == 0:
+        return [float("nan"), float("nan")]
+    sums = np.array([v[c == u].sum() for u in uniq])
+    counts = np.array([(c == u).sum() for u in uniq], float)
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, len(uniq), size=(int(n_boot), len(uniq)))
+    means = sums[pick].sum(1) / counts[pick].sum(1)
+    lo, hi = np.quantile(means, [(1 - prob) / 2, (1 + prob) / 2])
+    return [float(lo), float(hi)]

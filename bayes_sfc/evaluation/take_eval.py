@@ -36,8 +36,8 @@ from ..models.posterior import predict_mean_std
 from ..models.take import TakeConfig
 from ..models.take_data import build_take_data, from_model_scale, neutral_reference, paired_input
 from ..models.take_posterior import predict_take
-from ..seeds import subkeys
-from .metrics import crps_samples, rmse
+from ..seeds import numpy_seed, subkeys
+from .metrics import cluster_bootstrap_interval, crps_samples, rmse
 from .variants_eval import real_spread
 
 logger = logging.getLogger(__name__)
@@ -160,9 +160,10 @@ def take_fold(fs: FeatureSet, post, test: list[int], *, key, num_draws: int = 20
     return {"mean": mean, "draws": draws, "variants": variants}
 
 
-def score_fold_rows(fs: FeatureSet, preds: dict, draws: dict, keys: list[int]) -> dict:
+def score_fold_rows(fs: FeatureSet, preds: dict, draws: dict, keys: list[int], *, seed: int = 0) -> dict:
     """Pooled scores over ``keys`` (test takes every predictor covers): RMSE per predictor and group,
-    and for each set of draws CRPS, energy score and coverage (syllables, utterance means)."""
+    and for each set of draws CRPS, energy score and coverage (syllables, utterance means; the utterance
+    coverage with a 95 % bootstrap interval that resamples lines, an actor's sentence, seeded by ``seed``)."""
     truth = {k: _raw(fs, k) for k in keys}
     out = {}
     for gname, cols in GROUP_COLUMNS.items():
@@ -181,7 +182,7 @@ def score_fold_rows(fs: FeatureSet, preds: dict, draws: dict, keys: list[int]) -
             for prob in (0.5, 0.9):
                 lo, hi = np.quantile(D, [(1 - prob) / 2, (1 + prob) / 2], axis=0)
                 r[f"coverage{int(prob * 100)}_{dname}"] = float(((t >= lo) & (t <= hi))[ok].mean())
-                cov_u = []
+                cov_u, lines = [], []
                 for k in keys:
                     tk = truth[k][:, cols]
                     okk = np.isfinite(tk)
@@ -190,7 +191,10 @@ def score_fold_rows(fs: FeatureSet, preds: dict, draws: dict, keys: list[int]) -
                     um = np.array([x[okk].mean() for x in dd[k][:, :, cols]])
                     a, b = np.quantile(um, [(1 - prob) / 2, (1 + prob) / 2])
                     cov_u.append(a <= tk[okk].mean() <= b)
+                    lines.append(f"{fs.utterances[k]['actor']}/{fs.utterances[k]['sentence']}")
                 r[f"utt_coverage{int(prob * 100)}_{dname}"] = float(np.mean(cov_u))
+                r[f"utt_coverage{int(prob * 100)}_{dname}_interval"] = cluster_bootstrap_interval(
+                    cov_u, lines, seed=seed)
         out[gname] = r
     return out
 
@@ -294,7 +298,8 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
     ppc = {name: pool_checks([(len(fk), posterior_predictive_checks(fs, draws[name], fk, tr,
                                                                     variants=variants.get(name)))
                               for fk, tr in fold_keys if fk]) for name in draws}
-    return {"scores": score_fold_rows(fs, preds, draws, keys), "ppc": ppc, "n_takes": len(keys),
+    boot = numpy_seed(subkeys(seed, ("bootstrap",))["bootstrap"])          # the coverage intervals' resampling
+    return {"scores": score_fold_rows(fs, preds, draws, keys, seed=boot), "ppc": ppc, "n_takes": len(keys),
             **({"posteriors": posts} if keep_posteriors else {}),
             "folds": [sorted({fs.utterances[k]["sentence"] for k in te}) for _, te in splits], "timing": timing}
 

@@ -188,7 +188,8 @@ def comparison_markdown(r: dict, title: str) -> list[str]:
         L.append(f"| {g} | {v['n_values']} | " + " | ".join(_fmt(v.get(f"rmse_{k}")) for k, _ in names)
                  + f" | {_fmt(_num(v.get('rmse_take')) / best if best else float('nan'))} |")
     L += ["", "Distributional scores of the predictive takes (CRPS, energy score: lower is better) and interval "
-          "coverage of syllable values and of utterance means:", "",
+          "coverage of syllable values and of utterance means (in brackets: 95 % bootstrap interval, resampling "
+          "lines, an actor's sentence):", "",
           "| group | model | CRPS | energy score | cov50 | cov90 | utterance cov50 | utterance cov90 |",
           "|---|---|---|---|---|---|---|---|"]
     for g, v in in_order(sc):
@@ -196,13 +197,20 @@ def comparison_markdown(r: dict, title: str) -> list[str]:
             if f"crps_{m}" in v:
                 L.append(f"| {g} | {m} | {_fmt(v[f'crps_{m}'])} | {_fmt(v[f'energy_score_{m}'])} | "
                          f"{_fmt(v[f'coverage50_{m}'], 2)} | {_fmt(v[f'coverage90_{m}'], 2)} | "
-                         f"{_fmt(v[f'utt_coverage50_{m}'], 2)} | {_fmt(v[f'utt_coverage90_{m}'], 2)} |")
+                         f"{_utt(v, 50, m)} | {_utt(v, 90, m)} |")
     t = r["timing"]
     if t.get("baseline_fit_s"):
         tk, bl = np.mean(t["take_fit_s"][1:] or t["take_fit_s"]), np.mean(t["baseline_fit_s"])
         L += ["", f"Fit time per fold (after the first, which compiles): take model {tk:.1f} s, previous model "
               f"{np.mean(t['previous_fit_s']):.1f} s, baseline {bl:.1f} s: **take / baseline = {tk / bl:.1f}**."]
     return L + [""]
+
+
+def _utt(v: dict, level: int, model: str) -> str:
+    """An utterance coverage with its bootstrap interval by line, where the scores have one."""
+    iv = v.get(f"utt_coverage{level}_{model}_interval")
+    ci = f" [{_fmt(iv[0], 2)}, {_fmt(iv[1], 2)}]" if iv else ""
+    return _fmt(v[f"utt_coverage{level}_{model}"], 2) + ci
 
 
 def ppc_markdown(r: dict) -> list[str]:
