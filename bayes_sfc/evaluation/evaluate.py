@@ -199,8 +199,9 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
         seed=numpy_seed(keys["conversions"]), workdir=workdir, progress=progress, egemaps=egemaps)
     gaps = {}
     if fs_conv is not None:
-        listener.update(_listen_conversions(lis, fs, fs_conv, conv_meta, sets))
-        gaps = _listener_gaps(lis, fs_train, train_src, fs_conv, conv_meta)
+        stats_conv = take_statistics(fs_conv)            # the listener's statistics of every converted take
+        listener.update(_listen_conversions(lis, fs, stats_conv, conv_meta, sets))
+        gaps = _listener_gaps(lis, fs_train, train_src, stats_conv, conv_meta)
     lis_eg = (_egemaps_listeners(fs, corpus, train, test_expr, styles, conv_meta, X_conv, sets,
                                  seed=numpy_seed(keys["listener"])) if egemaps else {})
     variants = _variant_sets(fs, fs_conv, conv_meta, sets)
@@ -433,16 +434,18 @@ def _convert_job(model, utt, tg, style: str, out: Path, kw: dict, *, samples: in
         return None
 
 
-def _listen_conversions(lis, fs, fs_conv, conv_meta: list[dict], sets) -> dict:
-    """The listener's answers on the converted takes, per set (every variant, and the first of each line)."""
-    return _answers_by_set(fs, [str(a) for a in listen(lis, take_statistics(fs_conv))], conv_meta, sets)
+def _listen_conversions(lis, fs, stats_conv: np.ndarray, conv_meta: list[dict], sets) -> dict:
+    """The listener's answers on the converted takes (their statistics ``stats_conv``, in ``conv_meta``'s order),
+    per set (every variant, and the first of each line)."""
+    return _answers_by_set(fs, [str(a) for a in listen(lis, stats_conv)], conv_meta, sets)
 
 
-def _listener_gaps(lis, fs_train, train_src, fs_conv, conv_meta: list[dict], sets=GAP_SETS) -> dict:
-    """Per set of ``sets`` that was converted: :func:`~.listener_gap.gap_counts` of its stimuli under ``lis``,
-    against the listener's training takes (the expressive ones of ``train_src`` in ``fs_train``)."""
+def _listener_gaps(lis, fs_train, train_src, stats_conv: np.ndarray, conv_meta: list[dict], sets=GAP_SETS) -> dict:
+    """Per set of ``sets`` that was converted: :func:`~.listener_gap.gap_counts` of its stimuli (rows of
+    ``stats_conv``) under ``lis``, against the listener's training takes (the expressive ones of ``train_src``
+    in ``fs_train``)."""
     train = [k for k in train_src if fs_train.utterances[k]["style"] in lis.styles]
-    X_train, X = take_statistics(fs_train, train), take_statistics(fs_conv)
+    X_train, X = take_statistics(fs_train, train), np.asarray(stats_conv)
     out = {}
     for name in sets:
         rows = [i for i, m in enumerate(conv_meta) if m["method"] == name]
