@@ -256,9 +256,7 @@ def compare_on_folds(fs: FeatureSet, folds, *, seed: int = 0, steps: int = 1500,
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
-    preds: dict = {}
-    draws: dict = {}
-    variants: dict = {}
+    preds, draws, variants = {}, {}, {}     # predictor / draw set / variant set -> take -> values
     keys: list[int] = []
     timing = {"take_fit_s": [], "previous_fit_s": [], "baseline_fit_s": []}
     fold_keys, posts = [], []
