@@ -136,3 +136,41 @@ def test_a_prior_model_fit_served_from_the_cache_sets_nothing_up_again_and_gives
     # other start values: another key, set up afresh
     svi.fit_svi(_model, other, key=jax.random.PRNGKey(7), **opts, init_values={"w": np.float32(0.7)})
     assert len(svi._COMPILED_LOOPS) == 2 and len(traced) > n
+
+
+def _sum_model(y, likelihood=True):
+    """y ~ N(a + b, 0.3): the data place a + b only, so a and b are anti-correlated a posteriori (about −0.95)."""
+    import numpyro
+    import numpyro.distributions as dist
+
+    a = numpyro.sample("a", dist.Normal(0.0, 0.2))
+    b = numpyro.sample("b", dist.Normal(0.0, 0.2))
+    w = numpyro.sample("w_tail", dist.Normal(0.0, 1.0))
+    if likelihood:
+        numpyro.sample("y", dist.Normal(a + b + 0.1 * w, 0.3), obs=y)
+
+
+def test_a_hybrid_guide_is_mean_field_where_named_and_low_rank_elsewhere():
+    import jax
+    from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal
+
+    from bayes_sfc.inference.svi import fit_svi, make_guide
+
+    y = {"y": _y() * 0.2}
+    opts = dict(steps=1000, num_draws=2000, lr=0.05, lr_end=0.005)
+    hyb = fit_svi(_sum_model, y, key=jax.random.PRNGKey(2), guide=("hybrid", ("w_*",)), **opts)
+    mf = fit_svi(_sum_model, y, key=jax.random.PRNGKey(2), guide="normal", **opts)
+    corr = lambda d: float(np.corrcoef(d["a"], d["b"])[0, 1])        # noqa: E731
+    assert corr(hyb.draws) < -0.5          # the low-rank part holds the correlation of a and b (exact: -0.95)
+    assert abs(corr(mf.draws)) < 0.1       # a mean-field guide cannot
+    # both place a + b where the data do
+    assert abs(float(np.mean(hyb.draws["a"] + hyb.draws["b"])) - float(np.mean(y["y"]))) < 0.05
+    from numpyro import handlers
+
+    g = make_guide(_sum_model, ("hybrid", ("w_*",)), init_scale=0.05)
+    handlers.seed(g, rng_seed=0)(**y)       # sets the parts up
+    parts = {type(p): {k for k, v in p.prototype_trace.items() if v["type"] == "sample" and not v["is_observed"]}
+             for p in g}
+    assert parts == {AutoNormal: {"w_tail"}, AutoLowRankMultivariateNormal: {"a", "b"}}
+    with pytest.raises(ValueError, match="unknown guide"):
+        make_guide(_sum_model, "full", init_scale=0.05)

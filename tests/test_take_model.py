@@ -530,12 +530,14 @@ def test_sbc_refits_by_the_schedule_and_start_of_the_fit_it_checks():
 
     from bayes_sfc.evaluation.sbc_take import run_sbc
     from bayes_sfc.inference.svi import fit_svi_batched
-    from bayes_sfc.inference.take_fit import TAKE_LR, TAKE_LR_END, TAKE_STEPS, fit_take, start_values, take_model_data
+    from bayes_sfc.inference.take_fit import (TAKE_GUIDE, TAKE_LR, TAKE_LR_END, TAKE_STEPS, fit_take, start_values,
+                                              take_model_data)
     from bayes_sfc.models.take import TakeConfig, take_model
 
     sbc, fit = inspect.signature(run_sbc).parameters, inspect.signature(fit_take).parameters
-    assert [sbc[k].default for k in ("steps", "lr", "lr_end")] == [TAKE_STEPS, TAKE_LR, TAKE_LR_END]
-    assert [fit[k].default for k in ("steps", "lr", "lr_end")] == [TAKE_STEPS, TAKE_LR, TAKE_LR_END]
+    defaults = [TAKE_GUIDE, TAKE_STEPS, TAKE_LR, TAKE_LR_END]
+    assert [sbc[k].default for k in ("guide", "steps", "lr", "lr_end")] == defaults
+    assert [fit[k].default for k in ("guide", "steps", "lr", "lr_end")] == defaults
     config = TakeConfig(hidden=3)
     data = take_model_data(build_take_data(take_featureset(n_sentences=3)))
     model = partial(take_model, config=config)

@@ -32,7 +32,7 @@ import numpy as np
 from scipy import stats
 
 from ..inference.svi import fit_svi_batched
-from ..inference.take_fit import (N_BUCKETS, TAKE_LR, TAKE_LR_END, TAKE_STEPS, _theta_and_contours, contour_cells,
+from ..inference.take_fit import (N_BUCKETS, TAKE_GUIDE, TAKE_LR, TAKE_LR_END, TAKE_STEPS, _theta_and_contours, contour_cells,
                                   contour_rows, contour_values, start_values, take_model_data)
 from ..io import atomic_write_bytes
 from ..models.take import GROUPS, TakeConfig, derived, n_theta, prior_theta, simulate_bucket, take_model
@@ -110,14 +110,14 @@ _QUANTITIES = ("style_offset", "style_gain", "style_mean", "scales", "contours")
 
 
 def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = TAKE_STEPS, lr: float = TAKE_LR,
-            lr_end: float | None = TAKE_LR_END, num_draws: int = 99, n_contour_values: int = 40,
+            lr_end: float | None = TAKE_LR_END, guide=TAKE_GUIDE, num_draws: int = 99, n_contour_values: int = 40,
             config: TakeConfig = TakeConfig(), batch: int = 10, progress: bool = False, checkpoint=None) -> dict:
     # over 60 lines: a 16-line docstring (the keys and the checkpoint); the body (~50 lines) is one loop over batches: simulate, refit in one vectorised program, rank (_ranks), checkpoint
     """SBC of the SVI fit of the take model at the shape of ``td`` (module docstring).
 
     The data sets are refitted ``batch`` at a time in one vectorised program
     (:func:`bayes_sfc.inference.svi.fit_svi_batched`, the same guide, optimiser, step-size schedule
-    (``steps``, ``lr``, ``lr_end``: :func:`~bayes_sfc.inference.take_fit.fit_take`'s defaults) and starting
+    (``guide``, ``steps``, ``lr``, ``lr_end``: :func:`~bayes_sfc.inference.take_fit.fit_take`'s defaults) and starting
     values (:func:`~bayes_sfc.inference.take_fit.start_values`) as
     :func:`~bayes_sfc.inference.take_fit.fit_take`); data set *i* is simulated and fitted with keys
     derived from ``key`` and ``i`` alone, so the same ``key`` and ``batch`` give the same ranks.
@@ -169,7 +169,7 @@ def run_sbc(td: TakeData, *, key, n_datasets: int = 100, steps: int = TAKE_STEPS
                   for b in range(len(base["buckets"]))]
             fit_keys = jnp.stack([ks[i]["fit"] for i in ids])
             fits = fit_svi_batched(model, make_kwargs, ys, keys=fit_keys, steps=steps, lr=lr, lr_end=lr_end,
-                                   num_draws=num_draws, init_values=init)
+                                   num_draws=num_draws, init_values=init, guide=guide)
             for j, (i, truth, draws) in enumerate(zip(ids, truths, fits)):
                 data = make_kwargs([y[j] for y in ys])["data"]
                 # the true contour X θ (θ drawn from its prior) is ranked among posterior draws of X θ, not

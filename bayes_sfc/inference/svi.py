@@ -22,7 +22,7 @@ class SVIResult(NamedTuple):
 
 
 def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.01, num_draws: int = 400,
-            guide: str = "normal", init_scale: float = 0.05, progress: bool = False, lr_end: float | None = None,
+            guide: str | tuple = "normal", init_scale: float = 0.05, progress: bool = False, lr_end: float | None = None,
             prior_model=None, init_values: dict | None = None) -> SVIResult:
     # over 60 lines: a 33-line docstring; the body (~25 lines) sets up or reuses the state and the step loop (_set_up), runs it (_run_chunks) and draws
     """Fit ``model`` with an autoguide and return posterior draws.
@@ -38,8 +38,9 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         Adam steps (rounded up to whole chunks of 200, run by ``lax.scan``) and learning rate.
     num_draws : int
         Posterior draws kept from the guide.
-    guide : {"normal", "lowrank"}
-        ``AutoNormal`` (mean-field) or ``AutoLowRankMultivariateNormal``.
+    guide : {"normal", "lowrank"} or ("hybrid", sites)
+        ``AutoNormal`` (mean-field), ``AutoLowRankMultivariateNormal``, or mean-field over ``sites`` and
+        low-rank over the rest (:func:`make_guide`).
     lr_end : float, optional
         Learning rate at the last step: the rate decays exponentially from ``lr`` to ``lr_end``
         (``None``: constant ``lr``).
@@ -126,16 +127,11 @@ def _svi_state(model, model_kwargs: dict, *, guide: str, init_scale: float, step
     # lazy: SortedTraceELBO subclasses numpyro's Trace_ELBO, so inference/elbo.py builds it on first access
     import jax
     from numpyro.infer import SVI
-    from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal
     from numpyro.optim import Adam
 
     from .elbo import SortedTraceELBO     # Trace_ELBO's sum order follows PYTHONHASHSEED
 
-    cls = {"normal": AutoNormal, "lowrank": AutoLowRankMultivariateNormal}.get(guide)
-    if cls is None:
-        raise ValueError(f"unknown guide {guide!r}")
-    g = cls(model if prior_model is None else prior_model, init_scale=init_scale,
-            init_loc_fn=partial(_init_given, values=init_values or {}))
+    g = make_guide(model if prior_model is None else prior_model, guide, init_scale=init_scale, init_values=init_values)
     svi = SVI(model, g, Adam(step_size), SortedTraceELBO())
     if prior_model is None:
         return svi, g, jax.jit(lambda k: svi.init(k, **model_kwargs))
@@ -246,6 +242,45 @@ def _run_chunks(run_chunk, state, *, n_chunks: int, chunk: int, progress: bool):
     return state, losses, skipped
 
 
+#: the guides :func:`fit_svi` and :func:`fit_svi_batched` know (:func:`make_guide`)
+GUIDES = ("normal", "lowrank", "hybrid")
+
+
+def make_guide(model, guide, *, init_scale: float, init_values: dict | None = None):
+    """The autoguide named by ``guide`` for ``model``, starting at ``init_values`` (else prior medians).
+
+    ``"normal"``: ``AutoNormal`` (mean-field); ``"lowrank"``: ``AutoLowRankMultivariateNormal`` over every
+    latent site; ``("hybrid", sites)``: mean-field over the sites named in ``sites`` (a name ending in ``*``
+    matches every site it begins), low-rank multivariate normal over the others, in one ``AutoGuideList``.
+    A hybrid guide puts the low-rank covariance where the posterior's correlations sit (the take model's
+    global level and scale hierarchy) and leaves the many weakly coupled sites (its hidden layer, its
+    Student-t weights) to cheap, fast-converging mean-field factors (:data:`~bayes_sfc.inference.take_fit.TAKE_GUIDE`).
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    from numpyro import handlers
+    from numpyro.infer.autoguide import AutoGuideList, AutoLowRankMultivariateNormal, AutoNormal
+
+    init = partial(_init_given, values=init_values or {})
+    if guide == "normal":
+        return AutoNormal(model, init_scale=init_scale, init_loc_fn=init)
+    if guide == "lowrank":
+        return AutoLowRankMultivariateNormal(model, init_scale=init_scale, init_loc_fn=init)
+    if isinstance(guide, tuple) and len(guide) == 2 and guide[0] == "hybrid":
+        patterns = tuple(guide[1])
+
+        def mean_field(site) -> bool:
+            name = site.get("name") if site.get("type") == "sample" else None
+            return name is not None and any(name.startswith(p[:-1]) if p.endswith("*") else name == p for p in patterns)
+
+        g = AutoGuideList(model)
+        g.append(AutoNormal(handlers.block(model, hide_fn=lambda s: s.get("type") == "sample" and not mean_field(s)), init_scale=init_scale,
+                            init_loc_fn=init))
+        g.append(AutoLowRankMultivariateNormal(handlers.block(model, hide_fn=mean_field), init_scale=init_scale,
+                                               init_loc_fn=init))
+        return g
+    raise ValueError(f"unknown guide {guide!r} (normal, lowrank, or ('hybrid', mean-field sites))")
+
+
 def _init_given(site=None, values=None):
     """numpyro init strategy: ``values[name]`` for the sites it names, the prior median of 15 draws for the others."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
@@ -294,7 +329,7 @@ def _guarded_update(svi, state, kwargs: dict):
 
 
 def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: float = 0.01, num_draws: int = 100,
-                    guide: str = "lowrank", init_scale: float = 0.05, lr_end: float | None = None,
+                    guide: str | tuple = "lowrank", init_scale: float = 0.05, lr_end: float | None = None,
                     init_values: dict | None = None) -> list[dict]:
     """:func:`fit_svi` on several data sets of one shape at once (``jax.vmap`` over the data sets).
 
@@ -314,15 +349,11 @@ def fit_svi_batched(model, make_kwargs, batched, *, keys, steps: int = 600, lr: 
     # lazy: SortedTraceELBO subclasses numpyro's Trace_ELBO, so inference/elbo.py builds it on first access
     import jax
     from numpyro.infer import SVI
-    from numpyro.infer.autoguide import AutoLowRankMultivariateNormal, AutoNormal
     from numpyro.optim import Adam
 
     from .elbo import SortedTraceELBO
 
-    cls = {"normal": AutoNormal, "lowrank": AutoLowRankMultivariateNormal}.get(guide)
-    if cls is None:
-        raise ValueError(f"unknown guide {guide!r}")
-    g = cls(model, init_scale=init_scale, init_loc_fn=partial(_init_given, values=init_values or {}))
+    g = make_guide(model, guide, init_scale=init_scale, init_values=init_values)
     svi = SVI(model, g, Adam(_schedule(lr, lr_end, steps)), SortedTraceELBO())
     first = jax.tree_util.tree_map(lambda x: x[0], batched)
     svi.init(keys[0], **make_kwargs(first))          # the guide's prototype trace, once, unbatched

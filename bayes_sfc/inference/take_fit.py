@@ -409,12 +409,25 @@ def _tail_moments(cb: dict, draws: dict, config: TakeConfig, i: int) -> dict:
 #: the take model's SVI schedule: Adam's step size decays exponentially from ``lr`` to ``lr_end`` over the steps.
 #: On the shared EmoDB set (``TakeConfig()`` of stop 10, lowrank guide; −ELBO by 200 particles at the end, seed 2):
 #: 3000 steps at a constant 0.01 (the earlier default) 2219.6; 1000 steps 0.03 → 0.003 2205.5; 600 steps 2230.1.
-TAKE_STEPS, TAKE_LR, TAKE_LR_END = 1000, 0.03, 0.003
+#: Stop 26, with :data:`TAKE_GUIDE` (EmoDB, the generators report's first three leave-sentences-out training sets,
+#: −ELBO averaged over the last 50 steps): 400 steps 0.05 → 0.005 1703 / 1711 / 1850 in 2.35 s a fold, against
+#: 1727 / 1743 for the earlier default (lowrank guide, 1000 steps 0.03 → 0.003, 6.6 s) and 1692 / 1701 for the
+#: hybrid guide at 1000 steps; 200 steps 1752 / 1759 / 1898.
+TAKE_STEPS, TAKE_LR, TAKE_LR_END = 400, 0.05, 0.005
+
+#: the take model's SVI guide (:func:`~bayes_sfc.inference.svi.make_guide`): mean-field over the hidden layer
+#: (``W1``, ``b1``: 264 weights on EmoDB, tied to each other by hidden-unit symmetry more than by the data) and the
+#: Student-t precision weights (one per syllable, each seen by its own syllable only); a low-rank multivariate
+#: normal over the rest (the global level, the scale hierarchy, the AR(1) and LKJ sites: some 275 values), where
+#: the posterior's correlations sit (a take-level sd and its spread, the log-sd levels of one cell).  On EmoDB
+#: it reaches a lower −ELBO in 400 steps than the all-low-rank guide in 1000 (stop 26, :data:`TAKE_STEPS`): the
+#: low-rank factor over all ~1270 values (733 of them Student-t weights) was slow to optimise.
+TAKE_GUIDE = ("hybrid", ("W1", "b1", "tail_*"))
 
 
 def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = TakeConfig(), steps: int = TAKE_STEPS,
              lr: float = TAKE_LR, lr_end: float | None = TAKE_LR_END, num_draws: int = 400, num_warmup: int = 500, num_samples: int = 500,
-             num_chains: int = 2, max_tree_depth: int = 8, guide: str = "lowrank", progress: bool = False,
+             num_chains: int = 2, max_tree_depth: int = 8, guide: str | tuple = TAKE_GUIDE, progress: bool = False,
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
              nuts_hidden: str = "svi", nuts_mass: str = "svi_fixed",
              nuts_precision: str = "float64", nuts_chains: str = "vectorized",

@@ -21,7 +21,7 @@ from ..evaluation.take_eval import actor_splits, compare_on_folds
 from ..features.extract import extract_features
 from ..features.featureset import FeatureSet
 from ..inference.fit import fit_generators
-from ..inference.take_fit import TAKE_LR, TAKE_LR_END, TAKE_STEPS
+from ..inference.take_fit import TAKE_GUIDE, TAKE_LR, TAKE_LR_END, TAKE_STEPS
 from ..jaxconfig import configure
 from ..models.baseline import fit_baseline
 from ..models.data import build_data
@@ -78,7 +78,8 @@ def _same_settings(section: str, old: dict, new: dict) -> bool:
 def _settings(fast: bool) -> dict:
     # the take model's residual families are settings too: sections made under other ones do not merge (--only)
     tc = TakeConfig()
-    model = {"take_student": list(tc.student), "take_student_df": tc.student_df, "take_lr": [TAKE_LR, TAKE_LR_END]}
+    model = {"take_student": list(tc.student), "take_student_df": tc.student_df, "take_lr": [TAKE_LR, TAKE_LR_END],
+             "take_guide": guide_text(TAKE_GUIDE)}
     if fast:
         return {"steps": 400, "take_steps": 300, "take_steps_embedded": 300, "baseline_steps": 400, "num_draws": 60,
                 "nuts_warmup": 20, "nuts_samples": 20, "nuts_depth": 4, "nuts_model": "default", "folds": 2,
@@ -329,9 +330,17 @@ def _pooling_table(p: dict, where: str) -> list[str]:
     return L
 
 
+def guide_text(guide) -> str:
+    """An SVI guide (:func:`~bayes_sfc.inference.svi.make_guide`) in words: ``"lowrank"``, or the hybrid's mean-field sites."""
+    if isinstance(guide, (tuple, list)) and len(guide) == 2 and guide[0] == "hybrid":
+        return f"low-rank guide, mean-field over {', '.join(guide[1])}"
+    return f"{guide} guide"
+
+
 def _lr(st: dict) -> str:
     lr = st.get("take_lr")
-    return f", step size {lr[0]:g} → {lr[1]:g}" if lr and lr[1] is not None else ""
+    text = f", step size {lr[0]:g} → {lr[1]:g}" if lr and lr[1] is not None else ""
+    return text + (f", {st['take_guide']}" if st.get("take_guide") else "")
 
 
 def _residuals(st: dict) -> str:
