@@ -281,6 +281,13 @@ def make_guide(model, guide, *, init_scale: float, init_values: dict | None = No
     raise ValueError(f"unknown guide {guide!r} (normal, lowrank, or ('hybrid', mean-field sites))")
 
 
+def guide_text(guide) -> str:
+    """A guide of :func:`make_guide` in words (for reports): ``"lowrank guide"``, or the hybrid's mean-field sites."""
+    if isinstance(guide, (tuple, list)) and len(guide) == 2 and guide[0] == "hybrid":
+        return f"low-rank guide, mean-field over {', '.join(guide[1])}"
+    return f"{guide} guide"
+
+
 def _init_given(site=None, values=None):
     """numpyro init strategy: ``values[name]`` for the sites it names, the prior median of 15 draws for the others."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)

@@ -21,6 +21,7 @@ from ..evaluation.take_eval import actor_splits, compare_on_folds
 from ..features.extract import extract_features
 from ..features.featureset import FeatureSet
 from ..inference.fit import fit_generators
+from ..inference.svi import guide_text
 from ..inference.take_fit import TAKE_GUIDE, TAKE_LR, TAKE_LR_END, TAKE_STEPS
 from ..jaxconfig import configure
 from ..models.baseline import fit_baseline
@@ -328,13 +329,6 @@ def _pooling_table(p: dict, where: str) -> list[str]:
         L.append(f"| {g} | {_fmt(h['rmse_bayes'])} | {_fmt(i['rmse_bayes'])} | {_fmt(h['crps_bayes'])} | "
                  f"{_fmt(i['crps_bayes'])} | {_fmt(h['coverage90'], 2)} | {_fmt(i['coverage90'], 2)} |")
     return L
-
-
-def guide_text(guide) -> str:
-    """An SVI guide (:func:`~bayes_sfc.inference.svi.make_guide`) in words: ``"lowrank"``, or the hybrid's mean-field sites."""
-    if isinstance(guide, (tuple, list)) and len(guide) == 2 and guide[0] == "hybrid":
-        return f"low-rank guide, mean-field over {', '.join(guide[1])}"
-    return f"{guide} guide"
 
 
 def _lr(st: dict) -> str:
