@@ -98,7 +98,7 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
                                "skipped_steps": skipped})
 
 
-def _set_up(model, model_kwargs: dict, *, ckey, k_init, loop_of, arrays, guide: str, init_scale: float, step_size,
+def _set_up(model, model_kwargs: dict, *, ckey, k_init, loop_of, arrays, guide, init_scale: float, step_size,
             prior_model, init_values: dict | None):
     """(SVI object, guide, initial state from ``k_init``, compiled chunk of steps) of a :func:`fit_svi` fit: what
     :data:`_COMPILED_LOOPS` keeps under ``ckey`` (:func:`_loop_key`), else set up afresh and kept.
@@ -120,7 +120,7 @@ def _set_up(model, model_kwargs: dict, *, ckey, k_init, loop_of, arrays, guide: 
     return svi, g, state, compiled
 
 
-def _svi_state(model, model_kwargs: dict, *, guide: str, init_scale: float, step_size, prior_model,
+def _svi_state(model, model_kwargs: dict, *, guide, init_scale: float, step_size, prior_model,
                init_values: dict | None):
     """numpyro's ``SVI`` object, its guide and the jitted initialisation ``key -> state`` (:func:`fit_svi`'s options)."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
@@ -131,7 +131,8 @@ def _svi_state(model, model_kwargs: dict, *, guide: str, init_scale: float, step
 
     from .elbo import SortedTraceELBO     # Trace_ELBO's sum order follows PYTHONHASHSEED
 
-    g = make_guide(model if prior_model is None else prior_model, guide, init_scale=init_scale, init_values=init_values)
+    g = make_guide(model if prior_model is None else prior_model, guide, init_scale=init_scale,
+                   init_values=init_values)
     svi = SVI(model, g, Adam(step_size), SortedTraceELBO())
     if prior_model is None:
         return svi, g, jax.jit(lambda k: svi.init(k, **model_kwargs))
@@ -242,10 +243,6 @@ def _run_chunks(run_chunk, state, *, n_chunks: int, chunk: int, progress: bool):
     return state, losses, skipped
 
 
-#: the guides :func:`fit_svi` and :func:`fit_svi_batched` know (:func:`make_guide`)
-GUIDES = ("normal", "lowrank", "hybrid")
-
-
 def make_guide(model, guide, *, init_scale: float, init_values: dict | None = None):
     """The autoguide named by ``guide`` for ``model``, starting at ``init_values`` (else prior medians).
 
@@ -265,17 +262,20 @@ def make_guide(model, guide, *, init_scale: float, init_values: dict | None = No
         return AutoNormal(model, init_scale=init_scale, init_loc_fn=init)
     if guide == "lowrank":
         return AutoLowRankMultivariateNormal(model, init_scale=init_scale, init_loc_fn=init)
-    if isinstance(guide, tuple) and len(guide) == 2 and guide[0] == "hybrid":
+    if isinstance(guide, (tuple, list)) and len(guide) == 2 and guide[0] == "hybrid":
         patterns = tuple(guide[1])
 
-        def mean_field(site) -> bool:
+        def named(site) -> bool:        # a latent site the patterns name
             name = site.get("name") if site.get("type") == "sample" else None
             return name is not None and any(name.startswith(p[:-1]) if p.endswith("*") else name == p for p in patterns)
 
+        def unnamed(site) -> bool:      # a latent site they do not
+            return site.get("type") == "sample" and not named(site)
+
+        # each part sees the model with the other part's sites hidden
         g = AutoGuideList(model)
-        g.append(AutoNormal(handlers.block(model, hide_fn=lambda s: s.get("type") == "sample" and not mean_field(s)), init_scale=init_scale,
-                            init_loc_fn=init))
-        g.append(AutoLowRankMultivariateNormal(handlers.block(model, hide_fn=mean_field), init_scale=init_scale,
+        g.append(AutoNormal(handlers.block(model, hide_fn=unnamed), init_scale=init_scale, init_loc_fn=init))
+        g.append(AutoLowRankMultivariateNormal(handlers.block(model, hide_fn=named), init_scale=init_scale,
                                                init_loc_fn=init))
         return g
     raise ValueError(f"unknown guide {guide!r} (normal, lowrank, or ('hybrid', mean-field sites))")

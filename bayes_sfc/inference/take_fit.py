@@ -581,7 +581,7 @@ def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_p
         raise ValueError(f"nuts_precision must be 'float64' or 'float32', got {nuts_precision!r}")
 
 
-def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int, svi: dict, guide: str, progress: bool,
+def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int, svi: dict, guide, progress: bool,
                 num_warmup: int, num_samples: int, num_chains: int, max_tree_depth: int, dense_mass: bool,
                 nuts_init: str, nuts_hidden: str, nuts_mass: str, nuts_precision: str,
                 nuts_chains: str = "vectorized") -> dict:
