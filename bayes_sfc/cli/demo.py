@@ -91,10 +91,11 @@ def _fit(fs, train, args, out):
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiagnosticsWarning)
+        # the take model by its own default schedule (TAKE_STEPS; `report generators` fits the embedded corpus so too)
         if args.no_motion:
-            fit = FitConfig(steps=6000, take_steps=1500)
+            fit = FitConfig(steps=6000)
         else:   # 7 feature groups: fewer steps and GV draws keep the demo within a few minutes
-            fit = FitConfig(steps=4000, take_steps=1500, baseline_steps=1000, gv_warmup=200, gv_samples=200)
+            fit = FitConfig(steps=4000, baseline_steps=1000, gv_warmup=200, gv_samples=200)
         model = fit_model(fs, seed=args.seed, fit=fit, utterances=train, progress=not args.quiet,
                           features_path=(out / "features").resolve())
     save_model(model, out / "model", force=True)
