@@ -11,7 +11,11 @@ Melody
     :class:`numpy.polynomial.Polynomial`) of its nucleus's voiced frames, read at
     20 / 50 / 80 % of the nucleus.  A point is **masked** (NaN, mask False) when
     the nucleus has fewer than ``min_voiced`` voiced frames or when the point lies
-    outside the voiced frames' span (no extrapolation).
+    outside the voiced frames' span (no extrapolation).  Before the fit, frames of
+    a **pitch-halving or -doubling error** are dropped (:func:`continuous_frames`):
+    the nucleus's voiced frames are cut into stretches wherever two consecutive
+    ones differ by more than ``jump_st`` (6 st, half an octave), and a stretch whose
+    median lies more than ``jump_st`` from the longest stretch's is left out.
 
 Rhythm
     ``C = (Δ − Δ') / Δ'`` with ``Δ' = (1 − r)·Σ d̄(p) + r·D`` (r = 0.6, D = 0.19 s),
@@ -40,7 +44,7 @@ from ..errors import AudioError, InputError
 from .ramps import ramps
 
 __all__ = ["POINTS", "AcousticSettings", "PitchTrack", "measure_pitch", "stylise_f0", "nucleus_energy",
-           "pitch_range", "rhythm_coefficients", "phone_means", "UtteranceFeatures", "utterance_features"]
+           "continuous_frames", "pitch_range", "rhythm_coefficients", "phone_means", "UtteranceFeatures", "utterance_features"]
 
 #: Where every contour is read: at 20 / 50 / 80 % of a nucleus (acoustic) or a syllable (visual).
 #: The one definition: the visual features, the models, synthesis and the synthetic corpus import it.
@@ -60,6 +64,7 @@ class AcousticSettings:
     ceiling_factor: float = 2.5
     min_voiced: int = 3
     poly_degree: int = 2
+    jump_st: float = 6.0
     r: float = 0.6
     D: float = 0.19
     phone_means: str = "all"
@@ -129,6 +134,35 @@ def measure_pitch(sound, *, floor: float, ceiling: float, time_step: float = 0.0
     return PitchTrack(times=np.asarray(pitch.xs(), dtype=float), f0=f0)
 
 
+def continuous_frames(st: np.ndarray, *, jump_st: float = AcousticSettings.jump_st) -> np.ndarray:
+    """Which of a nucleus's voiced f0 values (semitones, time order) belong to its main voiced stretch.
+
+    The values are cut into stretches wherever two consecutive ones differ by more
+    than ``jump_st``; the longest stretch (the first of equals) is the reference, and
+    a stretch is kept when its median lies within ``jump_st`` of the reference's.
+    f0 moves at most ~1–2 st per 10 ms frame, and Praat's halving/doubling errors
+    and isolated spurious frames sit 10–20 st off, so half an octave separates them.
+    (Praat's ``Kill octave jumps`` shifts frames by whole octaves towards a running
+    mean; the spurious frames seen on EmoDB are 15–20 st off, not an octave, and
+    it works on the whole track, so it is not used here.)  ``jump_st=inf`` keeps all.
+
+    Examples
+    --------
+    >>> continuous_frames(np.array([-5.1, 12.3, 12.6, 12.7, 13.5, 13.9]))
+    array([False,  True,  True,  True,  True,  True])
+    >>> continuous_frames(np.array([9.0, 9.9, 11.0, -0.5, -0.4, 11.1, 10.4])).astype(int)
+    array([1, 1, 1, 0, 0, 1, 1])
+    """
+    st = np.asarray(st, dtype=float)
+    if st.size < 2 or not np.isfinite(jump_st):
+        return np.ones(st.size, dtype=bool)
+    piece = np.concatenate([[0], np.cumsum(np.abs(np.diff(st)) > jump_st)])
+    counts = np.bincount(piece)
+    ref = np.median(st[piece == np.argmax(counts)])
+    medians = np.array([np.median(st[piece == k]) for k in range(counts.size)])
+    return np.abs(medians - ref)[piece] <= jump_st
+
+
 def stylise_f0(track: PitchTrack, t0: float, t1: float, ref_hz: float, *, settings: AcousticSettings
                ) -> np.ndarray:
     """Three f0 values (semitones re ``ref_hz``) at 20/50/80 % of ``[t0, t1]``; NaN where masked.
@@ -141,11 +175,13 @@ def stylise_f0(track: PitchTrack, t0: float, t1: float, ref_hz: float, *, settin
     """
     sel = (track.times >= t0) & (track.times <= t1) & track.voiced
     out = np.full(len(settings.points), np.nan)
-    n = int(sel.sum())
-    if n < settings.min_voiced or t1 <= t0:
-        return out
     tt = track.times[sel]
     st = 12.0 * np.log2(track.f0[sel] / ref_hz)
+    keep = continuous_frames(st, jump_st=settings.jump_st)
+    tt, st = tt[keep], st[keep]
+    n = tt.size
+    if n < settings.min_voiced or t1 <= t0:
+        return out
     deg = min(settings.poly_degree, n - 1)
     poly = np.polynomial.Polynomial.fit(tt, st, deg)
     at = t0 + np.asarray(settings.points) * (t1 - t0)
