@@ -10,7 +10,7 @@ import pytest
 MODULES = ["bayes_sfc.export", "bayes_sfc.export.arkit", "bayes_sfc.export.head", "bayes_sfc.export.gltf",
            "bayes_sfc.export.validate", "bayes_sfc.audition.page", "bayes_sfc.audition.browser",
            "bayes_sfc.synthesis.batch", "bayes_sfc.synthesis.control", "bayes_sfc.cli.main", "bayes_sfc.records", "bayes_sfc.inference.nuts",
-           "bayes_sfc.synthesis.limiter", "bayes_sfc.models.take_gram"]
+           "bayes_sfc.synthesis.limiter", "bayes_sfc.models.take_gram", "bayes_sfc.features.acoustic"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -11,7 +11,7 @@ import soundfile as sf
 from bayes_sfc.corpus.assemble import utterance_from_textgrid
 from bayes_sfc.corpus.model import Corpus
 from bayes_sfc.errors import AudioError, FeatureSetError
-from bayes_sfc.features.acoustic import AcousticSettings, PitchTrack, stylise_f0
+from bayes_sfc.features.acoustic import AcousticSettings, PitchTrack, continuous_frames, stylise_f0
 from bayes_sfc.features.extract import extract_features
 from bayes_sfc.features.featureset import load_features, save_features
 
@@ -90,6 +90,27 @@ def test_stylise_masks_points_outside_voicing():
     f0 = np.where((t >= 0.45) & (t <= 0.6), 200.0, 0.0)   # voiced only in the middle of [0.3, 0.7]
     out = stylise_f0(PitchTrack(t, f0), 0.3, 0.7, 100.0, settings=AcousticSettings())
     assert np.isnan(out[0]) and np.isnan(out[2]) and out[1] == pytest.approx(12.0)
+
+
+def test_stylise_leaves_out_a_pitch_halving_error():
+    t = np.arange(0, 1, 0.01)
+    f0 = np.where((t >= 0.3) & (t <= 0.7), 200.0, 0.0)
+    f0[(t > 0.33) & (t < 0.37)] = 100.0                     # three frames halved: 12 st below the rest
+    out = stylise_f0(PitchTrack(t, f0), 0.3, 0.7, 100.0, settings=AcousticSettings())
+    np.testing.assert_allclose(out, 12.0, atol=1e-6)
+    kept_all = stylise_f0(PitchTrack(t, f0), 0.3, 0.7, 100.0, settings=AcousticSettings(jump_st=np.inf))
+    assert np.abs(kept_all - 12.0).max() > 1.0              # without the cleaning the fit is pulled down
+
+
+def test_stylise_keeps_a_fast_real_fall():
+    t = np.arange(0, 1, 0.01)
+    inside = (t >= 0.3) & (t <= 0.7)
+    st = np.where(inside, 14.0 - 25.0 * (t - 0.3), 0.0)    # a smooth 10 st fall, 0.25 st per frame
+    f0 = np.where(inside, 100.0 * 2.0 ** (st / 12.0), 0.0)
+    keep = continuous_frames(st[inside])
+    assert keep.all()
+    out = stylise_f0(PitchTrack(t, f0), 0.3, 0.7, 100.0, settings=AcousticSettings())
+    np.testing.assert_allclose(out, [12.0, 9.0, 6.0], atol=1e-6)
 
 
 def test_save_load_round_trip_and_corruption(toy_features, tmp_path):
