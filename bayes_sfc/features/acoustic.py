@@ -44,7 +44,8 @@ from ..errors import AudioError, InputError
 from .ramps import ramps
 
 __all__ = ["POINTS", "AcousticSettings", "PitchTrack", "measure_pitch", "stylise_f0", "nucleus_energy",
-           "continuous_frames", "pitch_range", "rhythm_coefficients", "phone_means", "UtteranceFeatures", "utterance_features"]
+           "continuous_frames", "pitch_range", "rhythm_coefficients", "phone_means", "UtteranceFeatures",
+           "utterance_features"]
 
 #: Where every contour is read: at 20 / 50 / 80 % of a nucleus (acoustic) or a syllable (visual).
 #: The one definition: the visual features, the models, synthesis and the synthetic corpus import it.
@@ -143,8 +144,8 @@ def continuous_frames(st: np.ndarray, *, jump_st: float = AcousticSettings.jump_
     f0 moves at most ~1–2 st per 10 ms frame, and Praat's halving/doubling errors
     and isolated spurious frames sit 10–20 st off, so half an octave separates them.
     (Praat's ``Kill octave jumps`` shifts frames by whole octaves towards a running
-    mean; the spurious frames seen on EmoDB are 15–20 st off, not an octave, and
-    it works on the whole track, so it is not used here.)  ``jump_st=inf`` keeps all.
+    mean; several of the spurious frames seen on EmoDB sit 17–20 st off, not a whole
+    octave, and it works on the whole track, so it is not used here.)  ``jump_st=inf`` keeps all.
 
     Examples
     --------
