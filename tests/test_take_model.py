@@ -23,8 +23,12 @@ TAKE_SD = 1.0       # take-level f0 offset sd (st)
 RESID_SD = 0.5      # per-syllable f0 residual sd (st)
 
 
-def take_featureset(*, seed: int = 0, n_sentences: int = 10, actors=("a", "b"), takes: int = 2) -> FeatureSet:
-    """Neutral takes with sentence-specific contours; expressive takes from a known take model."""
+def take_featureset(*, seed: int = 0, n_sentences: int = 10, actors=("a", "b"), takes: int = 2,
+                    slopes: dict | None = None) -> FeatureSet:
+    """Neutral takes with sentence-specific contours; expressive takes from a known take model.
+
+    ``slopes`` (style -> st): a linear f0 slope over the utterance added to that style's takes (none by default).
+    """
     rng = np.random.default_rng(seed)
     cols = {k: [] for k in ("utt", "syl", "ramps", "f0", "f0_mask", "C", "energy", "energy_db", "expected",
                             "duration", "pause_after", "nucleus", "bounds", "positions")}
@@ -69,7 +73,8 @@ def take_featureset(*, seed: int = 0, n_sentences: int = 10, actors=("a", "b"), 
                 for t in range(1, takes + 1):
                     dev = np.where(np.isfinite(x), x - xbar, 0.0)
                     y = xbar + dev * (1 + gain) + off + TAKE_SD * rng.standard_normal() \
-                        + RESID_SD * rng.standard_normal((n, 1)) + 0.1 * rng.standard_normal((n, 3))
+                        + RESID_SD * rng.standard_normal((n, 1)) + 0.1 * rng.standard_normal((n, 3)) \
+                        + (slopes or {}).get(s, 0.0) * (ramps(n)[:, 2:3] - 0.5)
                     y[rng.random(n) < 0.1] = np.nan
                     C = np.expm1(np.log1p(Cn) + c_off + 0.05 * rng.standard_normal(n))
                     e = en + e_off + 0.5 * rng.standard_normal(n)
@@ -371,10 +376,15 @@ def test_comparison_on_folds_scores_every_predictor_on_the_same_values(tfs):
     assert mel["rmse_take"] < mel["rmse_neutral_shift"] < mel["rmse_constant"]
     assert 0 <= mel["coverage50_take"] <= mel["coverage90_take"] <= 1
     ppc = r["ppc"]["take"]
-    assert set(ppc) >= {"f0_mean", "f0_jump_rms", "duration_s", "rate_syl_per_s", "diversity", "tails"}
+    assert set(ppc) >= {"f0_mean", "f0_slope", "f0_jump_rms", "duration_s", "rate_syl_per_s", "diversity", "tails"}
     assert 0 <= ppc["tails"]["f0_mean"]["model_beyond"] <= 1 and ppc["tails"]["log_tempo"]["limit"] > 0
     assert ppc["duration_s"]["real"] > 0          # a take's spoken duration, not a timing
     assert 0 <= ppc["f0_mean"]["inside_90"] <= 1
+    # the spread of the predictive beside the real error: both positive, their ratio theirs
+    for s in ("f0_slope", "f0_mean", "duration_s"):
+        v = ppc[s]
+        assert v["predictive_sd"] > 0 and v["real_error_rms"] > 0
+        assert v["sd_over_error"] == pytest.approx(v["predictive_sd"] / v["real_error_rms"])
     md = "\n".join(comparison_markdown(r, "simulated") + ppc_markdown(r))
     assert "take model" in md and "| melody |" in md and "| log_tempo |" in md
 
@@ -384,8 +394,11 @@ def _random_draw(td, data, config, key):
     import jax
     import jax.numpy as jnp
 
+    from bayes_sfc.models.take import n_units, tau_scales
+
     H = config.hidden
-    shapes = {"W1": (3, td.P.shape[-1], H), "b1": (3, H), "c0": (5,), "g0": (5,), "V0": (5, H), "tau_raw": (6, 5),
+    shapes = {"W1": (3, td.P.shape[-1], H), "b1": (3, H), "c0": (5,), "g0": (5,), "V0": (5, n_units(config)),
+              "tau_raw": (tau_scales(config).shape[0], 5),
               "ls_mu": (9,), "ls_tau_raw": (2, 9), "ls_eta": (len(td.styles), 9),
               "ls_eps": (len(td.actors), len(td.styles), 9)}
     draw = {k: 0.3 * jax.random.normal(jax.random.fold_in(key, i), s) for i, (k, s) in enumerate(shapes.items())}
@@ -398,11 +411,11 @@ def _random_draw(td, data, config, key):
     return draw
 
 
-@pytest.mark.parametrize("student", [(), ("rhythm", "melody")])
-def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student):
+@pytest.mark.parametrize(("student", "position_slope"), [((), False), (("rhythm", "melody"), False), (("rhythm",), True)])
+def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student, position_slope):
     """The likelihood's closed-form Gram products (``models/take_gram.py``) give the dense Cholesky
-    likelihood and gradient (with Student-t weights: per-syllable residual scales), on takes with unvoiced
-    and partly voiced syllables."""
+    likelihood and gradient (with Student-t weights: per-syllable residual scales; with the style slope over
+    position: one more output-layer column), on takes with unvoiced and partly voiced syllables."""
     import jax
 
     from bayes_sfc.inference.take_fit import take_model_data
@@ -415,7 +428,7 @@ def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student):
     M[1::3, 2, 2] = False
     td = td._replace(M=M)
     data = take_model_data(td, n_buckets=2)
-    config = TakeConfig(hidden=3, student=student)
+    config = TakeConfig(hidden=3, student=student, position_slope=position_slope)
     draw = _random_draw(td, data, config, jax.random.PRNGKey(4))
     assert set(draw) == set(model_sites(config))
     miss = np.concatenate([np.asarray(bk["miss_melody"]).ravel() for bk in data["buckets"]])
@@ -934,3 +947,19 @@ def test_the_likelihood_free_model_has_the_same_sites_and_start_values_fit_them(
         assert np.isfinite(float(full[k]["fn"].log_prob(v).sum()))
     assert float(start["tail_rhythm"][0]) == pytest.approx(0.934, abs=1e-3)      # median of Gamma(5, 5)
     assert set(start_values(TakeConfig(student=()), data)) == {"phi_raw", "L3"}
+
+
+def test_utterance_f0_slope_is_the_nuclei_slope_over_relative_position():
+    """utterance_stats' f0_slope: 6 st over the utterance for nuclei rising by 6 st from the first to the last
+    position of the ramp, unvoiced nuclei left out, NaN with fewer than two voiced nuclei."""
+    from bayes_sfc.evaluation.take_eval import utterance_stats
+
+    n = 7
+    r = (np.arange(n) + 0.5) / n
+    v = np.zeros((n, 5))
+    v[:, :3] = (6.0 * r)[:, None] + np.array([-0.5, 0.0, 0.5])
+    v[2, :3] = np.nan
+    st = utterance_stats(v, np.full(n, 0.2))
+    assert st["f0_slope"] == pytest.approx(6.0)
+    v[1:, :3] = np.nan
+    assert np.isnan(utterance_stats(v, np.full(n, 0.2))["f0_slope"])

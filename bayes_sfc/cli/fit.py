@@ -30,6 +30,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--take-student", default=None, metavar="GROUPS",
                    help="feature groups (melody, rhythm, energy; comma-separated, or none) whose take-model residual "
                         "is Student-t, nu = 10 (default rhythm)")
+    p.add_argument("--take-position-slope", action="store_true",
+                   help="give each style of the take model its own linear slope over the utterance (an output-layer "
+                        "column beside the hidden units; off by default, see bayes_sfc.models.take)")
     p.add_argument("--prior", choices=("hierarchical", "independent"), default="hierarchical",
                    help="prior over (actor, style) generators (default hierarchical)")
     p.add_argument("--hold-out", default=None, metavar="S1,S2,...",
@@ -87,7 +90,7 @@ def fit_config(args):
     from ..models.generators import GeneratorConfig
     from ..models.take import TakeConfig, tail_sites
 
-    take = TakeConfig(hidden=args.take_hidden)
+    take = TakeConfig(hidden=args.take_hidden, position_slope=bool(getattr(args, "take_position_slope", False)))
     if getattr(args, "take_student", None) is not None:
         names = () if args.take_student.strip() == "none" else tuple(
             g.strip() for g in args.take_student.split(",") if g.strip())

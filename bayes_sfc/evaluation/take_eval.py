@@ -336,7 +336,9 @@ def pool_checks(parts: list[tuple[int, dict]]) -> dict:
 def utterance_stats(v: np.ndarray, expected: np.ndarray) -> dict:
     """Utterance-level statistics of one take's (n, 5) raw values (f0 ×3 st, C, energy dB).
 
-    ``expected`` is the take's Δ' per syllable (s): the duration is Σ Δ'(1 + C).
+    ``expected`` is the take's Δ' per syllable (s): the duration is Σ Δ'(1 + C).  ``f0_slope`` is the
+    least-squares slope of the nuclei's mean f0 over relative position (st per utterance), the
+    statistic of :mod:`bayes_sfc.evaluation.listener`.
     """
     f0 = v[:, :3]
     ok = np.isfinite(f0)
@@ -347,8 +349,10 @@ def utterance_stats(v: np.ndarray, expected: np.ndarray) -> dict:
     jumps = np.diff(mid)[both]
     dur = float(np.sum(expected * (1.0 + v[:, 3])))
     fin = np.isfinite(nuc)
+    rel = (np.arange(nuc.size) + 0.5) / max(nuc.size, 1)          # relative position, the listener's ramp
     return {"f0_mean": float(np.mean(f0[ok])) if ok.any() else np.nan,
             "f0_sd": float(np.std(nuc[fin])) if fin.sum() > 1 else np.nan,
+            "f0_slope": float(np.polyfit(rel[fin], nuc[fin], 1)[0]) if fin.sum() > 1 else np.nan,
             "energy_mean": float(np.mean(v[:, 4])), "energy_sd": float(np.std(v[:, 4])),
             "f0_jump_rms": float(np.sqrt(np.mean(jumps ** 2))) if jumps.size else np.nan,
             "duration_s": dur, "rate_syl_per_s": float(v.shape[0] / dur) if dur > 0 else np.nan}
@@ -453,8 +457,11 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
 
     For every statistic of :func:`utterance_stats`: the mean over held-out takes of
     the real value and of the model's (over its predictive draws), their ratio,
-    and the share of takes whose real value lies in the model's 90 % predictive
-    interval.  ``diversity``: mean pairwise RMS among ``n_variants`` draws of a
+    the share of takes whose real value lies in the model's 90 % predictive
+    interval, and the spread: ``predictive_sd`` (a take's predictive sd of the statistic, mean over takes)
+    against ``real_error_rms`` (the real value's RMS distance from its predictive median); their ratio
+    ``sd_over_error`` is about 1 for a calibrated predictive (1.2 when the predictive median is the
+    mean of a Gaussian and the real value one of its draws: the error is then sd·√(1 + 1/S) for S draws).  ``diversity``: mean pairwise RMS among ``n_variants`` draws of a
     take, per feature, beside the spread of real repeated takes of the
     *training* sentences (:func:`bayes_sfc.evaluation.variants_eval.real_spread`); from ``variants``
     (take -> the variants of its line) where given, else from the first ``draws``.  ``tails`` (with
@@ -475,6 +482,8 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
             vals = np.array([x[s] for x in sims], float)
             vals = vals[np.isfinite(vals)]
             mrow[s] = _finite_mean(vals)
+            mrow[f"{s}/sd"] = float(np.std(vals)) if vals.size > 1 else np.nan
+            mrow[f"{s}/err2"] = float((t[s] - np.median(vals)) ** 2) if vals.size and np.isfinite(t[s]) else np.nan
             row[s] = (np.quantile(vals, 0.05) <= t[s] <= np.quantile(vals, 0.95)) if vals.size and np.isfinite(t[s]) \
                 else np.nan
         model_rows.append(mrow)
@@ -483,8 +492,12 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
     for s in real_rows[0] if real_rows else []:
         r = _finite_mean([x[s] for x in real_rows])
         m = _finite_mean([x[s] for x in model_rows])
+        sd = _finite_mean([x[f"{s}/sd"] for x in model_rows])
+        err = np.sqrt(_finite_mean([x[f"{s}/err2"] for x in model_rows]))
         out[s] = {"real": r, "model": m, "ratio": m / r if r else float("nan"),
-                  "inside_90": _finite_mean([x[s] for x in inside])}
+                  "inside_90": _finite_mean([x[s] for x in inside]),
+                  "predictive_sd": sd, "real_error_rms": float(err),
+                  "sd_over_error": sd / err if err > 0 else float("nan")}
     div = {}
     src = draws if variants is None else variants
     for name, cols in GROUP_COLUMNS.items():

@@ -10,6 +10,7 @@ is unvoiced)::
               + c[s, d] + δc[a, s, d]                       style offset, actor deviation
               + (γ[s, d] + δγ[a, s, d]) · xc[n, d]            style gain on the neutral's own contour
               + h_g(P[n]) · V[s, :, d]                        shape from position (hidden layer)
+              + λ[s, d] · (r[n] − ½)                          style slope over relative position
               + β[j, s, d]                                    sentence × style effect
               + b[take, g] + ρ[take] · xc[n, d]  (f0 only)    take effects: offset / tempo, f0 range
               + e[n, d]                                       residual
@@ -20,6 +21,20 @@ is unvoiced)::
   feature group (melody, rhythm, energy), shared by all styles and actors.
   Hidden-unit symmetry makes pooling separate networks meaningless, so the
   hierarchy pools what refers to the shared units: the output layer.
+- ``r[n] = (n + ½) / N`` is the syllable's relative position (the third ramp),
+  so ``λ`` is the style's own linear slope over the utterance (its declination
+  beyond the neutral's, which ``γ`` scales).  The hidden layer reads the ramps
+  too, but its units are shared by every style and ``V[s]`` is pooled hard
+  towards ``V0`` (``τ_V`` about 0.24): on EmoDB's leave-sentences-out folds
+  the model without ``λ`` fits boredom's mean slope at −2.8 st on its own
+  training takes (real −6.2) and sadness's at −2.3 (real −3.4).
+  ``λ`` is one more output-layer column, pooled like ``γ``
+  (``λ[s] ~ N(λ0, τ_λs)``; ``λ0`` is ``V0``'s last column).  It is off by
+  default (``TakeConfig.position_slope``; ``bayes-sfc fit --take-position-slope``):
+  on the held-out sentences of the same folds it moved the mean slopes from
+  −2.9 to −3.9 st (boredom) and −2.4 to −3.1 (sadness), but the RMSE, CRPS and
+  the listener moved within one fit's noise (issue 10 notes), so the reports
+  keep the model without it.
 - **Hierarchy.**  Style level ``c[s] ~ N(c0, τ_cs)``, ``γ[s] ~ N(γ0, τ_γs)``,
   ``V[s] ~ N(V0, τ_V)`` around a global level; actor deviations
   ``δc ~ N(0, τ_ca)``, ``δγ ~ N(0, τ_γa)`` per (actor, style).  A new speaker
@@ -69,7 +84,7 @@ import numpy as np
 from .take_gram import MISSING_PAD, take_gram
 
 __all__ = ["TakeConfig", "TakeCov", "dense_cov", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "scale_prior", "ls_tau_scale", "new_actor_sd", "SD_NAMES",
-           "hidden", "n_theta", "tail_sites", "tail_scales", "residual_sd_factor"]
+           "hidden", "n_theta", "n_units", "tau_scales", "theta_prior", "position_column", "tail_sites", "tail_scales", "residual_sd_factor"]
 
 #: feature group -> (first output, number of outputs)
 GROUPS = (("melody", 0, 3), ("rhythm", 3, 1), ("energy", 4, 1))
@@ -150,6 +165,7 @@ class TakeConfig(NamedTuple):
     student_df: float = 10.0         # its degrees of freedom (fixed; see :data:`STUDENT_DF_NOTE`)
     layout: str = "acoustic"         # what the model predicts (:data:`LAYOUTS`): "acoustic" or "voice"
     take_sd_spread: float = 0.5      # scale of the take-effect sds' spread across styles and actors (:func:`ls_tau_scale`)
+    position_slope: bool = False     # a style slope over relative position (λ, one more output-layer column)
 
 
 #: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
@@ -299,9 +315,49 @@ def _residual_scale(g: int, params: dict, bk: dict, shape: tuple, xp, groups=GRO
     return xp.ones(shape)
 
 
+def n_units(config: TakeConfig) -> int:
+    """Output-layer columns after (1, xc): the ``hidden`` logistic units, and the relative position if
+    ``config.position_slope`` (its slope λ)."""
+    return config.hidden + int(config.position_slope)
+
+
 def n_theta(config: TakeConfig, A: int, J: int) -> int:
-    """Length of the per-output block of θ: c, γ, V (H), δc (A), δγ (A), β (J)."""
-    return 2 + config.hidden + 2 * A + J
+    """Length of the per-output block of θ: c, γ, V (H, and λ with the slope), δc (A), δγ (A), β (J)."""
+    return 2 + n_units(config) + 2 * A + J
+
+
+def tau_scales(config: TakeConfig) -> np.ndarray:
+    """(R, 1) fixed factors from ``tau_raw`` to the spreads τ of θ's rows: c, γ, V, δc, δγ, β (and λ last,
+    with the position slope)."""
+    H = config.hidden
+    return np.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5] + [0.5] * int(config.position_slope))[:, None]
+
+
+def theta_prior(params: dict, config: TakeConfig, d0: int, Dg: int, A: int, J: int, xp):
+    """Prior mean and variance (Dg, q) of the output layer θ of outputs ``d0 … d0 + Dg`` given the global level."""
+    H = config.hidden
+    mean = xp.concatenate([params["c0"][d0:d0 + Dg, None], params["g0"][d0:d0 + Dg, None],
+                           params["V0"][d0:d0 + Dg], xp.zeros((Dg, 2 * A + J))], axis=1)
+    t2 = (params["tau"][:, d0:d0 + Dg] ** 2).T                                 # (Dg, R)
+    if config.position_slope:     # λ's column sits after the hidden units, its spread is tau's last row
+        t2 = t2[:, np.array([0, 1, 2, 6, 3, 4, 5])]
+        counts = np.array([1, 1, H, 1, A, A, J])
+    else:
+        counts = np.array([1, 1, H, A, A, J])
+    # a static index (numpy) rather than repeat counts: jax's repeat needs its total length under tracing
+    return mean, t2[:, np.repeat(np.arange(counts.size), counts)]
+
+
+def position_column(P, row, xp):
+    """(U, N) the centred relative position ``r − ½`` of every syllable (``P[..., 2]``, the third ramp), 0 off ``row``.
+
+    Examples
+    --------
+    >>> from bayes_sfc.features.ramps import ramps
+    >>> position_column(ramps(4)[None], np.ones((1, 4), bool), np).round(3)
+    array([[-0.375, -0.125,  0.125,  0.375]])
+    """
+    return xp.where(row, P[..., 2] - 0.5, 0.0)
 
 
 def hidden(P, W1, b1):
@@ -398,7 +454,7 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     lay = layout_of(config)
     name, d0, Dg = lay.groups[g]
     U, N, _ = bk["Y"].shape
-    H = config.hidden
+    H = n_units(config)
     row = bk["row"][..., None]
     y = bk["Y"][..., d0:d0 + Dg]
     m = bk["M"][..., d0:d0 + Dg] & row
@@ -408,7 +464,9 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     xc = jnp.where(xm, x - xbar[:, None, None], 0.0)                      # (U, N, Dg)
     z = jnp.where(m, y - xbar[:, None, None] - xc, 0.0)
     a_ = xp.einsum("...r,rh->...h", bk["P"], params["W1"][g]) + params["b1"][g]
-    h = 1.0 / (1.0 + xp.exp(-a_))                                           # (U, N, H) logistic hidden units
+    h = 1.0 / (1.0 + xp.exp(-a_))                                           # (U, N, hidden) logistic units
+    if config.position_slope:                                               # relative position: λ's column
+        h = xp.concatenate([h, position_column(bk["P"], bk["row"], xp)[..., None]], axis=-1)
     # actor_on / sentence_on = 0: a new actor / sentence (its deviations are drawn apart, see predict_take)
     oa = actor_on * (bk["actor"][:, None] == xp.arange(A)[None]).astype(xp.float32)[:, None, None, :]   # (U,1,1,A)
     oj = sentence_on * (bk["sentence"][:, None] == xp.arange(J)[None]).astype(xp.float32)[:, None, None, :]
@@ -430,11 +488,8 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
         # (``E``: compressed column → full column), 4× fewer columns on EmoDB.
         Xd = phi[..., :2 + H] * m[..., None]                # (U, N, Dg, 2 + H): output d's own columns
         E = _expansion(bk, H, A, J, actor_on=actor_on, sentence_on=sentence_on)
-    # prior of θ per output: mean (c0, γ0, V0, 0…), variance (τ_cs², τ_γs², τ_V², τ_ca², τ_γa², σ_β²)
-    mean = jnp.concatenate([params["c0"][d0:d0 + Dg, None], params["g0"][d0:d0 + Dg, None],
-                            params["V0"][d0:d0 + Dg], jnp.zeros((Dg, 2 * A + J))], axis=1)
-    t2 = (params["tau"][:, d0:d0 + Dg] ** 2).T                                 # (Dg, 6)
-    var = jnp.repeat(t2, np.array([1, 1, H, A, A, J]), axis=1)
+    # prior of θ per output: mean (c0, γ0, V0 (λ0), 0…), variance (τ_cs², τ_γs², τ_V², (τ_λs²), τ_ca², τ_γa², σ_β²)
+    mean, var = theta_prior(params, config, d0, Dg, A, J, xp)
     sd = bk["sd"] if "sd" in bk else params["sd"][bk["actor"], bk["style"]]    # (U, n_sd)
     s_e = sd[:, d0:d0 + Dg]
     if Dg == 3:
@@ -541,13 +596,10 @@ def prior_theta(params: dict, config: TakeConfig, A: int, J: int, key) -> list:
     import jax.numpy as jnp
 
     S = int(params["sd"].shape[1])
-    H = config.hidden
     out = []
     for g, (name, d0, Dg) in enumerate(layout_of(config).groups):
-        mean = jnp.concatenate([params["c0"][d0:d0 + Dg, None], params["g0"][d0:d0 + Dg, None],
-                                params["V0"][d0:d0 + Dg], jnp.zeros((Dg, 2 * A + J))], axis=1).reshape(-1)
-        t2 = (params["tau"][:, d0:d0 + Dg] ** 2).T
-        var = jnp.repeat(t2, np.array([1, 1, H, A, A, J]), axis=1, total_repeat_length=mean.size // Dg).reshape(-1)
+        mean, var = theta_prior(params, config, d0, Dg, A, J, jnp)
+        mean, var = mean.reshape(-1), var.reshape(-1)
         out.append(mean[None] + jnp.sqrt(var)[None] * jax.random.normal(jax.random.fold_in(key, g), (S, mean.size)))
     return out
 
@@ -773,9 +825,10 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig(), likelihood: boo
     b1 = config.w1_scale * numpyro.sample("b1", dist.Normal(0.0, 1.0).expand([G, H]).to_event(2))
     c0 = numpyro.sample("c0", dist.Normal(0.0, 1.0).expand([D]).to_event(1))
     g0 = numpyro.sample("g0", dist.Normal(0.0, 0.5).expand([D]).to_event(1))
-    V0 = numpyro.sample("V0", dist.Normal(0.0, 1.0 / np.sqrt(H)).expand([D, H]).to_event(2))
-    tau_scale = jnp.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5])[:, None]
-    tau = tau_scale * numpyro.sample("tau_raw", scale_prior(config, (6, D)))
+    v_sd = np.array([1.0 / np.sqrt(H)] * H + [1.0] * int(config.position_slope))   # V0's hidden units, λ0
+    V0 = numpyro.sample("V0", dist.Normal(0.0, jnp.asarray(v_sd)).expand([D, n_units(config)]).to_event(2))
+    ts = tau_scales(config)
+    tau = jnp.asarray(ts) * numpyro.sample("tau_raw", scale_prior(config, ts.shape[:1] + (D,)))
     ls_mu = numpyro.sample("ls_mu", dist.Normal(jnp.log(jnp.asarray(np.array(lay.sd_prior))), 1.0).to_event(1))
     ls_tau = jnp.asarray(ls_tau_scale(config)) * numpyro.sample("ls_tau_raw", scale_prior(config, (2, K)))
     c = _centred(config, jnp)
@@ -803,8 +856,7 @@ def derived(draw: dict, config: TakeConfig, xp=None) -> dict:
     if xp is None:
         # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
         import jax.numpy as xp
-    H = config.hidden
-    tau_scale = xp.asarray(np.array([1.0, 0.5, 1.0 / np.sqrt(H), 0.5, 0.3, 0.5])[:, None])
+    tau_scale = xp.asarray(tau_scales(config))
     return {"W1": config.w1_scale * draw["W1"], "b1": config.w1_scale * draw["b1"], "c0": draw["c0"],
             "g0": draw["g0"], "V0": draw["V0"], "tau": tau_scale * draw["tau_raw"],
             "phi": -0.5 + 1.45 * draw["phi_raw"], **({"L3": draw["L3"]} if "L3" in draw else {}),

@@ -164,8 +164,8 @@ def noise_recovery(post, noise: dict) -> dict:
 
 #: the order of the markdown's rows: a section kept from the report's JSON (``--only``) comes back with its keys
 #: sorted (io.json_text), a section just built in the order it was made
-ROW_ORDER = ("melody", "rhythm", "energy", "take", "previous", "f0_mean", "f0_sd", "energy_mean", "energy_sd",
-             "f0_jump_rms", "duration_s", "rate_syl_per_s")
+ROW_ORDER = ("melody", "rhythm", "energy", "take", "previous", "f0_mean", "f0_sd", "f0_slope", "energy_mean",
+             "energy_sd", "f0_jump_rms", "duration_s", "rate_syl_per_s")
 
 
 def in_order(d: dict) -> list:
@@ -215,14 +215,19 @@ def _utt(v: dict, level: int, model: str) -> str:
 
 def ppc_markdown(r: dict) -> list[str]:
     L = ["Posterior predictive checks on the held-out takes (mean of the real statistic, mean of the model's "
-         "predictive takes, ratio, share of takes whose real value is inside the model's 90 % predictive interval):", "",
-         "| statistic | model | real | model | ratio | inside 90 % |", "|---|---|---|---|---|---|"]
+         "predictive takes, ratio, share of takes whose real value is inside the model's 90 % predictive interval; "
+         "spread: a take's predictive sd of the statistic against the real value's RMS distance from the predictive "
+         "median, about 1 when calibrated, above 1 when the predictive takes vary more than the real ones miss by; "
+         "`f0_slope`: st per utterance, the listener's statistic):", "",
+         "| statistic | model | real | model | ratio | inside 90 % | predictive sd | real error (rms) | spread ratio |",
+         "|---|---|---|---|---|---|---|---|---|"]
     for m, p in in_order(r["ppc"]):
         for s, v in in_order(p):
             if s in ("diversity", "tails"):
                 continue
             L.append(f"| {s} | {m} | {_fmt(v['real'])} | {_fmt(v['model'])} | {_fmt(v['ratio'], 2)} | "
-                     f"{_fmt(v['inside_90'], 2)} |")
+                     f"{_fmt(v['inside_90'], 2)} | {_fmt(v.get('predictive_sd'))} | {_fmt(v.get('real_error_rms'))} | "
+                     f"{_fmt(v.get('sd_over_error'), 2)} |")
     L += ["", "Diversity of 5 variants (mean pairwise RMS) against the spread of real repeated takes of the training "
           "sentences (the take model's variants are repeated takes of one line: they share its line-level part, "
           "`models/take_repeats.py`; the previous model's are independent draws):", "", "| group | model | variants | real repeated takes | ratio |", "|---|---|---|---|---|"]
