@@ -451,6 +451,22 @@ def tail_checks(real: list[dict], sims: list[list[dict]], limits: dict) -> dict:
     return out
 
 
+def _take_checks(t: dict, sims: list[dict]) -> tuple[dict, dict]:
+    """One held-out take's checks: per statistic of ``t`` (its real :func:`utterance_stats`), whether the real
+    value lies in the 90 % interval of ``sims`` (its predictive draws' statistics), and the predictive's mean,
+    sd (``<stat>/sd``) and the real value's squared distance from the predictive median (``<stat>/err2``)."""
+    row, mrow = {}, {}
+    for s in t:
+        vals = np.array([x[s] for x in sims], float)
+        vals = vals[np.isfinite(vals)]
+        real = vals.size > 0 and np.isfinite(t[s])
+        mrow[s] = _finite_mean(vals)
+        mrow[f"{s}/sd"] = float(np.std(vals)) if vals.size > 1 else np.nan
+        mrow[f"{s}/err2"] = float((t[s] - np.median(vals)) ** 2) if real else np.nan
+        row[s] = (np.quantile(vals, 0.05) <= t[s] <= np.quantile(vals, 0.95)) if real else np.nan
+    return row, mrow
+
+
 def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], train: list[int] | None = None,
                                 *, n_variants: int = 5, variants: dict | None = None) -> dict:
     """Utterance-level PPC on held-out takes: the real statistic beside the model's predictive takes.
@@ -477,15 +493,7 @@ def posterior_predictive_checks(fs: FeatureSet, draws: dict, keys: list[int], tr
         real_rows.append(t)
         real_tail.append(_tail_values(t, exp))
         sim_tail.append([_tail_values(x, exp) for x in sims])
-        row, mrow = {}, {}
-        for s in t:
-            vals = np.array([x[s] for x in sims], float)
-            vals = vals[np.isfinite(vals)]
-            mrow[s] = _finite_mean(vals)
-            mrow[f"{s}/sd"] = float(np.std(vals)) if vals.size > 1 else np.nan
-            mrow[f"{s}/err2"] = float((t[s] - np.median(vals)) ** 2) if vals.size and np.isfinite(t[s]) else np.nan
-            row[s] = (np.quantile(vals, 0.05) <= t[s] <= np.quantile(vals, 0.95)) if vals.size and np.isfinite(t[s]) \
-                else np.nan
+        row, mrow = _take_checks(t, sims)
         model_rows.append(mrow)
         inside.append(row)
     out = {}
