@@ -17,11 +17,18 @@ from bayes_sfc.models.take_data import build_take_data  # noqa: E402
 
 
 def test_tail_sites_name_known_groups_once():
-    assert tail_sites(TakeConfig()) == ("tail_rhythm",)      # the default: t rhythm, ν = 10 (STUDENT_DF_NOTE)
-    assert TakeConfig().student_df == 10.0
-    assert tail_sites(TakeConfig(student=("rhythm",))) == ("tail_rhythm",)
-    assert tail_sites(TakeConfig(student=())) == ()
-    assert tail_sites(TakeConfig(student=("rhythm", "melody"))) == ("tail_rhythm", "tail_melody")
+    # the default: t rhythm per syllable, ν = 10 (STUDENT_DF_NOTE); melody's scale per take, ν = 10
+    assert tail_sites(TakeConfig()) == ("tail_rhythm", "tail_take_melody")
+    assert TakeConfig().student_df == 10.0 and TakeConfig().student_take_df == 10.0
+    assert tail_sites(TakeConfig(student=(), student_take=("energy", "melody"))) == ("tail_take_energy",
+                                                                                     "tail_take_melody")
+    with pytest.raises(ValueError, match="student_take names feature groups"):
+        tail_sites(TakeConfig(student_take=("tempo",)))
+    with pytest.raises(ValueError, match="student_take_df"):
+        tail_sites(TakeConfig(student_take_df=1.5))
+    assert tail_sites(TakeConfig(student=("rhythm",), student_take=())) == ("tail_rhythm",)
+    assert tail_sites(TakeConfig(student=(), student_take=())) == ()
+    assert tail_sites(TakeConfig(student=("rhythm", "melody"), student_take=())) == ("tail_rhythm", "tail_melody")
     with pytest.raises(ValueError, match="feature groups"):
         tail_sites(TakeConfig(student=("tempo",)))
     with pytest.raises(ValueError, match="at most once"):
@@ -33,26 +40,50 @@ def test_tail_sites_name_known_groups_once():
 def test_tail_scales_draw_only_for_student_groups():
     calls = []
 
-    def gamma(g, shape):
-        calls.append(g)
+    def gamma(g, a, shape):
+        calls.append((g, a, shape))
         return np.full(shape, 8.0)          # λ = 8 / (ν/2) = 4 → sd multiplier 1/2
 
-    sw = tail_scales(TakeConfig(student=("rhythm",), student_df=4.0), (2, 3), gamma, np)
-    assert sw.shape == (2, 3, len(GROUPS)) and calls == [1]
+    sw = tail_scales(TakeConfig(student=("rhythm",), student_df=4.0, student_take=()), (2, 3), gamma, np)
+    assert sw.shape == (2, 3, len(GROUPS)) and calls == [(1, 2.0, (2, 3))]
     assert np.allclose(sw[..., 1], 0.5) and np.allclose(sw[..., [0, 2]], 1.0)
     # a far-tail weight is raised to NEW_WEIGHT_MIN (sd at most 10× the scale)
-    tiny = tail_scales(TakeConfig(student=("rhythm",)), (4,), lambda g, sh: np.full(sh, 1e-12), np)
+    tiny = tail_scales(TakeConfig(student=("rhythm",), student_take=()), (4,), lambda g, a, sh: np.full(sh, 1e-12), np)
     assert np.allclose(tiny[..., 1], 10.0)
+
+
+def test_take_weights_are_drawn_once_per_take_and_multiply_the_syllable_weights():
+    calls = []
+
+    def gamma(g, a, shape):
+        calls.append((g, a, shape))
+        return np.arange(1.0, 1.0 + np.prod(shape)).reshape(shape)
+
+    cfg = TakeConfig(student=("melody",), student_df=4.0, student_take=("melody", "energy"), student_take_df=6.0)
+    sw = tail_scales(cfg, (2, 3), gamma, np)
+    # streams: group g's syllable weights g, its take weights len(GROUPS) + g; a take weight per take (shape (2, 1))
+    assert calls == [(0, 2.0, (2, 3)), (3, 3.0, (2, 1)), (5, 3.0, (2, 1))]
+    syl = (np.arange(1.0, 7.0).reshape(2, 3) / 2.0) ** -0.5
+    take = (np.arange(1.0, 3.0).reshape(2, 1) / 3.0) ** -0.5
+    np.testing.assert_allclose(sw[..., 0], syl * take)
+    np.testing.assert_allclose(sw[..., 2], np.broadcast_to(take, (2, 3)))
+    np.testing.assert_allclose(sw[..., 1], 1.0)
 
 
 def test_residual_sd_factor_is_the_t_residuals_sd_per_unit_scale():
     from bayes_sfc.models.take import SD_NAMES, residual_sd_factor
 
-    f = residual_sd_factor(TakeConfig(student=("melody",), student_df=6.0))
+    f = residual_sd_factor(TakeConfig(student=("melody",), student_df=6.0, student_take=()))
     assert np.allclose(f[:3], np.sqrt(1.5)) and np.allclose(f[3:], 1.0) and len(f) == len(SD_NAMES)
     rng = np.random.default_rng(0)
     t = rng.standard_t(6.0, 400_000)
     assert np.std(t) == pytest.approx(f[0], rel=0.01)
+    # per syllable and per take: independent weights, the variance factors multiply
+    both = residual_sd_factor(TakeConfig(student=("melody",), student_df=6.0, student_take=("melody",),
+                                         student_take_df=10.0))
+    nu = 10.0
+    mixed = t * (rng.gamma(nu / 2, 2 / nu, t.size) ** -0.5)
+    assert np.allclose(both[:3], np.sqrt(1.5 * 1.25)) and np.std(mixed) == pytest.approx(both[0], rel=0.01)
 
 
 def test_tail_indices_number_each_observed_syllable_once():
@@ -69,6 +100,14 @@ def test_tail_indices_number_each_observed_syllable_once():
             assert np.all(idx[~obs] == n)                     # the dummy entry (weight 1)
             seen.extend(idx[obs].tolist())
         assert sorted(seen) == list(range(n))
+        # one take weight per take with an observed value of the group, the dummy entry for the others
+        nt, seen = data[f"n_tail_take_{name}"], []
+        for bk in data["buckets"]:
+            idx = np.asarray(bk[f"tail_index_take_{name}"])
+            obs = (np.asarray(bk["M"])[..., d0:d0 + Dg].any(-1) & np.asarray(bk["row"])).any(-1)
+            assert idx.shape == obs.shape and np.all(idx[~obs] == nt)
+            seen.extend(idx[obs].tolist())
+        assert sorted(seen) == list(range(nt)) and nt == len(td.length)
 
 
 def test_a_small_weight_inflates_only_its_syllables_residual_variance():
@@ -104,6 +143,60 @@ def test_a_small_weight_inflates_only_its_syllables_residual_variance():
     assert np.allclose(np.asarray(B4)[others], np.asarray(B1)[others])
 
 
+def test_a_small_take_weight_inflates_its_takes_whole_melody_residual():
+    import jax.numpy as jnp
+
+    from bayes_sfc.inference.take_fit import take_model_data
+    from bayes_sfc.models.take import JITTER, _group_parts
+
+    td = build_take_data(take_featureset(n_sentences=2))
+    data = take_model_data(td, n_buckets=1)
+    bk = data["buckets"][0]
+    A, J, S = data["n_actors"], data["n_sentences"], data["n_styles"]
+    H = 2
+    sd = jnp.full((A, S, 9), 0.3).at[..., 8].set(0.0)            # no range gain: offset + residual
+    params = {"W1": jnp.zeros((3, td.P.shape[-1], H)), "b1": jnp.zeros((3, H)), "c0": jnp.zeros(5),
+              "g0": jnp.zeros(5), "V0": jnp.zeros((5, H)), "tau": jnp.ones((6, 5)), "phi": jnp.array([0.5, 0.4, 0.3]),
+              "L3": jnp.eye(3), "sd": sd}
+    cfg = TakeConfig(hidden=H, student=(), student_take=("melody",))
+    n = data["n_tail_take_melody"]
+    lam = jnp.ones(n).at[1].set(0.25)                             # the second take: residual variance × 4
+    _, _, m, B1, _, _ = _group_parts(0, {**params, "tail_take_melody": jnp.ones(n)}, bk, cfg, A, J)
+    B4 = _group_parts(0, {**params, "tail_take_melody": lam}, bk, cfg, A, J)[3]
+    u = int(np.flatnonzero(np.asarray(bk["tail_index_take_melody"]) == 1)[0])
+    obs = np.flatnonzero(np.asarray(m)[u])
+    # residual part = B − the take offset's 0.3² on observed pairs − the jitter on observed diagonal entries
+    fixed = 0.3 ** 2 + JITTER * np.eye(len(obs))
+    r1 = np.asarray(B1)[u][np.ix_(obs, obs)] - fixed
+    r4 = np.asarray(B4)[u][np.ix_(obs, obs)] - fixed
+    np.testing.assert_allclose(r4, 4.0 * r1, rtol=1e-4, atol=1e-6)
+    others = [k for k in range(B1.shape[0]) if k != u]
+    assert np.allclose(np.asarray(B4)[others], np.asarray(B1)[others])
+    # the rhythm and energy groups ignore melody's take weights
+    for g in (1, 2):
+        np.testing.assert_array_equal(
+            np.asarray(_group_parts(g, {**params, "tail_take_melody": lam}, bk, cfg, A, J)[3]),
+            np.asarray(_group_parts(g, {**params, "tail_take_melody": jnp.ones(n)}, bk, cfg, A, J)[3]))
+
+
+def test_take_weights_find_the_takes_whose_melody_wanders_more():
+    """Every cell's first take simulated with 3× the melody residual sd: the fitted take weights split into two
+    groups (their spread far wider than when all takes share one sd)."""
+    import jax
+
+    from bayes_sfc.inference.take_fit import fit_take
+
+    cfg = TakeConfig(hidden=2, student=(), student_take=("melody",), student_take_df=4.0)
+    spread = {}
+    for wide in (1.0, 3.0):
+        td = build_take_data(take_featureset(n_sentences=6, first_take_resid=wide))
+        _, diag = fit_take(td, key=jax.random.PRNGKey(0), config=cfg, steps=800, num_draws=100)
+        q01, q50, q99 = diag["tail_weight_quantiles"]["tail_take_melody"]
+        assert q01 < q50 < q99
+        spread[wide] = q99 / q01
+    assert spread[3.0] > 3.0 * spread[1.0], spread
+
+
 def _with_rhythm_outliers(fs, *, share: float, size: float, seed: int):
     """The feature set with ``share`` of the expressive syllables' ``log(1 + C)`` shifted by ±``size``."""
     rng = np.random.default_rng(seed)
@@ -131,8 +224,9 @@ def test_student_rhythm_is_robust_to_outlying_syllables(tmp_path):
     td = build_take_data(fs)
     sds = {}
     posts = {}
-    for name, cfg in (("gauss", TakeConfig(hidden=2, student=())),
-                      ("student", TakeConfig(hidden=2, student=("rhythm",), student_df=4.0))):   # heavy tails: ν = 4
+    for name, cfg in (("gauss", TakeConfig(hidden=2, student=(), student_take=())),
+                      ("student", TakeConfig(hidden=2, student=("rhythm",), student_df=4.0,     # heavy tails: ν = 4
+                                             student_take=()))):
         post, diag = fit_take(td, key=jax.random.PRNGKey(0), config=cfg, steps=800, num_draws=100)
         sd = np.stack([derived({k: np.asarray(post.draws[k][i], float) for k in SITES}, cfg, xp=np)["sd"]
                        for i in range(post.num_draws)])
@@ -184,12 +278,29 @@ def test_fit_take_student_option(value, want):
     assert fit_config(args).take.student == (TakeConfig().student if want is None else want)
 
 
+@pytest.mark.parametrize("value, want", [("none", ()), ("melody,energy", ("melody", "energy")), (None, None)])
+def test_fit_take_student_take_option(value, want):
+    import argparse
+
+    from bayes_sfc.cli.fit import add_arguments, fit_config
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    args = p.parse_args(["features", "--out", "m"] + ([] if value is None else ["--take-student-take", value]))
+    assert fit_config(args).take.student_take == (TakeConfig().student_take if want is None else want)
+    assert fit_config(args).take.student == TakeConfig().student
+
+
 def test_fit_refuses_an_unknown_student_group_in_one_line(tmp_path, capsys):
     from bayes_sfc.cli.main import main
 
     rc = main(["fit", str(tmp_path / "no_features"), "--out", str(tmp_path / "m"), "--take-student", "tempo"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--take-student" in err[0] and "tempo" in err[0], err
+    assert not (tmp_path / "m").exists()
+    rc = main(["fit", str(tmp_path / "no_features"), "--out", str(tmp_path / "m"), "--take-student-take", "pitch"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--take-student-take" in err[0] and "pitch" in err[0], err
     assert not (tmp_path / "m").exists()
 
 

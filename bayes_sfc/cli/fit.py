@@ -30,6 +30,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--take-student", default=None, metavar="GROUPS",
                    help="feature groups (melody, rhythm, energy; comma-separated, or none) whose take-model residual "
                         "is Student-t, nu = 10 (default rhythm)")
+    p.add_argument("--take-student-take", default=None, metavar="GROUPS",
+                   help="feature groups (melody, rhythm, energy; comma-separated, or none) whose take-model residual "
+                        "scale varies per take, Student-t over takes with nu = 10 (default melody)")
     p.add_argument("--take-position-slope", action="store_true",
                    help="give each style of the take model its own linear slope over the utterance (an output-layer "
                         "column beside the hidden units; off by default, see bayes_sfc.models.take)")
@@ -91,14 +94,16 @@ def fit_config(args):
     from ..models.take import TakeConfig, tail_sites
 
     take = TakeConfig(hidden=args.take_hidden, position_slope=bool(getattr(args, "take_position_slope", False)))
-    if getattr(args, "take_student", None) is not None:
-        names = () if args.take_student.strip() == "none" else tuple(
-            g.strip() for g in args.take_student.split(",") if g.strip())
-        take = take._replace(student=names)
+    for option, field in (("take_student", "student"), ("take_student_take", "student_take")):
+        value = getattr(args, option, None)
+        if value is None:
+            continue
+        names = () if value.strip() == "none" else tuple(g.strip() for g in value.split(",") if g.strip())
+        take = take._replace(**{field: names})
         try:
             tail_sites(take)
         except ValueError as e:
-            raise InputError(None, f"--take-student: {e}") from None
+            raise InputError(None, f"--{option.replace('_', '-')}: {e}") from None
     return FitConfig(method=args.method, steps=args.steps, num_draws=args.draws, num_warmup=args.warmup,
                      num_samples=args.nuts_samples, generator=GeneratorConfig(hidden=args.hidden, prior=args.prior),
                      inputs=args.inputs, take=take, take_steps=args.take_steps)

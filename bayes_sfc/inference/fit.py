@@ -302,7 +302,7 @@ VOICE_STREAM = 0x70C3
 def voice_config(config: TakeConfig | None) -> TakeConfig:
     """The voice-quality take model's configuration: the acoustic one's (hidden size, priors, centring) on the
     ``"voice"`` layout, all residuals Gaussian (no predictive check has asked for Student-t there)."""
-    return (config or TakeConfig())._replace(layout="voice", student=())
+    return (config or TakeConfig())._replace(layout="voice", student=(), student_take=())
 
 
 def _fit_take(fs, utterances, *, key, method, config, steps, num_draws, num_warmup, num_samples, progress, meta,

@@ -18,8 +18,8 @@ import numpy as np
 from scipy.stats import gamma
 
 from ..jaxconfig import configure
-from ..models.take import (TakeConfig, _group_parts, derived, layout_of, residual_sd_factor, simulate_bucket,
-                           style_stats_all, tail_sites, take_model)
+from ..models.take import (TakeConfig, _group_parts, derived, has_tails, layout_of, residual_sd_factor,
+                           simulate_bucket, style_stats_all, tail_df, tail_sites, take_model)
 from ..models.take_data import TakeData, buckets
 from ..models.take_gram import MISSING_PAD, chain_links
 from ..models.take_posterior import TakePosterior, model_sites, stored_sites
@@ -42,8 +42,9 @@ N_BUCKETS = int(os.environ.get("BAYES_SFC_TAKE_BUCKETS", "1"))
 def take_shape(td: TakeData) -> dict:
     """The sizes :func:`take_model_data` pads to (``pad_to``) for the folds of ``td``'s corpus to share them.
 
-    ``{"takes", "syllables", "sentences", "observed_<group>", "missing_<group>"}``: ``td``'s takes, longest
-    take, sentences, observed syllables per feature group and the most values one take's likelihood marginalises
+    ``{"takes", "syllables", "sentences", "observed_<group>", "observed_take_<group>", "missing_<group>"}``:
+    ``td``'s takes, longest take, sentences, observed syllables and takes with an observed value per feature
+    group and the most values one take's likelihood marginalises
     (:func:`~bayes_sfc.models.take_gram.chain_links`).  A fold's training takes are a subset of the corpus's, so each of
     its counts is at most the corpus's: padded to them, every fold of a corpus (and the fit of the whole
     corpus) has the same shapes, hence the same compiled programs.  The data are arguments of the compiled
@@ -55,6 +56,7 @@ def take_shape(td: TakeData) -> dict:
     for name, d0, Dg in td.layout.groups:
         real = np.arange(td.Y.shape[1])[None] < td.length[:, None]
         out[f"observed_{name}"] = int((td.M[..., d0:d0 + Dg].any(-1) & real).sum())
+        out[f"observed_take_{name}"] = int((td.M[..., d0:d0 + Dg].any(-1) & real).any(-1).sum())
         out[f"missing_{name}"] = int(chain_links(td.M[..., d0:d0 + Dg], real)[2].shape[1])
     return out
 
@@ -117,23 +119,26 @@ def tail_indices(bks: list, groups, *, at_least: dict | None = None) -> dict:
 
     Adds ``tail_index_<group>`` (U, N) int32 to each bucket: the syllable's entry in the group's vector of
     Student-t weights (:func:`~bayes_sfc.models.take.tail_sites`), or the vector's length (a dummy entry
-    of weight 1) where none of the group's outputs is observed.  Returns ``{"n_tail_<group>": length}``, the
-    count of observed syllables or ``at_least["observed_<group>"]`` if larger (the extra weights: no
-    syllable), and ``{"observed_<group>": count}``.
+    of weight 1) where none of the group's outputs is observed; and ``tail_index_take_<group>`` (U,), the
+    same for the takes with an observed value of the group (their per-take weights).  Returns
+    ``{"n_tail_<key>": length}``, the count of observed syllables (takes) or ``at_least["observed_<key>"]`` if
+    larger (the extra weights: no syllable), and ``{"observed_<key>": count}``, for ``<key>`` each
+    ``<group>`` and ``take_<group>``.
     """
     counts = {}
     for name, d0, Dg in groups:
-        obs = [np.asarray(b["M"][..., d0:d0 + Dg]).any(-1) & np.asarray(b["row"]) for b in bks]
-        n = int(sum(o.sum() for o in obs))
-        length = max(n, int((at_least or {}).get(f"observed_{name}", 0)))
-        start = 0
-        for b, o in zip(bks, obs):
-            idx = np.full(o.shape, length, np.int32)
-            idx[o] = start + np.arange(int(o.sum()), dtype=np.int32)
-            start += int(o.sum())
-            b[f"tail_index_{name}"] = idx
-        counts[f"n_tail_{name}"] = length
-        counts[f"observed_{name}"] = n
+        syl = [np.asarray(b["M"][..., d0:d0 + Dg]).any(-1) & np.asarray(b["row"]) for b in bks]
+        for key, obs in ((name, syl), (f"take_{name}", [o.any(-1) for o in syl])):
+            n = int(sum(o.sum() for o in obs))
+            length = max(n, int((at_least or {}).get(f"observed_{key}", 0)))
+            start = 0
+            for b, o in zip(bks, obs):
+                idx = np.full(o.shape, length, np.int32)
+                idx[o] = start + np.arange(int(o.sum()), dtype=np.int32)
+                start += int(o.sum())
+                b[f"tail_index_{key}"] = idx
+            counts[f"n_tail_{key}"] = length
+            counts[f"observed_{key}"] = n
     return counts
 
 
@@ -361,7 +366,8 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
     ``Q/2``) truncated at 1, drawn by inverting its CDF (through ``1/r``, a gamma truncated below at 1).
     A cut: ``r`` does not feed back into the other parameters, whose likelihood treats the takes as
     independent (repeated lines are few: 5 of EmoDB's 48 lines, 10 of its 53 expressive takes).  A Student-t
-    group's contrasts are taken as Gaussian with the fitted residual variance (:func:`_tail_moments`).  None if
+    group's contrasts are taken as Gaussian with the fitted residual variance, per take with the contrasted
+    takes' own weights (:func:`_tail_moments`).  None if
     ``td`` has no
     repeated line.  Returns float32 (S, G).
     """
@@ -371,11 +377,12 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
     S = int(np.asarray(draws["c0"]).shape[0])
     A, J = len(td.actors), len(td.sentences)
     rng = numpy_rng(key)
+    weight_map = take_weight_map(td, config)
     G = len(layout_of(config).groups)
     out = np.ones((S, G))
     for i in range(S):
         p = derived({k: np.asarray(draws[k][i], float) for k in stored_sites(config)}, config, xp=np)
-        Q, n = share_statistics(p, _tail_moments(cb, draws, config, i), config, A, J)
+        Q, n = share_statistics(p, _tail_moments(cb, draws, config, i, weight_map), config, A, J)
         for g in range(G):
             a, b = n[g] / 2.0 - 1.0, Q[g] / 2.0
             u = rng.uniform()
@@ -387,23 +394,60 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
     return np.clip(out, 1e-6, 1.0).astype(np.float32)
 
 
-def _tail_moments(cb: dict, draws: dict, config: TakeConfig, i: int) -> dict:
+def _tail_moments(cb: dict, draws: dict, config: TakeConfig, i: int, weight_map: dict | None = None) -> dict:
     """The contrasts bucket with a Gaussian stand-in for draw ``i``'s Student-t residuals (``tail_sw``).
 
-    Each t group's residual sd is multiplied by ``√mean(1/λ)`` over the training syllables' weights of
-    the draw, where the draw has them (at fit time): the residual variance the fit gives the training
-    syllables.  Without them, by ``√(ν / (ν − 2))``, the t residual's prior variance
+    Per syllable: each t group's residual sd is multiplied by ``√mean(1/λ)`` over the training syllables'
+    weights of the draw, where the draw has them (at fit time): the residual variance the fit gives the
+    training syllables.  Without them, by ``√(ν / (ν − 2))``, the t residual's prior variance
     (:func:`~bayes_sfc.models.take.residual_sd_factor`), which over-states it where the residuals are
-    lighter-tailed than t(ν).
+    lighter-tailed than t(ν).  Per take: the contrasted takes' own weights, exactly (a contrast
+    ``Σ_u a_u y_u`` has residual variance ``Σ_u a_u² / λ_u`` times the unit one), where the draw has them and
+    ``weight_map`` (:func:`take_weight_map`) places ``td``'s takes in their vector; else the prior factor.
     """
-    if not config.student:
+    if not has_tails(config):
         return cb
     f = residual_sd_factor(config)
     groups = layout_of(config).groups
+    C, N = cb["row"].shape
+    sw = []
     for g, (name, d0, _) in enumerate(groups):
-        if f"tail_{name}" in draws:
-            f[d0] = float(np.sqrt(np.mean(1.0 / np.asarray(draws[f"tail_{name}"][i], float))))
-    return dict(cb, tail_sw=np.stack([np.full(cb["row"].shape, f[d0]) for _, d0, _ in groups], axis=-1))
+        fg = np.full(C, f[d0])
+        for site, on, df in ((f"tail_{name}", config.student, config.student_df),
+                             (f"tail_take_{name}", config.student_take, config.student_take_df)):
+            if name not in on or site not in draws:
+                continue
+            lam = np.asarray(draws[site][i], float)
+            if site.startswith("tail_take_"):
+                if weight_map is None:
+                    continue
+                idx = weight_map[name]
+                inv = np.where(idx >= 0, 1.0 / lam[np.maximum(idx, 0)], df / (df - 2.0))   # (takes of td,)
+                fg = fg * np.sqrt((cb["coef"] ** 2 @ inv) * (df - 2.0) / df)
+            else:
+                fg = fg * np.sqrt(np.mean(1.0 / lam) * (df - 2.0) / df)
+        sw.append(np.broadcast_to(fg[:, None], (C, N)))
+    return dict(cb, tail_sw=np.stack(sw, axis=-1))
+
+
+def take_weight_map(td: TakeData, config: TakeConfig) -> dict:
+    """``{group: (takes of td,) int}``: each take's entry in the group's vector of take weights (``tail_take_<group>``
+    of a fit of ``td``, padding removed), −1 for a take with no observed value of the group.
+
+    The numbering of :func:`tail_indices` over the buckets of :func:`take_model_data`: padding appends takes
+    with no observed value, so it does not move the real takes' entries.
+    """
+    bks = buckets(td, n_buckets=N_BUCKETS)
+    counts = tail_indices(bks, layout_of(config).groups)
+    out = {}
+    for name in config.student_take:
+        m = np.full(td.length.size, -1, np.int64)
+        for b in bks:
+            idx = np.asarray(b[f"tail_index_take_{name}"])
+            real = idx < counts[f"n_tail_take_{name}"]
+            m[np.asarray(b["take"])[real]] = idx[real]
+        out[name] = m
+    return out
 
 
 #: the take model's SVI schedule: Adam's step size decays exponentially from ``lr`` to ``lr_end`` over the steps.
@@ -526,7 +570,7 @@ def _stored_draws(draws: dict, thetas: list, td: TakeData, config: TakeConfig, *
     into ``diag``."""
     # the training syllables' Student-t weights served θ's conditional; a posterior keeps what predicts new takes
     out = {k: np.asarray(v, np.float32) for k, v in draws.items() if k in stored_sites(config)}
-    if config.student:
+    if has_tails(config):
         # posterior-mean precision weight of the training syllables: the outliers are the smallest
         diag["tail_weight_quantiles"] = {k: [float(q) for q in np.quantile(np.asarray(draws[k]).mean(0),
                                                                            [0.01, 0.5, 0.99])]
@@ -550,10 +594,10 @@ def start_values(config: TakeConfig, data: dict) -> dict:
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax.numpy as jnp
 
-    half = 0.5 * config.student_df
     lay = layout_of(config)
     out = {"phi_raw": jnp.full(len(lay.groups), 0.5), **({"L3": jnp.eye(3)} if lay.correlated else {})}
     for site in tail_sites(config):
+        half = 0.5 * tail_df(config, site)
         out[site] = jnp.full(data[f"n_{site}"], float(gamma.median(half, scale=1.0 / half)))
     return out
 

@@ -248,8 +248,10 @@ def _load_take(path: Path, checksum: str, tdoc: dict):
     draws = {k[len("draw_"):]: v for k, v in arr.items() if k.startswith("draw_")}
     # fields a model saved before them lacks, at the values it was fitted with (Gaussian residuals, ...)
     config = TakeConfig(**{"sd_centring": "none", "scale_prior": "halfnormal", "student": (), "student_df": 4.0,
-                           "take_sd_spread": 0.5, "position_slope": False, **tdoc["config"]})
-    config = config._replace(student=tuple(config.student))      # JSON gives a list; the config is hashed
+                           "take_sd_spread": 0.5, "position_slope": False, "student_take": (),
+                           **tdoc["config"]})
+    # JSON gives lists; the config is hashed
+    config = config._replace(student=tuple(config.student), student_take=tuple(config.student_take))
     try:
         tail_sites(config)
         lay = layout_of(config)

@@ -48,7 +48,10 @@ is unvoiced)::
   across the three f0 points (3 × 3 correlation, LKJ prior) and along the
   syllables (AR(1), one coefficient per feature group); optionally Student-t per
   feature group (``TakeConfig.student``: a per-syllable precision weight, :func:`tail_sites`),
-  where the residuals are heavy-tailed (EmoDB's rhythm).  The nine take-level sds
+  where the residuals are heavy-tailed (EmoDB's rhythm), and per take
+  (``TakeConfig.student_take``: one precision weight for a take's whole residual
+  path), where takes differ in how much their contour wanders (EmoDB's melody,
+  :data:`STUDENT_TAKE_NOTE`).  The nine take-level sds
   (five residual sds, three offset sds, the range sd) are per (actor, style),
   pooled on the log scale: ``log σ[a, s] = μ + τ_s η[s] + τ_a ε[a, s]``, the
   residual sds optionally parametrised centred (``TakeConfig.sd_centring``, :func:`sd_levels`).
@@ -84,7 +87,7 @@ import numpy as np
 from .take_gram import MISSING_PAD, take_gram
 
 __all__ = ["TakeConfig", "TakeCov", "dense_cov", "GROUPS", "take_model", "prior_theta", "simulate_bucket", "style_stats_all", "marginal_ll", "dense_marginal_ll", "conditional_theta", "sd_table", "sd_levels", "scale_prior", "ls_tau_scale", "new_actor_sd", "SD_NAMES",
-           "hidden", "n_theta", "n_units", "tau_scales", "theta_prior", "position_column", "tail_sites", "tail_scales", "residual_sd_factor"]
+           "hidden", "n_theta", "n_units", "tau_scales", "theta_prior", "position_column", "tail_sites", "tail_df", "has_tails", "tail_scales", "residual_sd_factor"]
 
 #: feature group -> (first output, number of outputs)
 GROUPS = (("melody", 0, 3), ("rhythm", 3, 1), ("energy", 4, 1))
@@ -166,6 +169,8 @@ class TakeConfig(NamedTuple):
     layout: str = "acoustic"         # what the model predicts (:data:`LAYOUTS`): "acoustic" or "voice"
     take_sd_spread: float = 0.5      # scale of the take-effect sds' spread across styles and actors (:func:`ls_tau_scale`)
     position_slope: bool = False     # a style slope over relative position (λ, one more output-layer column)
+    student_take: tuple = ("melody",)  # feature groups whose residual scale varies per take (:func:`tail_sites`); () none
+    student_take_df: float = 10.0    # its degrees of freedom (fixed; see :data:`STUDENT_TAKE_NOTE`)
 
 
 #: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
@@ -246,25 +251,57 @@ def scale_prior(config: "TakeConfig", shape):
 STUDENT_DF_NOTE = "nu fixed at 10: EmoDB rhythm, best predictive checks of nu in {4, 10, Gaussian}"
 
 
-def tail_sites(config: "TakeConfig") -> tuple:
-    """Sample sites of the Student-t residuals: ``tail_<group>`` for each group of ``config.student``.
+#: Why melody's residual scale varies per take, Student-t over takes with ν = 10 (issue 10 notes, EmoDB
+#: leave-sentences-out folds of ``report generators``).  With one residual sd per (actor, style), the posterior
+#: predictive of a held-out take is too narrow for its contour's shape: the predictive sd of the utterance f0 sd
+#: was 0.67 × the real error of its mean, of the f0 slope 0.72 ×, of the adjacent-syllable jump RMS 0.68 ×
+#: (inside the 90 % interval 62 %, 74 %, 66 % of the time), while the utterance means were covered (1.28 ×).
+#: The takes of one (actor, style) differ in how much their contour wanders, not only in where it sits.  One
+#: precision weight per take, Gamma(ν/2, ν/2), multiplying the melody residual's variance, brought the f0 sd's
+#: spread to 0.89 × (inside 75 %) and the jump RMS's to 0.94 × (77 %) at ν = 10, and overshot at ν = 4 (1.50 ×);
+#: the melody RMSE, CRPS and energy score moved within one fit's noise (3.445 → 3.428 st, 1.935 → 1.929,
+#: 14.21 → 14.06).  Energy too (``("melody", "energy")``, same folds): its utterance sd's spread 0.83 → 1.12
+#: (inside 74 % → 83 %), CRPS 2.80 → 2.77, but the coverage of its utterance means moved away from nominal
+#: (50 %: 0.49 → 0.45; 90 %: 0.94 → 0.96) and its variants' diversity up to 1.15 × the real repeated takes';
+#: so energy stays with one residual scale per (actor, style).
+STUDENT_TAKE_NOTE = "nu fixed at 10: EmoDB melody, predictive spread of the utterance f0 sd and jump RMS"
 
-    A Student-t residual is a Gaussian one whose variance is divided, per syllable, by a latent
-    precision weight ``λ ~ Gamma(ν/2, ν/2)`` (the scale-mixture form).  Given the weights the model stays
-    linear-Gaussian, so the output layer and the take effects are still integrated out exactly; the
-    weights of the training syllables (one per observed syllable of the group, shared by its outputs) are
-    sampled with the other sites.  A new take draws fresh weights from their prior: its residual is
-    Student-t.  Only the syllable residual is heavy-tailed; take effects stay Gaussian.
+
+def tail_sites(config: "TakeConfig") -> tuple:
+    """Sample sites of the Student-t residuals: ``tail_<group>`` for each group of ``config.student``, then
+    ``tail_take_<group>`` for each group of ``config.student_take``.
+
+    A Student-t residual is a Gaussian one whose variance is divided by a latent precision weight
+    ``λ ~ Gamma(ν/2, ν/2)`` (the scale-mixture form): per syllable for ``student`` (heavy-tailed syllables,
+    EmoDB's rhythm), per take for ``student_take`` (takes whose whole residual path is wider or narrower than
+    their cell's, :data:`STUDENT_TAKE_NOTE`); a group may have both, and the two weights multiply.  Given the
+    weights the model stays linear-Gaussian, so the output layer and the take effects are still integrated out
+    exactly; the weights of the training syllables and takes are sampled with the other sites
+    (``n_tail_<group>`` and ``n_tail_take_<group>`` of the model data: one per observed syllable, one per take
+    with an observed value of the group).  A new take draws fresh weights from their prior.  The take effects
+    (offsets, range gain) stay Gaussian.
     """
     names = [name for name, _, _ in layout_of(config).groups]
-    bad = [g for g in config.student if g not in names]
-    if bad or len(set(config.student)) != len(config.student):
-        raise ValueError(f"TakeConfig.student names feature groups ({', '.join(names)}) at most once each, "
-                         f"got {tuple(config.student)!r}")
-    if not (np.isfinite(config.student_df) and config.student_df > 2):
-        # ν > 2: a finite residual variance (utterance variance, the take share's moment match)
-        raise ValueError(f"TakeConfig.student_df must be a number above 2, got {config.student_df!r}")
-    return tuple(f"tail_{g}" for g in config.student)
+    for field, groups, df in (("student", config.student, config.student_df),
+                              ("student_take", config.student_take, config.student_take_df)):
+        bad = [g for g in groups if g not in names]
+        if bad or len(set(groups)) != len(groups):
+            raise ValueError(f"TakeConfig.{field} names feature groups ({', '.join(names)}) at most once each, "
+                             f"got {tuple(groups)!r}")
+        if not (np.isfinite(df) and df > 2):
+            # ν > 2: a finite residual variance (utterance variance, the take share's moment match)
+            raise ValueError(f"TakeConfig.{field}_df must be a number above 2, got {df!r}")
+    return tuple(f"tail_{g}" for g in config.student) + tuple(f"tail_take_{g}" for g in config.student_take)
+
+
+def tail_df(config: "TakeConfig", site: str) -> float:
+    """The degrees of freedom ν of a site of :func:`tail_sites` (its weights are Gamma(ν/2, ν/2))."""
+    return float(config.student_take_df if site.startswith("tail_take_") else config.student_df)
+
+
+def has_tails(config: "TakeConfig") -> bool:
+    """Whether any residual is Student-t (per syllable or per take): new takes then draw weights."""
+    return bool(config.student) or bool(config.student_take)
 
 
 #: smallest weight a new syllable draws (its residual sd at most 10× the scale): Gamma(2, 2) puts 2e-4 of its
@@ -274,28 +311,41 @@ NEW_WEIGHT_MIN = 1e-2
 
 
 def tail_scales(config: "TakeConfig", shape: tuple, draw_gamma, xp) -> object:
-    """(…, G) residual sd multipliers ``λ^(-1/2)`` of new syllables, ``shape + (G,)`` (1 for Gaussian groups).
+    """(…, N, G) residual sd multipliers ``λ^(-1/2)`` of new syllables, ``shape + (G,)`` (1 for Gaussian groups).
 
-    ``draw_gamma(g, shape)`` returns standard Gamma(ν/2) draws for group ``g`` (jax or numpy, ``xp``); it is
+    ``shape`` is (takes…, syllables).  ``draw_gamma(stream, a, shape)`` returns standard Gamma(a) draws (jax or
+    numpy, ``xp``): stream ``g`` the syllable weights of group ``g`` (``config.student``), stream ``G + g`` its
+    take weights (``config.student_take``; shape ``shape[:-1] + (1,)``, shared by the take's syllables).  It is
     called only for the Student-t groups, so a Gaussian configuration draws no extra random numbers.  Weights
     below :data:`NEW_WEIGHT_MIN` are raised to it.
     """
-    half = 0.5 * config.student_df
-    return xp.stack([xp.maximum(draw_gamma(g, shape) / half, NEW_WEIGHT_MIN) ** -0.5 if name in config.student
-                     else xp.ones(shape) for g, (name, _, _) in enumerate(layout_of(config).groups)], axis=-1)
+    groups = layout_of(config).groups
+    G = len(groups)
+    out = []
+    for g, (name, _, _) in enumerate(groups):
+        f = xp.ones(shape)
+        for stream, on, df, sh in ((g, config.student, config.student_df, shape),
+                                   (G + g, config.student_take, config.student_take_df, tuple(shape[:-1]) + (1,))):
+            if name in on:
+                f = f * xp.maximum(draw_gamma(stream, 0.5 * df, sh) / (0.5 * df), NEW_WEIGHT_MIN) ** -0.5
+        out.append(f)
+    return xp.stack(out, axis=-1)
 
 
 def residual_sd_factor(config: "TakeConfig") -> np.ndarray:
     """(n_sd,) factors from the take-level sds (:attr:`TakeLayout.sd_names`) to the sds of what they scale.
 
-    A Student-t residual of scale σ has sd ``σ √(ν / (ν − 2))``; every other sd is its own.  What compares
+    A Student-t residual of scale σ has sd ``σ √(ν / (ν − 2))`` (per syllable and per take: the product of
+    both factors); every other sd is its own.  What compares
     with a simulation's noise sd, and what moment-matches the t residual with a Gaussian.
     """
     lay = layout_of(config)
     f = np.ones(lay.n_sd)
     for g, (name, d0, Dg) in enumerate(lay.groups):
         if name in config.student:
-            f[d0:d0 + Dg] = np.sqrt(config.student_df / (config.student_df - 2.0))
+            f[d0:d0 + Dg] *= np.sqrt(config.student_df / (config.student_df - 2.0))
+        if name in config.student_take:      # independent of the syllable weight: the variance factors multiply
+            f[d0:d0 + Dg] *= np.sqrt(config.student_take_df / (config.student_take_df - 2.0))
     return f
 
 
@@ -303,16 +353,21 @@ def _residual_scale(g: int, params: dict, bk: dict, shape: tuple, xp, groups=GRO
     """(U, N, Dg) per-syllable residual sd multiplier of group ``g`` in one bucket.
 
     ``bk["tail_sw"]`` (U, N, G): given (new takes, drawn by :func:`tail_scales`); else the training
-    weights ``params["tail_<group>"]`` at the bucket's ``tail_index_<group>`` (the last, dummy entry for an
-    unobserved syllable); else 1.
+    weights ``params["tail_<group>"]`` at the bucket's ``tail_index_<group>`` (U, N; the last, dummy entry for an
+    unobserved syllable) times ``params["tail_take_<group>"]`` at ``tail_index_take_<group>`` (U,), where
+    present; else 1.
     """
     name = groups[g][0]
     if "tail_sw" in bk:
         return xp.broadcast_to(bk["tail_sw"][..., g][..., None], shape)
+    f = xp.ones(shape)
     if f"tail_{name}" in params and f"tail_index_{name}" in bk:
         lam = xp.concatenate([params[f"tail_{name}"], xp.ones(1)])
-        return xp.broadcast_to((lam[bk[f"tail_index_{name}"]] ** -0.5)[..., None], shape)
-    return xp.ones(shape)
+        f = f * (lam[bk[f"tail_index_{name}"]] ** -0.5)[..., None]
+    if f"tail_take_{name}" in params and f"tail_index_take_{name}" in bk:
+        lam = xp.concatenate([params[f"tail_take_{name}"], xp.ones(1)])
+        f = f * (lam[bk[f"tail_index_take_{name}"]] ** -0.5)[:, None, None]
+    return f
 
 
 def n_units(config: TakeConfig) -> int:
@@ -613,9 +668,9 @@ def simulate_bucket(params: dict, bk: dict, config: TakeConfig, A: int, J: int, 
 
     U, N, _ = bk["Y"].shape
     full = dict(bk, M=jnp.broadcast_to(bk["row"][..., None], bk["M"].shape))
-    if config.student:      # new takes: fresh Student-t weights (no extra draws for a Gaussian model)
-        full["tail_sw"] = tail_scales(config, (U, N), lambda g, sh: jax.random.gamma(
-            jax.random.fold_in(key, 100 + g), 0.5 * config.student_df, sh), jnp)
+    if has_tails(config):      # new takes: fresh Student-t weights (no extra draws for a Gaussian model)
+        full["tail_sw"] = tail_scales(config, (U, N), lambda g, a, sh: jax.random.gamma(
+            jax.random.fold_in(key, 100 + g), a, sh), jnp)
     ys = []
     for g, (name, d0, Dg) in enumerate(layout_of(config).groups):
         Xd, _, _, B, _, _ = _group_parts(g, params, full, config, A, J)
@@ -843,9 +898,9 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig(), likelihood: boo
               "sd": sd_table(ls_mu, ls_tau, ls_eta, ls_eps, c)}
     if lay.correlated:      # the residual correlation across a group's three outputs (melody's f0 points)
         params["L3"] = numpyro.sample("L3", dist.LKJCholesky(3, concentration=2.0))
-    half = 0.5 * config.student_df
     for site in tail_sites(config):
-        # one precision weight per observed syllable of the group (take_model_data's tail_index_<group>)
+        # one precision weight per observed syllable (or take) of the group (take_model_data's tail_index_*)
+        half = 0.5 * tail_df(config, site)
         params[site] = numpyro.sample(site, dist.Gamma(half, half).expand([data[f"n_{site}"]]).to_event(1))
     if likelihood:
         numpyro.factor("marginal", marginal_ll(params, data, config))

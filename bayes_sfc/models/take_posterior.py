@@ -47,7 +47,7 @@ import numpy as np
 from ..errors import UnknownStyleError
 from ..jaxconfig import configure
 from ..seeds import numpy_rng, subkeys
-from .take import TakeConfig, _group_parts, derived, layout_of, new_actor_sd, tail_scales, tail_sites
+from .take import TakeConfig, _group_parts, derived, has_tails, layout_of, new_actor_sd, tail_scales, tail_sites
 from .take_data import TakeInput
 
 __all__ = ["TakePosterior", "predict_take", "style_weights", "take_shares", "INTENSITY_MAX", "KINDS", "SITES",
@@ -120,7 +120,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
         # the draw's key: a new actor's sds, the fresh effects (per group g) and the residual path (per g);
         # with ``shared``, the line's key gives the first two and the line's part of the residual (the same for
         # every draw: one line, one speaker; take_repeats)
-        keys = subkeys(key, ("new_actor", "effects", "residual") + (("tail",) if config.student else ()))
+        keys = subkeys(key, ("new_actor", "effects", "residual") + (("tail",) if has_tails(config) else ()))
         line = subkeys(line_key, ("new_actor", "effects", "residual"))
         if shared:
             keys = dict(keys, new_actor=line["new_actor"], effects=line["effects"])
@@ -131,9 +131,9 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
         if kind == "take_no_offset":      # no take-level effects: their sds (after the residual sds) set to 0
             sd = sd.at[layout.n_out:].set(0.0)
         base = dict(bk, sd=sd[None])
-        if config.student:     # this take's Student-t weights, drawn afresh (take_model.tail_sites)
-            base["tail_sw"] = tail_scales(config, (1, n_pad), lambda g, sh: jax.random.gamma(
-                jax.random.fold_in(keys["tail"], g), 0.5 * config.student_df, sh), jnp)
+        if has_tails(config):     # this take's Student-t weights, drawn afresh (take_model.tail_sites)
+            base["tail_sw"] = tail_scales(config, (1, n_pad), lambda g, a, sh: jax.random.gamma(
+                jax.random.fold_in(keys["tail"], g), a, sh), jnp)
         outs = []
         for g, (name, d0, Dg) in enumerate(layout.groups):
             b = base
@@ -243,10 +243,9 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
         if kind == "take_no_offset":      # no take-level effects: their sds (after the residual sds) set to 0
             sd = np.concatenate([sd[:post.layout.n_out], np.zeros(sd.size - post.layout.n_out)])
         base = dict(bk, sd=sd[None])
-        if post.config.student:     # this take's Student-t weights (take_model.tail_sites)
-            half = 0.5 * post.config.student_df
+        if has_tails(post.config):     # this take's Student-t weights (take_model.tail_sites)
             base["tail_sw"] = tail_scales(post.config, (1, bk["P"].shape[1]),
-                                          lambda g, sh: rng.standard_gamma(half, sh), np)
+                                          lambda g, a, sh: rng.standard_gamma(a, sh), np)
         parts = []
         for g, (name, d0, Dg) in enumerate(post.layout.groups):
             Xd, _, _, B, _, var = _group_parts(g, p, base, post.config, A, J, actor_on=on,

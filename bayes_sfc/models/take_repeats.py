@@ -41,7 +41,9 @@ def repeat_contrasts(td: TakeData) -> dict | None:
     The bucket has the per-take arrays :func:`~bayes_sfc.models.take._group_parts` reads (``Y`` holds the
     contrasts, ``M`` the values observed in every take of the line; ``X, XM, P`` and the indices are the first
     take's, whose neutral reference all takes of a line share), ``take`` (the take each contrast adds: the
-    second of a pair) and ``n_lines``.  Lines whose takes differ in
+    second of a pair), ``coef`` (contrasts, takes of ``td``: each contrast's Helmert coefficients, unit norm,
+    so that a contrast's covariance is ``Σ_u coef_u² B_u`` when the takes' covariances differ, as with
+    per-take residual scales) and ``n_lines``.  Lines whose takes differ in
     length (syllables merged or split by the labellers) are left out.
     """
     groups: dict = {}
@@ -55,7 +57,10 @@ def repeat_contrasts(td: TakeData) -> dict | None:
         m = np.logical_and.reduce([td.M[u] for u in takes])
         for j in range(1, len(takes)):
             prev = np.mean([td.Y[u] for u in takes[:j]], axis=0)
-            rows.append((takes[0], np.sqrt(j / (j + 1.0)) * (td.Y[takes[j]] - prev), m, takes[j]))
+            coef = np.zeros(td.length.size)           # c = Σ_u coef_u y_u, Σ coef² = 1
+            coef[takes[:j]] = -np.sqrt(j / (j + 1.0)) / j
+            coef[takes[j]] = np.sqrt(j / (j + 1.0))
+            rows.append((takes[0], np.sqrt(j / (j + 1.0)) * (td.Y[takes[j]] - prev), m, takes[j], coef))
     if not rows:
         return None
     idx = np.array([r[0] for r in rows])
@@ -65,7 +70,7 @@ def repeat_contrasts(td: TakeData) -> dict | None:
     Y = np.where(M, np.stack([r[1][:n] for r in rows]), 0.0)
     return {"Y": Y, "M": M, "X": td.X[idx, :n], "XM": td.XM[idx, :n], "P": td.P[idx, :n], "row": row,
             "style": td.style[idx], "actor": td.actor[idx], "sentence": td.sentence[idx], "n_lines": lines,
-            "take": np.array([r[3] for r in rows])}
+            "take": np.array([r[3] for r in rows]), "coef": np.stack([r[4] for r in rows])}
 
 
 def share_statistics(params: dict, cb: dict, config: TakeConfig, A: int, J: int) -> tuple[np.ndarray, np.ndarray]:

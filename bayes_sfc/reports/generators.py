@@ -79,7 +79,9 @@ def _same_settings(section: str, old: dict, new: dict) -> bool:
 def _settings(fast: bool) -> dict:
     # the take model's residual families are settings too: sections made under other ones do not merge (--only)
     tc = TakeConfig()
-    model = {"take_student": list(tc.student), "take_student_df": tc.student_df, "take_lr": [TAKE_LR, TAKE_LR_END],
+    model = {"take_student": list(tc.student), "take_student_df": tc.student_df,
+             "take_student_take": list(tc.student_take), "take_student_take_df": tc.student_take_df,
+             "take_lr": [TAKE_LR, TAKE_LR_END],
              "take_guide": guide_text(TAKE_GUIDE)}
     if fast:
         return {"steps": 400, "take_steps": 300, "take_steps_embedded": 300, "baseline_steps": 400, "num_draws": 60,
@@ -339,10 +341,13 @@ def _lr(st: dict) -> str:
 
 def _residuals(st: dict) -> str:
     """The take model's residual families, as the report's settings record them (older reports: Gaussian)."""
-    t = st.get("take_student", [])
-    if not t:
+    t, tt = st.get("take_student", []), st.get("take_student_take", [])
+    if not t and not tt:
         return "Gaussian take-model residuals"
-    return f"Student-t residuals (ν = {st.get('take_student_df', 4.0):g}) for {', '.join(t)}, Gaussian for the rest"
+    parts = ([f"Student-t residuals per syllable (ν = {st.get('take_student_df', 4.0):g}) for {', '.join(t)}"] if t
+             else []) + ([f"a residual scale per take (Student-t over takes, ν = {st.get('take_student_take_df'):g}) "
+                          f"for {', '.join(tt)}"] if tt else [])
+    return "; ".join(parts) + ", Gaussian for the rest"
 
 
 def markdown(m: dict) -> str:

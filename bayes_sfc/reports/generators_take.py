@@ -46,7 +46,7 @@ def _fmt(x, p: int = 3) -> str:
 #: settings under which NUTS converged on EmoDB's predicted contours; the report's NUTS section ran it until
 #: stop 24, it now runs the default ``TakeConfig()``, whose Student-t rhythm weights add 733 dimensions on
 #: EmoDB; ``benchmarks/bench_nuts.py --config nuts`` still runs this one).
-NUTS_CONFIG = TakeConfig(scale_prior="lognormal", sd_centring="residuals", student=())
+NUTS_CONFIG = TakeConfig(scale_prior="lognormal", sd_centring="residuals", student=(), student_take=())
 NUTS_OPTIONS = {"nuts_hidden": "svi", "nuts_mass": "svi_fixed"}
 
 
