@@ -461,7 +461,8 @@ TAKE_STEPS, TAKE_LR, TAKE_LR_END = 400, 0.05, 0.005
 
 #: the take model's SVI guide (:func:`~bayes_sfc.inference.svi.make_guide`): mean-field over the hidden layer
 #: (``W1``, ``b1``: 264 weights on EmoDB, tied to each other by hidden-unit symmetry more than by the data) and the
-#: Student-t precision weights (one per syllable, each seen by its own syllable only); a low-rank multivariate
+#: Student-t precision weights (one per syllable, each seen by its own syllable only; melody's per take, each seen
+#: by its own take only); a low-rank multivariate
 #: normal over the rest (the global level, the scale hierarchy, the AR(1) and LKJ sites: some 275 values), where
 #: the posterior's correlations sit (a take-level sd and its spread, the log-sd levels of one cell).  On EmoDB
 #: it reaches a lower −ELBO in 400 steps than the all-low-rank guide in 1000 (stop 26, :data:`TAKE_STEPS`): the
