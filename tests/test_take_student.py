@@ -110,21 +110,29 @@ def test_tail_indices_number_each_observed_syllable_once():
         assert sorted(seen) == list(range(nt)) and nt == len(td.length)
 
 
-def test_a_small_weight_inflates_only_its_syllables_residual_variance():
+def _two_sentence_bucket(sd_at):
+    """A two-sentence fixture's one bucket, its sizes and parameters with a flat hidden layer; ``sd_at(sd)``
+    edits the (A, S, 9) take-level sds (all 0.3)."""
     import jax.numpy as jnp
 
     from bayes_sfc.inference.take_fit import take_model_data
-    from bayes_sfc.models.take import _group_parts
 
     td = build_take_data(take_featureset(n_sentences=2))
     data = take_model_data(td, n_buckets=1)
-    bk = data["buckets"][0]
     A, J, S = data["n_actors"], data["n_sentences"], data["n_styles"]
     H = 2
-    sd = jnp.full((A, S, 9), 0.3).at[..., 3].set(0.5)
     params = {"W1": jnp.zeros((3, td.P.shape[-1], H)), "b1": jnp.zeros((3, H)), "c0": jnp.zeros(5),
               "g0": jnp.zeros(5), "V0": jnp.zeros((5, H)), "tau": jnp.ones((6, 5)), "phi": jnp.array([0.5, 0.4, 0.3]),
-              "L3": jnp.eye(3), "sd": sd}
+              "L3": jnp.eye(3), "sd": sd_at(jnp.full((A, S, 9), 0.3))}
+    return data, data["buckets"][0], A, J, H, params
+
+
+def test_a_small_weight_inflates_only_its_syllables_residual_variance():
+    import jax.numpy as jnp
+
+    from bayes_sfc.models.take import _group_parts
+
+    data, bk, A, J, H, params = _two_sentence_bucket(lambda sd: sd.at[..., 3].set(0.5))
     cfg = TakeConfig(hidden=H, student=("rhythm",))
     n = data["n_tail_rhythm"]
     lam = jnp.ones(n).at[0].set(0.25)                         # the first observed syllable: variance × 4
@@ -146,18 +154,10 @@ def test_a_small_weight_inflates_only_its_syllables_residual_variance():
 def test_a_small_take_weight_inflates_its_takes_whole_melody_residual():
     import jax.numpy as jnp
 
-    from bayes_sfc.inference.take_fit import take_model_data
     from bayes_sfc.models.take import JITTER, _group_parts
 
-    td = build_take_data(take_featureset(n_sentences=2))
-    data = take_model_data(td, n_buckets=1)
-    bk = data["buckets"][0]
-    A, J, S = data["n_actors"], data["n_sentences"], data["n_styles"]
-    H = 2
-    sd = jnp.full((A, S, 9), 0.3).at[..., 8].set(0.0)            # no range gain: offset + residual
-    params = {"W1": jnp.zeros((3, td.P.shape[-1], H)), "b1": jnp.zeros((3, H)), "c0": jnp.zeros(5),
-              "g0": jnp.zeros(5), "V0": jnp.zeros((5, H)), "tau": jnp.ones((6, 5)), "phi": jnp.array([0.5, 0.4, 0.3]),
-              "L3": jnp.eye(3), "sd": sd}
+    # no range gain: offset + residual
+    data, bk, A, J, H, params = _two_sentence_bucket(lambda sd: sd.at[..., 8].set(0.0))
     cfg = TakeConfig(hidden=H, student=(), student_take=("melody",))
     n = data["n_tail_take_melody"]
     lam = jnp.ones(n).at[1].set(0.25)                             # the second take: residual variance × 4
