@@ -8,7 +8,7 @@ r-hat ≤ 1.01 and bulk ESS ≥ 400 on predicted contours, no divergence, in ≤
 script finds the budget that does it.
 
 Usage: ``python benchmarks/bench_nuts.py [--features DIR] [--warmup 200] [--samples 400] [--seed 0]
-[--config nuts|default]``
+[--config nuts|default] [--target-accept P]``
 (EmoDB's takes when present, else the embedded corpus; ~10 min on 2 cores at the defaults).
 """
 
@@ -33,6 +33,8 @@ def main(argv=None) -> None:
     ap.add_argument("--config", choices=("nuts", "default"), default="nuts",
                     help="the model: the report's NUTS_CONFIG (Gaussian residuals) or fit's default TakeConfig() "
                          "(Student-t rhythm residuals: one more weight per syllable for NUTS to sample)")
+    ap.add_argument("--target-accept", type=float, default=None,
+                    help="NUTS's target acceptance probability (default: the report's NUTS_OPTIONS, else fit_take's)")
     a = ap.parse_args(argv)
 
     from bayes_sfc.jaxconfig import configure
@@ -43,12 +45,14 @@ def main(argv=None) -> None:
     from bayes_sfc.features.featureset import load_features
     from bayes_sfc.inference.take_fit import TAKE_STEPS
     from bayes_sfc.models.take import TakeConfig
-    from bayes_sfc.reports.generators_take import NUTS_CONFIG, nuts_markdown, nuts_vs_svi
+    from bayes_sfc.reports.generators_take import NUTS_CONFIG, NUTS_OPTIONS, nuts_markdown, nuts_vs_svi
 
     features = features_dir(a.features)
     n = nuts_vs_svi(load_features(features), key=jax.random.PRNGKey(a.seed), steps=TAKE_STEPS, num_draws=200,
                     num_warmup=a.warmup, num_samples=a.samples, max_tree_depth=a.depth,
-                    config=NUTS_CONFIG if a.config == "nuts" else TakeConfig())
+                    config=NUTS_CONFIG if a.config == "nuts" else TakeConfig(),
+                    nuts_options=dict(NUTS_OPTIONS, **({} if a.target_accept is None
+                                                       else {"nuts_target_accept": a.target_accept})))
     print(f"features: {features}; model: {a.config}")
     print("\n".join(nuts_markdown(n)))
 

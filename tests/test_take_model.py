@@ -723,13 +723,17 @@ def test_nuts_runs_in_double_precision_and_returns_float32_draws():
 
     td = build_take_data(take_featureset(n_sentences=3))
     post, diag = fit_take(td, key=jax.random.PRNGKey(0), method="nuts", config=TakeConfig(hidden=2), steps=200,
-                          num_warmup=30, num_samples=20, num_chains=2, max_tree_depth=4, nuts_hidden="svi")
+                          num_warmup=30, num_samples=20, num_chains=2, max_tree_depth=4, nuts_hidden="svi",
+                          nuts_target_accept=0.75)
     assert diag["precision"] == "float64" and diag["hidden"] == "svi"
+    assert diag["settings"]["target_accept"] == 0.75
     assert all(v.dtype == np.float32 and np.all(np.isfinite(v)) for v in post.draws.values())
     assert post.draws["c0"].shape[0] == 40
     assert jnp.zeros(1).dtype == jnp.float32                # the x64 switch did not leak out
     with pytest.raises(ValueError, match="nuts_precision"):
         fit_take(td, key=jax.random.PRNGKey(0), method="nuts", nuts_precision="half")
+    with pytest.raises(ValueError, match="nuts_target_accept"):
+        fit_take(td, key=jax.random.PRNGKey(0), method="nuts", nuts_target_accept=1.0)
 
 
 def test_a_fixed_mass_matrix_stays_the_metric_through_warm_up():

@@ -475,7 +475,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
              num_chains: int = 2, max_tree_depth: int = 8, guide: str | tuple = TAKE_GUIDE, progress: bool = False,
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
              nuts_hidden: str = "svi", nuts_mass: str = "svi_fixed",
-             nuts_precision: str = "float64", nuts_chains: str = "vectorized",
+             nuts_precision: str = "float64", nuts_chains: str = "vectorized", nuts_target_accept: float = 0.9,
              pad_to: dict | None = None) -> tuple[TakePosterior, dict]:
     # over 60 lines: a 33-line docstring (every NUTS option, padding); the body (~30 lines) dispatches to fit_svi / _nuts_draws and makes the posterior (_posterior_of)
     """Fit the take model to ``td`` by SVI or NUTS.
@@ -499,7 +499,9 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     ``nuts_precision="float64"`` (default) runs NUTS in double precision (``jax.enable_x64``): in float32
     the gradient of the collapsed likelihood is too inexact for long leapfrog trajectories (issue 10 notes).
     ``nuts_chains`` is :func:`~bayes_sfc.inference.nuts.fit_nuts`'s ``chain_method`` (``"parallel"``: one
-    chain per device, each at the pace of its own trees).
+    chain per device, each at the pace of its own trees); ``nuts_target_accept`` its target acceptance
+    probability (the step size's adaptation aims at it).  On EmoDB's default model (2 × (100 + 600), stop 30)
+    0.8 gave *longer* trees than the default 0.9: 63.1 leapfrog steps against 47.0, 834 s against 774 s.
     ``pad_to``: :func:`take_shape` of the corpus ``td`` is a part of (a fold's training takes): the fit then
     compiles the programs every fold of that corpus shares (:func:`take_model_data`); the same posterior
     up to rounding and the random streams.
@@ -533,12 +535,14 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
         diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
     elif method == "nuts":
         _check_nuts_options(nuts_hidden, nuts_init, nuts_mass, nuts_precision)
+        if not 0.0 < nuts_target_accept < 1.0:
+            raise ValueError(f"nuts_target_accept must be in (0, 1), got {nuts_target_accept!r}")
         draws = _nuts_draws(model, model_data, key=k_fit, diag=diag, sites=model_sites(config), steps=steps,
                             svi=dict(lr=lr, lr_end=lr_end, prior_model=prior_model, init_values=start),
                             guide=guide, progress=progress, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                             max_tree_depth=max_tree_depth, dense_mass=dense_mass, nuts_init=nuts_init,
                             nuts_hidden=nuts_hidden, nuts_mass=nuts_mass, nuts_precision=nuts_precision,
-                            nuts_chains=nuts_chains)
+                            nuts_chains=nuts_chains, nuts_target_accept=nuts_target_accept)
     else:
         raise ValueError(f"unknown method {method!r} (svi or nuts)")
     post = _posterior_of(draws, data, td, config, keys=(k_theta, jax.random.fold_in(key, TAKE_SHARE_STREAM)),
@@ -629,7 +633,7 @@ def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_p
 def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int, svi: dict, guide, progress: bool,
                 num_warmup: int, num_samples: int, num_chains: int, max_tree_depth: int, dense_mass: bool,
                 nuts_init: str, nuts_hidden: str, nuts_mass: str, nuts_precision: str,
-                nuts_chains: str = "vectorized") -> dict:
+                nuts_chains: str = "vectorized", nuts_target_accept: float = 0.9) -> dict:
     # over 60 lines: a 14-line docstring and a 6-line comment on float64; the body (~40 lines) is one SVI fit, then NUTS from it
     """NUTS draws of every site of the collapsed take model (the options of :func:`fit_take`).
 
@@ -681,7 +685,7 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int,
         res = fit_nuts(nuts_model, {"data": data}, key=k_fit, num_warmup=num_warmup, num_samples=num_samples,
                        num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
                        init_params=init, inverse_mass_matrix=imm, adapt_mass_matrix=nuts_mass != "svi_fixed",
-                       chain_method=nuts_chains, progress=progress)
+                       chain_method=nuts_chains, target_accept=nuts_target_accept, progress=progress)
     n_draws = res.draws["c0"].shape[0]
     st = res.sample_stats
     diag.update(precision=nuts_precision, hidden=nuts_hidden, mass=nuts_mass, settings=res.settings,
