@@ -534,9 +534,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
         draws = {k: res.draws[k] for k in model_sites(config)}
         diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
     elif method == "nuts":
-        _check_nuts_options(nuts_hidden, nuts_init, nuts_mass, nuts_precision)
-        if not 0.0 < nuts_target_accept < 1.0:
-            raise ValueError(f"nuts_target_accept must be in (0, 1), got {nuts_target_accept!r}")
+        _check_nuts_options(nuts_hidden, nuts_init, nuts_mass, nuts_precision, nuts_target_accept)
         draws = _nuts_draws(model, model_data, key=k_fit, diag=diag, sites=model_sites(config), steps=steps,
                             svi=dict(lr=lr, lr_end=lr_end, prior_model=prior_model, init_values=start),
                             guide=guide, progress=progress, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
@@ -616,7 +614,8 @@ def start_values(config: TakeConfig, data: dict) -> dict:
 NUTS_METRIC_DRAWS = 20000
 
 
-def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_precision: str) -> None:
+def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_precision: str,
+                        nuts_target_accept: float = 0.9) -> None:
     """ValueError for an unknown NUTS option of :func:`fit_take`, before any fitting starts."""
     if nuts_hidden not in ("sample", "svi"):
         raise ValueError(f"nuts_hidden must be 'sample' or 'svi', got {nuts_hidden!r}")
@@ -628,6 +627,8 @@ def _check_nuts_options(nuts_hidden: str, nuts_init: str, nuts_mass: str, nuts_p
         raise ValueError(f"nuts_mass={nuts_mass!r} needs an SVI fit (nuts_init='svi' or nuts_hidden='svi')")
     if nuts_precision not in ("float64", "float32"):
         raise ValueError(f"nuts_precision must be 'float64' or 'float32', got {nuts_precision!r}")
+    if not 0.0 < nuts_target_accept < 1.0:
+        raise ValueError(f"nuts_target_accept must be in (0, 1), got {nuts_target_accept!r}")
 
 
 def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int, svi: dict, guide, progress: bool,
