@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from functools import partial
 from typing import NamedTuple
 
 import numpy as np
@@ -57,13 +58,16 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
     # int32 counter where an int64 is expected: "Incorrect output dtype for return value #0"); no bar then
     bar = progress and not (method == "parallel" and jax.numpy.asarray(0).dtype == jax.numpy.int64)
 
-    kernel = NUTS(model, max_tree_depth=max_tree_depth, target_accept_prob=target_accept,
+    # the model's arguments are bound into it (constants of the compiled program), not passed to ``run``, where
+    # numpyro would trace them as arguments of its sampling loop: the same draws, a shorter compile, and on EmoDB's
+    # take model (2 × (100 + 600), float64) 728 s against 774 s (issue 10 notes)
+    kernel = NUTS(partial(model, **model_kwargs), max_tree_depth=max_tree_depth, target_accept_prob=target_accept,
                   init_strategy=init_to_sample, dense_mass=dense_mass, inverse_mass_matrix=inverse_mass_matrix,
                   adapt_mass_matrix=adapt_mass_matrix)
     mcmc = MCMC(kernel, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                 chain_method=method, progress_bar=bar)
     t0 = time.perf_counter()
-    mcmc.run(key, extra_fields=("diverging", "num_steps", "accept_prob"), init_params=init_params, **model_kwargs)
+    mcmc.run(key, extra_fields=("diverging", "num_steps", "accept_prob"), init_params=init_params)
     samples = jax.device_get(mcmc.get_samples(group_by_chain=True))
     extra = jax.device_get(mcmc.get_extra_fields(group_by_chain=True))
     wall = time.perf_counter() - t0
