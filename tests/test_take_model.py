@@ -763,6 +763,30 @@ def test_a_fixed_mass_matrix_stays_the_metric_through_warm_up():
                  nuts_hidden="sample")
 
 
+def test_fit_nuts_binds_the_model_arguments_and_gives_numpyros_own_draws():
+    """fit_nuts hands NUTS the model with its arguments bound (numpyro traced them as arguments of its sampling
+    loop when they were passed to run: EmoDB's take model 774 → 728 s, issue 10 notes); the draws are those of
+    numpyro's MCMC run with the arguments passed, and the data do reach the model."""
+    import jax
+    import numpyro
+    import numpyro.distributions as dist
+    from numpyro.infer import MCMC, NUTS, init_to_sample
+
+    from bayes_sfc.inference.nuts import fit_nuts
+
+    def model(y):
+        mu = numpyro.sample("mu", dist.Normal(0.0, 10.0))
+        numpyro.sample("y", dist.Normal(mu, 1.0), obs=y)
+
+    y = np.random.default_rng(0).normal(3.0, 1.0, size=40)
+    got = fit_nuts(model, {"y": y}, key=jax.random.PRNGKey(1), num_warmup=60, num_samples=30, num_chains=1)
+    ref = MCMC(NUTS(model, max_tree_depth=8, target_accept_prob=0.9, init_strategy=init_to_sample),
+               num_warmup=60, num_samples=30, num_chains=1, progress_bar=False)
+    ref.run(jax.random.PRNGKey(1), y=y)
+    np.testing.assert_allclose(got.draws["mu"], np.asarray(ref.get_samples()["mu"]), rtol=1e-5)
+    assert abs(float(np.mean(got.draws["mu"])) - float(np.mean(y))) < 0.6   # the posterior saw the data
+
+
 def test_the_nuts_metric_is_the_covariance_given_the_held_sites():
     """unconstrained_covariance(given=...) is the Gaussian conditional covariance of the draws in NUTS's
     unconstrained space (a positive site through its log), the Schur complement S_xx − S_xg S_gg⁻¹ S_gx:
