@@ -379,19 +379,21 @@ def take_share_draws(draws: dict, td: TakeData, config: TakeConfig, *, key) -> n
     rng = numpy_rng(key)
     weight_map = take_weight_map(td, config)
     G = len(layout_of(config).groups)
-    out = np.ones((S, G))
+    Q, n = np.zeros((S, G)), np.zeros((S, G))
     for i in range(S):
         p = derived({k: np.asarray(draws[k][i], float) for k in stored_sites(config)}, config, xp=np)
-        Q, n = share_statistics(p, _tail_moments(cb, draws, config, i, weight_map), config, A, J)
-        for g in range(G):
-            a, b = n[g] / 2.0 - 1.0, Q[g] / 2.0
-            u = rng.uniform()
-            if a <= 0 or b <= 0:                      # too few values: the prior
-                out[i, g] = 1.0 - u
-                continue
-            tail = gamma.sf(1.0, a, scale=1.0 / b)    # P(1/r ≥ 1) under the untruncated conditional
-            out[i, g] = 1.0 if tail < 1e-300 else 1.0 / gamma.isf(u * tail, a, scale=1.0 / b)
-    return np.clip(out, 1e-6, 1.0).astype(np.float32)
+        Q[i], n[i] = share_statistics(p, _tail_moments(cb, draws, config, i, weight_map), config, A, J)
+    # the inversions over every draw at once (scipy's per-call overhead was most of their cost); draw i, group g
+    # takes the (i·G + g)-th uniform of the key, as the draw-by-draw loop did: the same bytes
+    u = rng.uniform(size=(S, G))
+    a, b = n / 2.0 - 1.0, Q / 2.0
+    ok = (a > 0) & (b > 0)                            # else too few values: the prior
+    a_, scale = np.where(ok, a, 1.0), 1.0 / np.where(ok, b, 1.0)
+    tail = gamma.sf(1.0, a_, scale=scale)             # P(1/r ≥ 1) under the untruncated conditional
+    inv = gamma.isf(u * tail, a_, scale=scale)
+    with np.errstate(divide="ignore"):
+        r = np.where(tail < 1e-300, 1.0, 1.0 / inv)
+    return np.clip(np.where(ok, r, 1.0 - u), 1e-6, 1.0).astype(np.float32)
 
 
 def _tail_moments(cb: dict, draws: dict, config: TakeConfig, i: int, weight_map: dict | None = None) -> dict:

@@ -492,7 +492,6 @@ JITTER = 1e-4
 
 def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: int, *, actor_on: float = 1.0,
                  sentence_on: float = 1.0, xp=None, dense: bool = True):
-    # over 60 lines: the model's design for one feature group: inputs, hidden features, design columns, θ prior and take covariance share the same index arithmetic (see the GROUPS layout); the dense and structured forms differ in a few lines
     """Design, target, mask and take covariance of feature group ``g`` for the takes of one bucket.
 
     Returns X (U, n·Dg, Dg·q), z (U, n·Dg), m (U, n·Dg), the covariance B (U, n·Dg, n·Dg), the prior
@@ -510,13 +509,8 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     name, d0, Dg = lay.groups[g]
     U, N, _ = bk["Y"].shape
     H = n_units(config)
-    row = bk["row"][..., None]
     y = bk["Y"][..., d0:d0 + Dg]
-    m = bk["M"][..., d0:d0 + Dg] & row
-    x = bk["X"][..., d0:d0 + Dg]
-    xm = bk["XM"][..., d0:d0 + Dg] & row
-    xbar = (x * xm).sum((1, 2)) / jnp.maximum(xm.sum((1, 2)), 1)          # (U,)
-    xc = jnp.where(xm, x - xbar[:, None, None], 0.0)                      # (U, N, Dg)
+    m, xbar, xc, cov = _group_cov(g, params, bk, config, xp)
     z = jnp.where(m, y - xbar[:, None, None] - xc, 0.0)
     a_ = xp.einsum("...r,rh->...h", bk["P"], params["W1"][g]) + params["b1"][g]
     h = 1.0 / (1.0 + xp.exp(-a_))                                           # (U, N, hidden) logistic units
@@ -545,6 +539,23 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
         E = _expansion(bk, H, A, J, actor_on=actor_on, sentence_on=sentence_on)
     # prior of θ per output: mean (c0, γ0, V0 (λ0), 0…), variance (τ_cs², τ_γs², τ_V², (τ_λs²), τ_ca², τ_γa², σ_β²)
     mean, var = theta_prior(params, config, d0, Dg, A, J, xp)
+    if dense:
+        return Xd, zf, mf, dense_cov(cov, xp=xp), mean.reshape(-1), var.reshape(-1)
+    return Xd, zf, mf, cov, mean.reshape(-1), var.reshape(-1), E
+
+
+def _group_cov(g: int, params: dict, bk: dict, config: TakeConfig, xp):
+    """Mask m (U, N, Dg), the neutral input's take mean (U,) and centred values xc (U, N, Dg), and the
+    :class:`TakeCov` of feature group ``g`` for the takes of one bucket: the part of :func:`_group_parts` that
+    does not depend on the design (the take shares of :mod:`~bayes_sfc.models.take_repeats` need only this)."""
+    lay = layout_of(config)
+    name, d0, Dg = lay.groups[g]
+    row = bk["row"][..., None]
+    m = bk["M"][..., d0:d0 + Dg] & row
+    x = bk["X"][..., d0:d0 + Dg]
+    xm = bk["XM"][..., d0:d0 + Dg] & row
+    xbar = (x * xm).sum((1, 2)) / xp.maximum(xm.sum((1, 2)), 1)          # (U,)
+    xc = xp.where(xm, x - xbar[:, None, None], 0.0)                      # (U, N, Dg)
     sd = bk["sd"] if "sd" in bk else params["sd"][bk["actor"], bk["style"]]    # (U, n_sd)
     s_e = sd[:, d0:d0 + Dg]
     if Dg == 3:
@@ -555,9 +566,7 @@ def _group_parts(g: int, params: dict, bk: dict, config: TakeConfig, A: int, J: 
     rng = sd[:, -1] if name == lay.range_group else 0.0 * sd[:, -1]       # the range sd is the last one
     cov = TakeCov(Ce=Ce, phi=params["phi"][g], off_sd=sd[:, lay.n_out + g], rng_sd=rng,
                   xc=xc, m=m, sw=_residual_scale(g, params, bk, xc.shape, xp, lay.groups))
-    if dense:
-        return Xd, zf, mf, dense_cov(cov, xp=xp), mean.reshape(-1), var.reshape(-1)
-    return Xd, zf, mf, cov, mean.reshape(-1), var.reshape(-1), E
+    return m, xbar, xc, cov
 
 
 class Expansion(NamedTuple):

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .take import TakeConfig, _group_parts, layout_of
+from .take import TakeConfig, _group_cov, dense_cov, layout_of
 from .take_data import TakeData
 
 __all__ = ["repeat_contrasts", "share_statistics"]
@@ -81,7 +81,8 @@ def share_statistics(params: dict, cb: dict, config: TakeConfig, A: int, J: int)
     groups = layout_of(config).groups
     Q, n = np.zeros(len(groups)), np.zeros(len(groups))
     for g, (name, d0, Dg) in enumerate(groups):
-        _, _, mf, B, _, _ = _group_parts(g, params, cb, config, A, J, xp=np)
+        m, _, _, cov = _group_cov(g, params, cb, config, np)
+        mf, B = m.reshape(m.shape[0], -1), dense_cov(cov, xp=np)
         c = np.where(mf, cb["Y"][..., d0:d0 + Dg].reshape(mf.shape), 0.0)
         L = np.linalg.cholesky(B)
         w = np.linalg.solve(L, c[..., None])[..., 0]        # unobserved rows: B = I there and c = 0
