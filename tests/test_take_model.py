@@ -727,6 +727,10 @@ def test_nuts_runs_in_double_precision_and_returns_float32_draws():
                           nuts_target_accept=0.75)
     assert diag["precision"] == "float64" and diag["hidden"] == "svi"
     assert diag["settings"]["target_accept"] == 0.75
+    # NUTS's variance over the SVI metric's, per sampled site (the hidden layer is held, so not among them)
+    vr = diag["variance_ratio"]
+    assert "W1" not in vr and {"c0", "ls_mu", "phi_raw", "L3"} <= set(vr) and vr["L3"]["n"] == 3
+    assert all(0 < r["min"] <= r["median"] <= r["max"] < np.inf for r in vr.values())
     assert all(v.dtype == np.float32 and np.all(np.isfinite(v)) for v in post.draws.values())
     assert post.draws["c0"].shape[0] == 40
     assert jnp.zeros(1).dtype == jnp.float32                # the x64 switch did not leak out

@@ -14,7 +14,8 @@ from ..errors import FallbackWarning
 #: how numpyro runs the chains: in one vectorised program (default), one per device, or one after another
 CHAIN_METHODS = ("vectorized", "parallel", "sequential")
 
-__all__ = ["NUTSResult", "fit_nuts", "unconstrained_covariance", "CHAIN_METHODS", "chain_method_for"]
+__all__ = ["NUTSResult", "fit_nuts", "unconstrained_covariance", "unconstrained_draws", "variance_ratios", "CHAIN_METHODS",
+           "chain_method_for"]
 
 
 class NUTSResult(NamedTuple):
@@ -103,6 +104,48 @@ def chain_method_for(chain_method: str, num_chains: int, devices: int) -> str:
     return chain_method
 
 
+def unconstrained_draws(model, model_kwargs: dict, draws: dict, *, key) -> tuple[np.ndarray, list]:
+    """``draws`` (site → (S, ...), constrained) in NUTS's unconstrained space: (S, columns) float64 and each
+    column's site name.
+
+    Each site is mapped by the inverse of its support's bijection (``biject_to``, read from one trace of
+    ``model``) and flattened; the sites come in sorted name order, the order NUTS uses for its mass matrix.
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax.numpy as jnp
+    from numpyro import handlers
+    from numpyro.distributions.transforms import biject_to
+
+    tr = handlers.trace(handlers.seed(model, key)).get_trace(**model_kwargs)
+    cols, names = [], []
+    for name in sorted(draws):
+        v = jnp.asarray(draws[name])
+        u = np.asarray(biject_to(tr[name]["fn"].support).inv(v), np.float64).reshape(v.shape[0], -1)
+        cols.append(u)
+        names += [name] * u.shape[1]
+    return np.concatenate(cols, axis=1), names
+
+
+def variance_ratios(reference: np.ndarray, other: np.ndarray, names: list) -> dict:
+    """Per site: median, smallest and largest of ``reference / other`` over its columns (variances per
+    unconstrained coordinate, :func:`unconstrained_draws` order), and the number of columns.
+
+    Examples
+    --------
+    >>> r = variance_ratios(np.array([2.0, 4.0, 1.0]), np.array([1.0, 1.0, 1.0]), ["a", "a", "b"])
+    >>> r["a"]["median"], r["a"]["max"], r["b"]["n"]
+    (3.0, 4.0, 1)
+    """
+    ratio = np.asarray(reference, float) / np.asarray(other, float)
+    names = np.asarray(names)
+    out = {}
+    for site in sorted(set(names.tolist())):
+        x = ratio[names == site]
+        out[site] = {"n": int(x.size), "median": float(np.median(x)), "min": float(np.min(x)),
+                     "max": float(np.max(x))}
+    return out
+
+
 def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shrink: float = 0.1,
                              dense: bool = True, given: dict | None = None) -> np.ndarray:
     """Covariance of posterior ``draws`` (site → (S, ...), constrained) in NUTS's unconstrained space.
@@ -118,25 +161,9 @@ def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shr
     is then that of ``draws`` *given* them, the Gaussian conditional ``S_xx − S_xg S_gg⁻¹ S_gx`` (for a
     Gaussian guide, the covariance of the posterior NUTS samples when those sites are held at a value).
     """
-    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
-    import jax
-    import jax.numpy as jnp
-    from numpyro import handlers
-    from numpyro.distributions.transforms import biject_to
-
-    tr = handlers.trace(handlers.seed(model, key)).get_trace(**model_kwargs)
-
-    def flat(sites: dict) -> np.ndarray:
-        cols = []
-        for name in sorted(sites):
-            v = jnp.asarray(sites[name])
-            u = biject_to(tr[name]["fn"].support).inv(v)
-            cols.append(np.asarray(u, np.float64).reshape(v.shape[0], -1))
-        return np.concatenate(cols, axis=1)
-
-    X = flat(draws)
+    X, _ = unconstrained_draws(model, model_kwargs, draws, key=key)
     if given:
-        G = flat(given)
+        G, _ = unconstrained_draws(model, model_kwargs, given, key=key)
         p = X.shape[1]
         J = np.cov(np.concatenate([X, G], axis=1), rowvar=False)
         Sgg = J[p:, p:] + 1e-9 * np.trace(J[p:, p:]) / G.shape[1] * np.eye(G.shape[1])

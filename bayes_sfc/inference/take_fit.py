@@ -25,7 +25,7 @@ from ..models.take_gram import MISSING_PAD, chain_links
 from ..models.take_posterior import TakePosterior, model_sites, stored_sites
 from ..models.take_repeats import repeat_contrasts, share_statistics
 from ..seeds import numpy_rng
-from .nuts import fit_nuts, unconstrained_covariance
+from .nuts import fit_nuts, unconstrained_covariance, unconstrained_draws, variance_ratios
 from .svi import fit_svi
 
 __all__ = ["take_model_data", "take_shape", "shared_shape", "chain_indices", "fit_take", "contour_draws", "contour_rows", "predictive_draws", "take_share_draws"]
@@ -689,6 +689,12 @@ def _nuts_draws(model, data: dict, *, key, diag: dict, sites: tuple, steps: int,
                        num_chains=num_chains, max_tree_depth=max_tree_depth, dense_mass=dense_mass,
                        init_params=init, inverse_mass_matrix=imm, adapt_mass_matrix=nuts_mass != "svi_fixed",
                        chain_method=nuts_chains, target_accept=nuts_target_accept, progress=progress)
+    if imm is not None:
+        # how much wider NUTS's posterior is than the SVI covariance it ran under (given the same hidden layer)
+        X, names = unconstrained_draws(nuts_model, {"data": data}, res.draws, key=k_fit)
+        diag["variance_ratio"] = variance_ratios(X.var(axis=0, ddof=1),
+                                                 (np.diag(imm) if np.ndim(imm) == 2 else np.asarray(imm)) - 1e-6,
+                                                 names)
     n_draws = res.draws["c0"].shape[0]
     st = res.sample_stats
     diag.update(precision=nuts_precision, hidden=nuts_hidden, mass=nuts_mass, settings=res.settings,

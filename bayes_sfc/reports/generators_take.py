@@ -115,7 +115,8 @@ def svi_nuts_agreement(p_svi, d_svi: dict, p_nuts, d_nuts: dict, td, *, key) -> 
             "ess_bulk_q01", "n_contour_values")
     return {"nuts": {k: d_nuts[k] for k in keep if k in d_nuts}, "nuts_settings": d_nuts["settings"],
             "interval_agreement": cont["inside"], "interval_agreement_q05": cont["inside_q05"],
-            "svi_over_nuts_interval_width": cont["width_ratio"], "predictive_agreement": pred}
+            "svi_over_nuts_interval_width": cont["width_ratio"], "predictive_agreement": pred,
+            **({"variance_ratio": d_nuts["variance_ratio"]} if "variance_ratio" in d_nuts else {})}
 
 
 def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], *, key, num_draws: int = 200) -> dict:
@@ -269,7 +270,27 @@ def nuts_markdown(n: dict) -> list[str]:
             f"SVI against NUTS: {100 * n['interval_agreement']:.1f} % of NUTS's draws of the predicted contours fall "
             f"inside SVI's 90 % intervals (5th percentile over values {100 * n['interval_agreement_q05']:.1f} %); "
             f"SVI's intervals are {n['svi_over_nuts_interval_width']:.2f}× as wide as NUTS's.", "",
-            *_predictive_lines(n)]
+            *_predictive_lines(n), *_variance_lines(n)]
+
+
+#: what the sites of the take model's NUTS posterior are (its variance table, :func:`_variance_lines`)
+SITE_NOTES = {"c0": "global offsets", "g0": "global gains", "V0": "global hidden-unit weights",
+              "tau_raw": "pooling sds of the output layer", "ls_mu": "global log-sds",
+              "ls_tau_raw": "sds of the log-sd hierarchy", "ls_eta": "style log-sds",
+              "ls_eps": "actor × style log-sds", "phi_raw": "AR(1) coefficients", "L3": "f0 points' correlation"}
+
+
+def _variance_lines(n: dict) -> list[str]:
+    v = n.get("variance_ratio")
+    if not v:
+        return []
+    L = ["NUTS's posterior variance over SVI's, per unconstrained coordinate (both given the hidden layer NUTS "
+         "holds; SVI's from the covariance of its draws NUTS runs under): above 1 where SVI's posterior is too "
+         "narrow.", "", "| site | what | coordinates | median | min | max |", "|---|---|---|---|---|---|"]
+    for site, r in v.items():
+        what = SITE_NOTES.get(site, "Student-t weights" if site.startswith("tail_") else "")
+        L.append(f"| {site} | {what} | {r['n']} | {r['median']:.2f} | {r['min']:.2f} | {r['max']:.2f} |")
+    return L + [""]
 
 
 def _predictive_lines(n: dict) -> list[str]:
