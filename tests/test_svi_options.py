@@ -174,3 +174,46 @@ def test_a_hybrid_guide_is_mean_field_where_named_and_low_rank_elsewhere():
     assert parts == {AutoNormal: {"w_tail"}, AutoLowRankMultivariateNormal: {"a", "b"}}
     with pytest.raises(ValueError, match="unknown guide"):
         make_guide(_sum_model, "full", init_scale=0.05)
+
+
+def test_psis_check_takes_log_ratios_and_reads_their_tail():
+    """q = N(0, 1) against p = N(0, 1.5²): the ratios' tail has Pareto shape 1 − 1/1.5² ≈ 0.56; against a
+    narrower p = N(0, 0.7²) the tail is light (k̂ well below 0.5).  A NaN ratio is refused."""
+    from scipy.stats import norm
+
+    from bayes_sfc.inference.diagnostics import PARETO_K_LIMIT, psis_check
+
+    z = np.random.default_rng(0).normal(size=4000)
+    wide = psis_check(norm.logpdf(z, 0.0, 1.5) - norm.logpdf(z))
+    narrow = psis_check(norm.logpdf(z, 0.0, 0.7) - norm.logpdf(z))
+    assert 0.4 < wide["k_hat"] < PARETO_K_LIMIT and narrow["k_hat"] < 0.3
+    assert narrow["ess"] > wide["ess"] and wide["n"] == 4000
+    with pytest.raises(ValueError, match="finite log ratios"):
+        psis_check(np.array([0.0] * 20 + [np.nan]))
+
+
+def _normal_model(y):
+    import numpyro
+    import numpyro.distributions as dist
+
+    mu = numpyro.sample("mu", dist.Normal(0.0, 3.0))
+    numpyro.sample("y", dist.Normal(mu, 0.4), obs=y)
+
+
+def test_log_ratio_draws_check_the_guide_and_leave_the_fit_as_it_was():
+    """A Gaussian posterior that a mean-field guide can hold exactly: its log importance ratios are nearly
+    constant (k̂ small, ESS near the draws); asking for them changes no draw of the fit."""
+    import jax
+
+    from bayes_sfc.inference.diagnostics import psis_check
+    from bayes_sfc.inference.svi import fit_svi
+
+    kw = {"y": _y()}
+    a = fit_svi(_normal_model, kw, key=jax.random.PRNGKey(2), steps=2000, num_draws=20, lr=0.05, lr_end=0.002)
+    b = fit_svi(_normal_model, kw, key=jax.random.PRNGKey(2), steps=2000, num_draws=20, lr=0.05, lr_end=0.002,
+                log_ratio_draws=500)
+    assert a.log_ratios is None and b.log_ratios.shape == (500,)
+    np.testing.assert_array_equal(a.draws["mu"], b.draws["mu"])
+    chk = psis_check(b.log_ratios)
+    assert chk["k_hat"] < 0.5 and chk["ess"] > 400
+    assert np.std(b.log_ratios) < 0.5

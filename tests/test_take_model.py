@@ -740,6 +740,23 @@ def test_nuts_runs_in_double_precision_and_returns_float32_draws():
         fit_take(td, key=jax.random.PRNGKey(0), method="nuts", nuts_target_accept=1.0)
 
 
+def test_an_svi_take_fit_can_check_its_guide_by_psis():
+    """fit_take(svi_log_ratios=n): PSIS's Pareto k̂ and weights' ESS of n guide draws in diag["psis"]; the fit's
+    draws are those of the fit without the check."""
+    import jax
+
+    from bayes_sfc.inference.take_fit import fit_take
+    from bayes_sfc.models.take import TakeConfig
+
+    td = build_take_data(take_featureset(n_sentences=3))
+    kw = dict(key=jax.random.PRNGKey(0), config=TakeConfig(hidden=2), steps=100, num_draws=20)
+    plain, d0 = fit_take(td, **kw)
+    checked, d1 = fit_take(td, svi_log_ratios=100, **kw)
+    assert "psis" not in d0 and d1["psis"]["n"] == 100 and 1.0 <= d1["psis"]["ess"] <= 100.0
+    assert np.isfinite(d1["psis"]["k_hat"])
+    np.testing.assert_array_equal(plain.draws["c0"], checked.draws["c0"])
+
+
 def test_a_fixed_mass_matrix_stays_the_metric_through_warm_up():
     """nuts_mass="svi_fixed" hands NUTS the SVI covariance with adapt_mass_matrix=False: warm-up adapts the
     step size only (a dense matrix re-estimated from a 25-draw window sent EmoDB's trees to the maximum)."""

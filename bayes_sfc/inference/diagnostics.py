@@ -19,7 +19,11 @@ from ..jaxconfig import configure
 from ..models.generators import contour_mean, hidden_features, unpack
 
 __all__ = ["GRID_LENGTHS", "group_contours", "svi_diagnostics", "nuts_diagnostics", "warnings_for",
-           "RHAT_LIMIT"]
+           "RHAT_LIMIT", "psis_check", "PARETO_K_LIMIT"]
+
+#: Pareto k̂ above which importance weights of a variational posterior are unreliable (Yao et al. 2018,
+#: "Yes, but did it work?: evaluating variational inference"): the guide then misses mass the posterior has.
+PARETO_K_LIMIT = 0.7
 
 GRID_LENGTHS = (3, 8, 14)
 RHAT_LIMIT = 1.05
@@ -133,3 +137,33 @@ def warnings_for(summary: dict) -> list[str]:
             out.append(f"{100 * summary['fraction_at_max_tree_depth']:.0f}% of NUTS steps hit the maximum tree "
                        "depth: sampling is inefficient")
     return out
+
+
+def psis_check(log_ratios: np.ndarray) -> dict:
+    """Pareto-smoothed importance sampling's check of a variational posterior (arviz-stats' ``psislw``).
+
+    ``log_ratios`` (S,): ``log p(data, z) − log q(z)`` at S guide draws (``fit_svi(log_ratio_draws=S)``).
+    Returns the Pareto shape ``k_hat`` of the ratios' upper tail (below :data:`PARETO_K_LIMIT`: the guide
+    covers the posterior well enough for importance weights; above it, the guide is too narrow somewhere),
+    the effective sample size of the smoothed weights (``1 / Σ w²``), and S.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> psis_check(rng.normal(0.0, 0.1, 1000))["k_hat"] < 0.5           # a guide close to the posterior
+    True
+    >>> psis_check(rng.normal(0.0, 5.0, 1000))["k_hat"] > 0.7        # ratios spread over many nats: it is not
+    True
+    """
+    # lazy: arviz-stats' array functions load with arviz only where a check is made
+    from arviz_stats.base.array import array_stats
+
+    r = np.asarray(log_ratios, np.float64)
+    if r.ndim != 1 or r.size < 10 or not np.all(np.isfinite(r)):
+        raise ValueError(f"psis_check needs at least 10 finite log ratios in one dimension, got shape {r.shape}")
+    # arviz-stats smooths the ratios of LOO, 1 / likelihood: it takes the *negative* log ratios (log likelihoods)
+    lw, k = array_stats.psislw(-r, axis=-1)
+    lw = np.asarray(lw, np.float64)
+    w = np.exp(lw - np.max(lw))
+    w = w / w.sum()
+    return {"k_hat": float(np.asarray(k)), "ess": float(1.0 / np.sum(w ** 2)), "n": int(r.size)}

@@ -19,11 +19,12 @@ class SVIResult(NamedTuple):
     compile_s: float       # jit(svi.init) + tracing and compiling the step loop (a cached loop: the init alone)
     run_s: float
     settings: dict
+    log_ratios: np.ndarray | None = None   # (log_ratio_draws,) log p(data, z) − log q(z) at guide draws z, or None
 
 
 def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.01, num_draws: int = 400,
             guide: str | tuple = "normal", init_scale: float = 0.05, progress: bool = False, lr_end: float | None = None,
-            prior_model=None, init_values: dict | None = None) -> SVIResult:
+            prior_model=None, init_values: dict | None = None, log_ratio_draws: int = 0) -> SVIResult:
     # over 60 lines: a 33-line docstring; the body (~25 lines) sets up or reuses the state and the step loop (_set_up), runs it (_run_chunks) and draws
     """Fit ``model`` with an autoguide and return posterior draws.
 
@@ -58,6 +59,12 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         Constrained starting values of some sites; the others start at their prior median (of 15 draws).
         Giving the medians of the sites whose priors are drawn by rejection samplers (Beta, Gamma, LKJ)
         keeps those samplers out of the compiled initialisation: on the take model 14.5 s → 6 s.
+    log_ratio_draws : int
+        If positive, that many fresh guide draws ``z`` and their log importance ratios
+        ``log p(data, z) − log q(z)`` (one-particle ELBO terms; a stream of ``key`` apart from the fit's)
+        go into ``log_ratios``, for Pareto-smoothed importance sampling's check of the guide
+        (:func:`~bayes_sfc.inference.diagnostics.psis_check`).  Default 0: none (the fit and its
+        draws are the same either way).
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
@@ -91,11 +98,28 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     draws = g.sample_posterior(k_draw, params, sample_shape=(num_draws,))
     draws = {k: np.asarray(v) for k, v in jax.device_get(draws).items()}
     run_s = time.perf_counter() - t1
-    return SVIResult(draws=draws, losses=losses, compile_s=compile_s, run_s=run_s,
+    ratios = (_log_ratios(svi, params, model_kwargs, key=jax.random.fold_in(key, LOG_RATIO_STREAM), n=log_ratio_draws)
+              if log_ratio_draws > 0 else None)
+    return SVIResult(log_ratios=ratios, draws=draws, losses=losses, compile_s=compile_s, run_s=run_s,
                      settings={"method": "svi", "steps": steps, "lr": lr, "num_draws": num_draws,
                                "guide": guide, "init_scale": init_scale, "lr_end": lr_end,
                                "init_values": sorted(init_values or {}),
                                "skipped_steps": skipped})
+
+
+#: folded into ``fit_svi``'s key for the draws of :func:`_log_ratios` (apart from the fit's own split)
+LOG_RATIO_STREAM = 11
+
+
+def _log_ratios(svi, params: dict, model_kwargs: dict, *, key, n: int, batch: int = 50) -> np.ndarray:
+    """``n`` draws of ``log p(data, z) − log q(z)`` at fresh guide draws ``z`` (minus the one-particle ELBO
+    loss of ``svi``'s objective at ``params``), ``batch`` at a time."""
+    # lazy: JAX loads at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+
+    keys = jax.random.split(key, n)
+    one = lambda k: -svi.loss.loss(k, params, svi.model, svi.guide, **model_kwargs)   # noqa: E731
+    return np.asarray(jax.device_get(jax.jit(lambda ks: jax.lax.map(one, ks, batch_size=batch))(keys)), np.float64)
 
 
 def _set_up(model, model_kwargs: dict, *, ckey, k_init, loop_of, arrays, guide, init_scale: float, step_size,

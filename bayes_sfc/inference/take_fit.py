@@ -25,6 +25,7 @@ from ..models.take_gram import MISSING_PAD, chain_links
 from ..models.take_posterior import TakePosterior, model_sites, stored_sites
 from ..models.take_repeats import repeat_contrasts, share_statistics
 from ..seeds import numpy_rng
+from .diagnostics import psis_check
 from .nuts import fit_nuts, unconstrained_covariance, unconstrained_draws, variance_ratios
 from .svi import fit_svi
 
@@ -478,7 +479,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
              neutral_style: str = "neutral", nuts_init: str = "svi", dense_mass: bool = True,
              nuts_hidden: str = "svi", nuts_mass: str = "svi_fixed",
              nuts_precision: str = "float64", nuts_chains: str = "vectorized", nuts_target_accept: float = 0.9,
-             pad_to: dict | None = None) -> tuple[TakePosterior, dict]:
+             pad_to: dict | None = None, svi_log_ratios: int = 0) -> tuple[TakePosterior, dict]:
     # over 60 lines: a 33-line docstring (every NUTS option, padding); the body (~30 lines) dispatches to fit_svi / _nuts_draws and makes the posterior (_posterior_of)
     """Fit the take model to ``td`` by SVI or NUTS.
 
@@ -507,6 +508,9 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     ``pad_to``: :func:`take_shape` of the corpus ``td`` is a part of (a fold's training takes): the fit then
     compiles the programs every fold of that corpus shares (:func:`take_model_data`); the same posterior
     up to rounding and the random streams.
+    ``svi_log_ratios`` (SVI only): that many guide draws' log importance ratios checked by Pareto-smoothed
+    importance sampling (:func:`~bayes_sfc.inference.diagnostics.psis_check`: ``diag["psis"]``, its Pareto k̂
+    and weights' ESS); 0 (default): no check, and the fit is the same either way.
 
     Returns
     -------
@@ -532,9 +536,12 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     diag: dict = {"method": method}
     if method == "svi":
         res = fit_svi(model, {"data": model_data}, key=k_fit, steps=steps, lr=lr, lr_end=lr_end, num_draws=num_draws,
-                      guide=guide, progress=progress, prior_model=prior_model, init_values=start)
+                      guide=guide, progress=progress, prior_model=prior_model, init_values=start,
+                      log_ratio_draws=svi_log_ratios)
         draws = {k: res.draws[k] for k in model_sites(config)}
         diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
+        if res.log_ratios is not None:
+            diag["psis"] = psis_check(res.log_ratios)
     elif method == "nuts":
         _check_nuts_options(nuts_hidden, nuts_init, nuts_mass, nuts_precision, nuts_target_accept)
         draws = _nuts_draws(model, model_data, key=k_fit, diag=diag, sites=model_sites(config), steps=steps,

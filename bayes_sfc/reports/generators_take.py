@@ -20,6 +20,7 @@ import numpy as np
 
 from ..evaluation.sbc import prototype_draws_take
 from ..features.featureset import FeatureSet
+from ..inference.diagnostics import PARETO_K_LIMIT
 from ..inference.take_fit import fit_take, predictive_draws
 from ..models.take import SD_NAMES, TakeConfig, derived, residual_sd_factor
 from ..models.take_data import build_take_data
@@ -48,6 +49,8 @@ def _fmt(x, p: int = 3) -> str:
 #: EmoDB; ``benchmarks/bench_nuts.py --config nuts`` still runs this one).
 NUTS_CONFIG = TakeConfig(scale_prior="lognormal", sd_centring="residuals", student=(), student_take=())
 NUTS_OPTIONS = {"nuts_hidden": "svi", "nuts_mass": "svi_fixed"}
+#: guide draws whose importance ratios check the SVI fit of the NUTS section (Pareto k̂, :func:`nuts_vs_svi`)
+PSIS_DRAWS = 1000
 
 
 def interval_agreement(reference: np.ndarray, other: np.ndarray, *, level: float = 0.9) -> dict:
@@ -86,13 +89,16 @@ def nuts_vs_svi(fs: FeatureSet, *, key, steps: int, num_draws: int, num_warmup: 
     t0 = time.perf_counter()
     p_svi, d_svi = fit_take(td, key=k1, method="svi", steps=steps, num_draws=num_draws, config=cfg)
     t_svi = time.perf_counter() - t0
+    # the same fit again (the same key: the same guide), now with PSIS's check of it, untimed
+    psis = fit_take(td, key=k1, method="svi", steps=steps, num_draws=num_draws, config=cfg,
+                    svi_log_ratios=PSIS_DRAWS)[1]["psis"]
     t0 = time.perf_counter()
     p_nuts, d_nuts = fit_take(td, key=k2, method="nuts", num_warmup=num_warmup, num_samples=num_samples,
                               max_tree_depth=max_tree_depth, config=cfg, steps=steps, **opts)
     t_nuts = time.perf_counter() - t0
     return {"svi_wall_s": t_svi, "nuts_wall_s": t_nuts, "nuts_over_svi": t_nuts / t_svi,
             **svi_nuts_agreement(p_svi, d_svi, p_nuts, d_nuts, td, key=k3),
-            "config": cfg._asdict(), "nuts_options": dict(opts), "n_takes": int(td.length.size)}
+            "config": cfg._asdict(), "nuts_options": dict(opts), "n_takes": int(td.length.size), "psis": psis}
 
 
 def svi_nuts_agreement(p_svi, d_svi: dict, p_nuts, d_nuts: dict, td, *, key) -> dict:
@@ -270,7 +276,18 @@ def nuts_markdown(n: dict) -> list[str]:
             f"SVI against NUTS: {100 * n['interval_agreement']:.1f} % of NUTS's draws of the predicted contours fall "
             f"inside SVI's 90 % intervals (5th percentile over values {100 * n['interval_agreement_q05']:.1f} %); "
             f"SVI's intervals are {n['svi_over_nuts_interval_width']:.2f}× as wide as NUTS's.", "",
-            *_predictive_lines(n), *_variance_lines(n)]
+            *_predictive_lines(n), *_variance_lines(n), *_psis_lines(n)]
+
+
+def _psis_lines(n: dict) -> list[str]:
+    p = n.get("psis")
+    if not p:
+        return []
+    verdict = ("below" if p["k_hat"] <= PARETO_K_LIMIT else "above")
+    return [f"Pareto-smoothed importance sampling's check of the SVI fit (Yao et al. 2018; {p['n']} guide draws of "
+            f"log p(data, z) − log q(z), the whole model, hidden layer included): Pareto k̂ = {p['k_hat']:.2f}, "
+            f"{verdict} the {PARETO_K_LIMIT} past which importance weights cannot repair the guide; the weights' "
+            f"ESS {p['ess']:.1f} of {p['n']}.", ""]
 
 
 #: what the sites of the take model's NUTS posterior are (its variance table, :func:`_variance_lines`)
