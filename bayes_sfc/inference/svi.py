@@ -60,11 +60,8 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
         Giving the medians of the sites whose priors are drawn by rejection samplers (Beta, Gamma, LKJ)
         keeps those samplers out of the compiled initialisation: on the take model 14.5 s → 6 s.
     log_ratio_draws : int
-        If positive, that many fresh guide draws ``z`` and their log importance ratios
-        ``log p(data, z) − log q(z)`` (one-particle ELBO terms; a stream of ``key`` apart from the fit's)
-        go into ``log_ratios``, for Pareto-smoothed importance sampling's check of the guide
-        (:func:`~bayes_sfc.inference.diagnostics.psis_check`).  Default 0: none (the fit and its
-        draws are the same either way).
+        If positive, ``log_ratios`` holds ``log p(data, z) − log q(z)`` at that many fresh guide draws (a stream
+        of its own: the fit is unchanged), for :func:`~bayes_sfc.inference.diagnostics.psis_check`.
     """
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
@@ -98,8 +95,7 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
     draws = g.sample_posterior(k_draw, params, sample_shape=(num_draws,))
     draws = {k: np.asarray(v) for k, v in jax.device_get(draws).items()}
     run_s = time.perf_counter() - t1
-    ratios = (_log_ratios(svi, params, model_kwargs, key=jax.random.fold_in(key, LOG_RATIO_STREAM), n=log_ratio_draws)
-              if log_ratio_draws > 0 else None)
+    ratios = _log_ratios(svi, params, model_kwargs, key=jax.random.fold_in(key, LOG_RATIO_STREAM), n=log_ratio_draws)
     return SVIResult(log_ratios=ratios, draws=draws, losses=losses, compile_s=compile_s, run_s=run_s,
                      settings={"method": "svi", "steps": steps, "lr": lr, "num_draws": num_draws,
                                "guide": guide, "init_scale": init_scale, "lr_end": lr_end,
@@ -111,12 +107,14 @@ def fit_svi(model, model_kwargs: dict, *, key, steps: int = 4000, lr: float = 0.
 LOG_RATIO_STREAM = 11
 
 
-def _log_ratios(svi, params: dict, model_kwargs: dict, *, key, n: int, batch: int = 50) -> np.ndarray:
+def _log_ratios(svi, params: dict, model_kwargs: dict, *, key, n: int, batch: int = 50) -> np.ndarray | None:
     """``n`` draws of ``log p(data, z) − log q(z)`` at fresh guide draws ``z`` (minus the one-particle ELBO
-    loss of ``svi``'s objective at ``params``), ``batch`` at a time."""
+    loss of ``svi``'s objective at ``params``), ``batch`` at a time; None for ``n`` = 0."""
     # lazy: JAX loads at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
+    if n <= 0:
+        return None
     keys = jax.random.split(key, n)
     one = lambda k: -svi.loss.loss(k, params, svi.model, svi.guide, **model_kwargs)   # noqa: E731
     return np.asarray(jax.device_get(jax.jit(lambda ks: jax.lax.map(one, ks, batch_size=batch))(keys)), np.float64)

@@ -508,9 +508,8 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     ``pad_to``: :func:`take_shape` of the corpus ``td`` is a part of (a fold's training takes): the fit then
     compiles the programs every fold of that corpus shares (:func:`take_model_data`); the same posterior
     up to rounding and the random streams.
-    ``svi_log_ratios`` (SVI only): that many guide draws' log importance ratios checked by Pareto-smoothed
-    importance sampling (:func:`~bayes_sfc.inference.diagnostics.psis_check`: ``diag["psis"]``, its Pareto k̂
-    and weights' ESS); 0 (default): no check, and the fit is the same either way.
+    ``svi_log_ratios`` (SVI only): that many guide draws checked by PSIS, the fit unchanged (``diag["psis"]``:
+    :func:`~bayes_sfc.inference.diagnostics.psis_check`); 0 (default): no check.
 
     Returns
     -------
@@ -539,9 +538,8 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
                       guide=guide, progress=progress, prior_model=prior_model, init_values=start,
                       log_ratio_draws=svi_log_ratios)
         draws = {k: res.draws[k] for k in model_sites(config)}
-        diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s)
-        if res.log_ratios is not None:
-            diag["psis"] = psis_check(res.log_ratios)
+        diag.update(settings=res.settings, losses=res.losses, compile_s=res.compile_s, run_s=res.run_s,
+                    **({} if res.log_ratios is None else {"psis": psis_check(res.log_ratios)}))
     elif method == "nuts":
         _check_nuts_options(nuts_hidden, nuts_init, nuts_mass, nuts_precision, nuts_target_accept)
         draws = _nuts_draws(model, model_data, key=k_fit, diag=diag, sites=model_sites(config), steps=steps,
