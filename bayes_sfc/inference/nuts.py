@@ -161,9 +161,11 @@ def unconstrained_covariance(model, model_kwargs: dict, draws: dict, *, key, shr
     is then that of ``draws`` *given* them, the Gaussian conditional ``S_xx − S_xg S_gg⁻¹ S_gx`` (for a
     Gaussian guide, the covariance of the posterior NUTS samples when those sites are held at a value).
     """
-    X, _ = unconstrained_draws(model, model_kwargs, draws, key=key)
+    # one trace of the model for both sets of sites; each keeps its sorted site order among the columns
+    allx, names = unconstrained_draws(model, model_kwargs, {**draws, **(given or {})}, key=key)
+    X = allx[:, np.isin(names, list(draws))]
     if given:
-        G, _ = unconstrained_draws(model, model_kwargs, given, key=key)
+        G = allx[:, np.isin(names, list(given))]
         p = X.shape[1]
         J = np.cov(np.concatenate([X, G], axis=1), rowvar=False)
         Sgg = J[p:, p:] + 1e-9 * np.trace(J[p:, p:]) / G.shape[1] * np.eye(G.shape[1])
