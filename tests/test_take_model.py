@@ -24,11 +24,14 @@ RESID_SD = 0.5      # per-syllable f0 residual sd (st)
 
 
 def take_featureset(*, seed: int = 0, n_sentences: int = 10, actors=("a", "b"), takes: int = 2,
-                    slopes: dict | None = None, first_take_resid: float = 1.0) -> FeatureSet:
+                    slopes: dict | None = None, first_take_resid: float = 1.0,
+                    point_noise: dict | None = None) -> FeatureSet:
     """Neutral takes with sentence-specific contours; expressive takes from a known take model.
 
     ``slopes`` (style -> st): a linear f0 slope over the utterance added to that style's takes (none by default).
     ``first_take_resid``: the melody residual's sd of every expressive cell's first take, times the others'.
+    ``point_noise`` (style -> (shared, own)): the sds (st) of the melody residual's part shared by a syllable's
+    three f0 points and of each point's own part (default ``(RESID_SD, 0.1)``: points correlated at 0.96).
     """
     rng = np.random.default_rng(seed)
     cols = {k: [] for k in ("utt", "syl", "ramps", "f0", "f0_mask", "C", "energy", "energy_db", "expected",
@@ -71,11 +74,12 @@ def take_featureset(*, seed: int = 0, n_sentences: int = 10, actors=("a", "b"), 
             add(a, "neutral", f"s{j}", 1, x, Cn, en)
             xbar = np.nanmean(x)
             for s, (off, gain, c_off, e_off) in TRUTH.items():
+                shared, own = (point_noise or {}).get(s, (RESID_SD, 0.1))
                 for t in range(1, takes + 1):
                     dev = np.where(np.isfinite(x), x - xbar, 0.0)
                     w = first_take_resid if t == 1 else 1.0
                     y = xbar + dev * (1 + gain) + off + TAKE_SD * rng.standard_normal() \
-                        + w * (RESID_SD * rng.standard_normal((n, 1)) + 0.1 * rng.standard_normal((n, 3))) \
+                        + w * (shared * rng.standard_normal((n, 1)) + own * rng.standard_normal((n, 3))) \
                         + (slopes or {}).get(s, 0.0) * (ramps(n)[:, 2:3] - 0.5)
                     y[rng.random(n) < 0.1] = np.nan
                     C = np.expm1(np.log1p(Cn) + c_off + 0.05 * rng.standard_normal(n))
@@ -407,19 +411,24 @@ def _random_draw(td, data, config, key):
     draw["tau_raw"] = jnp.abs(draw["tau_raw"]) + 0.5
     draw["ls_tau_raw"] = jnp.abs(draw["ls_tau_raw"])
     draw["phi_raw"] = jnp.array([0.8, 0.3, 0.6])
-    draw["L3"] = jnp.linalg.cholesky(jnp.array([[1.0, 0.8, 0.5], [0.8, 1.0, 0.8], [0.5, 0.8, 1.0]]))
+    L3 = jnp.linalg.cholesky(jnp.array([[1.0, 0.8, 0.5], [0.8, 1.0, 0.8], [0.5, 0.8, 1.0]]))
+    if config.corr_by_style:     # one factor per style, each another correlation
+        L3 = jnp.stack([jnp.linalg.cholesky(jnp.array([[1.0, r, 0.5 * r], [r, 1.0, r], [0.5 * r, r, 1.0]]))
+                        for r in np.linspace(0.2, 0.8, len(td.styles))])
+    draw["L3"] = L3
     for i, site in enumerate(tail_sites(config)):
         draw[site] = jnp.exp(0.7 * jax.random.normal(jax.random.fold_in(key, 50 + i), (data[f"n_{site}"],)))
     return draw
 
 
-@pytest.mark.parametrize(("student", "student_take", "position_slope"),
-                         [((), (), False), (("rhythm", "melody"), ("melody", "energy"), False),
-                          (("rhythm",), ("melody",), True)])
-def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student, student_take, position_slope):
+@pytest.mark.parametrize(("student", "student_take", "position_slope", "corr_by_style"),
+                         [((), (), False, True), (("rhythm", "melody"), ("melody", "energy"), False, True),
+                          (("rhythm",), ("melody",), True, False)])
+def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student, student_take, position_slope, corr_by_style):
     """The likelihood's closed-form Gram products (``models/take_gram.py``) give the dense Cholesky
     likelihood and gradient (with Student-t weights: per-syllable and per-take residual scales; with the style
-    slope over position: one more output-layer column), on takes with unvoiced and partly voiced syllables."""
+    slope over position: one more output-layer column; with the f0 points' correlation per style or one for
+    all), on takes with unvoiced and partly voiced syllables."""
     import jax
 
     from bayes_sfc.inference.take_fit import take_model_data
@@ -432,7 +441,8 @@ def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student, student_
     M[1::3, 2, 2] = False
     td = td._replace(M=M)
     data = take_model_data(td, n_buckets=2)
-    config = TakeConfig(hidden=3, student=student, student_take=student_take, position_slope=position_slope)
+    config = TakeConfig(hidden=3, student=student, student_take=student_take, position_slope=position_slope,
+                        corr_by_style=corr_by_style)
     draw = _random_draw(td, data, config, jax.random.PRNGKey(4))
     assert set(draw) == set(model_sites(config))
     miss = np.concatenate([np.asarray(bk["miss_melody"]).ravel() for bk in data["buckets"]])
@@ -729,7 +739,7 @@ def test_nuts_runs_in_double_precision_and_returns_float32_draws():
     assert diag["settings"]["target_accept"] == 0.75
     # NUTS's variance over the SVI metric's, per sampled site (the hidden layer is held, so not among them)
     vr = diag["variance_ratio"]
-    assert "W1" not in vr and {"c0", "ls_mu", "phi_raw", "L3"} <= set(vr) and vr["L3"]["n"] == 3
+    assert "W1" not in vr and {"c0", "ls_mu", "phi_raw", "L3"} <= set(vr) and vr["L3"]["n"] == 3 * len(td.styles)
     assert all(0 < r["min"] <= r["median"] <= r["max"] < np.inf for r in vr.values())
     assert all(v.dtype == np.float32 and np.all(np.isfinite(v)) for v in post.draws.values())
     assert post.draws["c0"].shape[0] == 40

@@ -81,3 +81,15 @@ def test_fit_take_position_slope_option(flag):
     add_arguments(p)
     args = p.parse_args(["features", "--out", "m"] + (["--take-position-slope"] if flag else []))
     assert fit_config(args).take.position_slope is flag
+
+
+@pytest.mark.parametrize(("value", "by_style"), [(None, True), ("style", True), ("global", False)])
+def test_fit_take_point_corr_option(value, by_style):
+    import argparse
+
+    from bayes_sfc.cli.fit import add_arguments, fit_config
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    args = p.parse_args(["features", "--out", "m"] + (["--take-point-corr", value] if value else []))
+    assert fit_config(args).take.corr_by_style is by_style

@@ -605,7 +605,8 @@ def start_values(config: TakeConfig, data: dict) -> dict:
     import jax.numpy as jnp
 
     lay = layout_of(config)
-    out = {"phi_raw": jnp.full(len(lay.groups), 0.5), **({"L3": jnp.eye(3)} if lay.correlated else {})}
+    eye = jnp.broadcast_to(jnp.eye(3), (data["n_styles"], 3, 3)) if config.corr_by_style else jnp.eye(3)
+    out = {"phi_raw": jnp.full(len(lay.groups), 0.5), **({"L3": eye} if lay.correlated else {})}
     for site in tail_sites(config):
         half = 0.5 * tail_df(config, site)
         out[site] = jnp.full(data[f"n_{site}"], float(gamma.median(half, scale=1.0 / half)))

@@ -45,7 +45,7 @@ is unvoiced)::
   draws a fresh one); per take an f0 offset, a tempo offset (``log(1 + C)``), an
   energy offset, and an f0 range gain ``ρ`` (the take-level range scale: the
   GV of the article, as a distribution inside the model); a residual correlated
-  across the three f0 points (3 × 3 correlation, LKJ prior) and along the
+  across the three f0 points (3 × 3 correlation per style, LKJ prior, :data:`CORR_BY_STYLE_NOTE`) and along the
   syllables (AR(1), one coefficient per feature group); optionally Student-t per
   feature group (``TakeConfig.student``: a per-syllable precision weight, :func:`tail_sites`),
   where the residuals are heavy-tailed (EmoDB's rhythm), and per take
@@ -171,6 +171,7 @@ class TakeConfig(NamedTuple):
     position_slope: bool = False     # a style slope over relative position (λ, one more output-layer column)
     student_take: tuple = ("melody",)  # feature groups whose residual scale varies per take (:func:`tail_sites`); () none
     student_take_df: float = 10.0    # its degrees of freedom (fixed; see :data:`STUDENT_TAKE_NOTE`)
+    corr_by_style: bool = True       # the f0 points' residual correlation L3 per style (:data:`CORR_BY_STYLE_NOTE`)
 
 
 #: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
@@ -249,6 +250,20 @@ def scale_prior(config: "TakeConfig", shape):
 #: 1.14 × the real repeated takes' (Gaussian 1.33), with lower CRPS (0.187 vs 0.191) and 50 % coverage 0.55
 #: (Gaussian 0.62).  Melody and energy stay Gaussian.
 STUDENT_DF_NOTE = "nu fixed at 10: EmoDB rhythm, best predictive checks of nu in {4, 10, Gaussian}"
+
+
+#: Why the f0 points' residual correlation is per style (``TakeConfig.corr_by_style``, issue 10 notes; EmoDB, seed 0).
+#: With one correlation for all styles (posterior median 0.87 / 0.73 / 0.91 between the 20 / 50 / 80 % points),
+#: the in-sample residuals of fear (0.77 / 0.36 / 0.81) and sadness (0.84 / 0.64 / 0.87) move more *within* a
+#: syllable than that correlation allows, and the Gaussian likelihood covers those contrasts with a larger
+#: residual sd: sadness's f0 sd came out 1.9 st where its residuals' RMS is 1.4 (fear 2.2 against 1.6), so the
+#: predictive takes of held-out sentences were too wandering for these styles (mean predictive f0 sd 1.4 and 1.5
+#: training-take sds above their style's training takes, adjacent-syllable jump RMS 3.5 and 1.2 sds above; the real
+#: held-out takes within 0.1).  One LKJ(2) factor per style took those to 0.5 and 0.3 (f0 sd) and 1.5 and 0.3
+#: (jumps), and the pooled scores of ``report generators``' folds moved within a fit's noise (melody RMSE
+#: 3.428 → 3.418 st, CRPS 1.929 → 1.915, energy score 14.06 → 13.98, jump RMS ratio 1.13 → 1.07).  The voice
+#: layout's envelope group of three gets one per style too.
+CORR_BY_STYLE_NOTE = "one LKJ(2) correlation of a group's three outputs per style"
 
 
 #: Why melody's residual scale varies per take, Student-t over takes with ν = 10 (issue 10 notes, EmoDB
@@ -559,7 +574,7 @@ def _group_cov(g: int, params: dict, bk: dict, config: TakeConfig, xp):
     sd = bk["sd"] if "sd" in bk else params["sd"][bk["actor"], bk["style"]]    # (U, n_sd)
     s_e = sd[:, d0:d0 + Dg]
     if Dg == 3:
-        C3 = params["L3"] @ params["L3"].T
+        C3 = point_corr(params["L3"], bk, xp)
         Ce = s_e[:, :, None] * C3 * s_e[:, None, :]
     else:
         Ce = (s_e ** 2)[..., None]
@@ -567,6 +582,16 @@ def _group_cov(g: int, params: dict, bk: dict, config: TakeConfig, xp):
     cov = TakeCov(Ce=Ce, phi=params["phi"][g], off_sd=sd[:, lay.n_out + g], rng_sd=rng,
                   xc=xc, m=m, sw=_residual_scale(g, params, bk, xc.shape, xp, lay.groups))
     return m, xbar, xc, cov
+
+
+def point_corr(L3, bk: dict, xp):
+    """The residual correlation of the three f0 points: (3, 3) from one LKJ factor ``L3`` (3, 3), or per take
+    (U, 3, 3) from one factor per style (S, 3, 3; ``TakeConfig.corr_by_style``), the bucket's ``C3`` where it
+    gives one (a prediction's blend of styles, :func:`~bayes_sfc.models.take_posterior.predict_take`)."""
+    if "C3" in bk:
+        return bk["C3"]
+    C3 = L3 @ xp.swapaxes(L3, -1, -2)
+    return C3[bk["style"]] if C3.ndim == 3 else C3
 
 
 class Expansion(NamedTuple):
@@ -906,7 +931,8 @@ def take_model(data: dict, *, config: TakeConfig = TakeConfig(), likelihood: boo
     params = {"W1": W1, "b1": b1, "c0": c0, "g0": g0, "V0": V0, "tau": tau, "phi": phi,
               "sd": sd_table(ls_mu, ls_tau, ls_eta, ls_eps, c)}
     if lay.correlated:      # the residual correlation across a group's three outputs (melody's f0 points)
-        params["L3"] = numpyro.sample("L3", dist.LKJCholesky(3, concentration=2.0))
+        lkj = dist.LKJCholesky(3, concentration=2.0)
+        params["L3"] = numpyro.sample("L3", lkj.expand([S]).to_event(1) if config.corr_by_style else lkj)
     for site in tail_sites(config):
         # one precision weight per observed syllable (or take) of the group (take_model_data's tail_index_*)
         half = 0.5 * tail_df(config, site)

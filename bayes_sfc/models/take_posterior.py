@@ -130,7 +130,7 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
         sd = actor_on * sd_known + (1.0 - actor_on) * sd_new
         if kind == "take_no_offset":      # no take-level effects: their sds (after the residual sds) set to 0
             sd = sd.at[layout.n_out:].set(0.0)
-        base = dict(bk, sd=sd[None])
+        base = dict(bk, sd=sd[None], **_blended_corr(p, config, w, jnp))
         if has_tails(config):     # this take's Student-t weights, drawn afresh (take_model.tail_sites)
             base["tail_sw"] = tail_scales(config, (1, n_pad), lambda g, a, sh: jax.random.gamma(
                 jax.random.fold_in(keys["tail"], g), a, sh), jnp)
@@ -165,6 +165,15 @@ def _predict_fn(config: TakeConfig, A: int, J: int, S: int, n_pad: int, kind: st
             draws, thetas, shares, bk, actor_on, keys, w, k, line_key, shared)
 
     return jax.jit(f)
+
+
+def _blended_corr(p: dict, config: TakeConfig, w, xp) -> dict:
+    """``{"C3": (1, 3, 3)}``: the f0 points' correlation of a style, or the ``w``-weighted mean of the styles'
+    (a correlation matrix too), when the model has one per style (``TakeConfig.corr_by_style``); else ``{}``."""
+    if not (config.corr_by_style and "L3" in p):
+        return {}
+    C = p["L3"] @ xp.swapaxes(p["L3"], -1, -2)
+    return {"C3": xp.einsum("s,sij->ij", w, C)[None]}
 
 
 def _factor_numpy(B: np.ndarray) -> np.ndarray:
@@ -242,7 +251,7 @@ def _predict_numpy(post: TakePosterior, idx, bk: dict, known: bool, kind: str, s
         sd = on * (w @ p["sd"][int(bk["actor"][0])]) + (1.0 - on) * sd_new
         if kind == "take_no_offset":      # no take-level effects: their sds (after the residual sds) set to 0
             sd = np.concatenate([sd[:post.layout.n_out], np.zeros(sd.size - post.layout.n_out)])
-        base = dict(bk, sd=sd[None])
+        base = dict(bk, sd=sd[None], **_blended_corr(p, post.config, w, np))
         if has_tails(post.config):     # this take's Student-t weights (take_model.tail_sites)
             base["tail_sw"] = tail_scales(post.config, (1, bk["P"].shape[1]),
                                           lambda g, a, sh: rng.standard_gamma(a, sh), np)

@@ -81,6 +81,7 @@ def _settings(fast: bool) -> dict:
     tc = TakeConfig()
     model = {"take_student": list(tc.student), "take_student_df": tc.student_df,
              "take_student_take": list(tc.student_take), "take_student_take_df": tc.student_take_df,
+             "take_point_corr": "style" if tc.corr_by_style else "global", "take_position_slope": tc.position_slope,
              "take_lr": [TAKE_LR, TAKE_LR_END],
              "take_guide": guide_text(TAKE_GUIDE)}
     if fast:
@@ -343,11 +344,18 @@ def _residuals(st: dict) -> str:
     """The take model's residual families, as the report's settings record them (older reports: Gaussian)."""
     t, tt = st.get("take_student", []), st.get("take_student_take", [])
     if not t and not tt:
-        return "Gaussian take-model residuals"
+        return "Gaussian take-model residuals" + _structure(st)
     parts = ([f"Student-t residuals per syllable (ν = {st.get('take_student_df', 4.0):g}) for {', '.join(t)}"] if t
              else []) + ([f"a residual scale per take (Student-t over takes, ν = {st.get('take_student_take_df'):g}) "
                           f"for {', '.join(tt)}"] if tt else [])
-    return "; ".join(parts) + ", Gaussian for the rest"
+    return "; ".join(parts) + ", Gaussian for the rest" + _structure(st)
+
+
+def _structure(st: dict) -> str:
+    """The f0 points' correlation and the style slope, as the settings record them (older reports: neither)."""
+    corr = {"style": "; the f0 points' residual correlation per style",
+            "global": "; one f0 points' residual correlation for all styles"}.get(st.get("take_point_corr"), "")
+    return corr + ("; a style slope over relative position" if st.get("take_position_slope") else "")
 
 
 def markdown(m: dict) -> str:
