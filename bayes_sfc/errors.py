@@ -18,6 +18,7 @@ __all__ = [
     "InventoryError",
     "LabelFileError",
     "ManifestError",
+    "UnvoicedError",
     "FeatureSetError",
     "UnknownStyleError",
     "OutputError",
@@ -56,6 +57,10 @@ class InputError(BayesSfcError):
 
 class AudioError(InputError):
     """Audio that is missing, corrupt, empty or unusable."""
+
+
+class UnvoicedError(AudioError):
+    """A take (or every take of a corpus) with no voiced frame: its f0 cannot be measured."""
 
 
 class AlignmentError(InputError):

@@ -234,3 +234,49 @@ def test_new_sentences_without_training_features_is_a_clear_error(setup, tmp_pat
     model.meta["features"] = {**model.meta["features"], "path": str(tmp_path / "gone")}
     with pytest.raises(EvaluationError, match="training features"):
         training_features(model)
+
+
+def test_an_unmeasurable_conversion_is_counted_as_a_miss_not_fatal(toy_take, tmp_path, monkeypatch):
+    """A converted variant with no voiced frame (its f0 under the pitch floor) is left out of the measured takes,
+    counted per set, and heard as a miss; the other takes are measured and heard as usual."""
+    import soundfile as sf
+
+    import bayes_sfc.evaluation.evaluate as ev
+    from bayes_sfc.corpus.assemble import utterance_from_textgrid
+    from bayes_sfc.corpus.model import Corpus
+    from bayes_sfc.evaluation.tables import _runs_md
+    from bayes_sfc.features.extract import extract_features
+
+    from conftest import TOY_PHONES, TOY_SR, toy_signal, write_toy_textgrid
+
+    ph = [(lab, t0, t1, None, 0.05) for lab, t0, t1, *_ in TOY_PHONES]
+    wav, tg = tmp_path / "mute.wav", tmp_path / "mute.TextGrid"
+    sf.write(wav, toy_signal(ph), TOY_SR)
+    write_toy_textgrid(tg, ph)
+
+    def utt(i, audio, textgrid):
+        return utterance_from_textgrid(id=f"c{i}", actor="a", style="joy", sentence="s", take=str(i), audio=audio,
+                                       textgrid=textgrid)
+
+    ref = extract_features(Corpus([utt(0, *toy_take)], name="ref"))
+    conv = [utt(1, *toy_take), utt(2, wav, tg), utt(3, *toy_take)]
+    meta = [{"input": 0, "style": "joy", "method": "converted", "index": i, "first": i == 1, "line": "L"}
+            for i in (1, 2, 3)]
+    counts: dict = {"unmeasurable_by_set": {}}
+    fs_conv = ev._measure_conversions(conv, meta, ref, counts, progress=False)
+    assert [u["id"] for u in fs_conv.utterances] == ["c1", "c3"]
+    assert [m["measured"] for m in meta] == [True, False, True]
+    assert counts["unmeasurable_by_set"] == {"converted": 1}
+
+    monkeypatch.setattr(ev, "listen", lambda lis, X: np.array(["joy"] * len(X)))
+    monkeypatch.setattr(ev, "_line", lambda u: "L")
+    heard = ev._listen_conversions(None, ref, np.zeros((2, 4)), meta, [("converted", {})])
+    assert heard["converted"]["answers"] == ["joy", ev.UNMEASURABLE, "joy"]
+    assert heard["converted"]["truth"] == ["joy"] * 3
+    line = "\n".join(_runs_md({"held_out_sentences": [["s"]], "unmeasurable_by_set": [counts["unmeasurable_by_set"]]}))
+    assert "1 of set converted" in line and "did not recognise" in line
+    # not one measurable take: no features, every row counted
+    meta2 = [dict(m) for m in meta[1:2]]
+    counts2: dict = {"unmeasurable_by_set": {}}
+    assert ev._measure_conversions(conv[1:2], meta2, ref, counts2, progress=False) is None
+    assert counts2["unmeasurable_by_set"] == {"converted": 1} and meta2[0]["measured"] is False

@@ -10,9 +10,9 @@ import soundfile as sf
 
 from bayes_sfc.corpus.assemble import utterance_from_textgrid
 from bayes_sfc.corpus.model import Corpus
-from bayes_sfc.errors import AudioError, FeatureSetError
+from bayes_sfc.errors import AudioError, FeatureSetError, UnvoicedError
 from bayes_sfc.features.acoustic import AcousticSettings, PitchTrack, continuous_frames, stylise_f0
-from bayes_sfc.features.extract import extract_features
+from bayes_sfc.features.extract import NO_VOICED, extract_features
 from bayes_sfc.features.featureset import load_features, save_features
 
 from conftest import TOY_PHONES, TOY_SR, toy_signal, write_toy_textgrid
@@ -83,6 +83,26 @@ def test_all_unvoiced_take_is_a_clear_error(tmp_path):
     with pytest.raises(AudioError) as e:
         extract_features(_corpus(wav, tg))
     assert "noise.wav" in str(e.value) and "no voiced frame" in str(e.value)
+
+
+def test_skip_unvoiced_leaves_out_and_lists_a_take_with_no_voiced_frame(tmp_path, toy_take):
+    ph = [(lab, t0, t1, None, 0.05) for lab, t0, t1, *_ in TOY_PHONES]
+    wav, tg = tmp_path / "noise.wav", tmp_path / "noise.TextGrid"
+    sf.write(wav, toy_signal(ph), TOY_SR)
+    write_toy_textgrid(tg, ph)
+    good = utterance_from_textgrid(id="toy", actor="a", style="neutral", sentence="s", take="1",
+                                   audio=toy_take[0], textgrid=toy_take[1])
+    bad = utterance_from_textgrid(id="noise", actor="a", style="neutral", sentence="s", take="2", audio=wav, textgrid=tg)
+    corpus = Corpus([bad, good], name="mixed")
+    with pytest.raises(UnvoicedError, match="noise.wav"):
+        extract_features(corpus)
+    fs = extract_features(corpus, skip_unvoiced=True)
+    assert [u["id"] for u in fs.utterances] == ["toy"]
+    assert fs.meta["skipped_unvoiced"] == [{"id": "noise", "audio": str(wav), "why": NO_VOICED}]
+    # the kept take is measured as it is alone (the pitch range from its own voiced frames)
+    np.testing.assert_array_equal(fs.arrays["f0"], extract_features(Corpus([good], name="one")).arrays["f0"])
+    with pytest.raises(UnvoicedError, match="no take has a voiced frame"):
+        extract_features(Corpus([bad], name="none"), skip_unvoiced=True)
 
 
 def test_stylise_masks_points_outside_voicing():

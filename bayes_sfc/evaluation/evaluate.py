@@ -39,7 +39,7 @@ import numpy as np
 from ..corpus.assemble import utterance_from_textgrid
 from ..corpus.export import write_utterance_textgrid
 from ..corpus.model import Corpus
-from ..errors import InputError, OutputError, UnknownStyleError
+from ..errors import InputError, OutputError, UnknownStyleError, UnvoicedError
 from ..features.acoustic import AcousticSettings
 from ..features.extract import extract_features
 from ..features.featureset import load_features
@@ -197,14 +197,16 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
     fs_conv, conv_meta, counts, X_conv = _convert_heldout(
         model, fs, corpus, inputs, test_expr, styles, sets, has_baseline=bool(baselines), samples=samples,
         seed=numpy_seed(keys["conversions"]), workdir=workdir, progress=progress, egemaps=egemaps)
+    # the converted takes fs_conv measured, in its order (an unmeasurable one, no voiced frame, is not among them)
+    measured = [m for m in conv_meta if m["measured"]]
     gaps = {}
     if fs_conv is not None:
-        stats_conv = take_statistics(fs_conv)            # the listener's statistics of every converted take
+        stats_conv = take_statistics(fs_conv)            # the listener's statistics of every measured converted take
         listener.update(_listen_conversions(lis, fs, stats_conv, conv_meta, sets))
-        gaps = _listener_gaps(lis, fs_train, train_src, stats_conv, conv_meta)
+        gaps = _listener_gaps(lis, fs_train, train_src, stats_conv, measured)
     lis_eg = (_egemaps_listeners(fs, corpus, train, test_expr, styles, conv_meta, X_conv, sets,
                                  seed=numpy_seed(keys["listener"])) if egemaps else {})
-    variants = _variant_sets(fs, fs_conv, conv_meta, sets)
+    variants = _variant_sets(fs, fs_conv, measured, sets)
     info = _run_info(model, preds, fs_train, train_src, held=held, new_sentences=not train, test_expr=test_expr,
                      inputs=inputs, conv_meta=conv_meta, styles=styles, unknown=unknown, samples=samples,
                      num_draws=num_draws, counts=counts)
@@ -355,11 +357,12 @@ def _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets, *, has_
     """Convert every held-out neutral take ``inputs`` into every style in ``styles``, by every set in ``sets``.
 
     Returns ``(fs_conv, conv_meta, counts, X_conv)``: the features of the converted takes (measured
-    with ``fs``'s rulers; ``None`` when nothing was converted), one metadata row per
-    converted variant (:func:`_collect`), the fall-back counts (conversions skipped on
-    :class:`UnknownStyleError`, in total and by set) and, with ``egemaps``, the eGeMAPS functionals of
-    every converted take (else ``None``).  The conversions are written under
-    ``workdir`` (default: a temporary folder, removed).
+    with ``fs``'s rulers; ``None`` when nothing was converted or none could be measured), one metadata row per
+    converted variant (:func:`_collect`; ``"measured"``: whether ``fs_conv`` holds it, in the same order), the
+    fall-back counts (conversions skipped on :class:`UnknownStyleError`, in total and by set; variants with no
+    voiced frame, which cannot be measured, by set: :data:`UNMEASURABLE`) and, with ``egemaps``, the eGeMAPS
+    functionals of every converted take (else ``None``).  The conversions are written under ``workdir``
+    (default: a temporary folder, removed).
     """
     post = model.generators
     by_id = {u.id: u for u in corpus}
@@ -393,12 +396,35 @@ def _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets, *, has_
                             continue
                         _collect(res, utt, u, k, s, name, jn, jname, conv_utts, conv_meta)
         fs_conv = X_conv = None
+        counts["unmeasurable_by_set"] = {}
         if conv_utts:
-            fs_conv = extract_features(Corpus(conv_utts, name="conversions", neutral_style=fs.neutral_style),
-                                       reference=fs, hash_files=False, progress=progress)
+            fs_conv = _measure_conversions(conv_utts, conv_meta, fs, counts, progress=progress)
             if egemaps:     # while the converted audio exists
                 X_conv = egemaps_functionals([u.audio for u in conv_utts])
     return fs_conv, conv_meta, counts, X_conv
+
+
+#: the automatic listener's answer for a converted take with no voiced frame: it cannot be measured, and it
+#: counts as a take the listener did not recognise (never its style)
+UNMEASURABLE = "(unmeasurable)"
+
+
+def _measure_conversions(conv_utts: list, conv_meta: list[dict], fs, counts: dict, *, progress: bool):
+    """The features of the converted takes ``conv_utts`` (``fs``'s rulers), those with no voiced frame left out:
+    each row of ``conv_meta`` gets ``"measured"``, and ``counts["unmeasurable_by_set"]`` the left-out ones per
+    set.  ``None`` when no take can be measured."""
+    try:
+        fs_conv = extract_features(Corpus(conv_utts, name="conversions", neutral_style=fs.neutral_style),
+                                   reference=fs, hash_files=False, progress=progress, skip_unvoiced=True)
+    except UnvoicedError:    # not one converted take has a voiced frame
+        fs_conv = None
+    skipped = {r["id"] for r in fs_conv.meta["skipped_unvoiced"]} if fs_conv is not None else {u.id for u in conv_utts}
+    for u, m in zip(conv_utts, conv_meta):
+        m["measured"] = u.id not in skipped
+        if not m["measured"]:
+            by = counts["unmeasurable_by_set"]
+            by[m["method"]] = by.get(m["method"], 0) + 1
+    return fs_conv
 
 
 def _expressive_takes_by_line(fs, test_expr: list[int]) -> dict:
@@ -435,9 +461,11 @@ def _convert_job(model, utt, tg, style: str, out: Path, kw: dict, *, samples: in
 
 
 def _listen_conversions(lis, fs, stats_conv: np.ndarray, conv_meta: list[dict], sets) -> dict:
-    """The listener's answers on the converted takes (their statistics ``stats_conv``, in ``conv_meta``'s order),
-    per set (every variant, and the first of each line)."""
-    return _answers_by_set(fs, [str(a) for a in listen(lis, stats_conv)], conv_meta, sets)
+    """The listener's answers on the converted takes (the statistics ``stats_conv`` of the measured ones, in
+    ``conv_meta``'s order), per set (every variant, and the first of each line); an unmeasurable take's answer
+    is :data:`UNMEASURABLE`."""
+    heard = iter(str(a) for a in listen(lis, stats_conv))
+    return _answers_by_set(fs, [next(heard) if m["measured"] else UNMEASURABLE for m in conv_meta], conv_meta, sets)
 
 
 def _listener_gaps(lis, fs_train, train_src, stats_conv: np.ndarray, conv_meta: list[dict], sets=GAP_SETS) -> dict:

@@ -103,6 +103,14 @@ def _runs_md(runs: dict) -> list[str]:
         if skipped or no_base:          # fall-backs, said where they happened
             L += [f"Fall-backs: {skipped} conversion(s) skipped (no network for that actor and style); "
                   f"{no_base} held-out take(s) without a baseline prediction (NaN, left out of its scores).", ""]
+        unmeasurable: dict = {}
+        for by in runs.get("unmeasurable_by_set", []):
+            for name, n in (by or {}).items():
+                unmeasurable[name] = unmeasurable.get(name, 0) + n
+        if unmeasurable:
+            L += ["Unmeasurable conversions (no voiced frame: f0 cannot be measured): "
+                  + ", ".join(f"{n} of set {name}" for name, n in sorted(unmeasurable.items()))
+                  + ". Each counts as a take the listener did not recognise; the variant figures leave it out.", ""]
     return L
 
 

@@ -16,7 +16,7 @@ import parselmouth
 from .. import SCHEMA_VERSION, __version__
 from ..corpus.audio import load_audio
 from ..corpus.model import Corpus, Utterance
-from ..errors import AudioError, InputError
+from ..errors import InputError, UnvoicedError
 from ..io import sha256_file
 from ..progress import bar
 from .acoustic import (AcousticSettings, measure_pitch, nucleus_energy, phone_means, pitch_range, rhythm_coefficients,
@@ -42,17 +42,23 @@ def _bar(it, progress: bool, desc: str, total: int):
     return bar(it, desc=desc, total=total, unit="take")
 
 
-def pitch_ranges(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(), progress: bool = False
-                 ) -> dict[str, tuple[float, float]]:
-    """Per-actor pitch floor and ceiling (Hz) from a wide first pitch pass."""
+#: why a take cannot be measured (:func:`extract_features`, ``skip_unvoiced``)
+NO_VOICED = "no voiced frame in the whole take: f0 cannot be measured (silence, noise or whisper?)"
+
+
+def pitch_ranges(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(), progress: bool = False,
+                 skip_unvoiced: bool = False) -> dict[str, tuple[float, float]]:
+    """Per-actor pitch floor and ceiling (Hz) from a wide first pitch pass (``skip_unvoiced``: a take with no
+    voiced frame adds nothing, else it raises :class:`~bayes_sfc.errors.UnvoicedError`)."""
     voiced: dict[str, list[np.ndarray]] = defaultdict(list)
     for u in _bar(corpus, progress, "pitch range", len(corpus)):
         _, _, snd = _sound(u)
         tr = measure_pitch(snd, floor=settings.first_pass_floor, ceiling=settings.first_pass_ceiling,
                            time_step=settings.time_step, path=u.audio)
         if not tr.voiced.any():
-            raise AudioError(u.audio, "no voiced frame in the whole take: f0 cannot be measured "
-                                      "(silence, noise or whisper?)")
+            if skip_unvoiced:
+                continue
+            raise UnvoicedError(u.audio, NO_VOICED)
         voiced[u.actor].append(tr.f0[tr.voiced])
     out = {}
     for actor, chunks in voiced.items():
@@ -79,7 +85,7 @@ def _provenance(corpus: Corpus) -> list[dict]:
 
 def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSettings(),
                      progress: bool = False, hash_files: bool = True, reference: FeatureSet | None = None,
-                     voice_quality: bool = False) -> FeatureSet:
+                     voice_quality: bool = False, skip_unvoiced: bool = False) -> FeatureSet:
     """Measure melody, rhythm and energy of every syllable of every take.
 
     Parameters
@@ -95,20 +101,24 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         its actors' pitch ranges, f0 and energy registers and its phone mean
         durations (actors it lacks get their own).  Used to measure converted
         takes exactly as the real takes they are compared with.
+    skip_unvoiced : bool
+        Leave out (and list in ``meta["skipped_unvoiced"]``) a take with no voiced frame.
 
     Raises
     ------
     InputError
-        Empty corpus; an actor with (almost) no voiced frames; a take with no
-        voiced frame (:class:`~bayes_sfc.errors.AudioError` naming the file).
+        Empty corpus; an actor with (almost) no voiced frames; a take with no voiced frame
+        (:class:`~bayes_sfc.errors.UnvoicedError` naming the file; with ``skip_unvoiced``: no take with one).
     """
     if len(corpus) == 0:
         raise InputError(None, f"corpus {corpus.name!r} holds no utterances")
     if settings.phone_means not in ("all", "neutral"):
         raise ValueError("phone_means must be 'all' or 'neutral'")
     ref_actors = reference.meta["actors"] if reference is not None else {}
-    ranges, means = _rulers(corpus, settings, reference, progress=progress)
-    tracks, energies, vqs = _measure_takes(corpus, ranges, settings, voice_quality=voice_quality, progress=progress)
+    ranges, means = _rulers(corpus, settings, reference, progress=progress, skip_unvoiced=skip_unvoiced)
+    tracks, energies, vqs = _measure_takes(corpus, ranges, settings, voice_quality=voice_quality, progress=progress,
+                                           skip_unvoiced=skip_unvoiced)
+    corpus, tracks, energies, vqs, skipped = _without_unvoiced(corpus, tracks, energies, vqs)
     actors_meta = _actors_meta(corpus, tracks, energies, ranges, ref_actors)
     cols = defaultdict(list)
     utt_rows = []
@@ -128,14 +138,28 @@ def extract_features(corpus: Corpus, *, settings: AcousticSettings = AcousticSet
         "actors": actors_meta, "phone_means_s": means,
         "f0_unit": "semitones re actor register (median neutral f0)",
         "sources": _provenance(corpus) if hash_files else [],
+        **({"skipped_unvoiced": skipped} if skip_unvoiced else {}),
     }
     if voice_quality:
-        meta["voice_quality"] = {"names": list(VQ_NAMES), "pitch_track": "second-pass Praat pitch",
-                                 "max_formant_hz": 5500.0}
+        meta["voice_quality"] = {"names": list(VQ_NAMES), "pitch_track": "second-pass Praat pitch", "max_formant_hz": 5500.0}
     return FeatureSet(arrays=arrays, utterances=utt_rows, meta=meta)
 
 
-def _rulers(corpus: Corpus, settings: AcousticSettings, reference: FeatureSet | None, *, progress: bool):
+def _without_unvoiced(corpus: Corpus, tracks: list, energies: list, vqs: list):
+    """The corpus and its measurements less the takes :func:`_measure_takes` found unvoiced (``None``), and
+    those takes (id, audio, why).  :class:`~bayes_sfc.errors.UnvoicedError` when no take is left."""
+    skipped = [{"id": u.id, "audio": str(u.audio), "why": NO_VOICED} for u, t in zip(corpus, tracks) if t is None]
+    if not skipped:
+        return corpus, tracks, energies, vqs, skipped
+    keep = [k for k, t in enumerate(tracks) if t is not None]
+    if not keep:
+        raise UnvoicedError(None, f"corpus {corpus.name!r}: no take has a voiced frame; f0 cannot be measured")
+    corpus = Corpus([corpus[k] for k in keep], name=corpus.name, neutral_style=corpus.neutral_style)
+    return corpus, [tracks[k] for k in keep], [energies[k] for k in keep], [vqs[k] for k in keep] if vqs else vqs, skipped
+
+
+def _rulers(corpus: Corpus, settings: AcousticSettings, reference: FeatureSet | None, *, progress: bool,
+            skip_unvoiced: bool = False):
     """(pitch range per actor, phone mean durations): the rulers the takes are measured with.
 
     The reference feature set's where it has them (its actors' ranges, its phone
@@ -144,7 +168,7 @@ def _rulers(corpus: Corpus, settings: AcousticSettings, reference: FeatureSet | 
     """
     ref_actors = reference.meta["actors"] if reference is not None else {}
     own = Corpus([u for u in corpus if u.actor not in ref_actors], name=corpus.name, neutral_style=corpus.neutral_style)
-    ranges = pitch_ranges(own, settings=settings, progress=progress) if len(own) else {}
+    ranges = pitch_ranges(own, settings=settings, progress=progress, skip_unvoiced=skip_unvoiced) if len(own) else {}
     ranges.update({a: (m["pitch_floor_hz"], m["pitch_ceiling_hz"]) for a, m in ref_actors.items()})
     mean_src = [u for u in corpus if u.style == corpus.neutral_style] if settings.phone_means == "neutral" else list(corpus)
     means = phone_means(mean_src or list(corpus))
@@ -154,22 +178,27 @@ def _rulers(corpus: Corpus, settings: AcousticSettings, reference: FeatureSet | 
 
 
 def _measure_takes(corpus: Corpus, ranges: dict, settings: AcousticSettings, *, voice_quality: bool,
-                   progress: bool):
-    """The second pass over the audio: (pitch tracks, nucleus energies (dB), voice quality or ``[]``) per take.
+                   progress: bool, skip_unvoiced: bool = False):
+    """The second pass over the audio: (pitch tracks, nucleus energies (dB), voice quality or ``[]``) per take;
+    with ``skip_unvoiced``, ``None`` for each of a take with no voiced frame.
 
     Raises
     ------
     AudioError
-        A take with no voiced frame.
+        A take with no voiced frame (unless ``skip_unvoiced``).
     """
     tracks, energies, vqs = [], [], []
     for u in _bar(corpus, progress, "features", len(corpus)):
         y, sr, snd = _sound(u)
-        lo, hi = ranges[u.actor]
+        lo, hi = ranges.get(u.actor, (settings.first_pass_floor, settings.first_pass_ceiling))
         tr = measure_pitch(snd, floor=lo, ceiling=hi, time_step=settings.time_step, path=u.audio)
         if not tr.voiced.any():
-            raise AudioError(u.audio, "no voiced frame in the whole take: f0 cannot be measured "
-                                      "(silence, noise or whisper?)")
+            if not skip_unvoiced:
+                raise UnvoicedError(u.audio, NO_VOICED)
+            tracks.append(None)
+            energies.append(None)
+            vqs += [None] if voice_quality else []
+            continue
         tracks.append(tr)
         energies.append(np.array([nucleus_energy(y, sr, s.nucleus_phone.start, s.nucleus_phone.end)
                                   for s in u.syllables]))
