@@ -54,12 +54,12 @@ def test_each_style_gets_its_own_point_correlation(fits):
 def test_a_shared_correlation_inflates_the_residual_sd_of_the_style_it_does_not_fit(fits):
     """With one correlation for both styles, the sad takes' within-syllable contrasts are covered by a larger
     residual sd; with one per style the sd is near the truth."""
-    from bayes_sfc.models.take import ls_tau_scale, sd_table
+    from bayes_sfc.models.take import derived
 
     def sad_f0_sd(post):
-        d, s = post.draws, post.styles.index("sad")
-        sd = np.stack([sd_table(d["ls_mu"][i], ls_tau_scale(post.config) * d["ls_tau_raw"][i], d["ls_eta"][i],
-                                d["ls_eps"][i], xp=np) for i in range(post.num_draws)])
+        s = post.styles.index("sad")
+        sd = np.stack([derived({k: np.asarray(v[i]) for k, v in post.draws.items()}, post.config, xp=np)["sd"]
+                       for i in range(post.num_draws)])
         return float(np.median(sd[:, :, s, :3]) * post.scale[0])       # st
 
     own, shared = sad_f0_sd(fits[True]), sad_f0_sd(fits[False])

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 
-def _case(dg: int, phi: float, seed: int = 0):
+def _case(dg: int, phi: float, seed: int = 0, slope: bool = False):
     """Four takes of up to 7 syllables: a fully unvoiced first syllable, an unvoiced run inside, partly
-    voiced syllables, Student-t weights, a shorter take and a padded one (no syllable)."""
+    voiced syllables, Student-t weights, a shorter take and a padded one (no syllable); ``slope``: a
+    take-level slope term too (``TakeConfig.take_slope``)."""
     from bayes_sfc.models.take import TakeCov
 
     rng = np.random.default_rng(seed)
@@ -30,13 +31,18 @@ def _case(dg: int, phi: float, seed: int = 0):
     sw = np.exp(0.4 * rng.normal(size=(U, N, 1))) * np.ones((1, 1, dg))
     cov = TakeCov(Ce=Ce, phi=np.float64(phi), off_sd=np.array([0.7, 0.3, 1.1, 0.5]),
                   rng_sd=np.array([0.4, 0.2, 0.0, 0.6]) if dg == 3 else np.zeros(U), xc=xc, m=m, sw=sw)
+    if slope:
+        pos = np.broadcast_to(np.where(row, (np.arange(N) + 0.5) / row.sum(1, keepdims=True) - 0.5, 0.0)[..., None],
+                              (U, N, dg))
+        cov = cov._replace(slp_sd=np.array([0.9, 0.5, 0.3, 0.0]), pos=pos)
     design = np.where(m[..., None], rng.normal(size=(U, N, dg, 3)), 0.0)
     extra = np.where(m[..., None], rng.normal(size=(U, N, dg, 1)), 0.0)
     return cov, design, extra, row
 
 
-@pytest.mark.parametrize("dg,phi", [(3, 0.8), (3, -0.4), (1, 0.6)])
-def test_gram_and_log_det_equal_the_dense_cholesky(dg, phi):
+@pytest.mark.parametrize("dg,phi,slope", [(3, 0.8, False), (3, -0.4, False), (1, 0.6, False), (3, 0.8, True),
+                                          (1, 0.6, True)])
+def test_gram_and_log_det_equal_the_dense_cholesky(dg, phi, slope):
     """colsᵀ B⁻¹ cols and log det B, B the dense take covariance restricted to the observed values (f0
     points unvoiced at a take's start, inside and at its end, partly voiced syllables side by side)."""
     import jax
@@ -46,7 +52,7 @@ def test_gram_and_log_det_equal_the_dense_cholesky(dg, phi):
     from bayes_sfc.models.take_gram import chain_links, take_gram
 
     with jax.enable_x64(True):
-        cov, design, extra, row = _case(dg, phi)
+        cov, design, extra, row = _case(dg, phi, slope=slope)
         U, N = row.shape
         G, ld = take_gram(cov._replace(phi=jnp.float64(phi)), jnp.asarray(design), jnp.asarray(extra),
                           tuple(jnp.asarray(x) for x in chain_links(cov.m, row)), jnp.asarray(row))

@@ -25,13 +25,14 @@ RESID_SD = 0.5      # per-syllable f0 residual sd (st)
 
 def take_featureset(*, seed: int = 0, n_sentences: int = 10, actors=("a", "b"), takes: int = 2,
                     slopes: dict | None = None, first_take_resid: float = 1.0,
-                    point_noise: dict | None = None) -> FeatureSet:
+                    point_noise: dict | None = None, take_slope_sd: float = 0.0) -> FeatureSet:
     """Neutral takes with sentence-specific contours; expressive takes from a known take model.
 
     ``slopes`` (style -> st): a linear f0 slope over the utterance added to that style's takes (none by default).
     ``first_take_resid``: the melody residual's sd of every expressive cell's first take, times the others'.
     ``point_noise`` (style -> (shared, own)): the sds (st) of the melody residual's part shared by a syllable's
     three f0 points and of each point's own part (default ``(RESID_SD, 0.1)``: points correlated at 0.96).
+    ``take_slope_sd``: the sd (st per utterance) of each expressive take's own f0 slope over relative position.
     """
     rng = np.random.default_rng(seed)
     cols = {k: [] for k in ("utt", "syl", "ramps", "f0", "f0_mask", "C", "energy", "energy_db", "expected",
@@ -81,6 +82,8 @@ def take_featureset(*, seed: int = 0, n_sentences: int = 10, actors=("a", "b"), 
                     y = xbar + dev * (1 + gain) + off + TAKE_SD * rng.standard_normal() \
                         + w * (shared * rng.standard_normal((n, 1)) + own * rng.standard_normal((n, 3))) \
                         + (slopes or {}).get(s, 0.0) * (ramps(n)[:, 2:3] - 0.5)
+                    if take_slope_sd:        # drawn only when asked: the other tests' random streams stay as they were
+                        y = y + take_slope_sd * rng.standard_normal() * (ramps(n)[:, 2:3] - 0.5)
                     y[rng.random(n) < 0.1] = np.nan
                     C = np.expm1(np.log1p(Cn) + c_off + 0.05 * rng.standard_normal(n))
                     e = en + e_off + 0.5 * rng.standard_normal(n)
@@ -400,13 +403,13 @@ def _random_draw(td, data, config, key):
     import jax
     import jax.numpy as jnp
 
-    from bayes_sfc.models.take import n_units, tail_sites, tau_scales
+    from bayes_sfc.models.take import layout_of, n_units, tail_sites, tau_scales
 
-    H = config.hidden
+    H, K = config.hidden, layout_of(config).n_sd
     shapes = {"W1": (3, td.P.shape[-1], H), "b1": (3, H), "c0": (5,), "g0": (5,), "V0": (5, n_units(config)),
               "tau_raw": (tau_scales(config).shape[0], 5),
-              "ls_mu": (9,), "ls_tau_raw": (2, 9), "ls_eta": (len(td.styles), 9),
-              "ls_eps": (len(td.actors), len(td.styles), 9)}
+              "ls_mu": (K,), "ls_tau_raw": (2, K), "ls_eta": (len(td.styles), K),
+              "ls_eps": (len(td.actors), len(td.styles), K)}
     draw = {k: 0.3 * jax.random.normal(jax.random.fold_in(key, i), s) for i, (k, s) in enumerate(shapes.items())}
     draw["tau_raw"] = jnp.abs(draw["tau_raw"]) + 0.5
     draw["ls_tau_raw"] = jnp.abs(draw["ls_tau_raw"])
@@ -421,14 +424,15 @@ def _random_draw(td, data, config, key):
     return draw
 
 
-@pytest.mark.parametrize(("student", "student_take", "position_slope", "corr_by_style"),
-                         [((), (), False, True), (("rhythm", "melody"), ("melody", "energy"), False, True),
-                          (("rhythm",), ("melody",), True, False)])
-def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student, student_take, position_slope, corr_by_style):
+@pytest.mark.parametrize(("student", "student_take", "position_slope", "corr_by_style", "take_slope"),
+                         [((), (), False, True, True), (("rhythm", "melody"), ("melody", "energy"), False, True, True),
+                          (("rhythm",), ("melody",), True, False, False)])
+def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student, student_take, position_slope, corr_by_style,
+                                                          take_slope):
     """The likelihood's closed-form Gram products (``models/take_gram.py``) give the dense Cholesky
     likelihood and gradient (with Student-t weights: per-syllable and per-take residual scales; with the style
     slope over position: one more output-layer column; with the f0 points' correlation per style or one for
-    all), on takes with unvoiced and partly voiced syllables."""
+    all; with the f0 slope per take or without), on takes with unvoiced and partly voiced syllables."""
     import jax
 
     from bayes_sfc.inference.take_fit import take_model_data
@@ -442,7 +446,7 @@ def test_closed_form_likelihood_equals_the_dense_cholesky(tfs, student, student_
     td = td._replace(M=M)
     data = take_model_data(td, n_buckets=2)
     config = TakeConfig(hidden=3, student=student, student_take=student_take, position_slope=position_slope,
-                        corr_by_style=corr_by_style)
+                        corr_by_style=corr_by_style, take_slope=take_slope)
     draw = _random_draw(td, data, config, jax.random.PRNGKey(4))
     assert set(draw) == set(model_sites(config))
     miss = np.concatenate([np.asarray(bk["miss_melody"]).ravel() for bk in data["buckets"]])
@@ -559,7 +563,7 @@ def test_sbc_refits_by_the_schedule_and_start_of_the_fit_it_checks():
     from bayes_sfc.inference.svi import fit_svi_batched
     from bayes_sfc.inference.take_fit import (TAKE_GUIDE, TAKE_LR, TAKE_LR_END, TAKE_STEPS, fit_take, start_values,
                                               take_model_data)
-    from bayes_sfc.models.take import TakeConfig, take_model
+    from bayes_sfc.models.take import TakeConfig, layout_of, take_model
 
     sbc, fit = inspect.signature(run_sbc).parameters, inspect.signature(fit_take).parameters
     defaults = [TAKE_GUIDE, TAKE_STEPS, TAKE_LR, TAKE_LR_END]
@@ -577,7 +581,7 @@ def test_sbc_refits_by_the_schedule_and_start_of_the_fit_it_checks():
         return fit_svi_batched(model, make_kwargs, ys, keys=jnp.stack([jax.random.PRNGKey(3)]), num_draws=50,
                                **kw)[0]
 
-    start = dict(start_values(config, data), ls_mu=jnp.full(9, 2.0))      # far from the prior median
+    start = dict(start_values(config, data), ls_mu=jnp.full(layout_of(config).n_sd, 2.0))   # far from the prior median
     at_start = refit(steps=0, init_values=start)
     assert np.allclose(at_start["ls_mu"].mean(0), 2.0, atol=0.05)
     assert np.abs(refit(steps=0)["ls_mu"].mean(0) - 2.0).min() > 0.5
@@ -590,7 +594,7 @@ def test_sbc_ranks_every_quantity_of_every_refit(tmp_path, monkeypatch):
     import jax
 
     from bayes_sfc.evaluation.sbc_take import run_sbc
-    from bayes_sfc.models.take import n_theta, TakeConfig
+    from bayes_sfc.models.take import TakeConfig, layout_of, n_theta
     from bayes_sfc.reports.sbc import markdown, ranks_figure
 
     td = build_take_data(take_featureset(n_sentences=3))
@@ -609,7 +613,7 @@ def test_sbc_ranks_every_quantity_of_every_refit(tmp_path, monkeypatch):
     with np.load(ck) as z:
         assert z["ids"].tolist() == [0, 1] and z["contours"].shape == (2, 10)
     assert res["style_offset"]["n"] == 2 * S * 5 and res["style_gain"]["n"] == 2 * S * 5
-    assert res["scales"]["n"] == 2 * 9 and res["contours"]["n"] == 2 * 10 and res["style_mean"]["n"] == 2 * S * 5
+    assert res["scales"]["n"] == 2 * layout_of(TakeConfig()).n_sd and res["contours"]["n"] == 2 * 10 and res["style_mean"]["n"] == 2 * S * 5
     for k in ("style_offset", "style_gain", "style_mean", "scales", "contours"):
         assert sum(res[k]["counts"]) == res[k]["n"] and 0.0 <= res[k]["p_value"] <= 1.0
     assert n_theta(TakeConfig(hidden=3), len(td.actors), len(td.sentences)) > 2
@@ -668,7 +672,7 @@ def test_centred_residual_sds_are_the_same_prior():
         cfg = TakeConfig(hidden=2, sd_centring=c)
         pr = Predictive(take_model, num_samples=3000)(jax.random.PRNGKey(5), data=data, config=cfg)
         sd = np.asarray(jax.vmap(lambda d: derived(d, cfg)["sd"])({k: v for k, v in pr.items() if k != "marginal"}))
-        logs[c] = np.log(sd).reshape(sd.shape[0], -1, 9)         # (draws, cells, 9)
+        logs[c] = np.log(sd).reshape(sd.shape[0], -1, sd.shape[-1])     # (draws, cells, n_sd)
     a, b = logs["none"], logs["residuals"]
     for f in (lambda x: x.mean(0), lambda x: x.std(0)):         # per cell and sd: location and spread
         se = np.sqrt(2.0 / a.shape[0]) * a.std(0) * 4 + 0.02
@@ -689,8 +693,8 @@ def test_take_sd_spread_narrows_the_take_effect_sds_across_cells_and_leaves_the_
         cfg = TakeConfig(hidden=2, take_sd_spread=v)
         pr = Predictive(take_model, num_samples=1500)(jax.random.PRNGKey(2), data=data, config=cfg)
         sd = np.asarray(jax.vmap(lambda d: derived(d, cfg)["sd"])({k: x for k, x in pr.items() if k != "marginal"}))
-        ls = np.log(sd).reshape(sd.shape[0], -1, 9)
-        spread[v] = (ls - ls.mean(1, keepdims=True)).std((0, 1))      # (9,) spread across cells within a draw
+        ls = np.log(sd).reshape(sd.shape[0], -1, sd.shape[-1])
+        spread[v] = (ls - ls.mean(1, keepdims=True)).std((0, 1))      # (n_sd,) spread across cells within a draw
     assert np.all(spread[0.1][5:] < 0.3 * spread[0.5][5:])            # take offsets and range: 5× narrower
     assert np.allclose(spread[0.1][:5], spread[0.5][:5], rtol=0.1)     # residual sds: the same prior
     with pytest.raises(ValueError, match="take_sd_spread"):

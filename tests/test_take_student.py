@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from test_take_model import take_featureset  # noqa: E402
 
-from bayes_sfc.models.take import GROUPS, TakeConfig, tail_scales, tail_sites  # noqa: E402
+from bayes_sfc.models.take import GROUPS, TakeConfig, layout_of, tail_scales, tail_sites  # noqa: E402
 from bayes_sfc.models.take_data import build_take_data  # noqa: E402
 
 
@@ -71,10 +71,11 @@ def test_take_weights_are_drawn_once_per_take_and_multiply_the_syllable_weights(
 
 
 def test_residual_sd_factor_is_the_t_residuals_sd_per_unit_scale():
-    from bayes_sfc.models.take import SD_NAMES, residual_sd_factor
+    from bayes_sfc.models.take import residual_sd_factor
 
-    f = residual_sd_factor(TakeConfig(student=("melody",), student_df=6.0, student_take=()))
-    assert np.allclose(f[:3], np.sqrt(1.5)) and np.allclose(f[3:], 1.0) and len(f) == len(SD_NAMES)
+    cfg = TakeConfig(student=("melody",), student_df=6.0, student_take=())
+    f = residual_sd_factor(cfg)
+    assert np.allclose(f[:3], np.sqrt(1.5)) and np.allclose(f[3:], 1.0) and len(f) == layout_of(cfg).n_sd
     rng = np.random.default_rng(0)
     t = rng.standard_t(6.0, 400_000)
     assert np.std(t) == pytest.approx(f[0], rel=0.01)
@@ -112,7 +113,7 @@ def test_tail_indices_number_each_observed_syllable_once():
 
 def _two_sentence_bucket(sd_at):
     """A two-sentence fixture's one bucket, its sizes and parameters with a flat hidden layer; ``sd_at(sd)``
-    edits the (A, S, 9) take-level sds (all 0.3)."""
+    edits the (A, S, n_sd) take-level sds (all 0.3; the default layout's, with the take slope)."""
     import jax.numpy as jnp
 
     from bayes_sfc.inference.take_fit import take_model_data
@@ -123,7 +124,7 @@ def _two_sentence_bucket(sd_at):
     H = 2
     params = {"W1": jnp.zeros((3, td.P.shape[-1], H)), "b1": jnp.zeros((3, H)), "c0": jnp.zeros(5),
               "g0": jnp.zeros(5), "V0": jnp.zeros((5, H)), "tau": jnp.ones((6, 5)), "phi": jnp.array([0.5, 0.4, 0.3]),
-              "L3": jnp.eye(3), "sd": sd_at(jnp.full((A, S, 9), 0.3))}
+              "L3": jnp.eye(3), "sd": sd_at(jnp.full((A, S, layout_of(TakeConfig()).n_sd), 0.3))}
     return data, data["buckets"][0], A, J, H, params
 
 
@@ -156,8 +157,8 @@ def test_a_small_take_weight_inflates_its_takes_whole_melody_residual():
 
     from bayes_sfc.models.take import JITTER, _group_parts
 
-    # no range gain: offset + residual
-    data, bk, A, J, H, params = _two_sentence_bucket(lambda sd: sd.at[..., 8].set(0.0))
+    # no range gain and no take slope: offset + residual
+    data, bk, A, J, H, params = _two_sentence_bucket(lambda sd: sd.at[..., 8:].set(0.0))
     cfg = TakeConfig(hidden=H, student=(), student_take=("melody",))
     n = data["n_tail_take_melody"]
     lam = jnp.ones(n).at[1].set(0.25)                             # the second take: residual variance × 4

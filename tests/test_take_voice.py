@@ -92,7 +92,8 @@ def test_voice_values_are_alpha_hnr_and_the_formants_geometric_mean_in_semitones
 
 
 def test_the_voice_layout_and_a_feature_set_without_voice_quality():
-    assert layout_of(TakeConfig()) == ACOUSTIC and layout_of(TakeConfig(layout="voice")) == VOICE
+    assert layout_of(TakeConfig(take_slope=False)) == ACOUSTIC and layout_of(TakeConfig(layout="voice")) == VOICE
+    assert layout_of(TakeConfig(layout="voice", take_slope=True)) == VOICE       # the take slope is acoustic only
     assert VOICE.n_sd == 14 and VOICE.correlated and ACOUSTIC.n_sd == 9 and ACOUSTIC.correlated
     assert VOICE.outputs[3:7] == ENVELOPE_NAMES and VOICE.groups[3:5] == (("envelope", 3, 3), ("envelope_c4", 6, 1))
     assert VOICE.outputs[7] == "slope_0_500" and VOICE.groups[-1] == ("low_slope", 7, 1)

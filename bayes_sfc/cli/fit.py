@@ -39,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--take-point-corr", choices=("style", "global"), default="style",
                    help="the take model's residual correlation of the three f0 points: one per style (default) or "
                         "one for all styles (the model before stop 33)")
+    p.add_argument("--take-slope", choices=("take", "none"), default="take",
+                   help="the take model's f0 slope over the utterance per take: a take-level random effect (default) "
+                        "or none (the model before stop 34)")
     p.add_argument("--prior", choices=("hierarchical", "independent"), default="hierarchical",
                    help="prior over (actor, style) generators (default hierarchical)")
     p.add_argument("--hold-out", default=None, metavar="S1,S2,...",
@@ -97,7 +100,8 @@ def fit_config(args):
     from ..models.take import TakeConfig, tail_sites
 
     take = TakeConfig(hidden=args.take_hidden, position_slope=bool(getattr(args, "take_position_slope", False)),
-                      corr_by_style=getattr(args, "take_point_corr", "style") == "style")
+                      corr_by_style=getattr(args, "take_point_corr", "style") == "style",
+                      take_slope=getattr(args, "take_slope", "take") == "take")
     for option, field in (("take_student", "student"), ("take_student_take", "student_take")):
         value = getattr(args, option, None)
         if value is None:

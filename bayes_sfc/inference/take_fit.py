@@ -522,7 +522,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
 
-    if layout_of(config) != td.layout:
+    if layout_of(config).outputs != td.layout.outputs:
         raise ValueError(f"TakeConfig.layout {config.layout!r} does not match the data's outputs {td.layout.outputs}")
     data = take_model_data(td, pad_to=pad_to)
     model = partial(take_model, config=config)

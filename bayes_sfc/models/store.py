@@ -249,7 +249,7 @@ def _load_take(path: Path, checksum: str, tdoc: dict):
     # fields a model saved before them lacks, at the values it was fitted with (Gaussian residuals, ...)
     config = TakeConfig(**{"sd_centring": "none", "scale_prior": "halfnormal", "student": (), "student_df": 4.0,
                            "take_sd_spread": 0.5, "position_slope": False, "student_take": (),
-                           "corr_by_style": False, **tdoc["config"]})
+                           "corr_by_style": False, "take_slope": False, **tdoc["config"]})
     # JSON gives lists; the config is hashed
     config = config._replace(student=tuple(config.student), student_take=tuple(config.student_take))
     try:

@@ -44,15 +44,17 @@ is unvoiced)::
 - **Variance components.**  Sentence × style ``β ~ N(0, σ_β)`` (a new sentence
   draws a fresh one); per take an f0 offset, a tempo offset (``log(1 + C)``), an
   energy offset, and an f0 range gain ``ρ`` (the take-level range scale: the
-  GV of the article, as a distribution inside the model); a residual correlated
+  GV of the article, as a distribution inside the model), and an f0 slope over
+  relative position ``b (r[n] − ½)`` (``TakeConfig.take_slope``, default on, :data:`TAKE_SLOPE_NOTE`);
+  a residual correlated
   across the three f0 points (3 × 3 correlation per style, LKJ prior, :data:`CORR_BY_STYLE_NOTE`) and along the
   syllables (AR(1), one coefficient per feature group); optionally Student-t per
   feature group (``TakeConfig.student``: a per-syllable precision weight, :func:`tail_sites`),
   where the residuals are heavy-tailed (EmoDB's rhythm), and per take
   (``TakeConfig.student_take``: one precision weight for a take's whole residual
   path), where takes differ in how much their contour wanders (EmoDB's melody,
-  :data:`STUDENT_TAKE_NOTE`).  The nine take-level sds
-  (five residual sds, three offset sds, the range sd) are per (actor, style),
+  :data:`STUDENT_TAKE_NOTE`).  The ten take-level sds
+  (five residual sds, three offset sds, the range sd, the slope sd; nine without the slope) are per (actor, style),
   pooled on the log scale: ``log σ[a, s] = μ + τ_s η[s] + τ_a ε[a, s]``, the
   residual sds optionally parametrised centred (``TakeConfig.sd_centring``, :func:`sd_levels`).
 - **Integrated out.**  Given the hidden layer and the scales, everything in the
@@ -103,8 +105,8 @@ class TakeLayout(NamedTuple):
 
     Each group has its own hidden layer, AR(1) coefficient, take offset (one sd per (actor, style)) and
     residual sds; a group of three outputs has a residual correlated across them (LKJ); ``range_group``
-    has a take-level range gain as well.  The sds are ordered: one residual sd per output, one take
-    offset sd per group, then the range sd.  The groups are independent given their own parameters, so
+    has a take-level range gain as well, ``slope_group`` a take-level slope.  The sds are ordered: one residual
+    sd per output, one take offset sd per group, then the range sd, then the slope sd.  The groups are independent given their own parameters, so
     two layouts fitted apart are one model with both sets of groups.
     """
 
@@ -113,6 +115,7 @@ class TakeLayout(NamedTuple):
     sd_names: tuple         # the take-level sds (see above)
     sd_prior: tuple         # their prior medians, model units (values / output scale)
     range_group: str | None  # the group with a take-level range gain
+    slope_group: str | None = None  # the group with a take-level slope over relative position (``TakeConfig.take_slope``)
 
     @property
     def n_out(self) -> int:
@@ -146,6 +149,10 @@ VOICE = TakeLayout(outputs=("alpha_ratio_db", "hnr_db", "formant_st", "env_c1_db
                              "take_hnr_offset", "take_formant_offset", "take_envelope_offset",
                              "take_envelope_c4_offset", "take_slope_offset"),
                    sd_prior=(0.6,) * 8 + (0.3,) * 6, range_group=None)
+#: the acoustic take model with a take-level f0 slope (``TakeConfig.take_slope``; :data:`TAKE_SLOPE_NOTE`): one more
+#: take-level sd, of melody's slope over relative position (model units per utterance)
+ACOUSTIC_SLOPE = ACOUSTIC._replace(sd_names=SD_NAMES + ("take_f0_slope",), sd_prior=ACOUSTIC.sd_prior + (0.3,),
+                                   slope_group="melody")
 #: ``TakeConfig.layout`` -> layout
 LAYOUTS = {"acoustic": ACOUSTIC, "voice": VOICE}
 
@@ -153,9 +160,10 @@ LAYOUTS = {"acoustic": ACOUSTIC, "voice": VOICE}
 def layout_of(config: "TakeConfig") -> TakeLayout:
     """The :class:`TakeLayout` a configuration names (ValueError for an unknown one)."""
     try:
-        return LAYOUTS[config.layout]
+        lay = LAYOUTS[config.layout]
     except KeyError:
         raise ValueError(f"TakeConfig.layout must be one of {', '.join(LAYOUTS)}, got {config.layout!r}") from None
+    return ACOUSTIC_SLOPE if (config.take_slope and lay is ACOUSTIC) else lay
 
 
 class TakeConfig(NamedTuple):
@@ -172,6 +180,7 @@ class TakeConfig(NamedTuple):
     student_take: tuple = ("melody",)  # feature groups whose residual scale varies per take (:func:`tail_sites`); () none
     student_take_df: float = 10.0    # its degrees of freedom (fixed; see :data:`STUDENT_TAKE_NOTE`)
     corr_by_style: bool = True       # the f0 points' residual correlation L3 per style (:data:`CORR_BY_STYLE_NOTE`)
+    take_slope: bool = True          # a take-level f0 slope over relative position (:data:`TAKE_SLOPE_NOTE`; acoustic only)
 
 
 #: the log-sds that ``sd_centring="residuals"`` centres: the five residual sds.  Each (actor, style) cell
@@ -280,6 +289,20 @@ CORR_BY_STYLE_NOTE = "one LKJ(2) correlation of a group's three outputs per styl
 #: (50 %: 0.49 → 0.45; 90 %: 0.94 → 0.96) and its variants' diversity up to 1.15 × the real repeated takes';
 #: so energy stays with one residual scale per (actor, style).
 STUDENT_TAKE_NOTE = "nu fixed at 10: EmoDB melody, predictive spread of the utterance f0 sd and jump RMS"
+
+
+#: Why each take has its own f0 slope over relative position (``TakeConfig.take_slope``, issue 10 notes; EmoDB,
+#: seed 0).  Without it, the predictive takes' utterance f0 slope (the listener's statistic, st per utterance)
+#: was the one utterance statistic the model could not cover, on its own training takes as on held-out sentences:
+#: in-sample, the real slopes missed the predictive median by 4.3 st (rms) where the predictive sd was 3.0
+#: (inside the 90 % interval 74 %), while the f0 mean, sd and jump RMS were calibrated (inside 94 %, 91 %, 85 %).
+#: Takes of one line differ in their declination, not only in their register and range.  With the slope
+#: ``b ~ N(0, σ_slope[a, s])`` per take (one more take-level sd, pooled like the others; its direction is the
+#: centred relative position, a rank-one term of the take covariance beside the offset's and the range's),
+#: in-sample 4.5 against 4.3 (inside 91 %); on the held-out sentences of ``report generators`` the slope's
+#: spread ratio went 0.72 → 1.12 (inside 74 % → 87 %), the f0 sd's 0.93 → 1.08 (79 % → 89 %), the jump RMS
+#: inside 77 % → 85 %; melody RMSE 3.418 → 3.433 st, CRPS 1.915 → 1.919, energy score 13.98 → 13.98.
+TAKE_SLOPE_NOTE = "a take-level f0 slope: EmoDB's utterance f0 slope was under-dispersed in- and out-of-sample"
 
 
 def tail_sites(config: "TakeConfig") -> tuple:
@@ -483,7 +506,8 @@ def _ar1(phi, N: int, xp=None):
 class TakeCov(NamedTuple):
     """The covariance of one feature group's values in each take, in structured form.
 
-    ``B = S (R(φ) ⊗ Ce) S + σ_off² 1 1ᵀ + σ_rng² xc xcᵀ`` (the range term for melody only), restricted to the
+    ``B = S (R(φ) ⊗ Ce) S + σ_off² 1 1ᵀ + σ_rng² xc xcᵀ [+ σ_slp² p pᵀ]`` (the range term for melody only; the
+    slope term, p the centred relative position, for ``TakeLayout.slope_group``), restricted to the
     observed entries ``m``, where ``R(φ)`` is the AR(1) correlation along syllables and ``S = diag(sw)`` the
     per-syllable scale of a Student-t residual (:func:`tail_sites`; the identity otherwise).  :func:`dense_cov`
     builds the matrix (for one take's prediction); :func:`~bayes_sfc.models.take_gram.take_gram` gives the
@@ -497,6 +521,8 @@ class TakeCov(NamedTuple):
     xc: object        # (U, N, Dg) neutral values about their take mean (the range term's direction)
     m: object         # (U, N, Dg) bool: observed entries
     sw: object        # (U, N, Dg) residual sd multiplier per syllable (λ^(-1/2) of a Student-t group, else 1)
+    slp_sd: object = None   # (U,) take-level slope sd (0 for the other groups); None: the layout has no slope
+    pos: object = None      # (U, N, Dg) the slope's direction, centred relative position r − ½ (None with slp_sd)
 
 
 #: added to every observed variance of :func:`dense_cov` (model units, where residual sds are about 0.4): keeps
@@ -578,9 +604,14 @@ def _group_cov(g: int, params: dict, bk: dict, config: TakeConfig, xp):
         Ce = s_e[:, :, None] * C3 * s_e[:, None, :]
     else:
         Ce = (s_e ** 2)[..., None]
-    rng = sd[:, -1] if name == lay.range_group else 0.0 * sd[:, -1]       # the range sd is the last one
+    r_i = lay.n_out + len(lay.groups)                     # the range sd, where the layout has one: after the offsets
+    rng = sd[:, r_i] if name == lay.range_group else 0.0 * sd[:, -1]
+    slope = {}
+    if lay.slope_group is not None:                       # the slope sd: after the range's
+        slp = sd[:, r_i + 1] if name == lay.slope_group else 0.0 * sd[:, -1]
+        slope = {"slp_sd": slp, "pos": xp.broadcast_to(position_column(bk["P"], bk["row"], xp)[..., None], xc.shape)}
     cov = TakeCov(Ce=Ce, phi=params["phi"][g], off_sd=sd[:, lay.n_out + g], rng_sd=rng,
-                  xc=xc, m=m, sw=_residual_scale(g, params, bk, xc.shape, xp, lay.groups))
+                  xc=xc, m=m, sw=_residual_scale(g, params, bk, xc.shape, xp, lay.groups), **slope)
     return m, xbar, xc, cov
 
 
@@ -673,6 +704,9 @@ def dense_cov(cov: TakeCov, xp=None):
     B = B + (cov.off_sd ** 2)[:, None, None]
     xcf = cov.xc.reshape(U, N * Dg)
     B = B + (cov.rng_sd ** 2)[:, None, None] * xcf[:, :, None] * xcf[:, None, :]
+    if cov.slp_sd is not None:
+        pf = cov.pos.reshape(U, N * Dg)
+        B = B + (cov.slp_sd ** 2)[:, None, None] * pf[:, :, None] * pf[:, None, :]
     mf = cov.m.reshape(U, N * Dg).astype(B.dtype)
     eye = xp.eye(N * Dg)
     return B * (mf[:, :, None] * mf[:, None, :]) + eye * (1.0 - mf[:, None, :]) + JITTER * eye * mf[:, None, :]
@@ -740,7 +774,7 @@ def _gram_groups(params: dict, bk: dict, config: TakeConfig, A: int, J: int):
         M = max(bk[f"miss_{lay.groups[g][0]}"].shape[-1] for g in members)
         covs = [parts[g][3]._replace(phi=jnp.broadcast_to(parts[g][3].phi, (U,)),
                                      rng_sd=jnp.broadcast_to(parts[g][3].rng_sd, (U,))) for g in members]
-        cov = TakeCov(*[jnp.concatenate(f, axis=0) for f in zip(*covs)])
+        cov = TakeCov(*[None if f[0] is None else jnp.concatenate(f, axis=0) for f in zip(*covs)])
         design = jnp.concatenate([jnp.pad(parts[g][0], ((0, 0), (0, 0), (0, 0), (0, k - parts[g][0].shape[-1])))
                                   for g in members], axis=0)
         target = jnp.concatenate([parts[g][1].reshape(U, -1, D, 1) for g in members], axis=0)

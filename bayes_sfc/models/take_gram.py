@@ -17,7 +17,8 @@ the products of its design and target columns under the inverse of the take's co
   for the observed block, ``A_oo⁻¹ = Q_oo − Q_om Q_mm⁻¹ Q_mo`` and ``det A_oo = det A · det Q_mm``.
   ``Q_mm`` is small (at most 6 values per take on EmoDB's melody) and its entries are products of the
   chain precision's three diagonals and ``Ce⁻¹``.
-* The two take effects (offset, range gain) are a rank-2 term, removed by the Woodbury identity.
+* The take effects (offset, range gain, and a slope where the layout has one) are a rank-2 (3) term, removed
+  by the Woodbury identity.
 * A Student-t residual's per-syllable sd ``S`` divides the observed columns first.
 
 It replaced a Kalman filter (a ``lax.scan`` over syllables with one scalar update per observed value),
@@ -228,16 +229,18 @@ def take_gram(cov, design, extra, links, row):
     kept = row & m.any(-1)
     f, sd = _steps(jnp.broadcast_to(cov.phi, (U,)), prev)
     sw = jnp.where(m, cov.sw, 1.0)[..., None]                       # S⁻¹: Student-t weights (else 1)
-    # the take effects' directions (offset, range gain) ride along as two more extra columns, removed below
-    Ye = jnp.concatenate([extra, mf[..., None], (cov.xc * mf)[..., None]], axis=-1) / sw
+    # the take effects' directions (offset, range gain[, slope]) ride along as more extra columns, removed below
+    dirs = [mf[..., None], (cov.xc * mf)[..., None]] + ([] if cov.slp_sd is None else [(cov.pos * mf)[..., None]])
+    T = len(dirs)
+    Ye = jnp.concatenate([extra] + dirs, axis=-1) / sw
     inn_d = _innovations(design / sw, f, sd, prev, kept)            # (U, N, Dg, k)
-    inn_e = _innovations(Ye, f, sd, prev, kept)                     # (U, N, Dg, c + 2)
+    inn_e = _innovations(Ye, f, sd, prev, kept)                     # (U, N, Dg, c + T)
     Lc, Lci = _small_cholesky(cov.Ce)
     Cei = jnp.einsum("uda,ude->uae", Lci, Lci)                      # Ce⁻¹
     xi_e = jnp.einsum("uab,unbj->unaj", Cei, inn_e)
     K = Dg * k
     G_dd = (jnp.einsum("unaj,unbl->uajbl", inn_d, inn_d) * Cei[:, :, None, :, None]).reshape(U, K, K)
-    G_de = jnp.einsum("unaj,unal->uajl", inn_d, xi_e).reshape(U, K, c + 2)
+    G_de = jnp.einsum("unaj,unal->uajl", inn_d, xi_e).reshape(U, K, c + T)
     G_ee = jnp.einsum("unai,unaj->uij", inn_e, xi_e)
     G = jnp.concatenate([jnp.concatenate([G_dd, G_de], -1),
                          jnp.concatenate([jnp.swapaxes(G_de, 1, 2), G_ee], -1)], 1)   # Yᵀ Q Y
@@ -249,9 +252,10 @@ def take_gram(cov, design, extra, links, row):
         G, ld = _unvoiced_correction(G, ld, inn_d, xi_e, Cei, f, sd, nxt, miss)
     # take effects (Woodbury): B⁻¹ = A⁻¹ − A⁻¹ Z σ (I + σ Zᵀ A⁻¹ Z σ)⁻¹ σ Zᵀ A⁻¹
     C = K + c
-    sig = jnp.stack([cov.off_sd, jnp.broadcast_to(cov.rng_sd, (U,))], -1)                          # (U, 2)
-    Lt, Lti = _small_cholesky(jnp.eye(2, dtype=design.dtype) + sig[:, :, None] * G[:, C:, C:] * sig[:, None, :])
-    Kz = jnp.einsum("uij,ujc->uic", Lti, sig[:, :, None] * G[:, C:, :C])                            # (U, 2, C)
+    sig = jnp.stack([cov.off_sd, jnp.broadcast_to(cov.rng_sd, (U,))]
+                    + ([] if cov.slp_sd is None else [jnp.broadcast_to(cov.slp_sd, (U,))]), -1)         # (U, T)
+    Lt, Lti = _small_cholesky(jnp.eye(T, dtype=design.dtype) + sig[:, :, None] * G[:, C:, C:] * sig[:, None, :])
+    Kz = jnp.einsum("uij,ujc->uic", Lti, sig[:, :, None] * G[:, C:, :C])                            # (U, T, C)
     G = G[:, :C, :C] - jnp.einsum("ukc,uke->uce", Kz, Kz)
     ld = ld + 2.0 * jnp.sum(jnp.log(jnp.diagonal(Lt, axis1=-2, axis2=-1)), -1)
     return G, ld

@@ -82,6 +82,7 @@ def _settings(fast: bool) -> dict:
     model = {"take_student": list(tc.student), "take_student_df": tc.student_df,
              "take_student_take": list(tc.student_take), "take_student_take_df": tc.student_take_df,
              "take_point_corr": "style" if tc.corr_by_style else "global", "take_position_slope": tc.position_slope,
+             "take_slope": tc.take_slope,
              "take_lr": [TAKE_LR, TAKE_LR_END],
              "take_guide": guide_text(TAKE_GUIDE)}
     if fast:
@@ -352,10 +353,12 @@ def _residuals(st: dict) -> str:
 
 
 def _structure(st: dict) -> str:
-    """The f0 points' correlation and the style slope, as the settings record them (older reports: neither)."""
+    """The f0 points' correlation, the style slope and the take slope, as the settings record them (older
+    reports: none of them)."""
     corr = {"style": "; the f0 points' residual correlation per style",
             "global": "; one f0 points' residual correlation for all styles"}.get(st.get("take_point_corr"), "")
-    return corr + ("; a style slope over relative position" if st.get("take_position_slope") else "")
+    return (corr + ("; a style slope over relative position" if st.get("take_position_slope") else "")
+            + ("; an f0 slope per take" if st.get("take_slope") else ""))
 
 
 def markdown(m: dict) -> str:

@@ -22,7 +22,7 @@ from ..evaluation.sbc import prototype_draws_take
 from ..features.featureset import FeatureSet
 from ..inference.diagnostics import PARETO_K_LIMIT
 from ..inference.take_fit import fit_take, predictive_draws
-from ..models.take import SD_NAMES, TakeConfig, derived, residual_sd_factor
+from ..models.take import TakeConfig, derived, residual_sd_factor
 from ..models.take_data import build_take_data
 
 __all__ = ["nuts_vs_svi", "svi_nuts_agreement", "interval_agreement", "NUTS_CONFIG", "NUTS_OPTIONS", "prototype_coverage_take", "noise_recovery", "comparison_markdown", "ppc_markdown", "tails_markdown",
@@ -148,6 +148,13 @@ def prototype_coverage_take(fs: FeatureSet, truth: dict, post, test: list[int], 
     return {"n_takes": len(takes), **share["mean"], "line": share["line"], "take": share["take"]}
 
 
+#: each acoustic take-level sd's unit from the take data's output scales (f0 st, C, energy dB; the range gain has none)
+_SD_UNIT = {**{n: (lambda sc: sc[0]) for n in ("resid_f0_20", "resid_f0_50", "resid_f0_80", "take_f0_offset",
+                                                "take_f0_slope")},
+            "resid_log1p_C": lambda sc: sc[3], "take_tempo": lambda sc: sc[3],
+            "resid_energy": lambda sc: sc[4], "take_energy_offset": lambda sc: sc[4], "take_f0_range": lambda sc: 1.0}
+
+
 def noise_recovery(post, noise: dict) -> dict:
     """The take model's posterior of the take-noise sds (median over actors, styles and draws) beside the truth."""
     # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
@@ -155,13 +162,12 @@ def noise_recovery(post, noise: dict) -> dict:
 
     sd = np.stack([np.asarray(derived({k: jnp.asarray(v[i]) for k, v in post.draws.items()
                                        if not k.startswith("theta_")}, post.config)["sd"])
-                   for i in range(post.num_draws)])                       # (S, A, S_styles, 9)
-    units = np.array([post.scale[0]] * 3 + [post.scale[3], post.scale[4], post.scale[0], post.scale[3],
-                                              post.scale[4], 1.0])
-    sd = sd * units * residual_sd_factor(post.config)        # a Student-t residual's scale → its sd
+                   for i in range(post.num_draws)])                       # (S, A, S_styles, n_sd)
+    names = post.layout.sd_names
+    sd = sd * np.array([_SD_UNIT[n](post.scale) for n in names]) * residual_sd_factor(post.config)   # t scale → sd
     med = np.median(sd, axis=(1, 2))
     q = {n: [float(np.quantile(med[:, j], 0.05)), float(np.median(med[:, j])), float(np.quantile(med[:, j], 0.95))]
-         for j, n in enumerate(SD_NAMES)}
+         for j, n in enumerate(names)}
     truth = {"take_f0_offset": noise.get("melody_take_sd"), "resid_f0_50": noise.get("melody_point_sd"),
              "resid_log1p_C": noise.get("rhythm_sd"), "resid_energy": noise.get("energy_sd")}
     return {"posterior_5_50_95": q, "truth": truth,
