@@ -22,8 +22,8 @@ import numbers
 
 from .errors import InputError
 
-__all__ = ["SEED_MAX", "PRAAT_SEED_MAX", "check_seed", "praat_seed", "subkeys", "numpy_seed", "numpy_rng",
-           "praat_key_seed"]
+__all__ = ["SEED_MAX", "PRAAT_SEED_MAX", "check_seed", "praat_seed", "line_seed", "subkeys", "numpy_seed",
+           "numpy_rng", "praat_key_seed"]
 
 #: Largest seed accepted (2**32 - 1).
 SEED_MAX = 2 ** 32 - 1
@@ -81,6 +81,30 @@ def subkeys(key, names) -> dict:
     if isinstance(key, numbers.Integral):
         key = jax.random.PRNGKey(check_seed(key, name="seed"))
     return dict(zip(names, jax.random.split(key, len(names))))
+
+
+def line_seed(seed: int, line: str) -> int:
+    """The seed of one line's conversion in a call that converts many lines from one ``seed``.
+
+    A conversion's variant *i* is keyed by (seed, *i*, style) alone
+    (:func:`bayes_sfc.synthesis.variants.variant_key`), so two lines converted with the
+    same seed share their random numbers: the same posterior draws, take effects and
+    line-level draws.  A call that pools many lines (an evaluation's listener, its
+    per-style means) gives each line its own seed, derived from ``seed`` and the line's
+    name by sha256: the lines' variants are then independent, and the call is still
+    reproducible from its one seed.
+
+    Examples
+    --------
+    >>> line_seed(0, "03a01Nc") == line_seed(0, "03a01Nc")
+    True
+    >>> line_seed(0, "03a01Nc") != line_seed(0, "03a02Nc") != line_seed(1, "03a02Nc")
+    True
+    >>> 0 <= line_seed(7, "x") <= SEED_MAX
+    True
+    """
+    key = f"bayes_sfc.line:{check_seed(seed, name='seed')}:{line}"
+    return int.from_bytes(hashlib.sha256(key.encode("utf-8")).digest()[:4], "little")
 
 
 def _key_words(key) -> list[int]:

@@ -13,8 +13,8 @@ from bayes_sfc.jaxconfig import configure
 configure()
 import jax  # noqa: E402
 
-from bayes_sfc.seeds import (PRAAT_SEED_MAX, SEED_MAX, numpy_rng, numpy_seed, praat_key_seed,  # noqa: E402
-                             subkeys)
+from bayes_sfc.seeds import (PRAAT_SEED_MAX, SEED_MAX, line_seed, numpy_rng, numpy_seed,  # noqa: E402
+                             praat_key_seed, subkeys)
 
 from simulated import simulated_featureset  # noqa: E402
 
@@ -136,6 +136,38 @@ def test_run_heldout_gives_predictions_listener_and_conversions_their_own_stream
     # three streams, none the root seed itself
     assert a["listener"] != a["conversions"] and 0 not in (a["listener"], a["conversions"])
     assert a["predictions"] != tuple(_words(jax.random.PRNGKey(0)))
+
+
+def test_each_heldout_line_converts_with_its_own_seed(monkeypatch, tmp_path):
+    """The held-out lines of an evaluation are converted from one root seed, each with its own: with one
+    seed for all, variant i of every line would be the same draw (variant_key depends on seed, i, style)."""
+    import bayes_sfc.evaluation.evaluate as ev
+
+    seen = []
+
+    def fake_job(model, utt, tg, style, out, kw, *, samples, seed, actor):
+        seen.append((utt.id, style, seed))
+        return None      # as for a style the model cannot convert to: counted, nothing collected
+
+    monkeypatch.setattr(ev, "write_utterance_textgrid", lambda utt, path: path)
+    monkeypatch.setattr(ev, "_convert_job", fake_job)
+    fs = SimpleNamespace(utterances=[{"id": i, "actor": "x", "sentence": i[-1], "style": "neutral"} for i in ("a1", "a2", "a3")])
+    corpus = [SimpleNamespace(id=u["id"]) for u in fs.utterances]
+    model = SimpleNamespace(generators=SimpleNamespace(styles=("neutral", "joy", "anger"), actors=("x",)))
+
+    def run(seed):
+        seen.clear()
+        ev._convert_heldout(model, fs, corpus, [0, 1, 2], [], ["joy", "anger"], [("converted", {"method": "bayes"})],
+                            has_baseline=False, samples=2, seed=seed, workdir=tmp_path, progress=False)
+        return list(seen)
+
+    a = run(5)
+    assert len(a) == 6
+    seeds = {line: {s for i, _, s in a if i == line} for line in ("a1", "a2", "a3")}
+    assert all(len(v) == 1 for v in seeds.values())                 # one seed per line, whatever the style
+    assert len({next(iter(v)) for v in seeds.values()}) == 3        # a seed of its own for each line
+    assert seeds["a2"] == {line_seed(5, "a2")}
+    assert run(5) == a and {s for _, _, s in run(6)}.isdisjoint({s for _, _, s in a})
 
 
 def test_heldout_predictions_same_key_same_output_other_key_other_output():

@@ -48,7 +48,7 @@ from ..models.store import load_model
 from ..models.take import VOICE
 from ..models.take_data import has_voice_quality
 from ..progress import bar
-from ..seeds import check_seed, numpy_seed, subkeys
+from ..seeds import check_seed, line_seed, numpy_seed, subkeys
 from ..sources import open_corpus
 from ..synthesis.convert import convert, load_neutral
 from .figures import figures
@@ -155,7 +155,9 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
         The root of every random draw, split once into named subkeys
         (:func:`bayes_sfc.seeds.subkeys`): ``predictions`` (the key of the posterior
         draws of the contour metrics), ``listener`` (the listener's scikit-learn
-        seed) and ``conversions`` (the seed of every ``convert`` call).
+        seed) and ``conversions`` (the root of the ``convert`` calls' seeds: each held-out line
+        converts with its own, :func:`bayes_sfc.seeds.line_seed`, so that the variants of
+        different lines are independent draws).
     num_draws : int
         Posterior draws for the contour metrics.
     workdir : path, optional
@@ -181,7 +183,7 @@ def run_heldout(model, fs, corpus, *, samples: int = 5, seed: int = 0, num_draws
         ``oracle_world_vq`` (the real take's own voice quality as well, :func:`~.oracle.oracle_variant`).
     """
     # one root, one split: predictions -> predict_heldout's key; listener -> its scikit-learn seed;
-    # conversions -> the seed of every convert call (variant i of a line keyed by (that seed, i))
+    # conversions -> the root of the convert calls' seeds, one per line (seeds.line_seed: lines never share draws)
     keys = subkeys(seed, ("predictions", "listener", "conversions"))
     train, held, test_expr, inputs, unknown = _heldout_takes(model, fs, egemaps=egemaps, max_inputs=max_inputs)
     baselines = {"baseline": model.baseline} if model.baseline is not None else {}
@@ -387,8 +389,9 @@ def _convert_heldout(model, fs, corpus, inputs, test_expr, styles, sets, *, has_
                         continue
                     jobs = _jobs(fs, name, kw, utt, tg, expr_of.get((u["actor"], u["sentence"], s), []))
                     for jn, (jname, jkw) in enumerate(jobs):
+                        # each line its own seed: lines converted with one seed would share their draws
                         res = _convert_job(model, utt, tg, s, wd / f"{_safe(utt.id)}__{s}__{jname}", jkw,
-                                           samples=samples, seed=seed, actor=actor)
+                                           samples=samples, seed=line_seed(seed, utt.id), actor=actor)
                         if res is None:     # the baseline has no network for this (actor, style)
                             counts["skipped_unknown_style"] += 1
                             by = counts["skipped_unknown_style_by_method"]

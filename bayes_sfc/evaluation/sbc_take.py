@@ -13,7 +13,7 @@ the posterior draws.  With a calibrated posterior the ranks are uniform; the
   the contour means of the style's takes, :func:`~bayes_sfc.inference.take_fit.contour_cells`).  The raw
   offset ``c[s, d]`` is the output layer's bias, which trades off with the hidden units' weights (logistic
   units have means near 0.5); this is the style effect the data identify;
-- ``scales``: the global log-sds ``ls_mu`` (residuals, take effects, range);
+- ``scales``: the global log-sds ``ls_mu`` (residuals, take effects, range and, with the take slope, slope);
 - ``contours``: the contour means of a fixed random subset of the training
   takes' values.
 

@@ -80,6 +80,7 @@ from ..io import jsonable, sha256_file
 from ..jaxconfig import configure
 from ..models.meta import ModelMeta
 from ..numeric import rms as _rms
+from ..seeds import line_seed
 from ..sources import open_corpus
 from ..synthesis.convert import convert
 from ..synthesis.durations import expected_durations
@@ -482,7 +483,7 @@ def emodb_conversions(fs, corpus, *, st: dict, seed: int, workdir: Path, progres
             for s in styles:
                 convs.append(_convert_and_analyse(
                     model, wav=utt.audio, textgrid=tg, style=s, actor=u["actor"], inventory=utt.inventory,
-                    workdir=workdir, seed=report_seed(seed, "conversions", f), samples=st["samples"],
+                    workdir=workdir, seed=line_seed(report_seed(seed, "conversions", f), utt.id), samples=st["samples"],
                     meta={"dataset": "emodb", "take": utt.id, "sentence": u["sentence"], "fold": f}))
             if progress:
                 log.info(f"  EmoDB fold {f + 1}/{len(folds)}: {utt.id} -> {', '.join(styles)}")
@@ -510,7 +511,7 @@ def synthetic_conversions(fs, *, st: dict, seed: int, progress: bool = False) ->
             for s in styles:
                 convs.append(_convert_and_analyse(
                     model, wav=u["audio"], textgrid=u["alignment"], style=s, actor=u["actor"],
-                    inventory=u["inventory"], workdir=Path(wd), seed=report_seed(seed, "conversions"),
+                    inventory=u["inventory"], workdir=Path(wd), seed=line_seed(report_seed(seed, "conversions"), u["id"]),
                     samples=st["samples"],
                     meta={"dataset": "embedded", "take": u["id"], "sentence": u["sentence"], "fold": 0}))
             if progress:

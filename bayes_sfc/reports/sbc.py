@@ -41,7 +41,7 @@ log = logging.getLogger(__name__)
 
 QUANTITIES = (("style_offset", "style-level offset c[s, d]"), ("style_gain", "style-level gain γ[s, d]"),
               ("style_mean", "style's mean predicted value per output over the data's syllables"),
-              ("scales", "global log-sds (residuals, take effects, range)"),
+              ("scales", "global log-sds (residuals, take effects, range, slope)"),
               ("contours", "predicted contour values (40 fixed values, real syllables)"))
 
 
