@@ -12,6 +12,7 @@
   ``--xla_force_host_platform_device_count=N`` to ``XLA_FLAGS``: JAX then sees N CPU devices, so that
   NUTS can run its chains in parallel (``fit_nuts(chain_method="parallel")``,
   ``fit_take(nuts_chains="parallel")``), one per core, each at the pace of its own trees.
+  ``chain_method="threads"`` (``nuts_chains="threads"``) does the same with one device, a thread per chain.
 - ``BAYES_SFC_CACHE_STATS=PATH``: count the persistent cache's hits and misses
   in this process (JAX logs one line per compile request) and write them as
   JSON to ``PATH`` at exit — how ``benchmarks/bench_cold_start.py`` and

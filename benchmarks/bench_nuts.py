@@ -8,8 +8,10 @@ r-hat ≤ 1.01 and bulk ESS ≥ 400 on predicted contours, no divergence, in ≤
 script finds the budget that does it.
 
 Usage: ``python benchmarks/bench_nuts.py [--features DIR] [--warmup 200] [--samples 400] [--seed 0]
-[--config nuts|default] [--target-accept P]``
+[--config nuts|default] [--target-accept P] [--chains vectorized,threads]``
 (EmoDB's takes when present, else the embedded corpus; ~10 min on 2 cores at the defaults).
+``--chains`` runs NUTS once per chain method named (:data:`~bayes_sfc.inference.nuts.CHAIN_METHODS`), in this one
+process, and prints each one's NUTS wall time as a ratio to the first's.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ def main(argv=None) -> None:
                          "(Student-t rhythm residuals: one more weight per syllable for NUTS to sample)")
     ap.add_argument("--target-accept", type=float, default=None,
                     help="NUTS's target acceptance probability (default: the report's NUTS_OPTIONS, else fit_take's)")
+    ap.add_argument("--chains", default=None,
+                    help="comma-separated chain methods to compare in this run (default: the report's NUTS_OPTIONS)")
     a = ap.parse_args(argv)
 
     from bayes_sfc.jaxconfig import configure
@@ -48,13 +52,20 @@ def main(argv=None) -> None:
     from bayes_sfc.reports.generators_take import NUTS_CONFIG, NUTS_OPTIONS, nuts_markdown, nuts_vs_svi
 
     features = features_dir(a.features)
-    n = nuts_vs_svi(load_features(features), key=jax.random.PRNGKey(a.seed), steps=TAKE_STEPS, num_draws=200,
-                    num_warmup=a.warmup, num_samples=a.samples, max_tree_depth=a.depth,
-                    config=NUTS_CONFIG if a.config == "nuts" else TakeConfig(),
-                    nuts_options=dict(NUTS_OPTIONS, **({} if a.target_accept is None
-                                                       else {"nuts_target_accept": a.target_accept})))
-    print(f"features: {features}; model: {a.config}")
-    print("\n".join(nuts_markdown(n)))
+    fs = load_features(features)
+    opts = dict(NUTS_OPTIONS, **({} if a.target_accept is None else {"nuts_target_accept": a.target_accept}))
+    methods = a.chains.split(",") if a.chains else [opts.get("nuts_chains", "vectorized")]
+    walls = []
+    for m in methods:
+        n = nuts_vs_svi(fs, key=jax.random.PRNGKey(a.seed), steps=TAKE_STEPS, num_draws=200,
+                        num_warmup=a.warmup, num_samples=a.samples, max_tree_depth=a.depth,
+                        config=NUTS_CONFIG if a.config == "nuts" else TakeConfig(),
+                        nuts_options=dict(opts, nuts_chains=m))
+        walls.append(n["nuts_wall_s"])
+        print(f"features: {features}; model: {a.config}; chains: {m}")
+        print("\n".join(nuts_markdown(n)))
+    if len(methods) > 1:
+        print("NUTS wall time / " + methods[0] + ": " + ", ".join(f"{m} {w / walls[0]:.2f}" for m, w in zip(methods, walls)))
 
 
 if __name__ == "__main__":

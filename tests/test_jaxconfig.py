@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from bayes_sfc import io
@@ -131,7 +132,40 @@ def test_an_unknown_chain_method_is_refused():
     from bayes_sfc.inference.nuts import chain_method_for
 
     with pytest.raises(ValueError, match="chain_method must be one of"):
-        chain_method_for("threads", 2, 2)
+        chain_method_for("forks", 2, 2)
+
+
+def test_threaded_chains_sample_the_posterior_reproducibly_in_the_callers_precision():
+    """chain_method="threads": each chain stepped in its own thread from one compiled program: the posterior
+    (a Gaussian, sds 1 and 3), the same draws for the same key, other draws for another, each chain from its
+    own start, in float64 when the caller asked for it (JAX's precision setting is per thread)."""
+    import jax
+    import numpyro
+    import numpyro.distributions as dist
+
+    from bayes_sfc.inference.nuts import fit_nuts
+
+    def model():
+        numpyro.sample("x", dist.Normal(jax.numpy.zeros(2), jax.numpy.array([1.0, 3.0])))
+
+    init = {"x": jax.numpy.array([[0.5, -1.0], [-2.0, 4.0]])}
+
+    def run(seed, **kw):
+        with jax.enable_x64(True):
+            return fit_nuts(model, {}, key=jax.random.PRNGKey(seed), num_warmup=200, num_samples=400, num_chains=2,
+                            chain_method="threads", init_params=init, **kw)
+
+    r = run(3)
+    assert r.settings["chain_method"] == "threads" and r.draws["x"].dtype == np.float64
+    assert r.draws["x"].shape == (800, 2) and r.sample_stats["num_steps"].shape == (2, 400)
+    np.testing.assert_allclose(r.draws["x"].std(axis=0), [1.0, 3.0], rtol=0.2)
+    np.testing.assert_allclose(r.draws["x"].mean(axis=0), [0.0, 0.0], atol=0.5)
+    assert r.sample_stats["diverging"].sum() == 0
+    np.testing.assert_array_equal(run(3).draws["x"], r.draws["x"])
+    assert not np.allclose(run(4).draws["x"], r.draws["x"])
+    assert not np.allclose(r.draws["x"][:400], r.draws["x"][400:])     # two chains, not one twice
+    dense = run(3, dense_mass=True, inverse_mass_matrix=np.diag([1.0, 9.0]), adapt_mass_matrix=False)
+    np.testing.assert_allclose(dense.draws["x"].std(axis=0), [1.0, 3.0], rtol=0.2)
 
 
 def test_parallel_chains_run_in_float64_with_progress_asked():

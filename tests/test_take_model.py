@@ -726,9 +726,11 @@ def test_lognormal_scale_prior_has_the_halfnormal_median_and_no_mass_near_zero()
 
 
 @pytest.mark.slow
-def test_nuts_runs_in_double_precision_and_returns_float32_draws():
+@pytest.mark.parametrize("chains", ["vectorized", "threads"])
+def test_nuts_runs_in_double_precision_and_returns_float32_draws(chains):
     """NUTS on the collapsed take model runs under jax.enable_x64 (float32 gradients are too inexact for
-    its trajectories, issue 10 notes) and leaves the process in float32 afterwards."""
+    its trajectories, issue 10 notes) and leaves the process in float32 afterwards; so do its chains run one
+    per thread (``nuts_chains="threads"``: the SVI metric and starts, x64 in every thread)."""
     import jax
     import jax.numpy as jnp
 
@@ -738,8 +740,8 @@ def test_nuts_runs_in_double_precision_and_returns_float32_draws():
     td = build_take_data(take_featureset(n_sentences=3))
     post, diag = fit_take(td, key=jax.random.PRNGKey(0), method="nuts", config=TakeConfig(hidden=2), steps=200,
                           num_warmup=30, num_samples=20, num_chains=2, max_tree_depth=4, nuts_hidden="svi",
-                          nuts_target_accept=0.75)
-    assert diag["precision"] == "float64" and diag["hidden"] == "svi"
+                          nuts_target_accept=0.75, nuts_chains=chains)
+    assert diag["precision"] == "float64" and diag["hidden"] == "svi" and diag["settings"]["chain_method"] == chains
     assert diag["settings"]["target_accept"] == 0.75
     # NUTS's variance over the SVI metric's, per sampled site (the hidden layer is held, so not among them)
     vr = diag["variance_ratio"]

@@ -10,9 +10,11 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import FallbackWarning
+from ..progress import bar
 
-#: how numpyro runs the chains: in one vectorised program (default), one per device, or one after another
-CHAIN_METHODS = ("vectorized", "parallel", "sequential")
+#: how the chains run: in one vectorised program (default), one per device, one after another (numpyro's three),
+#: or one per thread (``"threads"``: :func:`fit_nuts`)
+CHAIN_METHODS = ("vectorized", "parallel", "sequential", "threads")
 
 __all__ = ["NUTSResult", "fit_nuts", "unconstrained_covariance", "unconstrained_draws", "variance_ratios", "CHAIN_METHODS",
            "chain_method_for"]
@@ -24,7 +26,7 @@ class NUTSResult(NamedTuple):
     sample_stats: dict     # diverging, num_steps, accept_prob: (chains, draws)
     wall_s: float
     settings: dict
-    mcmc: object           # the numpyro MCMC object (for arviz conversion); not saved
+    mcmc: object           # the numpyro MCMC object (for arviz conversion; None for "threads"); not saved
 
 
 def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_samples: int = 300,
@@ -49,28 +51,26 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
     iteration against ~1.4 MB vectorised; issue 10 notes), so it suits short runs only.  With fewer
     devices than chains, ``"parallel"`` falls back to ``"sequential"`` with a
     :class:`~bayes_sfc.errors.FallbackWarning`; ``settings["chain_method"]`` records what ran.
+    ``"threads"`` steps each chain in a thread of its own, through numpyro's functional NUTS compiled once
+    (:func:`_chains_in_threads`): each at its own pace and on its own core, with no extra devices.
     """
-    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    # lazy: JAX loads at call time, after configure_jax() (bayes_sfc.jaxconfig)
     import jax
-    from numpyro.infer import MCMC, NUTS, init_to_sample
 
     method = chain_method_for(chain_method, num_chains, jax.local_device_count())
-    # numpyro's progress bar over parallel chains fails under jax.enable_x64 (its host callback returns an
-    # int32 counter where an int64 is expected: "Incorrect output dtype for return value #0"); no bar then
-    bar = progress and not (method == "parallel" and jax.numpy.asarray(0).dtype == jax.numpy.int64)
-
     # the model's arguments are bound into it (constants of the compiled program), not passed to ``run``, where
     # numpyro would trace them as arguments of its sampling loop: the same draws, a shorter compile, and on EmoDB's
     # take model (2 × (100 + 600), float64) 728 s against 774 s (issue 10 notes)
-    kernel = NUTS(partial(model, **model_kwargs), max_tree_depth=max_tree_depth, target_accept_prob=target_accept,
-                  init_strategy=init_to_sample, dense_mass=dense_mass, inverse_mass_matrix=inverse_mass_matrix,
-                  adapt_mass_matrix=adapt_mass_matrix)
-    mcmc = MCMC(kernel, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
-                chain_method=method, progress_bar=bar)
+    bound = partial(model, **model_kwargs)
+    options = dict(max_tree_depth=max_tree_depth, target_accept_prob=target_accept, dense_mass=dense_mass,
+                   inverse_mass_matrix=inverse_mass_matrix, adapt_mass_matrix=adapt_mass_matrix)
+    run = dict(key=key, num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
+               init_params=init_params, progress=progress, kernel_options=options)
     t0 = time.perf_counter()
-    mcmc.run(key, extra_fields=("diverging", "num_steps", "accept_prob"), init_params=init_params)
-    samples = jax.device_get(mcmc.get_samples(group_by_chain=True))
-    extra = jax.device_get(mcmc.get_extra_fields(group_by_chain=True))
+    if method == "threads":
+        (samples, extra), mcmc = _chains_in_threads(bound, **run), None
+    else:
+        samples, extra, mcmc = _chains_by_numpyro(bound, method, **run)
     wall = time.perf_counter() - t0
     draws = {k: np.asarray(v).reshape((-1,) + np.asarray(v).shape[2:]) for k, v in samples.items()}
     stats = {k: np.asarray(v) for k, v in extra.items()}
@@ -81,6 +81,103 @@ def fit_nuts(model, model_kwargs: dict, *, key, num_warmup: int = 300, num_sampl
                                 "init": "given" if init_params is not None else "prior",
                                 "mass_init": "given" if inverse_mass_matrix is not None else "identity",
                                 "mass_adapted": bool(adapt_mass_matrix), "chain_method": method}, mcmc=mcmc)
+
+
+#: the sampler statistics every run records, per chain and draw
+EXTRA_FIELDS = ("diverging", "num_steps", "accept_prob")
+
+
+def _chains_by_numpyro(model, method: str, *, key, num_warmup: int, num_samples: int, num_chains: int, init_params,
+                       kernel_options: dict, progress: bool = False):
+    """numpyro's :class:`~numpyro.infer.MCMC` over ``num_chains`` chains run by ``method`` (vectorized, parallel,
+    sequential): (samples, sampler statistics) on the host with a leading chain axis, and the MCMC object."""
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    import jax
+    from numpyro.infer import MCMC, NUTS, init_to_sample
+
+    # numpyro's progress bar over parallel chains fails under jax.enable_x64 (its host callback returns an
+    # int32 counter where an int64 is expected: "Incorrect output dtype for return value #0"); no bar then
+    shown = progress and not (method == "parallel" and jax.numpy.asarray(0).dtype == jax.numpy.int64)
+    mcmc = MCMC(NUTS(model, init_strategy=init_to_sample, **kernel_options), num_warmup=num_warmup,
+                num_samples=num_samples, num_chains=num_chains, chain_method=method, progress_bar=shown)
+    mcmc.run(key, extra_fields=EXTRA_FIELDS, init_params=init_params)
+    samples, extra = jax.device_get((mcmc.get_samples(group_by_chain=True), mcmc.get_extra_fields(group_by_chain=True)))
+    return samples, extra, mcmc
+
+
+def _chains_in_threads(model, *, key, num_warmup: int, num_samples: int, num_chains: int, init_params,
+                       kernel_options: dict, progress: bool = False, chunk: int = 50):
+    # over 60 lines: a 17-line docstring; the body is one compile, then one thread per chain stepping it
+    """NUTS chains of ``model`` (arguments bound), each stepped in a thread of its own: (constrained samples, sampler
+    statistics), on the host with a leading chain axis, as ``MCMC.get_samples(group_by_chain=True)`` gives them.
+
+    numpyro's effect handlers keep one global stack, so tracing a model is not thread-safe (two ``MCMC.run``
+    calls in two threads fail).  Here the main thread traces and compiles everything once, through numpyro's
+    functional NUTS (:func:`numpyro.infer.util.initialize_model`, :func:`numpyro.infer.hmc.hmc`): the kernel's
+    start and ``chunk`` iterations of its step.  The threads only run the compiled programs (JAX releases the
+    GIL while one runs), so each chain goes at the pace of its own trees on its own core, with no extra JAX
+    devices (``"parallel"`` needs them, and its memory grows).  Chain *c* starts at row *c* of
+    ``init_params`` (unconstrained; default a prior draw of key *c*) with the *c*-th key of
+    ``jax.random.split(key, num_chains)``.  ``kernel_options``: :func:`fit_nuts`'s step-size / mass-matrix /
+    tree options, as :class:`numpyro.infer.NUTS` passes them to its kernel.  ``progress``: one bar over every
+    chain's iterations.
+    """
+    # lazy: JAX and numpyro load at call time, after configure_jax() (bayes_sfc.jaxconfig)
+    from concurrent.futures import ThreadPoolExecutor
+    from threading import Lock
+
+    import jax
+    from numpyro.infer import init_to_sample
+    from numpyro.infer.hmc import hmc
+    from numpyro.infer.util import initialize_model
+
+    keys = jax.random.split(key, num_chains)
+    k_model = [jax.random.split(k) for k in keys]            # (kernel key, prior-draw key) per chain, as NUTS.init
+    info, potential_fn, postprocess_fn, _ = initialize_model(k_model[0][1], model, init_strategy=init_to_sample,
+                                                             dynamic_args=False)
+    if init_params is None:
+        starts = [info.z] + [initialize_model(k[1], model, init_strategy=init_to_sample)[0].z for k in k_model[1:]]
+    else:
+        starts = [jax.tree_util.tree_map(lambda v, c=c: v[c], init_params) for c in range(num_chains)]
+    # in the caller's precision (float64 under jax.enable_x64), as the potential computes
+    starts = [jax.tree_util.tree_map(lambda v: jax.numpy.asarray(v, jax.numpy.result_type(float)), z) for z in starts]
+    opts = dict(kernel_options)
+    if isinstance(opts.get("dense_mass"), bool):     # NUTS.init's structural form: every site in one block
+        opts["dense_mass"] = [tuple(sorted(starts[0]))] if opts["dense_mass"] else []
+    init_kernel, sample_kernel = hmc(potential_fn, algo="NUTS")
+
+    def steps(state, n: int):
+        def body(st, _):
+            st = sample_kernel(st)
+            return st, {"z": st.z, "diverging": st.diverging, "num_steps": st.num_steps,
+                        "accept_prob": st.accept_prob}
+        return jax.lax.scan(body, state, None, length=n)
+
+    init_fn = jax.jit(lambda z, k: init_kernel(z, num_warmup=num_warmup, rng_key=k, **opts))
+    start = init_fn.lower(starts[0], k_model[0][0]).compile()
+    state = jax.eval_shape(init_fn, starts[0], k_model[0][0])      # the state's shapes, for the step's compile
+    total = num_warmup + num_samples
+    sizes = [min(chunk, total - i) for i in range(0, total, chunk)]
+    compiled = {n: jax.jit(steps, static_argnums=1).lower(state, n).compile() for n in set(sizes)}
+    shown, lock = bar(desc="NUTS (threads)", total=total * num_chains, unit="step", enabled=progress), Lock()
+
+    def one(c: int):
+        state, outs = start(starts[c], k_model[c][0]), []
+        for n in sizes:
+            state, out = compiled[n](state)
+            outs.append(jax.device_get(out))
+            with lock:
+                shown.update(n)
+        # the chain's iterations after warm-up, every field (and every site of z) concatenated over the chunks
+        return jax.tree_util.tree_map(lambda *v: np.concatenate(v)[num_warmup:], *outs)
+
+    with ThreadPoolExecutor(max_workers=num_chains) as pool:
+        runs = list(pool.map(one, range(num_chains)))
+    shown.close()
+    constrain = jax.jit(jax.vmap(postprocess_fn))
+    samples = [jax.device_get(constrain(r["z"])) for r in runs]
+    stack = lambda rows: {k: np.stack([np.asarray(r[k]) for r in rows]) for k in rows[0]}    # noqa: E731
+    return stack(samples), stack([{k: v for k, v in r.items() if k != "z"} for r in runs])
 
 
 def chain_method_for(chain_method: str, num_chains: int, devices: int) -> str:

@@ -502,7 +502,7 @@ def fit_take(td: TakeData, *, key, method: str = "svi", config: TakeConfig = Tak
     ``nuts_precision="float64"`` (default) runs NUTS in double precision (``jax.enable_x64``): in float32
     the gradient of the collapsed likelihood is too inexact for long leapfrog trajectories (issue 10 notes).
     ``nuts_chains`` is :func:`~bayes_sfc.inference.nuts.fit_nuts`'s ``chain_method`` (``"parallel"``: one
-    chain per device, each at the pace of its own trees); ``nuts_target_accept`` its target acceptance
+    chain per device, each at the pace of its own trees; ``"threads"``: the same, one thread per chain); ``nuts_target_accept`` its target acceptance
     probability (the step size's adaptation aims at it).  On EmoDB's default model (2 × (100 + 600), stop 30)
     0.8 gave *longer* trees than the default 0.9: 63.1 leapfrog steps against 47.0, 834 s against 774 s.
     ``pad_to``: :func:`take_shape` of the corpus ``td`` is a part of (a fold's training takes): the fit then
