@@ -149,8 +149,7 @@ def _chains_in_threads(model, *, key, num_warmup: int, num_samples: int, num_cha
     def steps(state, n: int):
         def body(st, _):
             st = sample_kernel(st)
-            return st, {"z": st.z, "diverging": st.diverging, "num_steps": st.num_steps,
-                        "accept_prob": st.accept_prob}
+            return st, {"z": st.z, **{f: getattr(st, f) for f in EXTRA_FIELDS}}
         return jax.lax.scan(body, state, None, length=n)
 
     init_fn = jax.jit(lambda z, k: init_kernel(z, num_warmup=num_warmup, rng_key=k, **opts))
